@@ -1,0 +1,40 @@
+"""zccm: typed components on Eclipse Zenoh, in the spirit of the CORBA Component Model."""
+
+from .component import Component, Context, periodic
+from .errors import (
+    CallError,
+    CallTimeout,
+    LifecycleError,
+    NotConnected,
+    PlanError,
+    ProviderUnavailable,
+    RemoteError,
+    Stopped,
+    ZccmError,
+)
+from .interface import Interface
+from .lifecycle import State
+from .message import Message
+from .ports import EventSink, EventSource, Facet, Receptacle
+
+__all__ = [
+    "CallError",
+    "CallTimeout",
+    "Component",
+    "Context",
+    "EventSink",
+    "EventSource",
+    "Facet",
+    "Interface",
+    "LifecycleError",
+    "Message",
+    "NotConnected",
+    "PlanError",
+    "ProviderUnavailable",
+    "Receptacle",
+    "RemoteError",
+    "State",
+    "Stopped",
+    "ZccmError",
+    "periodic",
+]

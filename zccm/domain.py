@@ -1,0 +1,142 @@
+"""Where logical nodes run, and how a process of the domain opens its Zenoh session.
+
+Without a domain file every node runs on this machine (the embedded default): Zenoh in peer
+mode on loopback, multicast scouting off, no router. The first zccm process listens on the
+well-known loopback port (7447, or ``$ZCCM_PORT``); every later one connects to it and
+listens on a port of its own, and Zenoh's gossip lets the peers find each other directly.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any, Literal
+
+import zenoh
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from .errors import PlanError
+from .yamlsrc import Located
+from .yamlsrc import load as load_yaml
+
+DEFAULT_PORT = 7447
+TLS_KEYS = (
+    "root_ca_certificate",
+    "listen_certificate",
+    "listen_private_key",
+    "connect_certificate",
+    "connect_private_key",
+)
+
+
+class NodeEntry(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    listen: list[str] = Field(default_factory=list)
+    connect: list[str] = Field(default_factory=list)
+
+
+class TlsEntry(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    root_ca_certificate: str | None = None
+    listen_certificate: str | None = None
+    listen_private_key: str | None = None
+    connect_certificate: str | None = None
+    connect_private_key: str | None = None
+    enable_mtls: bool = False
+
+
+class Domain(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    mode: Literal["peer", "client"] = "peer"
+    router: list[str] = Field(default_factory=list)
+    nodes: dict[str, NodeEntry] = Field(default_factory=dict)
+    tls: TlsEntry | None = None
+    source: str = "<embedded default>"
+    embedded: bool = True
+
+    def endpoints_for(self, node: str | None) -> tuple[list[str], list[str]]:
+        """(listen, connect) endpoints of a process hosting ``node`` (None: a domain tool)."""
+        if self.embedded:
+            return [f"tcp/127.0.0.1:{embedded_port()}"], []
+        entry = self.nodes.get(node) if node else None
+        if entry is None:
+            return [], [ep for n in self.nodes.values() for ep in n.listen] + list(self.router)
+        listen = [] if self.mode == "client" else list(entry.listen)
+        return listen, list(entry.connect) + list(self.router)
+
+    def settings(self) -> dict[str, Any]:
+        settings: dict[str, Any] = {"mode": self.mode, "scouting/multicast/enabled": False}
+        if self.tls is not None:
+            for name in TLS_KEYS:
+                value = getattr(self.tls, name)
+                if value:
+                    settings[f"transport/link/tls/{name}"] = value
+            settings["transport/link/tls/enable_mtls"] = self.tls.enable_mtls
+        return settings
+
+
+def embedded_port() -> int:
+    return int(os.environ.get("ZCCM_PORT", DEFAULT_PORT))
+
+
+def load_domain(path: Path | str | None) -> Domain:
+    if path is None:
+        return Domain()
+    located = load_yaml(path)
+    try:
+        domain = Domain.model_validate(located.data or {})
+    except ValidationError as exc:
+        raise PlanError([_problem(located, err) for err in exc.errors()]) from None
+    base = Path(path).parent
+    problems = []
+    if domain.tls is not None:
+        for name in TLS_KEYS:
+            value = getattr(domain.tls, name)
+            if value and not (base / value).exists():
+                problems.append(located.problem(("tls", name), f"file not found: {value}"))
+            elif value:
+                setattr(domain.tls, name, str((base / value).resolve()))
+    if domain.mode == "client" and not domain.router:
+        problems.append(located.problem(("mode",), "client mode needs a 'router' endpoint"))
+    if problems:
+        raise PlanError(problems)
+    return domain.model_copy(update={"source": str(path), "embedded": False})
+
+
+def _problem(located: Located, err: Any) -> str:
+    message = "unknown key" if err["type"] == "extra_forbidden" else err["msg"]
+    return located.problem(tuple(err["loc"]), message)
+
+
+def _config(settings: dict[str, Any]) -> zenoh.Config:
+    config = zenoh.Config()
+    for key, value in settings.items():
+        config.insert_json5(key, json.dumps(value))
+    return config
+
+
+def open_session(domain: Domain, node: str | None = None) -> zenoh.Session:
+    """Open this process's one Zenoh session in the domain.
+
+    The first process of a node takes the node's listen endpoints; later ones (more
+    containers, tools) find them taken, listen on a free port of the same address instead
+    and connect to the first one.
+    """
+    listen, connect = domain.endpoints_for(node)
+    base = domain.settings()
+    if listen:
+        try:
+            return zenoh.open(_config(base | {"listen/endpoints": listen,
+                                              "connect/endpoints": connect}))
+        except zenoh.ZError as exc:
+            if "in use" not in str(exc):
+                raise
+        connect = connect + listen
+        listen = [_any_port(ep) for ep in listen]
+    return zenoh.open(_config(base | {"listen/endpoints": listen, "connect/endpoints": connect}))
+
+
+def _any_port(endpoint: str) -> str:
+    head, _, _ = endpoint.rpartition(":")
+    return f"{head}:0"

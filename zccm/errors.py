@@ -1,0 +1,49 @@
+"""Errors a component author or a user can meet, each saying what went wrong and where."""
+
+from __future__ import annotations
+
+
+class ZccmError(Exception):
+    """Base of every error the framework raises on purpose."""
+
+
+class CallError(ZccmError):
+    """A facet call through a receptacle did not return a result."""
+
+
+class NotConnected(CallError):
+    """The receptacle is not bound to any facet in the deployment plan."""
+
+
+class ProviderUnavailable(CallError):
+    """The receptacle is bound, but no live instance answers on that facet."""
+
+
+class CallTimeout(CallError):
+    """The provider did not answer within the receptacle's timeout."""
+
+
+class RemoteError(CallError):
+    """The provider's operation raised; its exception type and message travel back."""
+
+    def __init__(self, key: str, remote_type: str, message: str) -> None:
+        super().__init__(f"{key}: {remote_type}: {message}")
+        self.key = key
+        self.remote_type = remote_type
+        self.remote_message = message
+
+
+class LifecycleError(ZccmError):
+    """A lifecycle transition that the state machine does not allow."""
+
+
+class Stopped(ZccmError):
+    """Raised inside sleep() and waits when the instance is being passivated or removed."""
+
+
+class PlanError(ZccmError):
+    """A deployment plan or domain file that cannot be launched; carries every problem found."""
+
+    def __init__(self, problems: list[str]) -> None:
+        super().__init__("\n".join(problems))
+        self.problems = problems

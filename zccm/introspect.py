@@ -1,0 +1,219 @@
+"""What `zccm list/ports/echo/hz/pub/call/config` do, on one session of the domain."""
+
+from __future__ import annotations
+
+import importlib
+import itertools
+import json
+import queue
+import threading
+import time
+from typing import Any, TextIO
+
+import zenoh
+
+from . import keys
+from .admin import AdminError, find_instance, info, live_instances, request
+from .message import ENVELOPE, Message, describe_payload, split_encoding
+from .yamlsrc import parse_value
+
+
+def list_instances(session: zenoh.Session, out: TextIO) -> int:
+    rows = []
+    for live in live_instances(session):
+        try:
+            details = info(session, live, timeout=2.0)
+            rows.append((live.deployment, live.node, live.instance, details["type"],
+                         details["state"]))
+        except AdminError:
+            rows.append((live.deployment, live.node, live.instance, "?", "unreachable"))
+    _table(out, ("DEPLOYMENT", "NODE", "INSTANCE", "TYPE", "STATE"), rows)
+    if not rows:
+        print("no live instances", file=out)
+    return 0
+
+
+def show_ports(session: zenoh.Session, name: str, out: TextIO) -> int:
+    details = info(session, find_instance(session, name))
+    rows = []
+    for port in details["ports"]:
+        links = port.get("sinks") or port.get("sources") or (
+            [port["provider"]] if port.get("provider") else [])
+        if port["kind"] == "facet":
+            links = port.get("operations", [])
+        rows.append((port["name"], port["kind"], port["type"], ", ".join(links) or "-"))
+    _table(out, ("PORT", "KIND", "TYPE", "CONNECTED / OPERATIONS"), rows)
+    return 0
+
+
+def resolve_key(session: zenoh.Session, target: str) -> str:
+    """A full key expression as it is, or ``INSTANCE.PORT`` looked up among live instances."""
+    if "/" in target and "." not in target.split("/")[-1]:
+        return target
+    instance, dot, port = target.rpartition(".")
+    if not dot:
+        raise AdminError(f"'{target}': expected a key expression or INSTANCE.PORT")
+    live = find_instance(session, instance)
+    return keys.data(live.deployment, live.instance, port)
+
+
+def echo(session: zenoh.Session, target: str, count: int | None, out: TextIO,
+         timeout: float | None = None) -> int:
+    key = resolve_key(session, target)
+    samples: queue.SimpleQueue[zenoh.Sample] = queue.SimpleQueue()
+    subscriber = session.declare_subscriber(key, samples.put)
+    seen = 0
+    deadline = None if timeout is None else time.monotonic() + timeout
+    try:
+        while count is None or seen < count:
+            try:
+                sample = samples.get(timeout=0.2)
+            except queue.Empty:
+                if deadline is not None and time.monotonic() > deadline:
+                    return 1
+                continue
+            print(json.dumps(_describe(sample)), file=out, flush=True)
+            seen += 1
+    finally:
+        subscriber.undeclare()
+    return 0
+
+
+def _describe(sample: zenoh.Sample) -> dict[str, Any]:
+    raw = sample.attachment.to_bytes() if sample.attachment is not None else b""
+    header = raw[ENVELOPE.size:]
+    stamp = seq = None
+    if len(raw) >= ENVELOPE.size:
+        _, stamp_ns, seq = ENVELOPE.unpack_from(raw)
+        stamp = stamp_ns / 1e9
+    encoding = str(sample.encoding)
+    return {"key": str(sample.key_expr), "type": split_encoding(encoding)[1], "seq": seq,
+            "stamp": stamp, "data": describe_payload(encoding, sample.payload.to_bytes(), header)}
+
+
+def hz(session: zenoh.Session, target: str, duration: float | None, out: TextIO,
+       window: float = 1.0) -> int:
+    key = resolve_key(session, target)
+    arrivals: list[float] = []
+    lock = threading.Lock()
+
+    def on_sample(_: zenoh.Sample) -> None:
+        with lock:
+            arrivals.append(time.monotonic())
+
+    subscriber = session.declare_subscriber(key, on_sample)
+    started = time.monotonic()
+    try:
+        while duration is None or time.monotonic() - started < duration:
+            time.sleep(window)
+            now = time.monotonic()
+            with lock:
+                recent = [t for t in arrivals if t > now - 5 * window]
+                arrivals[:] = recent
+            span = [t for t in recent if t > now - window]
+            if len(recent) < 2:
+                print(f"{key}: no messages", file=out, flush=True)
+                continue
+            gaps = [b - a for a, b in itertools.pairwise(recent)]
+            mean = sum(gaps) / len(gaps)
+            print(f"{key}: {1 / mean:.2f} Hz  (last {window:g} s: {len(span)} msgs,"
+                  f" min gap {min(gaps) * 1e3:.2f} ms, max gap {max(gaps) * 1e3:.2f} ms)",
+                  file=out, flush=True)
+    finally:
+        subscriber.undeclare()
+    return 0
+
+
+def pub(session: zenoh.Session, target: str, text: str, type_name: str | None, count: int,
+        rate: float, out: TextIO) -> int:
+    key = resolve_key(session, target)
+    try:
+        data = json.loads(text)
+    except ValueError as exc:
+        raise AdminError(f"payload is not JSON: {exc}") from None
+    type_name = type_name or _port_type(session, key)
+    cls = _importable_message(type_name)
+    if cls is not None:
+        if cls.__blob_field__:
+            raise AdminError(f"{type_name} carries raw bytes; it cannot be published from JSON")
+        cls.model_validate(data)
+    encoding = zenoh.Encoding(f"application/json;{type_name}")
+    publisher = session.declare_publisher(key, encoding=encoding,
+                                          congestion_control=zenoh.CongestionControl.BLOCK)
+    time.sleep(0.3)  # give subscribers of the domain time to match the new publisher
+    payload = json.dumps(data).encode()
+    for seq in range(1, count + 1):
+        publisher.put(payload, attachment=ENVELOPE.pack(time.time_ns(), time.time_ns(), seq))
+        if seq < count:
+            time.sleep(1.0 / rate)
+    time.sleep(0.1)
+    publisher.undeclare()
+    print(f"published {count} x {type_name} on {key}", file=out)
+    return 0
+
+
+def _port_type(session: zenoh.Session, key: str) -> str:
+    parts = keys.split_data_key(key)
+    if parts is None:
+        raise AdminError(f"{key}: not a port key; give --type")
+    deployment, instance, port = parts
+    details = request(session, keys.admin(deployment, instance, "info"), timeout=2.0)
+    for entry in details["ports"]:
+        if entry["name"] == port and entry["kind"] in ("source", "sink"):
+            return entry["type"]
+    raise AdminError(f"{deployment}/{instance} has no event port '{port}'")
+
+
+def _importable_message(type_name: str) -> type[Message] | None:
+    module_name, _, attr = type_name.rpartition(".")
+    try:
+        cls = getattr(importlib.import_module(module_name), attr)
+    except (ImportError, AttributeError, ValueError):
+        return None
+    return cls if isinstance(cls, type) and issubclass(cls, Message) else None
+
+
+def call(session: zenoh.Session, target: str, text: str, timeout: float, out: TextIO) -> int:
+    path, _, op = target.rpartition(".")
+    instance, _, facet = path.rpartition(".")
+    if not instance or not facet or not op:
+        raise AdminError(f"'{target}': expected INSTANCE.FACET.OPERATION")
+    try:
+        arguments = json.loads(text or "{}")
+    except ValueError as exc:
+        raise AdminError(f"arguments are not JSON: {exc}") from None
+    live = find_instance(session, instance)
+    key = keys.operation(live.deployment, live.instance, facet, op)
+    result = request(session, key, arguments, timeout=timeout)
+    print(json.dumps(result), file=out)
+    return 0
+
+
+def config(session: zenoh.Session, action: str, name: str, attr: str | None,
+           value: str | None, out: TextIO) -> int:
+    live = find_instance(session, name)
+    if action == "get":
+        attributes = request(session, keys.admin(live.deployment, live.instance, "get"))
+        if attr is None:
+            print(json.dumps(attributes, indent=2), file=out)
+        elif attr not in attributes:
+            raise AdminError(f"{name} has no attribute '{attr}' (has: {', '.join(attributes)})")
+        else:
+            print(json.dumps(attributes[attr]), file=out)
+        return 0
+    if attr is None or value is None:
+        raise AdminError("config set needs INSTANCE ATTR VALUE")
+    try:
+        parsed = parse_value(value)
+    except ValueError as exc:
+        raise AdminError(f"{attr}: {exc}") from None
+    updated = request(session, keys.admin(live.deployment, live.instance, "set"), {attr: parsed})
+    print(json.dumps({attr: updated[attr]}), file=out)
+    return 0
+
+
+def _table(out: TextIO, header: tuple[str, ...], rows: list[tuple[Any, ...]]) -> None:
+    widths = [max(len(str(r[i])) for r in [header, *rows]) for i in range(len(header))]
+    for row in [header, *rows]:
+        print("  ".join(str(c).ljust(w) for c, w in zip(row, widths, strict=True)).rstrip(),
+              file=out)

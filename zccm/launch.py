@@ -1,0 +1,322 @@
+"""`zccm launch`: start a plan's containers, bring its instances up, supervise, shut down.
+
+The launcher is the plan's execution manager. It starts one container per logical node
+(through that node's manager when one is running, as a child process otherwise),
+configures and activates the instances in dependency order, starts the deployment clock
+once every instance of the plan is active, applies restart policies, and on Ctrl-C,
+SIGTERM, the end of ``--duration`` or when every finite instance has finished, passivates
+and removes everything and ends every container it started.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import queue
+import signal
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import zenoh
+
+from . import keys
+from .admin import AdminError, live_instances, request
+from .display import Display
+from .domain import Domain, open_session
+from .hosts import LocalHost, RemoteHost
+from .lifecycle import LIVE_STATES, State
+from .message import AdminEvent
+from .plan import Plan
+
+START_TIMEOUT = 30.0
+
+
+class LaunchError(Exception):
+    pass
+
+
+@dataclass
+class Tracked:
+    name: str
+    state: str = "starting"
+    restarts: int = 0
+    next_restart: float | None = None
+    result: Any = None
+    text: str = ""
+    counters: dict[str, int] = field(default_factory=dict)
+
+
+class Launcher:
+    def __init__(self, plan: Plan, domain: Domain, out_dir: Path, nodes: list[str] | None = None,
+                 duration: float | None = None, display: Display | None = None) -> None:
+        self.plan = plan
+        self.domain = domain
+        self.out_dir = out_dir
+        self.nodes = nodes or plan.nodes
+        unknown = set(self.nodes) - set(plan.nodes)
+        if unknown:
+            raise LaunchError(f"plan {plan.name} has no node {', '.join(sorted(unknown))}"
+                              f" (nodes: {', '.join(plan.nodes)})")
+        self.duration = duration
+        self.display = display or Display()
+        self.names = [n for n in plan.start_order() if plan.instances[n].node in self.nodes]
+        self.tracked = {name: Tracked(name) for name in self.names}
+        self.events: queue.SimpleQueue[AdminEvent] = queue.SimpleQueue()
+        self.hosts: dict[str, LocalHost | RemoteHost] = {}
+        self.stop = threading.Event()
+        self.interrupted = False
+        self.session: zenoh.Session | None = None
+
+    # -- the whole run -------------------------------------------------------------------
+    def run(self) -> int:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self._on_signal)
+        self.out_dir.mkdir(parents=True, exist_ok=True)
+        self.session = open_session(self.domain)
+        subscriber = self.session.declare_subscriber(
+            keys.admin_events(self.plan.name), self._on_event)
+        started = time.monotonic()
+        try:
+            self._start_hosts()
+            self._await_alive(set(self.names))
+            self._bring_up(self.names)
+            self.display.line(f"{self.plan.name}: {len(self.names)} instances active on "
+                              f"{', '.join(self.nodes)} in {time.monotonic() - started:.2f} s")
+            self._start_clock()
+            self._supervise()
+        except LaunchError as exc:
+            self.display.line(f"error: {exc}")
+            self._shutdown()
+            subscriber.undeclare()
+            self.session.close()
+            return 1
+        self._shutdown()
+        subscriber.undeclare()
+        self.session.close()
+        self._summary()
+        if self.interrupted:
+            return 130
+        failed = [t for t in self.tracked.values() if t.state == State.ERROR.value]
+        return 1 if failed else 0
+
+    def _on_signal(self, *_: Any) -> None:
+        self.interrupted = True
+        self.stop.set()
+
+    def _on_event(self, sample: zenoh.Sample) -> None:
+        try:
+            self.events.put(AdminEvent.decode(sample.payload.to_bytes()))
+        except Exception:  # an event we cannot read is not a reason to stop supervising
+            return
+
+    # -- starting ------------------------------------------------------------------------
+    def assignment(self, node: str, instances: list[str] | None = None) -> dict[str, Any]:
+        return {
+            "node": node,
+            "plan": self.plan.document,
+            "source": str(self.plan.source),
+            "search_path": str(self.plan.source.parent.resolve()),
+            "domain": self.domain.model_dump(),
+            "out_dir": str(self.out_dir.resolve()),
+            "instances": instances,
+        }
+
+    def _start_hosts(self) -> None:
+        assert self.session is not None
+        for node in self.nodes:
+            self._start_host(node)
+
+    def _start_host(self, node: str, instances: list[str] | None = None) -> None:
+        assert self.session is not None
+        if RemoteHost.available(self.session, node):
+            host: LocalHost | RemoteHost = RemoteHost(self.session, node)
+            self.display.line(f"{node}: started by its node manager")
+        else:
+            host = LocalHost(node, self.display.line)
+        try:
+            host.start(self.assignment(node, instances))
+        except (AdminError, OSError) as exc:
+            raise LaunchError(f"cannot start node {node}: {exc}") from None
+        self.hosts[node] = host
+
+    def _await_alive(self, names: set[str], timeout: float = START_TIMEOUT) -> None:
+        assert self.session is not None
+        deadline = time.monotonic() + timeout
+        while True:
+            alive = {i.instance for i in live_instances(self.session, self.plan.name, 0.5)}
+            if names <= alive:
+                return
+            dead = [n for n, h in self.hosts.items() if not h.alive()]
+            if dead or time.monotonic() > deadline or self.stop.is_set():
+                missing = ", ".join(sorted(names - alive))
+                why = f"container of {', '.join(dead)} exited" if dead else "timed out"
+                raise LaunchError(f"instances never came up ({why}): {missing}")
+            time.sleep(0.02)
+
+    def _admin(self, name: str, op: str, payload: Any = None, timeout: float = 60.0) -> Any:
+        assert self.session is not None
+        return request(self.session, keys.admin(self.plan.name, name, op), payload, timeout)
+
+    def _bring_up(self, names: list[str]) -> None:
+        for op in ("configure", "activate"):
+            for name in names:
+                try:
+                    self.tracked[name].state = self._admin(name, op)["state"]
+                except AdminError as exc:
+                    raise LaunchError(f"{name}: {op} failed: {exc}") from None
+
+    def _start_clock(self) -> None:
+        clock = self.plan.clock
+        if clock is None or clock.source not in self.tracked:
+            return
+        others = [n for n in self.plan.instances if n not in self.tracked]
+        if others:
+            self.display.line(f"clock waits for instances on other nodes: {', '.join(others)}")
+            while not self.stop.is_set() and not self._all_live(others):
+                time.sleep(0.1)
+        assert self.session is not None
+        request(self.session, keys.clock_control(self.plan.name), timeout=10.0)
+
+    def _all_live(self, names: list[str]) -> bool:
+        for name in names:
+            try:
+                if self._admin(name, "state", timeout=1.0) not in LIVE_STATES:
+                    return False
+            except AdminError:
+                return False
+        return True
+
+    # -- supervising ---------------------------------------------------------------------
+    def _supervise(self) -> None:
+        deadline = None if self.duration is None else time.monotonic() + self.duration
+        finite = [n for n in self.names if self.plan.instances[n].finite]
+        last_host_check = time.monotonic()
+        while not self.stop.is_set():
+            try:
+                event = self.events.get(timeout=0.1)
+                self._handle(event)
+            except queue.Empty:
+                pass
+            now = time.monotonic()
+            self._restart_due(now)
+            if now - last_host_check > 0.5:
+                self._check_hosts()
+                last_host_check = now
+            if deadline is not None and now >= deadline:
+                self.display.line(f"{self.plan.name}: duration of {self.duration:g} s reached")
+                return
+            if finite and all(self._settled(n) for n in finite):
+                return
+
+    def _settled(self, name: str) -> bool:
+        tracked = self.tracked[name]
+        if tracked.state == State.FINISHED.value:
+            return True
+        return tracked.state == State.ERROR.value and tracked.next_restart is None
+
+    def _handle(self, event: AdminEvent) -> None:
+        tracked = self.tracked.get(event.instance)
+        if tracked is None:
+            return
+        if event.kind == "progress":
+            self.display.progress(event.instance, event.done or 0, event.total or 0, event.text)
+            return
+        if event.kind != "state" or event.state is None:
+            return
+        tracked.state = event.state
+        if event.state == State.FINISHED.value:
+            tracked.result = event.result
+            self.display.end_progress(event.instance)
+            self.display.line(f"{event.instance}: finished")
+            if self.plan.instances[event.instance].restart == "always":
+                self._schedule_restart(tracked)
+        elif event.state == State.ERROR.value:
+            tracked.text = event.text
+            self.display.line(f"{event.instance}: error: {event.text}")
+            if self.plan.instances[event.instance].restart != "never":
+                self._schedule_restart(tracked)
+
+    def _schedule_restart(self, tracked: Tracked) -> None:
+        spec = self.plan.instances[tracked.name]
+        if tracked.restarts >= spec.max_restarts:
+            self.display.line(f"{tracked.name}: not restarted again"
+                              f" ({tracked.restarts} of max_restarts {spec.max_restarts} used)")
+            tracked.next_restart = None
+            return
+        delay = spec.backoff * (2 ** tracked.restarts)
+        tracked.next_restart = time.monotonic() + delay
+
+    def _restart_due(self, now: float) -> None:
+        for tracked in self.tracked.values():
+            if tracked.next_restart is None or tracked.next_restart > now:
+                continue
+            tracked.next_restart = None
+            tracked.restarts += 1
+            try:
+                answer = self._admin(tracked.name, "restart")
+                tracked.state = answer["state"]
+                self.display.line(f"{tracked.name}: restarted ({tracked.restarts}), "
+                                  f"{tracked.state}")
+            except AdminError as exc:
+                self.display.line(f"{tracked.name}: restart failed: {exc}")
+                self._schedule_restart(tracked)
+
+    def _check_hosts(self) -> None:
+        for node, host in list(self.hosts.items()):
+            if host.alive():
+                continue
+            lost = [n for n in self.names if self.plan.instances[n].node == node]
+            self.display.line(f"{node}: container ended (exit code {host.exit_code()});"
+                              f" lost {', '.join(lost)}")
+            again = [n for n in lost if self.plan.instances[n].restart != "never"
+                     and self.tracked[n].restarts < self.plan.instances[n].max_restarts]
+            for name in lost:
+                self.tracked[name].state = State.ERROR.value
+                self.tracked[name].next_restart = None
+            del self.hosts[node]
+            if again:
+                for name in again:
+                    self.tracked[name].restarts += 1
+                try:
+                    self._start_host(node, again)
+                    self._await_alive(set(again))
+                    self._bring_up(again)
+                    self.display.line(f"{node}: container restarted with {', '.join(again)}")
+                except LaunchError as exc:
+                    self.display.line(f"{node}: restart failed: {exc}")
+
+    # -- stopping ------------------------------------------------------------------------
+    def _shutdown(self) -> None:
+        """Passivate in reverse start order, then remove; the summary keeps the states seen."""
+        for name in reversed(self.names):
+            if self.tracked[name].state in LIVE_STATES:
+                with contextlib.suppress(AdminError):
+                    self._admin(name, "passivate", timeout=10.0)
+        for name in self.names:
+            try:
+                self.tracked[name].counters = self._admin(name, "counters", timeout=2.0)
+                self._admin(name, "remove", timeout=10.0)
+            except AdminError:
+                pass
+        for host in self.hosts.values():
+            host.stop()
+
+    def _summary(self) -> None:
+        width = max((len(n) for n in self.names), default=8)
+        for name in self.names:
+            t = self.tracked[name]
+            spec = self.plan.instances[name]
+            c = t.counters
+            line = (f"{name:<{width}}  {spec.type:<14} {spec.node:<8} {t.state:<9}"
+                    f" in={c.get('received', 0)} out={c.get('sent', 0)}"
+                    f" dropped={c.get('dropped', 0)} errors={c.get('errors', 0)}"
+                    f" restarts={t.restarts}")
+            if t.result is not None:
+                text = json.dumps(t.result)
+                line += f" result={text if len(text) < 80 else text[:77] + '...'}"
+            if t.text:
+                line += f" ({t.text})"
+            self.display.line(line)

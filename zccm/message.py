@@ -1,0 +1,155 @@
+"""Messages: the framework's IDL structs, and how they travel on Zenoh.
+
+Small structured messages travel as JSON. A message with one ``bytes`` field (a frame, a
+blob) travels as those bytes, untouched, with its other fields as a JSON header in the
+attachment: large payloads are never base64- or text-encoded on the way.
+
+Every sample carries an attachment: wall time (ns), the sender's clock stamp (ns) and a
+per-port sequence number, then the optional JSON header. The message type name rides in
+the sample's encoding as its schema, so a receiver checks the type before decoding.
+"""
+
+from __future__ import annotations
+
+import json
+import struct
+from dataclasses import dataclass
+from typing import Any, ClassVar, Self
+
+from pydantic import BaseModel, ConfigDict, ValidationError
+
+JSON_ENCODING = "application/json"
+BLOB_ENCODING = "application/octet-stream"
+ENVELOPE = struct.Struct("<qqQ")
+
+
+class DecodeError(Exception):
+    """A payload that does not fit its declared message type."""
+
+
+class Message(BaseModel):
+    """Base of every event and struct type exchanged between components."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    __type_name__: ClassVar[str] = ""
+    __blob_field__: ClassVar[str | None] = None
+
+    @classmethod
+    def __pydantic_init_subclass__(cls, **kwargs: Any) -> None:
+        super().__pydantic_init_subclass__(**kwargs)
+        if "__type_name__" not in cls.__dict__ or not cls.__dict__["__type_name__"]:
+            cls.__type_name__ = f"{cls.__module__}.{cls.__qualname__}"
+        blobs = [name for name, f in cls.model_fields.items() if f.annotation is bytes]
+        if len(blobs) > 1:
+            raise TypeError(
+                f"message {cls.__type_name__} has {len(blobs)} bytes fields ({', '.join(blobs)}); "
+                "at most one can travel as raw bytes"
+            )
+        cls.__blob_field__ = blobs[0] if blobs else None
+
+    @classmethod
+    def type_name(cls) -> str:
+        return cls.__type_name__
+
+    @classmethod
+    def wire_encoding(cls) -> str:
+        base = BLOB_ENCODING if cls.__blob_field__ else JSON_ENCODING
+        return f"{base};{cls.__type_name__}"
+
+    def encode(self) -> tuple[bytes, bytes]:
+        """Return (payload, header) as they go on the wire."""
+        blob = self.__blob_field__
+        if blob is None:
+            return self.__pydantic_serializer__.to_json(self), b""
+        others = set(type(self).model_fields) - {blob}
+        header = self.model_dump_json(include=others).encode() if others else b""
+        return getattr(self, blob), header
+
+    @classmethod
+    def decode(cls, payload: bytes, header: bytes = b"") -> Self:
+        try:
+            blob = cls.__blob_field__
+            if blob is None:
+                return cls.model_validate_json(payload)
+            if not header:
+                if len(cls.model_fields) == 1:
+                    return cls.model_construct(**{blob: payload})
+                return cls.model_validate({blob: payload})
+            fields = json.loads(header)
+            fields[blob] = payload
+            return cls.model_validate(fields)
+        except (ValidationError, ValueError) as exc:
+            raise DecodeError(_short_reason(exc)) from None
+
+
+def _short_reason(exc: Exception) -> str:
+    if isinstance(exc, ValidationError):
+        parts = []
+        for err in exc.errors()[:3]:
+            loc = ".".join(str(p) for p in err["loc"]) or "<root>"
+            parts.append(f"{loc}: {err['msg']}")
+        more = exc.error_count() - 3
+        return "; ".join(parts) + (f" (+{more} more)" if more > 0 else "")
+    return str(exc)
+
+
+@dataclass(frozen=True, slots=True)
+class Envelope:
+    """What travels beside a payload: when it was sent and in which order."""
+
+    wall_ns: int
+    stamp_ns: int
+    seq: int
+    header: bytes = b""
+
+    def pack(self) -> bytes:
+        return ENVELOPE.pack(self.wall_ns, self.stamp_ns, self.seq) + self.header
+
+    @classmethod
+    def unpack(cls, raw: bytes | None) -> Envelope:
+        if not raw or len(raw) < ENVELOPE.size:
+            return cls(0, 0, 0, b"")
+        wall_ns, stamp_ns, seq = ENVELOPE.unpack_from(raw)
+        return cls(wall_ns, stamp_ns, seq, raw[ENVELOPE.size :])
+
+
+def split_encoding(encoding: str) -> tuple[str, str]:
+    """Return (base encoding, type name) of a sample's encoding string."""
+    base, _, schema = encoding.partition(";")
+    return base, schema
+
+
+def describe_payload(encoding: str, payload: bytes, header: bytes) -> Any:
+    """Decode a sample without its Python class: for echo, record and replay tools."""
+    base, _ = split_encoding(encoding)
+    if base == JSON_ENCODING:
+        try:
+            return json.loads(payload)
+        except ValueError:
+            return {"<invalid json>": payload[:64].decode("utf-8", "replace")}
+    fields: dict[str, Any] = json.loads(header) if header else {}
+    fields["<bytes>"] = len(payload)
+    return fields
+
+
+class ClockTick(Message):
+    """The deployment clock: simulated seconds since the clock started."""
+
+    __type_name__ = "zccm.ClockTick"
+    t: float
+    rate: float
+
+
+class AdminEvent(Message):
+    """State changes, progress and results that an instance announces."""
+
+    __type_name__ = "zccm.AdminEvent"
+    instance: str
+    node: str
+    kind: str
+    state: str | None = None
+    done: float | None = None
+    total: float | None = None
+    text: str = ""
+    result: Any = None

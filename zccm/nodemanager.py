@@ -1,0 +1,110 @@
+"""`zccm node NAME`: the daemon of one host, starting that node's containers on request.
+
+A launcher anywhere in the domain sends it an assignment (``start``), asks whether the
+container lives (``status``) and ends it (``stop``). The daemon owns its containers: when it
+stops, they stop.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import signal
+import sys
+import threading
+
+import zenoh
+
+from . import keys
+from .domain import Domain, open_session
+from .hosts import LocalHost
+from .runtime import JSON, _error
+
+log = logging.getLogger("zccm.node")
+
+
+class NodeManager:
+    def __init__(self, session: zenoh.Session, node: str) -> None:
+        self.session = session
+        self.node = node
+        self.containers: dict[str, LocalHost] = {}
+        self._lock = threading.Lock()
+        self._entities = [
+            session.declare_queryable(keys.node_manager(node, op), handler)
+            for op, handler in (("start", self._on_start), ("status", self._on_status),
+                                ("stop", self._on_stop))
+        ]
+        self._token = session.liveliness().declare_token(keys.node_alive(node))
+
+    def _on_start(self, query: zenoh.Query) -> None:
+        try:
+            assignment = json.loads(query.payload.to_bytes())
+            if assignment.get("node") != self.node:
+                raise ValueError(f"this is node '{self.node}', not '{assignment.get('node')}'")
+        except (ValueError, AttributeError) as exc:
+            query.reply_err(_error("InvalidAssignment", str(exc)))
+            return
+        host = LocalHost(self.node, lambda line: print(line, file=sys.stderr, flush=True))
+        host.start(assignment)
+        assert host.process is not None
+        handle = str(host.process.pid)
+        with self._lock:
+            self.containers[handle] = host
+        log.info("%s: started container %s for %s", self.node, handle,
+                 assignment["plan"].get("name"))
+        query.reply(query.key_expr, json.dumps({"handle": handle}), encoding=JSON)
+
+    def _on_status(self, query: zenoh.Query) -> None:
+        handle = _handle_of(query)
+        host = self.containers.get(handle)
+        body = {"alive": bool(host and host.alive()),
+                "exit_code": host.exit_code() if host else None}
+        query.reply(query.key_expr, json.dumps(body), encoding=JSON)
+
+    def _on_stop(self, query: zenoh.Query) -> None:
+        handle = _handle_of(query)
+        with self._lock:
+            host = self.containers.pop(handle, None)
+
+        def stop() -> None:
+            if host is not None:
+                host.stop()
+            query.reply(query.key_expr, json.dumps({"stopped": host is not None}),
+                        encoding=JSON)
+
+        threading.Thread(target=stop, daemon=True).start()
+
+    def close(self) -> None:
+        with self._lock:
+            hosts = list(self.containers.values())
+            self.containers.clear()
+        for host in hosts:
+            host.stop()
+        for entity in self._entities:
+            entity.undeclare()
+        self._token.undeclare()
+
+
+def _handle_of(query: zenoh.Query) -> str:
+    try:
+        return str(json.loads(query.payload.to_bytes()).get("handle"))
+    except (ValueError, AttributeError):
+        return ""
+
+
+def serve(node: str, domain: Domain) -> int:
+    logging.basicConfig(level=logging.INFO, stream=sys.stderr,
+                        format="%(levelname)s %(name)s: %(message)s")
+    stop = threading.Event()
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, lambda *_: stop.set())
+    session = open_session(domain, node)
+    manager = NodeManager(session, node)
+    print(f"node manager '{node}' ready", file=sys.stderr, flush=True)
+    try:
+        while not stop.is_set():
+            stop.wait(0.5)
+    finally:
+        manager.close()
+        session.close()
+    return 0

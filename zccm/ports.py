@@ -1,0 +1,168 @@
+"""Port declarations on a component class, and what they become on a live instance.
+
+A declaration (``EventSource(Pose)``) is a descriptor on the class. On an instance it
+returns the binding the container made for it: an ``OutPort`` to push on, a receptacle
+proxy to call through. This module knows nothing of Zenoh: the container hands the
+bindings their transport as plain callables, which is what lets a component run detached
+in a unit test.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any, Generic, TypeVar
+
+from .errors import NotConnected
+from .interface import Interface, Operation
+from .message import Message
+
+if TYPE_CHECKING:
+    from .component import Component
+
+M = TypeVar("M", bound=Message)
+I = TypeVar("I", bound=Interface)  # noqa: E741
+
+
+class Port:
+    """Common part of the four port kinds: a name, and the type it carries."""
+
+    kind = ""
+
+    def __init__(self, type_: type) -> None:
+        self.type = type_
+        self.name = ""
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    @property
+    def type_name(self) -> str:
+        return self.type.type_name()
+
+    def __get__(self, obj: Component | None, owner: type) -> Any:
+        if obj is None:
+            return self
+        return obj._bindings[self.name]
+
+
+class EventSource(Port, Generic[M]):
+    """Publishes events of one message type."""
+
+    kind = "source"
+
+    def __init__(self, type_: type[M]) -> None:
+        _require(type_, Message, "EventSource")
+        super().__init__(type_)
+
+    if TYPE_CHECKING:
+
+        def __get__(self, obj: Any, owner: type) -> OutPort[M]: ...
+
+
+class EventSink(Port, Generic[M]):
+    """Receives events of one message type; the handler is ``on_<port>`` or decorated."""
+
+    kind = "sink"
+
+    def __init__(self, type_: type[M]) -> None:
+        _require(type_, Message, "EventSink")
+        super().__init__(type_)
+        self.handler_name = ""
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        super().__set_name__(owner, name)
+        self.handler_name = self.handler_name or f"on_{name}"
+
+    def handler(self, fn: Callable[[Any, M], None]) -> Callable[[Any, M], None]:
+        """Use the decorated method as this sink's handler instead of ``on_<port>``."""
+        self.handler_name = fn.__name__
+        return fn
+
+
+class Facet(Port, Generic[I]):
+    """Provides an interface; the component implements its operations as methods."""
+
+    kind = "facet"
+
+    def __init__(self, interface: type[I]) -> None:
+        _require(interface, Interface, "Facet")
+        super().__init__(interface)
+
+
+class Receptacle(Port, Generic[I]):
+    """Uses an interface provided by another instance's facet; calls block up to ``timeout``."""
+
+    kind = "receptacle"
+
+    def __init__(self, interface: type[I], timeout: float = 2.0) -> None:
+        _require(interface, Interface, "Receptacle")
+        super().__init__(interface)
+        self.timeout = timeout
+
+    if TYPE_CHECKING:
+
+        def __get__(self, obj: Any, owner: type) -> I: ...
+
+
+def _require(type_: Any, base: type, what: str) -> None:
+    if not (isinstance(type_, type) and issubclass(type_, base)):
+        raise TypeError(f"{what}({type_!r}): expected a subclass of {base.__name__}")
+
+
+class OutPort(Generic[M]):
+    """A source port on a live instance: ``push`` checks the type and hands on the message."""
+
+    def __init__(self, port: EventSource[M], send: Callable[[M], None]) -> None:
+        self.port = port
+        self._send = send
+
+    def push(self, message: M) -> None:
+        if type(message) is not self.port.type:
+            raise TypeError(
+                f"port '{self.port.name}' carries {self.port.type_name},"
+                f" got {type(message).__name__}"
+            )
+        self._send(message)
+
+
+class Recorder(Generic[M]):
+    """The transport of a detached source port: keeps what was pushed, for tests."""
+
+    def __init__(self) -> None:
+        self.sent: list[M] = []
+        self._lock = threading.Lock()
+
+    def __call__(self, message: M) -> None:
+        with self._lock:
+            self.sent.append(message)
+
+
+Invoke = Callable[[Operation, bytes, float], bytes]
+
+
+class ReceptacleProxy:
+    """Typed stand-in for the connected facet: one method per operation of the interface."""
+
+    def __init__(self, port: Receptacle[Any], invoke: Invoke | None) -> None:
+        self._port = port
+        self._invoke = invoke
+        for name, operation in port.type.operations().items():
+            setattr(self, name, self._method(operation))
+
+    @property
+    def connected(self) -> bool:
+        return self._invoke is not None
+
+    def _method(self, operation: Operation) -> Callable[..., Any]:
+        def call(*args: Any, timeout: float | None = None, **kwargs: Any) -> Any:
+            if self._invoke is None:
+                raise NotConnected(
+                    f"receptacle '{self._port.name}' ({self._port.type_name}) is not connected"
+                )
+            request = operation.encode_call(args, kwargs)
+            reply = self._invoke(operation, request, timeout or self._port.timeout)
+            return operation.result.validate_json(reply)
+
+        call.__name__ = operation.name
+        return call

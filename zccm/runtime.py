@@ -1,0 +1,446 @@
+"""One live instance: its Zenoh entities, its executor thread, its state and counters.
+
+Zenoh's callbacks only enqueue work; the instance's own thread decodes payloads, runs
+handlers, timers and facet operations one at a time. A handler that raises sends the
+instance to ``error`` and nothing else: the container and its other instances go on.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import logging
+import queue
+import threading
+import time
+import traceback
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import zenoh
+
+from . import keys
+from .clock import Clock
+from .component import Component, Context
+from .errors import CallTimeout, LifecycleError, ProviderUnavailable, RemoteError, Stopped
+from .interface import Operation
+from .lifecycle import LIVE_STATES, State, Transition, target_of
+from .message import ENVELOPE, AdminEvent, DecodeError, Message, split_encoding
+from .plan import Endpoint, InstanceSpec, Plan
+from .ports import EventSink, EventSource, Facet, Receptacle
+
+log = logging.getLogger("zccm.runtime")
+BLOCK = zenoh.CongestionControl.BLOCK
+JSON = zenoh.Encoding("application/json")
+
+
+@dataclass
+class Counters:
+    received: int = 0
+    sent: int = 0
+    dropped: int = 0
+    errors: int = 0
+    calls: int = 0
+    overruns: int = 0
+
+
+class RuntimeContext(Context):
+    """The context a hosted instance sees: its ports are wired to Zenoh by its runtime."""
+
+    def __init__(self, runtime: InstanceRuntime, clock: Clock, out_dir: Path) -> None:
+        super().__init__(runtime.spec.name, runtime.spec.node, runtime.plan.name, clock, out_dir)
+        self.runtime = runtime
+
+    def source_sender(self, port: EventSource[Any]) -> Callable[[Any], None]:
+        return self.runtime.sender(port)
+
+    def receptacle_invoker(self, port: Receptacle[Any]) -> Any:
+        return self.runtime.invoker(port)
+
+    def report_finish(self, result: Any) -> None:
+        self.runtime.finished(result)
+
+    def report_progress(self, done: float, total: float, text: str) -> None:
+        self.runtime.announce("progress", done=done, total=total, text=text)
+
+
+class InstanceRuntime:
+    def __init__(self, session: zenoh.Session, plan: Plan, spec: InstanceSpec, clock: Clock,
+                 out_dir: Path, restarts: int = 0) -> None:
+        self.session = session
+        self.plan = plan
+        self.spec = spec
+        self.clock = clock
+        self.state = State.CREATED
+        self.counters = Counters()
+        self.restarts = restarts
+        self.result: Any = None
+        self.last_error = ""
+        self._work: queue.SimpleQueue[tuple[Callable[..., Any], tuple[Any, ...]] | None] = (
+            queue.SimpleQueue())
+        self._entities: list[Any] = []
+        self._drop_reports: dict[tuple[str, str], int] = {}
+        self._threads: list[threading.Thread] = []
+        self._worker = threading.Thread(target=self._serve, name=f"zccm-{spec.name}", daemon=True)
+        self.context = RuntimeContext(self, clock, out_dir)
+        self.component: Component = spec.cls(spec.attributes, self.context)
+        self._declare_inputs()
+        self._token = session.liveliness().declare_token(
+            keys.alive(plan.name, spec.node, spec.name))
+        self._worker.start()
+        self.announce("state", state=self.state.value)
+
+    # -- wiring --------------------------------------------------------------------------
+    def sender(self, port: EventSource[Any]) -> Callable[[Message], None]:
+        publisher = self.session.declare_publisher(
+            keys.data(self.plan.name, self.spec.name, port.name),
+            encoding=zenoh.Encoding(port.type.wire_encoding()),
+            congestion_control=BLOCK,
+        )
+        self._entities.append(publisher)
+        sequence = itertools.count(1)
+        counters, clock, pack = self.counters, self.clock, ENVELOPE.pack
+
+        def send(message: Message) -> None:
+            payload, header = message.encode()
+            envelope = pack(time.time_ns(), int(clock.now() * 1e9), next(sequence))
+            publisher.put(payload, attachment=envelope + header if header else envelope)
+            counters.sent += 1
+
+        return send
+
+    def invoker(self, port: Receptacle[Any]) -> Callable[[Operation, bytes, float], bytes] | None:
+        provider = self.plan.facets.get(Endpoint(self.spec.name, port.name))
+        if provider is None:
+            return None
+        prefix = keys.data(self.plan.name, provider.instance, provider.port)
+        session = self.session
+
+        def invoke(operation: Operation, request: bytes, timeout: float) -> bytes:
+            key = f"{prefix}/{operation.name}"
+            started = time.monotonic()
+            for reply in session.get(key, payload=request, encoding=JSON, timeout=timeout):
+                if reply.ok is not None:
+                    return reply.ok.payload.to_bytes()
+                error = _error_of(reply.err.payload.to_bytes())
+                raise RemoteError(key, error.get("type", "Error"), error.get("message", ""))
+            if time.monotonic() - started < timeout * 0.9:
+                raise ProviderUnavailable(f"{key}: no live instance provides it")
+            raise CallTimeout(f"{key}: no reply within {timeout:g} s")
+
+        return invoke
+
+    def _declare_inputs(self) -> None:
+        plan, name = self.plan, self.spec.name
+        for port in self.spec.cls.ports().values():
+            if isinstance(port, EventSink):
+                handler = getattr(self.component, port.handler_name)
+                own = keys.data(plan.name, name, port.name)
+                sources = [keys.data(plan.name, s.instance, s.port)
+                           for s in plan.sources_of(Endpoint(name, port.name))]
+                for key in [own, *sources]:
+                    self._subscribe(key, port, handler)
+            elif isinstance(port, Facet):
+                for op_name, operation in port.type.operations().items():
+                    key = keys.operation(plan.name, name, port.name, op_name)
+                    method = getattr(self.component, op_name)
+                    self._entities.append(self.session.declare_queryable(
+                        key, self._enqueuer(self._serve_call, operation, method)))
+        self._entities.append(self.session.declare_queryable(
+            keys.admin(plan.name, name, "*"), self._on_admin))
+
+    def _subscribe(self, key: str, port: EventSink[Any], handler: Callable[[Any], None]) -> None:
+        self._entities.append(self.session.declare_subscriber(
+            key, self._enqueuer(self._deliver, port, handler)))
+
+    def _enqueuer(self, fn: Callable[..., None], *bound: Any) -> Callable[[Any], None]:
+        put = self._work.put
+
+        def enqueue(item: Any) -> None:
+            put((fn, (*bound, item)))
+
+        return enqueue
+
+    # -- the executor --------------------------------------------------------------------
+    def submit(self, fn: Callable[..., Any], *args: Any) -> None:
+        self._work.put((fn, args))
+
+    def call(self, fn: Callable[..., Any], *args: Any, timeout: float = 60.0) -> Any:
+        """Run fn on the instance's thread and wait for its result."""
+        done = threading.Event()
+        outcome: list[Any] = []
+
+        def task() -> None:
+            try:
+                outcome.append((True, fn(*args)))
+            except BaseException as exc:  # handed back to the caller's thread
+                outcome.append((False, exc))
+            done.set()
+
+        self.submit(task)
+        if not done.wait(timeout):
+            raise TimeoutError(f"{self.spec.name}: busy for more than {timeout:g} s")
+        ok, value = outcome[0]
+        if not ok:
+            raise value
+        return value
+
+    def _serve(self) -> None:
+        while (item := self._work.get()) is not None:
+            fn, args = item
+            try:
+                fn(*args)
+            except Exception as exc:
+                self._fail(exc, f"{getattr(fn, '__name__', fn)}")
+
+    def _deliver(self, port: EventSink[Any], handler: Callable[[Any], None],
+                 sample: zenoh.Sample) -> None:
+        key = str(sample.key_expr)
+        if self.state not in LIVE_STATES:
+            self._drop(key, f"instance is {self.state.value}")
+            return
+        _, type_name = split_encoding(str(sample.encoding))
+        if type_name != port.type_name:
+            self._drop(key, f"message type '{type_name}', port '{port.name}' takes "
+                            f"'{port.type_name}'")
+            return
+        attachment = sample.attachment
+        header = attachment.to_bytes()[ENVELOPE.size:] if attachment is not None else b""
+        try:
+            message = port.type.decode(sample.payload.to_bytes(), header)
+        except DecodeError as exc:
+            self._drop(key, f"invalid {port.type_name}: {exc}")
+            return
+        self.counters.received += 1
+        try:
+            handler(message)
+        except Stopped:
+            pass
+        except Exception as exc:
+            self._fail(exc, f"handler of sink '{port.name}'")
+
+    def _serve_call(self, operation: Operation, method: Callable[..., Any],
+                    query: zenoh.Query) -> None:
+        self.counters.calls += 1
+        if self.state not in LIVE_STATES:
+            query.reply_err(_error("NotActive", f"{self.spec.name} is {self.state.value}"))
+            return
+        try:
+            arguments = operation.decode_call(query.payload.to_bytes() if query.payload else b"")
+        except ValueError as exc:
+            query.reply_err(_error("InvalidArguments", str(exc)))
+            return
+        try:
+            result = method(**arguments)
+            payload = operation.result.dump_json(result)
+        except Exception as exc:
+            self.counters.errors += 1
+            query.reply_err(_error(type(exc).__name__, str(exc)))
+            return
+        query.reply(query.key_expr, payload, encoding=JSON)
+
+    def _drop(self, key: str, reason: str) -> None:
+        self.counters.dropped += 1
+        seen = self._drop_reports.get((key, reason), 0)
+        self._drop_reports[(key, reason)] = seen + 1
+        if seen == 0 or (seen + 1) % 1000 == 0:
+            log.warning("%s: dropped a sample on %s: %s (%d so far)", self.spec.name, key, reason,
+                        seen + 1)
+
+    def _fail(self, exc: BaseException, where: str) -> None:
+        self.counters.errors += 1
+        self.last_error = f"{type(exc).__name__}: {exc}"
+        log.error("%s: %s raised %s\n%s", self.spec.name, where, self.last_error,
+                  "".join(traceback.format_exception(exc)).rstrip())
+        self._stop_activity()
+        self._set_state(State.ERROR, text=f"{where}: {self.last_error}")
+
+    # -- lifecycle -----------------------------------------------------------------------
+    def transition(self, transition: Transition) -> State:
+        """Run a transition on the instance's thread; LifecycleError if it is not allowed."""
+        return self.call(self._transition, transition)
+
+    def _transition(self, transition: Transition) -> State:
+        target = target_of(self.state, transition)
+        hook = getattr(self.component, transition.value)
+        try:
+            if transition is Transition.PASSIVATE:
+                self._stop_activity()
+            if transition is Transition.ACTIVATE:
+                self.context.stop.clear()
+            hook()
+        except Exception as exc:
+            self._fail(exc, f"{transition.value}()")
+            raise LifecycleError(f"{self.spec.name}: {transition.value}() raised "
+                                 f"{self.last_error}") from None
+        self._set_state(target)
+        if transition is Transition.ACTIVATE:
+            self._start_activity()
+        if transition is Transition.REMOVE:
+            self.close()
+        return target
+
+    def _start_activity(self) -> None:
+        for method, rate in self.spec.cls.__periodic__.items():
+            hz = float(getattr(self.component.attributes, rate)) if isinstance(rate, str) else rate
+            thread = threading.Thread(target=self._tick, args=(getattr(self.component, method),
+                                      1.0 / hz), name=f"zccm-{self.spec.name}-{method}",
+                                      daemon=True)
+            self._threads.append(thread)
+        if callable(getattr(self.component, "run", None)):
+            self._threads.append(threading.Thread(target=self._run_script, daemon=True,
+                                                  name=f"zccm-{self.spec.name}-run"))
+        for thread in self._threads:
+            thread.start()
+
+    def _stop_activity(self) -> None:
+        self.context.stop.set()
+        wake = getattr(self.clock, "wake", None)
+        if wake:
+            wake()
+        current = threading.current_thread()
+        for thread in self._threads:
+            if thread is not current:
+                thread.join(timeout=5.0)
+        self._threads = []
+
+    def _tick(self, method: Callable[[], None], period: float) -> None:
+        pending = threading.Event()
+        stop = self.context.stop
+
+        def fire() -> None:
+            pending.clear()
+            if self.state in LIVE_STATES and not stop.is_set():
+                method()
+
+        deadline = self.clock.now() + period
+        while self.clock.wait_until(deadline, stop):
+            if pending.is_set():
+                self.counters.overruns += 1
+            else:
+                pending.set()
+                self.submit(fire)
+            deadline += period
+            now = self.clock.now()
+            if deadline < now - period:
+                deadline = now + period
+
+    def _run_script(self) -> None:
+        try:
+            self.component.run()  # type: ignore[attr-defined]
+        except Stopped:
+            pass
+        except Exception as exc:
+            self.submit(self._fail, exc, "run()")
+
+    def finished(self, result: Any) -> None:
+        self.result = result
+        if self.state is State.ACTIVE:
+            self._set_state(State.FINISHED, result=result)
+
+    def _set_state(self, state: State, text: str = "", result: Any = None) -> None:
+        self.state = state
+        self.announce("state", state=state.value, text=text, result=result)
+
+    def announce(self, kind: str, **fields: Any) -> None:
+        event = AdminEvent(instance=self.spec.name, node=self.spec.node, kind=kind, **fields)
+        self.session.put(keys.admin_events(self.plan.name, self.spec.name, kind),
+                         event.model_dump_json(), encoding=JSON)
+
+    # -- the admin facet -----------------------------------------------------------------
+    def info(self) -> dict[str, Any]:
+        ports = []
+        for port in self.spec.cls.ports().values():
+            entry = {"name": port.name, "kind": port.kind, "type": port.type_name,
+                     "key": keys.data(self.plan.name, self.spec.name, port.name)}
+            if isinstance(port, EventSink):
+                entry["sources"] = [str(s) for s in self.plan.sources_of(
+                    Endpoint(self.spec.name, port.name))]
+            if isinstance(port, EventSource):
+                entry["sinks"] = [str(s) for s in self.plan.events.get(
+                    Endpoint(self.spec.name, port.name), [])]
+            if isinstance(port, Receptacle):
+                bound = self.plan.facets.get(Endpoint(self.spec.name, port.name))
+                entry["provider"] = str(bound) if bound else None
+            if isinstance(port, Facet):
+                entry["operations"] = list(port.type.operations())
+            if isinstance(port, (EventSink, EventSource)):
+                entry["encoding"] = port.type.wire_encoding()
+                entry["schema"] = port.type.model_json_schema()
+            ports.append(entry)
+        return {
+            "deployment": self.plan.name, "instance": self.spec.name, "node": self.spec.node,
+            "type": self.spec.type, "class": self.spec.cls.type_name(), "state": self.state.value,
+            "restarts": self.restarts, "counters": asdict(self.counters), "ports": ports,
+            "attributes": self.component.attributes.model_dump(mode="json"),
+            "last_error": self.last_error, "result": self.result,
+        }
+
+    def _on_admin(self, query: zenoh.Query) -> None:
+        op = str(query.key_expr).rsplit("/", 1)[-1]
+        payload = query.payload.to_bytes() if query.payload else b""
+        if op in ("info", "state", "counters", "get"):
+            info = self.info()
+            body = {"info": info, "state": info["state"], "counters": info["counters"],
+                    "get": info["attributes"]}[op]
+            query.reply(query.key_expr, json.dumps(body), encoding=JSON)
+        elif op == "set":
+            self.submit(self._admin_set, query, payload)
+        elif op in {t.value for t in Transition}:
+            self.submit(self._admin_transition, query, Transition(op))
+        elif op != "restart":  # restart is the container's, which answers it
+            query.reply_err(_error("UnknownOperation", f"no admin operation '{op}'"))
+
+    def _admin_set(self, query: zenoh.Query, payload: bytes) -> None:
+        try:
+            changes = json.loads(payload or b"{}")
+            if not isinstance(changes, dict):
+                raise ValueError("expected a JSON object of attribute: value")
+            current = self.component.attributes.model_dump()
+            unknown = set(changes) - set(current)
+            if unknown:
+                raise ValueError(f"unknown attributes: {', '.join(sorted(unknown))}"
+                                 f" (have: {', '.join(current)})")
+            updated = type(self.component.attributes).model_validate(current | changes)
+        except ValueError as exc:
+            query.reply_err(_error("InvalidAttributes", str(exc)))
+            return
+        self.component.attributes = updated
+        try:
+            self.component.attributes_changed(set(changes))
+        except Exception as exc:
+            self._fail(exc, "attributes_changed()")
+        query.reply(query.key_expr, updated.model_dump_json(), encoding=JSON)
+
+    def _admin_transition(self, query: zenoh.Query, transition: Transition) -> None:
+        try:
+            state = self._transition(transition)
+        except LifecycleError as exc:
+            query.reply_err(_error("LifecycleError", str(exc)))
+            return
+        query.reply(query.key_expr, json.dumps({"state": state.value}), encoding=JSON)
+
+    def close(self) -> None:
+        """Undeclare everything and end the executor thread."""
+        self._stop_activity()
+        for entity in self._entities:
+            entity.undeclare()
+        self._entities = []
+        if self._token is not None:
+            self._token.undeclare()
+            self._token = None
+        self._work.put(None)
+
+
+def _error(kind: str, message: str) -> bytes:
+    return json.dumps({"type": kind, "message": message}).encode()
+
+
+def _error_of(raw: bytes) -> dict[str, str]:
+    try:
+        value = json.loads(raw)
+        return value if isinstance(value, dict) else {"message": str(value)}
+    except ValueError:
+        return {"message": raw.decode("utf-8", "replace")}
