@@ -30,7 +30,18 @@ def list_instances(session: zenoh.Session, out: TextIO) -> int:
     _table(out, ("DEPLOYMENT", "NODE", "INSTANCE", "TYPE", "STATE"), rows)
     if not rows:
         print("no live instances", file=out)
+    managers = node_managers(session)
+    if managers:
+        print(f"node managers: {', '.join(managers)}", file=out)
     return 0
+
+
+def node_managers(session: zenoh.Session) -> list[str]:
+    found = set()
+    for reply in session.liveliness().get(keys.node_alive("*"), timeout=1.0):
+        if reply.ok is not None:
+            found.add(str(reply.ok.key_expr).split("/")[2])
+    return sorted(found)
 
 
 def show_ports(session: zenoh.Session, name: str, out: TextIO) -> int:
@@ -43,6 +54,9 @@ def show_ports(session: zenoh.Session, name: str, out: TextIO) -> int:
             links = port.get("operations", [])
         rows.append((port["name"], port["kind"], port["type"], ", ".join(links) or "-"))
     _table(out, ("PORT", "KIND", "TYPE", "CONNECTED / OPERATIONS"), rows)
+    counters = " ".join(f"{k}={v}" for k, v in details["counters"].items())
+    print(f"\n{details['deployment']}/{details['instance']} on {details['node']}:"
+          f" {details['state']}, restarts={details['restarts']}, {counters}", file=out)
     return 0
 
 

@@ -97,10 +97,10 @@ class Launcher:
         subscriber.undeclare()
         self.session.close()
         self._summary()
-        if self.interrupted:
-            return 130
         failed = [t for t in self.tracked.values() if t.state == State.ERROR.value]
-        return 1 if failed else 0
+        code = 130 if self.interrupted else (1 if failed else 0)
+        self._write_report(code, time.monotonic() - started)
+        return code
 
     def _on_signal(self, *_: Any) -> None:
         self.interrupted = True
@@ -304,19 +304,35 @@ class Launcher:
         for host in self.hosts.values():
             host.stop()
 
+    def _write_report(self, code: int, seconds: float) -> None:
+        """``launch.json`` in the results folder: what every instance ended as."""
+        instances = {
+            name: {"type": self.plan.instances[name].type, "node": self.plan.instances[name].node,
+                   "state": t.state, "restarts": t.restarts, "counters": t.counters,
+                   "result": t.result, "error": t.text}
+            for name, t in self.tracked.items()
+        }
+        report = {"deployment": self.plan.name, "nodes": self.nodes, "exit_code": code,
+                  "wall_time_s": round(seconds, 3), "interrupted": self.interrupted,
+                  "instances": instances}
+        partial = set(self.nodes) != set(self.plan.nodes)
+        name = f"launch-{'-'.join(self.nodes)}.json" if partial else "launch.json"
+        (self.out_dir / name).write_text(json.dumps(report, indent=2))
+
     def _summary(self) -> None:
         width = max((len(n) for n in self.names), default=8)
+        type_width = max((len(self.plan.instances[n].type) for n in self.names), default=8)
         for name in self.names:
             t = self.tracked[name]
             spec = self.plan.instances[name]
             c = t.counters
-            line = (f"{name:<{width}}  {spec.type:<14} {spec.node:<8} {t.state:<9}"
+            line = (f"{name:<{width}}  {spec.type:<{type_width}}  {spec.node:<8} {t.state:<9}"
                     f" in={c.get('received', 0)} out={c.get('sent', 0)}"
                     f" dropped={c.get('dropped', 0)} errors={c.get('errors', 0)}"
                     f" restarts={t.restarts}")
             if t.result is not None:
                 text = json.dumps(t.result)
-                line += f" result={text if len(text) < 80 else text[:77] + '...'}"
+                line += f" result={text if len(text) < 200 else text[:197] + '...'}"
             if t.text:
                 line += f" ({t.text})"
             self.display.line(line)

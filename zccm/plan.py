@@ -95,15 +95,24 @@ class Plan:
         return [src for src, sinks in self.events.items() if sink in sinks]
 
     def start_order(self) -> list[str]:
-        """Providers of facets before their users, otherwise in plan order."""
-        users: dict[str, set[str]] = {name: set() for name in self.instances}
+        """Providers before their users; sinks before their sources where no cycle forbids.
+
+        Activating a sink before its source means no early event meets an inactive
+        receiver; an event cycle is broken at the first instance in plan order.
+        """
+        hard: dict[str, set[str]] = {name: set() for name in self.instances}
+        soft: dict[str, set[str]] = {name: set() for name in self.instances}
         for user, provider in self.facets.items():
             if user.instance != provider.instance:
-                users[user.instance].add(provider.instance)
+                hard[user.instance].add(provider.instance)
+        for source, sinks in self.events.items():
+            soft[source.instance] |= {s.instance for s in sinks} - {source.instance}
         order: list[str] = []
         pending = list(self.instances)
         while pending:
-            ready = [n for n in pending if users[n] <= set(order)] or pending[:1]
+            placed = set(order)
+            ready = ([n for n in pending if hard[n] | soft[n] <= placed]
+                     or [n for n in pending if hard[n] <= placed] or pending)
             order.append(ready[0])
             pending.remove(ready[0])
         return order
@@ -259,7 +268,7 @@ def _check_connections(
 ) -> tuple[dict[Endpoint, list[Endpoint]], dict[Endpoint, Endpoint]]:
     events: dict[Endpoint, list[Endpoint]] = {}
     facets: dict[Endpoint, Endpoint] = {}
-    sink_types: dict[Endpoint, dict[str, Endpoint]] = {}
+    sink_sources: dict[Endpoint, list[tuple[Endpoint, str]]] = {}
     for i, conn in enumerate(entry.connections):
         path: KeyPath = ("connections", i)
         if not isinstance(conn, dict):
@@ -279,20 +288,17 @@ def _check_connections(
                     continue
                 (src, src_port), (dst, dst_port) = found, sink
                 if src_port.type_name != dst_port.type_name:
+                    others = [str(e) for e, s in sink_sources.get(dst, [])]
+                    also = f" (it also receives from {', '.join(others)})" if others else ""
                     problems.append(located.problem(
                         tpath, f"type mismatch: {src} sends {src_port.type_name},"
-                        f" {dst} expects {dst_port.type_name}"))
+                        f" {dst} expects {dst_port.type_name}{also}"))
                     continue
                 if dst in events.get(src, []):
                     problems.append(located.problem(tpath, f"duplicate connection {src} -> {dst}"))
                     continue
                 events.setdefault(src, []).append(dst)
-                seen = sink_types.setdefault(dst, {})
-                seen.setdefault(src_port.type_name, src)
-                if len(seen) > 1:
-                    listing = ", ".join(f"{t} from {e}" for t, e in seen.items())
-                    problems.append(located.problem(
-                        tpath, f"sink {dst} has sources of different types: {listing}"))
+                sink_sources.setdefault(dst, []).append((src, src_port.type_name))
         elif shape == {"uses", "provides"}:
             user = _endpoint(located, (*path, "uses"), conn["uses"], specs, entry.instances,
                              (Receptacle,), "'uses'", problems)

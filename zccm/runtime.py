@@ -125,7 +125,10 @@ class InstanceRuntime:
                 if reply.ok is not None:
                     return reply.ok.payload.to_bytes()
                 error = _error_of(reply.err.payload.to_bytes())
-                raise RemoteError(key, error.get("type", "Error"), error.get("message", ""))
+                if "type" not in error:  # not the provider's: Zenoh's own word, a timeout
+                    raise CallTimeout(f"{key}: no reply within {timeout:g} s"
+                                      f" ({error.get('message', '')})")
+                raise RemoteError(key, error["type"], error.get("message", ""))
             if time.monotonic() - started < timeout * 0.9:
                 raise ProviderUnavailable(f"{key}: no live instance provides it")
             raise CallTimeout(f"{key}: no reply within {timeout:g} s")
@@ -194,6 +197,8 @@ class InstanceRuntime:
                 fn(*args)
             except Exception as exc:
                 self._fail(exc, f"{getattr(fn, '__name__', fn)}")
+            # A held zenoh.Query is only finalised when the last reference goes.
+            del item, fn, args
 
     def _deliver(self, port: EventSink[Any], handler: Callable[[Any], None],
                  sample: zenoh.Sample) -> None:
@@ -284,10 +289,8 @@ class InstanceRuntime:
 
     def _start_activity(self) -> None:
         for method, rate in self.spec.cls.__periodic__.items():
-            hz = float(getattr(self.component.attributes, rate)) if isinstance(rate, str) else rate
             thread = threading.Thread(target=self._tick, args=(getattr(self.component, method),
-                                      1.0 / hz), name=f"zccm-{self.spec.name}-{method}",
-                                      daemon=True)
+                                      rate), name=f"zccm-{self.spec.name}-{method}", daemon=True)
             self._threads.append(thread)
         if callable(getattr(self.component, "run", None)):
             self._threads.append(threading.Thread(target=self._run_script, daemon=True,
@@ -306,7 +309,12 @@ class InstanceRuntime:
                 thread.join(timeout=5.0)
         self._threads = []
 
-    def _tick(self, method: Callable[[], None], period: float) -> None:
+    def _period(self, rate: float | str) -> float:
+        """A rate named by an attribute is read again each period, so `config set` applies."""
+        hz = float(getattr(self.component.attributes, rate)) if isinstance(rate, str) else rate
+        return 1.0 / hz if hz > 0 else 1.0
+
+    def _tick(self, method: Callable[[], None], rate: float | str) -> None:
         pending = threading.Event()
         stop = self.context.stop
 
@@ -315,13 +323,14 @@ class InstanceRuntime:
             if self.state in LIVE_STATES and not stop.is_set():
                 method()
 
-        deadline = self.clock.now() + period
+        deadline = self.clock.now() + self._period(rate)
         while self.clock.wait_until(deadline, stop):
             if pending.is_set():
                 self.counters.overruns += 1
             else:
                 pending.set()
                 self.submit(fire)
+            period = self._period(rate)
             deadline += period
             now = self.clock.now()
             if deadline < now - period:

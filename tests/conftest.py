@@ -1,0 +1,118 @@
+"""Shared fixtures: an isolated Zenoh domain per test, and processes that always end."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+PLANS = Path(__file__).resolve().parent / "plans"
+ZCCM = [sys.executable, "-m", "zccm"]
+sys.path.insert(0, str(PLANS))
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Processes:
+    """Starts zccm commands in their own process group and ends every one of them."""
+
+    def __init__(self, env: dict[str, str]) -> None:
+        self.env = env
+        self.started: list[subprocess.Popen[str]] = []
+
+    def start(self, *args: str, cwd: Path = ROOT) -> subprocess.Popen[str]:
+        process = subprocess.Popen([*ZCCM, *args], cwd=cwd, env=self.env, text=True,
+                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                   start_new_session=True)
+        self.started.append(process)
+        return process
+
+    def run(self, *args: str, timeout: float = 60.0,
+            cwd: Path = ROOT) -> subprocess.CompletedProcess[str]:
+        process = self.start(*args, cwd=cwd)
+        try:
+            out, err = process.communicate(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            self._kill(process)
+            out, err = process.communicate()
+            raise AssertionError(f"zccm {' '.join(args)} timed out\n{out}\n{err}") from None
+        return subprocess.CompletedProcess(process.args, process.returncode, out, err)
+
+    def _kill(self, process: subprocess.Popen[str]) -> None:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(process.pid, signal.SIGKILL)
+
+    def close(self) -> None:
+        for process in self.started:
+            if process.poll() is None:
+                try:
+                    os.killpg(process.pid, signal.SIGTERM)
+                    process.wait(5)
+                except (ProcessLookupError, subprocess.TimeoutExpired):
+                    pass
+            self._kill(process)
+            with contextlib.suppress(subprocess.TimeoutExpired, ValueError):
+                process.communicate(timeout=5)
+
+
+def processes_with_env(key: str, value: str) -> list[int]:
+    """PIDs of live processes whose environment has key=value (so none is left behind)."""
+    found = []
+    marker = f"{key}={value}".encode()
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit() or int(entry.name) == os.getpid():
+            continue
+        try:
+            if marker in (entry / "environ").read_bytes().split(b"\0"):
+                status = (entry / "status").read_text()
+                if "State:\tZ" not in status:
+                    found.append(int(entry.name))
+        except OSError:
+            continue
+    return found
+
+
+@pytest.fixture
+def domain_port() -> int:
+    return free_port()
+
+
+@pytest.fixture
+def procs(domain_port: int) -> Iterator[Processes]:
+    env = dict(os.environ, ZCCM_PORT=str(domain_port), PYTHONUNBUFFERED="1")
+    helper = Processes(env)
+    yield helper
+    helper.close()
+    deadline = time.monotonic() + 5
+    while processes_with_env("ZCCM_PORT", str(domain_port)) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    for pid in processes_with_env("ZCCM_PORT", str(domain_port)):
+        os.kill(pid, signal.SIGKILL)
+
+
+def read_launch(out: Path, name: str = "launch.json") -> dict:
+    return json.loads((out / name).read_text())
+
+
+def wait_for(predicate, timeout: float = 15.0, poll: float = 0.1):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(poll)
+    raise AssertionError("condition not met in time")

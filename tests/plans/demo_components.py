@@ -1,0 +1,150 @@
+"""Small components the framework tests deploy: real types in a real module beside the plans."""
+
+from __future__ import annotations
+
+import json
+
+from zccm import Component, EventSink, EventSource, Facet, Interface, Message, Receptacle, periodic
+from zccm.errors import CallError
+
+
+class Count(Message):
+    n: int
+    text: str = ""
+
+
+class Frame(Message):
+    width: int
+    height: int
+    data: bytes
+
+
+class Other(Message):
+    value: float
+
+
+class Arithmetic(Interface):
+    def add(self, a: float, b: float) -> float: ...
+
+    def divide(self, a: float, b: float) -> float: ...
+
+    def slow(self, seconds: float) -> str: ...
+
+
+class Echoer(Interface):
+    def echo(self, text: str) -> str: ...
+
+
+class Talker(Component):
+    """Counts up at `rate` Hz."""
+
+    class Attributes(Component.Attributes):
+        rate: float = 20.0
+        limit: int = 0
+
+    count = EventSource(Count)
+
+    def configure(self) -> None:
+        self.n = 0
+
+    @periodic("rate")
+    def tick(self) -> None:
+        self.n += 1
+        self.count.push(Count(n=self.n, text="hello"))
+        if self.attributes.limit and self.n >= self.attributes.limit:
+            self.finish({"sent": self.n})
+
+
+class Listener(Component):
+    """Remembers what it heard; writes it to out_dir on passivate."""
+
+    class Attributes(Component.Attributes):
+        crash_at: int = 0
+        expect: int = 0
+
+    count = EventSink(Count)
+    frame = EventSink(Frame)
+
+    finite = False
+
+    def configure(self) -> None:
+        self.heard: list[int] = []
+
+    def on_count(self, message: Count) -> None:
+        if self.attributes.crash_at and message.n == self.attributes.crash_at:
+            raise RuntimeError(f"crash on message {message.n}")
+        self.heard.append(message.n)
+        if self.attributes.expect and len(self.heard) >= self.attributes.expect:
+            self.finish({"heard": len(self.heard)})
+
+    def on_frame(self, message: Frame) -> None:
+        self.heard.append(len(message.data))
+
+    def passivate(self) -> None:
+        (self.out_dir / f"{self.name}.json").write_text(json.dumps(self.heard))
+
+
+class Calculator(Component):
+    arithmetic = Facet(Arithmetic)
+
+    def add(self, a: float, b: float) -> float:
+        return a + b
+
+    def divide(self, a: float, b: float) -> float:
+        return a / b
+
+    def slow(self, seconds: float) -> str:
+        self.sleep(seconds)
+        return "done"
+
+
+class Caller(Component):
+    """Exercises a receptacle from run() and reports every outcome."""
+
+    arithmetic = Receptacle(Arithmetic, timeout=1.0)
+    finite = True
+
+    def run(self) -> None:
+        outcomes: dict[str, object] = {}
+        for name, call in (("add", lambda: self.arithmetic.add(2, 3)),
+                           ("divide", lambda: self.arithmetic.divide(1, 0)),
+                           ("slow", lambda: self.arithmetic.slow(3.0, timeout=0.3))):
+            try:
+                outcomes[name] = call()
+            except CallError as exc:
+                outcomes[name] = type(exc).__name__ + ": " + str(exc)
+        self.finish(outcomes)
+
+
+class Unbound(Component):
+    echo = Receptacle(Echoer)
+    finite = True
+
+    def run(self) -> None:
+        try:
+            self.echo.echo("x")
+        except CallError as exc:
+            self.finish({"error": type(exc).__name__})
+
+
+class Oddball(Component):
+    """Publishes a message of another type on purpose."""
+
+    other = EventSource(Other)
+
+    @periodic(10)
+    def tick(self) -> None:
+        self.other.push(Other(value=1.0))
+
+
+class Progressing(Component):
+    finite = True
+
+    class Attributes(Component.Attributes):
+        steps: int = 5
+
+    def run(self) -> None:
+        for i in range(self.attributes.steps):
+            self.progress(i + 1, self.attributes.steps, "working")
+            self.sleep(0.05)
+        self.finish({"steps": self.attributes.steps, "sim_now": self.now()})

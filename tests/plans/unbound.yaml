@@ -1,0 +1,3 @@
+name: unbound
+instances:
+  unbound: {type: "demo_components:Unbound"}

@@ -1,0 +1,74 @@
+"""The introspection tools against a running plan, as a user at a second terminal uses them."""
+
+from __future__ import annotations
+
+import json
+import signal
+from pathlib import Path
+
+from .conftest import PLANS, Processes, wait_for
+
+
+def test_tools_on_a_running_plan(procs: Processes, tmp_path: Path) -> None:
+    launch = procs.start("launch", str(PLANS / "services.yaml"), "--out", str(tmp_path))
+    listing = wait_for(lambda: (t := procs.run("list").stdout).count("active") == 3 and t)
+    assert "services    main  talker" in listing and "demo_components:Talker" in listing
+
+    ports = procs.run("ports", "listener").stdout
+    assert "count  sink" in ports and "talker.count" in ports
+    assert "frame  sink" in ports
+    assert "services/listener on main: active" in ports
+
+    echoed = procs.run("echo", "talker.count", "--count", "3", timeout=20)
+    lines = [json.loads(line) for line in echoed.stdout.splitlines()]
+    assert len(lines) == 3 and all(m["type"] == "demo_components.Count" for m in lines)
+    assert lines[1]["seq"] == lines[0]["seq"] + 1 and lines[0]["data"]["text"] == "hello"
+    full_key = procs.run("echo", "zccm/services/talker/count", "--count", "1")
+    assert full_key.returncode == 0 and '"key": "zccm/services/talker/count"' in full_key.stdout
+
+    rate = procs.run("hz", "talker.count", "--duration", "2.2", timeout=20).stdout
+    assert "Hz" in rate and "zccm/services/talker/count" in rate
+    measured = float(rate.strip().splitlines()[-1].split(": ")[1].split(" Hz")[0])
+    assert 25 < measured < 75  # 50 Hz on a busy machine
+
+    assert procs.run("call", "calculator.arithmetic.add", '{"a": 1, "b": 2}').stdout.strip() == "3.0"
+    remote = procs.run("call", "calculator.arithmetic.divide", '{"a": 1, "b": 0}')
+    assert remote.returncode == 1 and "ZeroDivisionError" in remote.stderr
+    wrong_args = procs.run("call", "calculator.arithmetic.add", '{"a": "x"}')
+    assert wrong_args.returncode == 1 and "InvalidArguments" in wrong_args.stderr
+
+    assert procs.run("config", "get", "talker", "rate").stdout.strip() == "50.0"
+    assert procs.run("config", "set", "talker", "rate", "5").stdout.strip() == '{"rate": 5.0}'
+    refused = procs.run("config", "set", "talker", "rate", "fast")
+    assert refused.returncode == 1 and "InvalidAttributes" in refused.stderr
+    assert "valid number" in refused.stderr and "Traceback" not in refused.stderr
+    unknown = procs.run("config", "set", "talker", "speed", "1")
+    assert unknown.returncode == 1 and "unknown attributes: speed" in unknown.stderr
+    slower = procs.run("hz", "talker.count", "--duration", "2.2", timeout=20).stdout
+    assert float(slower.strip().splitlines()[-1].split(": ")[1].split(" Hz")[0]) < 10
+
+    published = procs.run("pub", "listener.count", '{"n": 1000}')
+    assert published.returncode == 0 and "demo_components.Count" in published.stdout
+    missing = procs.run("ports", "nobody")
+    assert missing.returncode == 1 and "no live instance 'nobody'" in missing.stderr
+
+    launch.send_signal(signal.SIGINT)
+    launch.communicate(timeout=30)
+    heard = json.loads((tmp_path / "listener.json").read_text())
+    assert 1000 in heard
+
+
+def test_list_with_nothing_running(procs: Processes) -> None:
+    result = procs.run("list")
+    assert result.returncode == 0 and "no live instances" in result.stdout
+
+
+def test_graph_draws_events_and_facets_differently(procs: Processes, tmp_path: Path) -> None:
+    dot = procs.run("graph", str(PLANS / "two_nodes.yaml")).stdout
+    assert '"talker" -> "listener" [label="count -> count"]' in dot
+    assert '"caller" -> "calculator" [style=dashed' in dot
+    assert 'subgraph "cluster_robot"' in dot and 'subgraph "cluster_station"' in dot
+    written = procs.run("graph", str(PLANS / "two_nodes.yaml"), "-o", str(tmp_path / "g.dot"))
+    assert written.returncode == 0 and (tmp_path / "g.dot").read_text() == dot
+    bad = procs.run("graph", str(PLANS / "two_nodes.yaml"), "-o", str(tmp_path / "g.jpg"))
+    assert bad.returncode == 1 and "unknown format 'jpg'" in bad.stderr

@@ -1,0 +1,147 @@
+"""Launching plans for real: containers in processes, Zenoh between them, clean endings."""
+
+from __future__ import annotations
+
+import json
+import signal
+import time
+from pathlib import Path
+
+from .conftest import PLANS, Processes, processes_with_env, read_launch, wait_for
+
+
+def test_events_and_facet_calls_cross_containers(procs: Processes, tmp_path: Path,
+                                                 domain_port: int) -> None:
+    result = procs.run("launch", str(PLANS / "two_nodes.yaml"), "--out", str(tmp_path),
+                       "--duration", "30")
+    assert result.returncode == 0, result.stderr
+    report = read_launch(tmp_path)
+    listener, caller = report["instances"]["listener"], report["instances"]["caller"]
+    assert listener["state"] == "finished" and listener["node"] == "station"
+    heard = json.loads((tmp_path / "listener.json").read_text())
+    assert heard[:40] == list(range(1, 41)), "sink activated before its source: nothing lost"
+    assert report["instances"]["talker"]["counters"]["sent"] >= 40
+    assert caller["result"]["add"] == 5.0
+    assert caller["result"]["divide"].startswith("RemoteError: ")
+    assert "ZeroDivisionError: float division by zero" in caller["result"]["divide"]
+    assert caller["result"]["slow"].startswith("CallTimeout: ")
+    assert "2 instances active" not in result.stderr
+    assert "4 instances active on robot, station" in result.stderr
+    assert not processes_with_env("ZCCM_PORT", str(domain_port))
+
+
+def test_a_receptacle_without_provider(procs: Processes, tmp_path: Path) -> None:
+    result = procs.run("launch", str(PLANS / "unbound.yaml"), "--out", str(tmp_path))
+    assert result.returncode == 0, result.stderr
+    assert "receptacle unbound.echo is not connected" in result.stderr
+    assert read_launch(tmp_path)["instances"]["unbound"]["result"] == {"error": "NotConnected"}
+    # Only the station node: the calculator on robot never starts, so nobody answers.
+    result = procs.run("launch", str(PLANS / "two_nodes.yaml"), "--node", "station",
+                       "--out", str(tmp_path), "--duration", "3")
+    caller = read_launch(tmp_path, "launch-station.json")["instances"]["caller"]
+    assert caller["result"]["add"].startswith("ProviderUnavailable: ")
+
+
+def test_a_component_that_raises_is_restarted(procs: Processes, tmp_path: Path) -> None:
+    result = procs.run("launch", str(PLANS / "crash.yaml"), "--out", str(tmp_path),
+                       "--duration", "30")
+    assert result.returncode == 0, result.stderr
+    listener = read_launch(tmp_path)["instances"]["listener"]
+    assert listener["restarts"] == 1 and listener["state"] == "finished"
+    assert "crash on message 5" in result.stderr
+    assert "listener: restarted (1), active" in result.stderr
+    assert read_launch(tmp_path)["instances"]["talker"]["state"] == "active"
+
+
+def test_bad_payloads_are_dropped_counted_and_logged(procs: Processes, tmp_path: Path,
+                                                     domain_port: int) -> None:
+    launch = procs.start("launch", str(PLANS / "services.yaml"), "--out", str(tmp_path))
+    wait_for(lambda: "listener" in procs.run("list").stdout)
+    bad_value = procs.run("pub", "listener.count", '{"n": "three"}',
+                          "--type", "demo_components.Count")
+    assert bad_value.returncode == 0, bad_value.stderr
+    wrong_type = procs.run("pub", "listener.count", '{"value": 1}',
+                           "--type", "demo_components.Other")
+    assert wrong_type.returncode == 0, wrong_type.stderr
+    def dropped_twice() -> str | None:
+        text = procs.run("ports", "listener").stdout
+        return text if "dropped=2" in text else None
+
+    ports = wait_for(dropped_twice)
+    assert "active" in ports
+    launch.send_signal(signal.SIGINT)
+    out, err = launch.communicate(timeout=30)
+    assert launch.returncode == 130
+    assert "invalid demo_components.Count: n: Input should be a valid integer" in err
+    assert "zccm/services/listener/count" in err
+    assert "message type 'demo_components.Other', port 'count' takes" in err
+    report = read_launch(tmp_path)
+    assert report["instances"]["listener"]["counters"]["dropped"] == 2
+    assert report["instances"]["listener"]["state"] == "active"
+    assert not processes_with_env("ZCCM_PORT", str(domain_port))
+
+
+def test_sigterm_stops_everything(procs: Processes, tmp_path: Path, domain_port: int) -> None:
+    launch = procs.start("launch", str(PLANS / "two_nodes.yaml"), "--out", str(tmp_path),
+                         "--set", "listener.expect=0")
+    wait_for(lambda: procs.run("list").stdout.count("active") >= 3)
+    assert len(processes_with_env("ZCCM_PORT", str(domain_port))) >= 3  # launcher + 2 containers
+    launch.send_signal(signal.SIGTERM)
+    launch.communicate(timeout=30)
+    assert launch.returncode == 130
+    wait_for(lambda: not processes_with_env("ZCCM_PORT", str(domain_port)), timeout=5)
+    heard = json.loads((tmp_path / "listener.json").read_text())
+    assert heard, "passivate() ran on shutdown and wrote its file"
+
+
+def test_simulated_clock_drives_sleeps_and_timers(procs: Processes, tmp_path: Path) -> None:
+    result = procs.run("launch", str(PLANS / "simclock.yaml"), "--out", str(tmp_path),
+                       "--duration", "60")
+    assert result.returncode == 0, result.stderr
+    prog = read_launch(tmp_path)["instances"]["prog"]
+    assert prog["result"]["steps"] == 20
+    assert 0.99 <= prog["result"]["sim_now"] <= 1.2  # 20 sleeps of 0.05 s of sim time
+    heard = json.loads((tmp_path / "listener.json").read_text())
+    assert 8 <= len(heard) <= 13  # a 10 Hz timer over about one simulated second
+    assert "progress prog: 20/20 (100%) working" in result.stderr  # plain lines, no terminal
+
+
+def test_a_bad_override_is_refused_before_launch(procs: Processes, tmp_path: Path,
+                                                 domain_port: int) -> None:
+    result = procs.run("launch", str(PLANS / "services.yaml"), "--set", "talker.rate=fast",
+                       "--out", str(tmp_path))
+    assert result.returncode == 2
+    assert "error: --set talker.rate: Input should be a valid number" in result.stderr
+    assert "Traceback" not in result.stderr
+    assert not (tmp_path / "launch.json").exists()
+
+
+def test_two_node_managers_run_one_plan(procs: Processes, tmp_path: Path,
+                                        domain_port: int) -> None:
+    from .conftest import free_port
+
+    robot, station = free_port(), free_port()
+    domain = tmp_path / "domain.yaml"
+    domain.write_text((PLANS / "domain_two_hosts.yaml.in").read_text()
+                      .replace("@ROBOT@", str(robot)).replace("@STATION@", str(station)))
+    managers = [procs.start("node", name, "--domain", str(domain)) for name in ("robot", "station")]
+    wait_for(lambda: "node managers: robot, station" in
+             procs.run("list", "--domain", str(domain)).stdout)
+    started = time.monotonic()
+    result = procs.run("launch", str(PLANS / "two_nodes.yaml"), "--domain", str(domain),
+                       "--out", str(tmp_path), "--duration", "30")
+    assert result.returncode == 0, result.stderr
+    assert "robot: started by its node manager" in result.stderr
+    assert "station: started by its node manager" in result.stderr
+    report = read_launch(tmp_path)
+    assert report["instances"]["listener"]["state"] == "finished"
+    assert report["instances"]["caller"]["result"]["add"] == 5.0
+    assert time.monotonic() - started < 30
+    # The managers outlive the run, its containers do not.
+    assert all(m.poll() is None for m in managers)
+    wait_for(lambda: len(processes_with_env("ZCCM_PORT", str(domain_port))) == 2, timeout=10)
+    for manager in managers:
+        manager.send_signal(signal.SIGTERM)
+        manager.communicate(timeout=15)
+        assert manager.returncode == 0
+    wait_for(lambda: not processes_with_env("ZCCM_PORT", str(domain_port)), timeout=5)
