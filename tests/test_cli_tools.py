@@ -31,7 +31,8 @@ def test_tools_on_a_running_plan(procs: Processes, tmp_path: Path) -> None:
     measured = float(rate.strip().splitlines()[-1].split(": ")[1].split(" Hz")[0])
     assert 25 < measured < 75  # 50 Hz on a busy machine
 
-    assert procs.run("call", "calculator.arithmetic.add", '{"a": 1, "b": 2}').stdout.strip() == "3.0"
+    added = procs.run("call", "calculator.arithmetic.add", '{"a": 1, "b": 2}')
+    assert added.stdout.strip() == "3.0"
     remote = procs.run("call", "calculator.arithmetic.divide", '{"a": 1, "b": 0}')
     assert remote.returncode == 1 and "ZeroDivisionError" in remote.stderr
     wrong_args = procs.run("call", "calculator.arithmetic.add", '{"a": "x"}')

@@ -70,7 +70,7 @@ def test_bad_payloads_are_dropped_counted_and_logged(procs: Processes, tmp_path:
     ports = wait_for(dropped_twice)
     assert "active" in ports
     launch.send_signal(signal.SIGINT)
-    out, err = launch.communicate(timeout=30)
+    _, err = launch.communicate(timeout=30)
     assert launch.returncode == 130
     assert "invalid demo_components.Count: n: Input should be a valid integer" in err
     assert "zccm/services/listener/count" in err
