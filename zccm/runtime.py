@@ -155,8 +155,9 @@ class InstanceRuntime:
             keys.admin(plan.name, name, "*"), self._on_admin))
 
     def _subscribe(self, key: str, port: EventSink[Any], handler: Callable[[Any], None]) -> None:
+        expected = zenoh.Encoding(port.type.wire_encoding())
         self._entities.append(self.session.declare_subscriber(
-            key, self._enqueuer(self._deliver, port, handler)))
+            key, self._enqueuer(self._deliver, port, handler, expected)))
 
     def _enqueuer(self, fn: Callable[..., None], *bound: Any) -> Callable[[Any], None]:
         put = self._work.put
@@ -201,22 +202,21 @@ class InstanceRuntime:
             del item, fn, args
 
     def _deliver(self, port: EventSink[Any], handler: Callable[[Any], None],
-                 sample: zenoh.Sample) -> None:
-        key = str(sample.key_expr)
+                 expected: zenoh.Encoding, sample: zenoh.Sample) -> None:
         if self.state not in LIVE_STATES:
-            self._drop(key, f"instance is {self.state.value}")
+            self._drop(sample, f"instance is {self.state.value}")
             return
-        _, type_name = split_encoding(str(sample.encoding))
-        if type_name != port.type_name:
-            self._drop(key, f"message type '{type_name}', port '{port.name}' takes "
-                            f"'{port.type_name}'")
+        if sample.encoding != expected:
+            _, type_name = split_encoding(str(sample.encoding))
+            self._drop(sample, f"message type '{type_name}', port '{port.name}' takes "
+                               f"'{port.type_name}'")
             return
         attachment = sample.attachment
         header = attachment.to_bytes()[ENVELOPE.size:] if attachment is not None else b""
         try:
             message = port.type.decode(sample.payload.to_bytes(), header)
         except DecodeError as exc:
-            self._drop(key, f"invalid {port.type_name}: {exc}")
+            self._drop(sample, f"invalid {port.type_name}: {exc}")
             return
         self.counters.received += 1
         try:
@@ -246,7 +246,8 @@ class InstanceRuntime:
             return
         query.reply(query.key_expr, payload, encoding=JSON)
 
-    def _drop(self, key: str, reason: str) -> None:
+    def _drop(self, sample: zenoh.Sample, reason: str) -> None:
+        key = str(sample.key_expr)
         self.counters.dropped += 1
         seen = self._drop_reports.get((key, reason), 0)
         self._drop_reports[(key, reason)] = seen + 1

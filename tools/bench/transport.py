@@ -1,0 +1,311 @@
+"""Transport benchmark: zccm typed pub/sub and facet calls against raw eclipse-zenoh.
+
+Both run in the same invocation, on the same machine, between two processes over loopback
+TCP, with the same payload sizes and the same Zenoh settings (peer mode, congestion control
+BLOCK so nothing is dropped). The raw baseline does the least a Python user must do: put
+bytes, and in the subscriber callback take them out (``to_bytes``). zccm does what a
+component does: typed push (envelope, sequence number, type in the encoding), executor hop,
+decode and type check, handler call.
+
+    python tools/bench/transport.py [--quick] [--json FILE]
+
+Prints throughput (messages/s, receiver side) and one-way latency (half the median round
+trip of ping-pong) per payload, the facet round trip, and each ratio zccm / raw.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+import zenoh  # noqa: E402
+from bench_components import BenchSink, BenchSource, Blob, Counter, Image, Pose  # noqa: E402
+
+from zccm.container import Container  # noqa: E402
+from zccm.domain import Domain, open_session  # noqa: E402
+from zccm.lifecycle import Transition  # noqa: E402
+from zccm.plan import load_plan  # noqa: E402
+
+PLAN = HERE / "transport_plan.yaml"
+BLOCK = zenoh.CongestionControl.BLOCK
+FRAME = (1920, 1080)
+
+
+@dataclass(frozen=True)
+class Case:
+    label: str
+    port: str  # the zccm port carrying it
+    size: int  # payload bytes (0: the structured pose)
+    count: int  # messages for throughput
+    pings: int  # round trips for latency
+
+
+CASES = [
+    Case("64 B", "blob", 64, 100_000, 2000),
+    Case("1 KiB", "blob", 1024, 100_000, 2000),
+    Case("1 MiB", "blob", 1 << 20, 2000, 300),
+    Case("frame 1920x1080x3", "image", FRAME[0] * FRAME[1] * 3, 300, 100),
+    Case("pose (JSON struct)", "pose", 0, 100_000, 2000),
+]
+
+
+def message_for(case: Case, n: int = 0) -> Blob | Image | Pose:
+    if case.port == "pose":
+        return Pose(stamp=float(n), x=1.0, y=2.0, theta=0.5)
+    data = os.urandom(case.size) if case.size <= 4096 else bytes(case.size)
+    if case.port == "image":
+        return Image(width=FRAME[0], height=FRAME[1], data=data)
+    return Blob(data=data)
+
+
+def raw_payload(case: Case) -> bytes:
+    if case.port == "pose":
+        return Pose(stamp=0.0, x=1.0, y=2.0, theta=0.5).model_dump_json().encode()
+    return bytes(case.size)
+
+
+# -- the receiving process ---------------------------------------------------------------
+def receiver(mode: str, case_index: int, expected: int, echo: bool) -> None:
+    case = CASES[case_index]
+    session = open_session(Domain())
+    counter = Counter()
+    counter.expected = expected
+    entities: list[object] = []
+    container = None
+    if mode == "raw":
+        echo_pub = session.declare_publisher("bench/raw/echo", congestion_control=BLOCK)
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            data = sample.payload.to_bytes()
+            counter.arrive()
+            if echo:
+                echo_pub.put(data)
+
+        def on_query(query: zenoh.Query) -> None:
+            n = int(query.payload.to_bytes())
+            query.reply(query.key_expr, str(n + 1).encode())
+
+        entities += [session.declare_subscriber("bench/raw/data", on_sample),
+                     session.declare_queryable("bench/raw/ping", on_query), echo_pub]
+        probe_key = "bench/raw/echo"
+    else:
+        plan = load_plan(PLAN, [f"sink.echo={str(echo).lower()}"])
+        container = Container(session, plan, "rx", Path("/tmp"))
+        runtime = container.runtimes["sink"]
+        runtime.transition(Transition.CONFIGURE)
+        sink: BenchSink = runtime.component  # type: ignore[assignment]
+        sink.counter = counter
+        runtime.transition(Transition.ACTIVATE)
+        probe_key = f"zccm/bench/sink/{case.port}_echo"
+    _await_match(session, probe_key)
+    print("ready", flush=True)
+
+    def report() -> None:
+        counter.done.wait()
+        print(json.dumps({"count": counter.count, "first": counter.first,
+                          "last": counter.last}), flush=True)
+
+    threading.Thread(target=report, daemon=True).start()
+    sys.stdin.readline()  # stay until the sender is done with round trips and calls
+    if container is not None:
+        container.shutdown()
+    session.close()
+
+
+def _await_match(session: zenoh.Session, key: str, timeout: float = 10.0) -> None:
+    probe = session.declare_publisher(key)
+    deadline = time.monotonic() + timeout
+    while not probe.matching_status.matching and time.monotonic() < deadline:
+        time.sleep(0.01)
+    probe.undeclare()
+
+
+# -- the sending process -----------------------------------------------------------------
+class Peer:
+    """The receiving process of one measurement."""
+
+    def __init__(self, mode: str, case_index: int, expected: int, echo: bool) -> None:
+        self.process = subprocess.Popen(
+            [sys.executable, __file__, "--receiver", mode, str(case_index), str(expected),
+             "1" if echo else "0"], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+        assert self.process.stdout is not None
+        line = self.process.stdout.readline().strip()
+        if line != "ready":
+            raise RuntimeError(f"receiver failed to start: {line!r}")
+
+    def result(self) -> dict[str, float]:
+        assert self.process.stdout is not None
+        return json.loads(self.process.stdout.readline())
+
+    def close(self) -> None:
+        assert self.process.stdin is not None
+        self.process.stdin.write("\n")
+        self.process.stdin.flush()
+        self.process.wait(30)
+
+
+class Sender:
+    def __init__(self, session: zenoh.Session, mode: str) -> None:
+        self.session = session
+        self.mode = mode
+        self.returned = threading.Event()
+        if mode == "raw":
+            self.publisher = session.declare_publisher("bench/raw/data", congestion_control=BLOCK)
+            self.echo_sub = session.declare_subscriber("bench/raw/echo",
+                                                       lambda s: self.returned.set())
+        else:
+            plan = load_plan(PLAN)
+            self.container = Container(session, plan, "tx", Path("/tmp"))
+            runtime = self.container.runtimes["source"]
+            runtime.transition(Transition.CONFIGURE)
+            runtime.transition(Transition.ACTIVATE)
+            self.source: BenchSource = runtime.component  # type: ignore[assignment]
+            self.returned = self.source.returned
+
+    def wait_match(self, case: Case) -> None:
+        key = "bench/raw/data" if self.mode == "raw" else f"zccm/bench/sink/{case.port}"
+        _await_match(self.session, key)
+
+    def send(self, case: Case, count: int) -> None:
+        if self.mode == "raw":
+            payload, put = raw_payload(case), self.publisher.put
+            for _ in range(count):
+                put(payload)
+        else:
+            port = getattr(self.source, case.port)
+            message = message_for(case)
+            for _ in range(count):
+                port.push(message)
+
+    def round_trips(self, case: Case, count: int) -> list[float]:
+        times = []
+        for _ in range(count):
+            self.returned.clear()
+            started = time.perf_counter()
+            self.send(case, 1)
+            if not self.returned.wait(10):
+                raise RuntimeError("echo lost")
+            times.append(time.perf_counter() - started)
+        return times
+
+    def calls(self, count: int) -> list[float]:
+        times = []
+        for n in range(count):
+            started = time.perf_counter()
+            if self.mode == "raw":
+                replies = list(self.session.get("bench/raw/ping", payload=str(n).encode(),
+                                                timeout=5.0))
+                assert int(replies[0].ok.payload.to_bytes()) == n + 1
+            else:
+                assert self.source.pinger.ping(n) == n + 1
+            times.append(time.perf_counter() - started)
+        return times
+
+    def close(self) -> None:
+        if self.mode == "raw":
+            self.publisher.undeclare()
+            self.echo_sub.undeclare()
+        else:
+            self.container.shutdown()
+
+
+def measure(session: zenoh.Session, mode: str, index: int, scale: float) -> dict[str, float]:
+    case = CASES[index]
+    count = max(50, int(case.count * scale))
+    pings = max(20, int(case.pings * scale))
+    sender = Sender(session, mode)
+    try:
+        peer = Peer(mode, index, count, echo=False)
+        sender.wait_match(case)
+        sender.send(case, count)
+        got = peer.result()
+        peer.close()
+        rate = (got["count"] - 1) / (got["last"] - got["first"])
+        peer = Peer(mode, index, 10**12, echo=True)
+        sender.wait_match(case)
+        sender.round_trips(case, max(5, pings // 10))  # warm up
+        rtt = statistics.median(sender.round_trips(case, pings))
+        result = {"rate": rate, "latency_us": rtt / 2 * 1e6, "count": got["count"],
+                  "expected": count}
+        if index == 0:
+            sender.calls(100)
+            result["call_us"] = statistics.median(sender.calls(pings)) * 1e6
+        peer.close()
+    finally:
+        sender.close()
+    return result
+
+
+def machine() -> str:
+    cpu = "unknown cpu"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return (f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()},"
+            f" eclipse-zenoh {_zenoh_version()}, {platform.system()} {platform.release()}")
+
+
+def _zenoh_version() -> str:
+    from importlib.metadata import version
+
+    return version("eclipse-zenoh")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--quick", action="store_true", help="a tenth of the messages")
+    parser.add_argument("--json", type=Path, help="also write the results here")
+    parser.add_argument("--receiver", nargs=4, help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.receiver:
+        mode, index, expected, echo = args.receiver
+        receiver(mode, int(index), int(expected), echo == "1")
+        return
+    os.environ.setdefault("ZCCM_PORT", "17999")
+    session = open_session(Domain())
+    scale = 0.1 if args.quick else 1.0
+    results: dict[str, dict[str, dict[str, float]]] = {}
+    try:
+        for index, case in enumerate(CASES):
+            results[case.label] = {mode: measure(session, mode, index, scale)
+                                   for mode in ("raw", "zccm")}
+            print(f"measured {case.label}", file=sys.stderr, flush=True)
+    finally:
+        session.close()
+    print(f"machine: {machine()}")
+    print(f"{'payload':<20} {'raw msg/s':>11} {'zccm msg/s':>11} {'ratio':>6}   "
+          f"{'raw 1-way us':>12} {'zccm 1-way us':>13} {'ratio':>6}")
+    for label, r in results.items():
+        raw, ours = r["raw"], r["zccm"]
+        print(f"{label:<20} {raw['rate']:>11,.0f} {ours['rate']:>11,.0f}"
+              f" {ours['rate'] / raw['rate']:>6.2f}   {raw['latency_us']:>12.1f}"
+              f" {ours['latency_us']:>13.1f} {ours['latency_us'] / raw['latency_us']:>6.2f}")
+        lost = [m for m in ("raw", "zccm") if r[m]["count"] != r[m]["expected"]]
+        if lost:
+            print(f"  lost messages in: {', '.join(lost)}")
+    first = results[CASES[0].label]
+    print(f"{'call round trip':<20} raw query {first['raw']['call_us']:.1f} us, zccm facet"
+          f" {first['zccm']['call_us']:.1f} us, ratio"
+          f" {first['zccm']['call_us'] / first['raw']['call_us']:.2f}")
+    if args.json:
+        args.json.write_text(json.dumps({"machine": machine(), "results": results}, indent=2))
+
+
+if __name__ == "__main__":
+    main()
