@@ -34,6 +34,11 @@ from .ports import EventSink, EventSource, Facet, Receptacle
 log = logging.getLogger("zccm.runtime")
 BLOCK = zenoh.CongestionControl.BLOCK
 JSON = zenoh.Encoding("application/json")
+# Samples a sink's channel holds before Zenoh holds back the sender: deep for small events,
+# shallow for frames so that a slow sink does not hoard gigabytes.
+EVENT_DEPTH = 1024
+BLOB_DEPTH = 16
+BATCH = 64
 
 
 @dataclass
@@ -83,6 +88,8 @@ class InstanceRuntime:
         self._entities: list[Any] = []
         self._drop_reports: dict[tuple[str, str], int] = {}
         self._threads: list[threading.Thread] = []
+        self._pumps: list[threading.Thread] = []
+        self._lock = threading.Lock()
         self._worker = threading.Thread(target=self._serve, name=f"zccm-{spec.name}", daemon=True)
         self.context = RuntimeContext(self, clock, out_dir)
         self.component: Component = spec.cls(spec.attributes, self.context)
@@ -90,6 +97,8 @@ class InstanceRuntime:
         self._token = session.liveliness().declare_token(
             keys.alive(plan.name, spec.node, spec.name))
         self._worker.start()
+        for pump in self._pumps:
+            pump.start()
         self.announce("state", state=self.state.value)
 
     # -- wiring --------------------------------------------------------------------------
@@ -155,9 +164,35 @@ class InstanceRuntime:
             keys.admin(plan.name, name, "*"), self._on_admin))
 
     def _subscribe(self, key: str, port: EventSink[Any], handler: Callable[[Any], None]) -> None:
+        """Samples wait in a Zenoh channel; a pump thread of ours takes them out.
+
+        No Python runs on Zenoh's threads for events, so they never wait for the GIL, and
+        the pump delivers under the instance's lock, which keeps handlers one at a time.
+        """
         expected = zenoh.Encoding(port.type.wire_encoding())
-        self._entities.append(self.session.declare_subscriber(
-            key, self._enqueuer(self._deliver, port, handler, expected)))
+        depth = BLOB_DEPTH if port.type.__blob_field__ else EVENT_DEPTH
+        subscriber = self.session.declare_subscriber(key, zenoh.handlers.FifoChannel(depth))
+        self._entities.append(subscriber)
+        pump = threading.Thread(target=self._pump, args=(subscriber, port, handler, expected),
+                                name=f"zccm-{self.spec.name}-{port.name}", daemon=True)
+        self._pumps.append(pump)
+
+    def _pump(self, subscriber: zenoh.Subscriber[Any], port: EventSink[Any],
+              handler: Callable[[Any], None], expected: zenoh.Encoding) -> None:
+        lock, channel = self._lock, subscriber.handler
+        deliver = self._delivery(port, handler, expected)
+        try:
+            while True:
+                sample = channel.recv()  # the channel, not the subscriber, which may go
+                with lock:
+                    deliver(sample)
+                    for _ in range(BATCH):  # what queued meanwhile, without waking again
+                        sample = channel.try_recv()
+                        if sample is None:
+                            break
+                        deliver(sample)
+        except zenoh.ZError:  # the subscriber was undeclared: the instance is closing
+            return
 
     def _enqueuer(self, fn: Callable[..., None], *bound: Any) -> Callable[[Any], None]:
         put = self._work.put
@@ -195,36 +230,49 @@ class InstanceRuntime:
         while (item := self._work.get()) is not None:
             fn, args = item
             try:
-                fn(*args)
+                with self._lock:
+                    fn(*args)
             except Exception as exc:
                 self._fail(exc, f"{getattr(fn, '__name__', fn)}")
             # A held zenoh.Query is only finalised when the last reference goes.
             del item, fn, args
 
-    def _deliver(self, port: EventSink[Any], handler: Callable[[Any], None],
-                 expected: zenoh.Encoding, sample: zenoh.Sample) -> None:
-        if self.state not in LIVE_STATES:
-            self._drop(sample, f"instance is {self.state.value}")
-            return
-        if sample.encoding != expected:
-            _, type_name = split_encoding(str(sample.encoding))
-            self._drop(sample, f"message type '{type_name}', port '{port.name}' takes "
-                               f"'{port.type_name}'")
-            return
-        attachment = sample.attachment
-        header = attachment.to_bytes()[ENVELOPE.size:] if attachment is not None else b""
-        try:
-            message = port.type.decode(sample.payload.to_bytes(), header)
-        except DecodeError as exc:
-            self._drop(sample, f"invalid {port.type_name}: {exc}")
-            return
-        self.counters.received += 1
-        try:
-            handler(message)
-        except Stopped:
-            pass
-        except Exception as exc:
-            self._fail(exc, f"handler of sink '{port.name}'")
+    def _delivery(self, port: EventSink[Any], handler: Callable[[Any], None],
+                  expected: zenoh.Encoding) -> Callable[[zenoh.Sample], None]:
+        """The per-sample path of one sink, with its lookups done once: it is the hot loop."""
+        cls, counters, live = port.type, self.counters, LIVE_STATES
+        decode, assemble, blob = cls.decode, cls._assemble, cls.__blob_field__
+        bare_blob = blob is not None and cls.__header_model__ is None
+        skip = ENVELOPE.size
+
+        def deliver(sample: zenoh.Sample) -> None:
+            if self.state not in live:
+                self._drop(sample, f"instance is {self.state.value}")
+                return
+            if sample.encoding != expected:
+                _, type_name = split_encoding(str(sample.encoding))
+                self._drop(sample, f"message type '{type_name}', port '{port.name}' takes "
+                                   f"'{port.type_name}'")
+                return
+            if bare_blob:
+                message = assemble({blob: sample.payload.to_bytes()})
+            else:
+                attachment = sample.attachment
+                header = attachment.to_bytes()[skip:] if attachment is not None else b""
+                try:
+                    message = decode(sample.payload.to_bytes(), header)
+                except DecodeError as exc:
+                    self._drop(sample, f"invalid {port.type_name}: {exc}")
+                    return
+            counters.received += 1
+            try:
+                handler(message)
+            except Stopped:
+                pass
+            except Exception as exc:
+                self._fail(exc, f"handler of sink '{port.name}'")
+
+        return deliver
 
     def _serve_call(self, operation: Operation, method: Callable[..., Any],
                     query: zenoh.Query) -> None:

@@ -248,6 +248,10 @@ def measure(session: zenoh.Session, mode: str, index: int, scale: float) -> dict
     return result
 
 
+def _median(runs: list[dict[str, float]]) -> dict[str, float]:
+    return {key: statistics.median(run[key] for run in runs) for key in runs[0]}
+
+
 def machine() -> str:
     cpu = "unknown cpu"
     try:
@@ -271,6 +275,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--quick", action="store_true", help="a tenth of the messages")
     parser.add_argument("--json", type=Path, help="also write the results here")
+    parser.add_argument("--rounds", type=int, default=3, help="alternating rounds (median)")
+    parser.add_argument("--cases", nargs="*", help="only these payload labels")
     parser.add_argument("--receiver", nargs=4, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.receiver:
@@ -279,15 +285,21 @@ def main() -> None:
         return
     os.environ.setdefault("ZCCM_PORT", "17999")
     session = open_session(Domain())
-    scale = 0.1 if args.quick else 1.0
-    results: dict[str, dict[str, dict[str, float]]] = {}
+    scale = 0.1 if args.quick else 0.5
+    chosen = [i for i, c in enumerate(CASES) if not args.cases or c.label in args.cases]
+    rounds: dict[str, dict[str, list[dict[str, float]]]] = {}
     try:
-        for index, case in enumerate(CASES):
-            results[case.label] = {mode: measure(session, mode, index, scale)
-                                   for mode in ("raw", "zccm")}
-            print(f"measured {case.label}", file=sys.stderr, flush=True)
+        for index in chosen:
+            label = CASES[index].label
+            rounds[label] = {"raw": [], "zccm": []}
+            for _ in range(args.rounds):  # alternate, so drifts of the machine hit both
+                for mode in ("raw", "zccm"):
+                    rounds[label][mode].append(measure(session, mode, index, scale))
+            print(f"measured {label}", file=sys.stderr, flush=True)
     finally:
         session.close()
+    results = {label: {mode: _median(runs) for mode, runs in modes.items()}
+               for label, modes in rounds.items()}
     print(f"machine: {machine()}")
     print(f"{'payload':<20} {'raw msg/s':>11} {'zccm msg/s':>11} {'ratio':>6}   "
           f"{'raw 1-way us':>12} {'zccm 1-way us':>13} {'ratio':>6}")
@@ -299,12 +311,15 @@ def main() -> None:
         lost = [m for m in ("raw", "zccm") if r[m]["count"] != r[m]["expected"]]
         if lost:
             print(f"  lost messages in: {', '.join(lost)}")
-    first = results[CASES[0].label]
+    first = results.get(CASES[0].label)
+    if first is None:
+        return
     print(f"{'call round trip':<20} raw query {first['raw']['call_us']:.1f} us, zccm facet"
           f" {first['zccm']['call_us']:.1f} us, ratio"
           f" {first['zccm']['call_us'] / first['raw']['call_us']:.2f}")
     if args.json:
-        args.json.write_text(json.dumps({"machine": machine(), "results": results}, indent=2))
+        args.json.write_text(json.dumps({"machine": machine(), "rounds": rounds,
+                                         "results": results}, indent=2))
 
 
 if __name__ == "__main__":
