@@ -48,6 +48,10 @@ def test_tools_on_a_running_plan(procs: Processes, tmp_path: Path) -> None:
     slower = procs.run("hz", "talker.count", "--duration", "2.2", timeout=20).stdout
     assert float(slower.strip().splitlines()[-1].split(": ")[1].split(" Hz")[0]) < 10
 
+    illegal = procs.run("call", "talker.@admin.remove", "{}")
+    assert illegal.returncode == 1 and "cannot remove from state 'active'" in illegal.stderr
+    assert procs.run("call", "talker.@admin.state").stdout.strip() == '"active"'
+
     published = procs.run("pub", "listener.count", '{"n": 1000}')
     assert published.returncode == 0 and "demo_components.Count" in published.stdout
     missing = procs.run("ports", "nobody")
