@@ -1,0 +1,69 @@
+"""Gaussian RBF map phi: s -> z, fitted in one shot by regularised least squares.
+
+    theta = (Q^T Q + lambda I)^-1 Q^T z      (the slide's minus sign is a typo)
+
+Sensor coordinates are first scaled per axis to [-1, 1] over the observations, so one sigma
+serves maps whose axes differ by orders of magnitude (H3's theta^3 beside x + e^y). Kernel
+centres sit on a regular grid over that box; sigma = grid spacing x ``sigma_scale``. A linear
+tail (1, s) beside the kernels carries the map's trend, so the kernels only fit the bends.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+
+@dataclass
+class RbfMap:
+    centre: np.ndarray  # (3,) offset of the sensor scaling
+    scale: np.ndarray  # (3,) half-range of the sensor scaling
+    kernels: np.ndarray  # (P, 3) centres, in scaled coordinates
+    sigma: float  # in scaled coordinates
+    weights: np.ndarray  # (P + 4, 3)
+
+    def features(self, s: np.ndarray) -> np.ndarray:
+        u = (np.atleast_2d(s) - self.centre) / self.scale
+        distances = ((u[:, None, :] - self.kernels[None, :, :]) ** 2).sum(axis=-1)
+        gauss = np.exp(-distances / (2 * self.sigma**2))
+        return np.hstack([gauss, np.ones((len(u), 1)), u])
+
+    def __call__(self, s: np.ndarray) -> np.ndarray:
+        z = self.features(s) @ self.weights
+        return z[0] if np.ndim(s) == 1 else z
+
+    def save(self, path: Path) -> None:
+        fields = {k: np.asarray(v).tolist() for k, v in self.__dict__.items()}
+        path.write_text(json.dumps({"format": "zccm-rbf-1", **fields}))
+
+    @classmethod
+    def load(cls, path: Path) -> RbfMap:
+        data = json.loads(Path(path).read_text())
+        if data.get("format") != "zccm-rbf-1":
+            raise ValueError(f"{path}: not a zccm RBF map (format {data.get('format')!r})")
+        return cls(np.array(data["centre"]), np.array(data["scale"]), np.array(data["kernels"]),
+                   float(data["sigma"]), np.array(data["weights"]))
+
+
+def fit(s: np.ndarray, z: np.ndarray, kernels_per_axis: int = 6, sigma_scale: float = 1.4,
+        regularisation: float = 1e-6) -> RbfMap:
+    s, z = np.asarray(s, dtype=float), np.asarray(z, dtype=float)
+    low, high = s.min(axis=0), s.max(axis=0)
+    centre = (low + high) / 2
+    scale = np.where(high > low, (high - low) / 2, 1.0)
+    axis = np.linspace(-1, 1, kernels_per_axis)
+    kernels = np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1).reshape(-1, 3)
+    spacing = 2 / (kernels_per_axis - 1) if kernels_per_axis > 1 else 1.0
+    model = RbfMap(centre, scale, kernels, spacing * sigma_scale, np.zeros((len(kernels) + 4, 3)))
+    q = model.features(s)
+    model.weights = np.linalg.solve(q.T @ q + regularisation * np.eye(q.shape[1]), q.T @ z)
+    return model
+
+
+def fit_errors(model: RbfMap, s: np.ndarray, z: np.ndarray) -> tuple[float, float]:
+    """(max, rms) of |phi(s_i) - z_i| over the observations."""
+    errors = np.linalg.norm(model(np.asarray(s)) - np.asarray(z), axis=1)
+    return float(errors.max()), float(np.sqrt((errors**2).mean()))

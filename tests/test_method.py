@@ -1,0 +1,150 @@
+"""The thesis method as plain code: Jacobians, virtual input, RBF fit, time-axis control."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from zccm.components.exploration import ExplorationConfig, Explorer
+from zccm.components.rbf import RbfMap, fit, fit_errors
+from zccm.components.time_axis import TimeAxisLaw, chained_step
+from zccm.sim.kinematics import DriveModel, Robot, arc
+from zccm.sim.sensors import SensorMap, SensorMapError
+
+
+class DirectProbe:
+    """A probe straight onto a simulated robot: what the Explorer component does over Zenoh."""
+
+    def __init__(self, robot: Robot, sensors: SensorMap) -> None:
+        self.robot, self.sensors = robot, sensors
+
+    def move(self, u1: float, u2: float, duration: float) -> None:
+        steps = max(1, int(np.ceil(duration / 0.01)))
+        for _ in range(steps):
+            self.robot.step(u1, u2, duration / steps)
+
+    def observe(self) -> np.ndarray:
+        return self.sensors(self.robot.pose)
+
+
+def explore(spec: str, **config: object) -> tuple[Explorer, DirectProbe]:
+    probe = DirectProbe(Robot(DriveModel()), SensorMap(spec))
+    explorer = Explorer(probe, ExplorationConfig(**config))  # type: ignore[arg-type]
+    return explorer, probe
+
+
+def test_arcs_are_exact() -> None:
+    pose = np.array([0.0, 0.0, 0.0])
+    quarter = arc(pose, 1.0, np.pi / 2, 1.0)  # a quarter circle of radius 2/pi
+    assert np.allclose(quarter, [2 / np.pi, 2 / np.pi, np.pi / 2])
+    robot = Robot()
+    for _ in range(100):
+        robot.step(1.0, np.pi / 2, 0.01)
+    assert np.allclose(robot.pose, quarter)
+
+
+def test_wheel_ratio_leaks_into_every_axis() -> None:
+    model = DriveModel(axle=2.0, wheel_radius_ratio=1.5)
+    assert model.body_velocity(1.0, 0.0) == pytest.approx((1.25, 0.25))  # slide 39, L = 2
+    assert model.body_velocity(0.0, 1.0) == pytest.approx((0.25, 1.25))
+    limited = DriveModel(max_speed=1.0, max_turn_rate=1.74)
+    assert limited.body_velocity(3.0, -5.0) == (1.0, -1.74)
+
+
+def test_sensor_maps_and_their_errors() -> None:
+    q = np.array([0.1, 0.2, 0.3])
+    assert np.allclose(SensorMap("H2")(q), [np.sinh(0.2), np.exp(0.1), np.arctan(0.3)])
+    assert np.allclose(SensorMap("[x + exp(y), exp(x) - y, theta**3]")(q), SensorMap("H3")(q))
+    with pytest.raises(SensorMapError, match="unknown name 'z' at column 8"):
+        SensorMap("[x, y, z]")
+    with pytest.raises(SensorMapError, match=r"'theta\.real' at column 8 is not allowed"):
+        SensorMap("[x, y, theta.real]")
+    with pytest.raises(SensorMapError, match="three expressions"):
+        SensorMap("[x, y]")
+
+
+def test_jacobians_match_the_analytic_jacobian_of_h1() -> None:
+    explorer, _ = explore("H1")
+    virtual = explorer.stage1()
+    j1, j2, _ = virtual.jacobians.T
+    assert np.allclose(j1, [1, 0, 0], atol=1e-3)  # dH1/dq . F(q) e1 at the origin
+    assert np.allclose(j2, [0, 0, 1], atol=1e-3)
+
+
+def test_the_virtual_input_moves_mostly_in_the_forbidden_direction() -> None:
+    explorer, probe = explore("H1")
+    virtual = explorer.stage1()
+    assert virtual.rotation == pytest.approx(np.pi / 2, abs=0.02)
+    before = probe.robot.pose.copy()
+    explorer.virtual(virtual, 0.5)
+    moved = probe.robot.pose - before
+    assert abs(moved[1]) > 0.49 and abs(moved[0]) < 0.02 and abs(moved[2]) < 1e-9
+    jacobians = virtual.jacobians
+    unit = jacobians / np.linalg.norm(jacobians[:, 0])
+    assert abs(np.linalg.det(unit)) == pytest.approx(1.0, abs=0.02)
+
+
+def test_exploration_backtracks_to_its_origin() -> None:
+    explorer, probe = explore("H2")
+    _, data = explorer.run()
+    assert np.allclose(probe.robot.pose, 0.0, atol=1e-9)
+    assert data.count(2) == 125 and data.count(1) + data.count(2) <= 179
+
+
+def test_rbf_recovers_a_known_smooth_map() -> None:
+    rng = np.random.default_rng(1)
+    s = rng.uniform(-2, 2, (300, 3))
+
+    def truth(v: np.ndarray) -> np.ndarray:
+        return np.stack([np.sin(v[:, 0]) + v[:, 1], v[:, 1] * v[:, 2] / 4,
+                         np.exp(v[:, 2] / 3)], axis=1)
+
+    model = fit(s, truth(s))
+    held_out = rng.uniform(-1.8, 1.8, (200, 3))
+    assert np.abs(model(held_out) - truth(held_out)).max() < 0.05
+    assert fit_errors(model, s, truth(s))[0] < 0.05
+
+
+def test_a_map_survives_saving(tmp_path) -> None:
+    rng = np.random.default_rng(2)
+    s = rng.uniform(-1, 1, (50, 3))
+    model = fit(s, s**2)
+    model.save(tmp_path / "map.json")
+    loaded = RbfMap.load(tmp_path / "map.json")
+    assert np.allclose(loaded(s), model(s))
+    (tmp_path / "bad.json").write_text('{"format": "other"}')
+    with pytest.raises(ValueError, match="not a zccm RBF map"):
+        RbfMap.load(tmp_path / "bad.json")
+
+
+def test_time_axis_law_on_the_exact_chained_system() -> None:
+    law = TimeAxisLaw(poles=(-5.0, -5.0))
+    x, y, theta = -2.0, 0.5, np.pi / 4
+    z = np.array([x, np.tan(theta), y])  # the unicycle's chained coordinates
+    dt, t = 1e-4, 0.0
+    worst = 0.0
+    while t < 1.5:
+        u1, u2 = law(z)
+        assert u1 == 1.0  # tau < 0 all along: drive forwards
+        z = chained_step(z, u1, u2, dt)
+        t += dt
+        worst = max(worst, abs(z[2] - (0.5 + 3.5 * t) * np.exp(-5 * t)))
+    assert worst < 1e-3
+
+
+def test_h1_end_to_end_without_zenoh() -> None:
+    explorer, probe = explore("H1")
+    _, data = explorer.run()
+    s, z = data.arrays()
+    model = fit(s, z)
+    assert fit_errors(model, s, z)[0] <= 0.014
+    law = TimeAxisLaw()
+    probe.robot.teleport(np.array([-2.0, 0.5, np.pi / 4]))
+    for _ in range(500):
+        chained = model(probe.observe())
+        u1, u2 = law(chained)
+        if abs(chained[0]) < 0.03:
+            probe.move(u1, u2, abs(chained[0]))
+            break
+        probe.move(u1, u2, 0.02)
+    assert np.hypot(*probe.robot.pose[:2]) <= 0.0114
