@@ -1,0 +1,79 @@
+"""Controller: time-axis control through the mapper's facet, until tau = 0 or a timeout."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from zccm import Component, EventSink, EventSource, Facet, Receptacle
+from zccm.interfaces.thesis import (
+    Control,
+    Mapping,
+    MotionDone,
+    RunResult,
+    SensorObservation,
+    VelocityCommand,
+)
+
+from .time_axis import TimeAxisLaw
+
+FINAL_SEQ_BASE = 1_000_000  # timed moves of the controller, apart from the explorer's
+
+
+class Controller(Component):
+    class Attributes(Component.Attributes):
+        poles: tuple[float, float] = (-5.0, -5.0)
+        speed: float = 1.0
+        timeout: float = 30.0  # s of sim time, when start() gives none
+
+    observation = EventSink(SensorObservation)
+    motion_done = EventSink(MotionDone)
+    command = EventSource(VelocityCommand)
+    result = EventSource(RunResult)
+    mapping = Receptacle(Mapping, timeout=2.0)
+    control = Facet(Control)
+
+    def configure(self) -> None:
+        self.run_id: int | None = None
+        self.finishing: int | None = None
+        self.deadline = self.started = self.previous_stamp = 0.0
+        self.interval = 0.01
+        self.last_z: list[float] = [0.0, 0.0, 0.0]
+
+    def start(self, run: int, timeout: float) -> bool:
+        self.run_id, self.finishing = run, None
+        self.started = self.now()
+        self.deadline = self.started + (timeout or self.attributes.timeout)
+        return True
+
+    def on_observation(self, observation: SensorObservation) -> None:
+        if observation.stamp > self.previous_stamp:
+            self.interval = 0.8 * self.interval + 0.2 * (observation.stamp - self.previous_stamp)
+            self.previous_stamp = observation.stamp
+        if self.run_id is None or self.finishing is not None:
+            return
+        if self.now() > self.deadline:
+            self.command.push(VelocityCommand(stamp=self.now(), u1=0.0, u2=0.0))
+            self._report(False, "timeout")
+            return
+        z = self.mapping.to_chained(observation.s)
+        self.last_z = z
+        law = TimeAxisLaw(self.attributes.poles, self.attributes.speed)
+        u1, u2 = law(np.array(z))
+        remaining = abs(z[0]) / abs(u1)
+        if remaining <= 1.5 * self.interval:  # the last stretch, timed exactly
+            self.finishing = FINAL_SEQ_BASE + self.run_id
+            self.command.push(VelocityCommand(stamp=self.now(), u1=u1, u2=u2,
+                                              duration=remaining, seq=self.finishing))
+            return
+        self.command.push(VelocityCommand(stamp=self.now(), u1=u1, u2=u2))
+
+    def on_motion_done(self, done: MotionDone) -> None:
+        if self.finishing is not None and done.seq == self.finishing:
+            self._report(True, "tau reached 0")
+
+    def _report(self, converged: bool, reason: str) -> None:
+        assert self.run_id is not None
+        self.result.push(RunResult(run=self.run_id, converged=converged, reason=reason,
+                                   sim_time_s=self.now() - self.started,
+                                   final_chained=self.last_z))
+        self.run_id = self.finishing = None

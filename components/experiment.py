@@ -1,0 +1,131 @@
+"""Experiment: the protocol. Explore, fit, then control to the origin from each start pose.
+
+Only this component and the simulator read the true pose: it is what the report measures.
+"""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+
+from zccm import Component, EventSink, Receptacle
+from zccm.interfaces.thesis import (
+    Control,
+    Exploration,
+    ExplorationDataset,
+    FitReport,
+    Pose2D,
+    RunResult,
+    SensorObservation,
+    Simulator,
+)
+
+from .report import plot_sensor_space, plot_trajectories, write_report
+
+
+class Experiment(Component):
+    class Attributes(Component.Attributes):
+        starts: list[tuple[float, float, float]] = [(-2.0, 0.5, 0.785398)]
+        run_timeout: float = 30.0  # s of sim time per run
+        success_distance: float = 0.05  # m from the exploration origin
+        explore_timeout: float = 3000.0  # s of sim time
+
+    observation = EventSink(SensorObservation)
+    dataset = EventSink(ExplorationDataset)
+    fit = EventSink(FitReport)
+    result = EventSink(RunResult)
+    pose = EventSink(Pose2D)
+    simulator = Receptacle(Simulator, timeout=5.0)
+    exploration = Receptacle(Exploration, timeout=5.0)
+    control = Receptacle(Control, timeout=5.0)
+    finite = True
+
+    def configure(self) -> None:
+        self.sensor_label = ""
+        self.data: ExplorationDataset | None = None
+        self.fitted: FitReport | None = None
+        self.results: dict[int, RunResult] = {}
+        self.trail: list[tuple[float, float, float]] = []
+        self.recording = False
+        self.lock = threading.Lock()
+
+    def on_observation(self, observation: SensorObservation) -> None:
+        self.sensor_label = observation.source
+
+    def on_dataset(self, data: ExplorationDataset) -> None:
+        self.data = data
+
+    def on_fit(self, report: FitReport) -> None:
+        self.fitted = report
+
+    def on_result(self, result: RunResult) -> None:
+        self.results[result.run] = result
+
+    def on_pose(self, pose: Pose2D) -> None:
+        if self.recording:
+            with self.lock:
+                self.trail.append((pose.x, pose.y, pose.theta))
+
+    def run(self) -> None:
+        a = self.attributes
+        self.wait_for(lambda: bool(self.sensor_label), timeout=10.0)
+        self.exploration.start()
+        if not self.wait_for(lambda: self.fitted is not None and self.data is not None,
+                             timeout=a.explore_timeout):
+            raise TimeoutError("exploration and fit did not finish in time")
+        assert self.data is not None and self.fitted is not None
+        runs, paths = [], []
+        for index, start in enumerate(a.starts):
+            self.progress(index, len(a.starts), f"control run {index + 1}")
+            self.simulator.teleport(*start)
+            with self.lock:
+                self.trail = []
+            self.sleep(0.05)  # a fresh observation from the new pose
+            self.recording = True
+            self.control.start(index, a.run_timeout)
+            arrived = self.wait_for(lambda i=index: i in self.results,
+                                    timeout=a.run_timeout + 5.0)
+            self.recording = False
+            truth = self.simulator.truth()
+            final = [truth.x, truth.y, truth.theta]
+            distance = float(np.hypot(truth.x, truth.y))
+            result = self.results.get(index)
+            converged = bool(arrived and result is not None and result.converged)
+            runs.append({"start": list(start), "final_pose": final, "final_distance": distance,
+                         "converged": converged,
+                         "sim_time_s": result.sim_time_s if result else a.run_timeout,
+                         "reason": result.reason if result else "no result"})
+            with self.lock:
+                paths.append(np.array(self.trail).reshape(-1, 3))
+        self.progress(len(a.starts), len(a.starts), "report")
+        report = self._report(runs)
+        self._figures(runs, paths)
+        self.finish({"success": report["success"], "fit_max_error": report["fit"]["max_error"],
+                     "final_distances": [round(r["final_distance"], 4) for r in runs]})
+
+    def _report(self, runs: list[dict]) -> dict:
+        assert self.data is not None and self.fitted is not None
+        stages = self.data.stages
+        report = {
+            "deployment": self.context.deployment,
+            "sensor_map": self.sensor_label,
+            "observations": {"stage1": stages.count(1), "stage2": stages.count(2),
+                             "total": len(stages)},
+            "fit": {"max_error": self.fitted.max_error, "rms_error": self.fitted.rms_error,
+                    "kernels": self.fitted.kernels, "sigma": self.fitted.sigma},
+            "virtual_input": {"rotation_s": self.data.virtual_rotation,
+                              "drive_per_unit_s": self.data.drive_per_unit},
+            "runs": runs,
+            "success": all(r["converged"] and r["final_distance"] <
+                           self.attributes.success_distance for r in runs),
+        }
+        write_report(self.out_dir / "report.json", report)
+        return report
+
+    def _figures(self, runs: list[dict], paths: list[np.ndarray]) -> None:
+        assert self.data is not None and self.fitted is not None
+        plot_trajectories(self.out_dir / "trajectory.png", runs, paths)
+        plot_sensor_space(self.out_dir / "sensor_space.png", np.array(self.data.observations),
+                          self.data.stages, np.array(self.fitted.kernel_centres),
+                          np.array(self.fitted.time_axis), self.sensor_label)

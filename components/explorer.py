@@ -1,0 +1,91 @@
+"""Explorer: runs Stage 1 and Stage 2 on the robot through commands and observations."""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+
+from zccm import Component, EventSink, EventSource, Facet
+from zccm.interfaces.thesis import (
+    Exploration,
+    ExplorationDataset,
+    MotionDone,
+    SensorObservation,
+    VelocityCommand,
+)
+
+from .exploration import ExplorationConfig
+from .exploration import Explorer as Method
+
+
+class Explorer(Component):
+    class Attributes(Component.Attributes):
+        speed: float = 1.0
+        turn: float = 1.0
+        jacobian_samples: int = 9
+        samples_per_axis: int = 5
+        ranges: tuple[float, float, float] = (3.0, 1.2, 2.5)  # drive, turn, virtual
+        order: tuple[int, int, int] = (2, 0, 1)  # outermost first
+        move_timeout: float = 5.0  # s of sim time beyond a move's own duration
+
+    observation = EventSink(SensorObservation)
+    motion_done = EventSink(MotionDone)
+    command = EventSource(VelocityCommand)
+    dataset = EventSource(ExplorationDataset)
+    exploration = Facet(Exploration)
+
+    def configure(self) -> None:
+        self.requested = threading.Event()
+        self.latest: SensorObservation | None = None
+        self.done_seq = 0
+        self.done_stamp = 0.0
+        self.seq = 0
+
+    def on_observation(self, observation: SensorObservation) -> None:
+        self.latest = observation
+
+    def on_motion_done(self, done: MotionDone) -> None:
+        if done.seq > self.done_seq:
+            self.done_seq, self.done_stamp = done.seq, done.stamp
+
+    def start(self) -> bool:
+        self.requested.set()
+        return True
+
+    # -- the probe the method drives -------------------------------------------------------
+    def move(self, u1: float, u2: float, duration: float) -> None:
+        self.seq += 1
+        seq = self.seq
+        self.command.push(VelocityCommand(stamp=self.now(), u1=u1, u2=u2, duration=duration,
+                                          seq=seq))
+        if not self.wait_for(lambda: self.done_seq >= seq,
+                             timeout=duration + self.attributes.move_timeout):
+            raise TimeoutError(f"move {seq} ({duration:.3f} s) was never reported done")
+
+    def observe(self) -> np.ndarray:
+        settled = self.done_stamp
+        if not self.wait_for(lambda: self.latest is not None and self.latest.stamp >= settled,
+                             timeout=self.attributes.move_timeout):
+            raise TimeoutError("no observation arrived after the robot stopped")
+        assert self.latest is not None
+        return np.array(self.latest.s)
+
+    def run(self) -> None:
+        while not self.requested.wait(0.1):
+            if self.stopping:
+                return
+        a = self.attributes
+        config = ExplorationConfig(speed=a.speed, turn=a.turn, jacobian_samples=a.jacobian_samples,
+                                   samples_per_axis=a.samples_per_axis, ranges=a.ranges,
+                                   order=a.order)
+        method = Method(self, config, report=lambda text, done, total: self.progress(
+            done, total, text))
+        virtual, data = method.run()
+        s, z = data.arrays()
+        self.dataset.push(ExplorationDataset(
+            observations=s.tolist(), chained=z.tolist(), stages=data.stage,
+            virtual_rotation=virtual.rotation, drive_per_unit=virtual.drive_per_unit,
+            jacobians=virtual.jacobians.tolist()))
+        self.log.info("explored: %d observations (stage 1: %d, stage 2: %d)", len(data.stage),
+                      data.count(1), data.count(2))

@@ -1,0 +1,64 @@
+"""Mapper: fits phi: s -> z to the exploration dataset and serves it as a facet."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from zccm import Component, EventSink, EventSource, Facet
+from zccm.interfaces.thesis import ExplorationDataset, FitReport, Mapping
+
+from .rbf import RbfMap, fit, fit_errors
+
+
+def time_axis(model: RbfMap, observations: np.ndarray, chained: np.ndarray,
+              points: int = 25) -> np.ndarray:
+    """Sensor values where phi(s) = (tau, 0, 0), for tau across the explored range."""
+    taus = np.linspace(chained[:, 0].min(), chained[:, 0].max(), points)
+    curve = []
+    for tau in taus:
+        target = np.array([tau, 0.0, 0.0])
+        guess = observations[np.argmin(np.linalg.norm(chained - target, axis=1))]
+        solved = least_squares(lambda s, t=target: model(s) - t, guess)
+        curve.append(solved.x)
+    return np.array(curve)
+
+
+class Mapper(Component):
+    class Attributes(Component.Attributes):
+        kernels_per_axis: int = 6
+        sigma_scale: float = 1.4  # sigma = grid spacing x this, in scaled sensor units
+        regularisation: float = 1e-6
+        load: str | None = None  # a saved map to serve without exploring
+        save: str = "map.json"  # in the results folder; "" to not save
+
+    dataset = EventSink(ExplorationDataset)
+    fit = EventSource(FitReport)
+    mapping = Facet(Mapping)
+
+    def configure(self) -> None:
+        self.model: RbfMap | None = None
+        if self.attributes.load:
+            self.model = RbfMap.load(Path(self.attributes.load))
+
+    def on_dataset(self, data: ExplorationDataset) -> None:
+        s, z = np.array(data.observations), np.array(data.chained)
+        a = self.attributes
+        self.model = fit(s, z, a.kernels_per_axis, a.sigma_scale, a.regularisation)
+        worst, rms = fit_errors(self.model, s, z)
+        if a.save:
+            self.model.save(self.out_dir / a.save)
+        centres = self.model.centre + self.model.scale * self.model.kernels
+        self.fit.push(FitReport(max_error=worst, rms_error=rms, kernels=len(self.model.kernels),
+                                sigma=self.model.sigma, observations=len(s),
+                                kernel_centres=centres.tolist(),
+                                time_axis=time_axis(self.model, s, z).tolist()))
+        self.log.info("fitted %d kernels to %d observations: max error %.4f, rms %.4f",
+                      len(self.model.kernels), len(s), worst, rms)
+
+    def to_chained(self, s: list[float]) -> list[float]:
+        if self.model is None:
+            raise RuntimeError("no map fitted or loaded yet")
+        return self.model(np.array(s)).tolist()

@@ -1,0 +1,112 @@
+"""PioneerSim: the simulated Pioneer 3-DX, and the deployment's clock source."""
+
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+
+from zccm import Component, EventSink, EventSource, Facet, periodic
+from zccm.interfaces.thesis import MotionDone, Pose2D, Simulator, VelocityCommand, WheelTicks
+from zccm.sim.kinematics import PIONEER_AXLE, DriveModel, Robot
+
+
+class TimedDrive:
+    """Executes timed moves exactly, and continuous commands in between, over any step."""
+
+    def __init__(self, robot: Robot) -> None:
+        self.robot = robot
+        self.queue: deque[list[float]] = deque()  # [u1, u2, remaining, seq]
+        self.hold = (0.0, 0.0)
+
+    def command(self, u1: float, u2: float, duration: float, seq: int) -> None:
+        if duration > 0:
+            self.queue.append([u1, u2, duration, seq])
+        else:
+            self.queue.clear()
+            self.hold = (u1, u2)
+
+    def advance(self, dt: float) -> list[tuple[int, float]]:
+        """Move for dt; returns (seq, time into the step) of every timed move that ended."""
+        done, elapsed = [], 0.0
+        while self.queue and elapsed < dt:
+            move = self.queue[0]
+            span = min(move[2], dt - elapsed)
+            self.robot.step(move[0], move[1], span)
+            move[2] -= span
+            elapsed += span
+            if move[2] <= 1e-12:
+                self.queue.popleft()
+                done.append((int(move[3]), elapsed))
+                self.hold = (0.0, 0.0)
+        if elapsed < dt:
+            self.robot.step(*self.hold, dt - elapsed)
+        return done
+
+
+class PioneerSim(Component):
+    class Attributes(Component.Attributes):
+        start: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        rate: float = 100.0  # Hz of simulated time: physics step and pose publication
+        axle: float = PIONEER_AXLE
+        wheel_radius_ratio: float = 1.0
+        max_speed: float | None = None
+        max_turn_rate: float | None = None
+        max_acceleration: float | None = None
+        odometry_noise: float = 0.0  # per-step multiplicative error; MobileSim: 0.0075
+        ticks_per_mm: float = 128.0
+        seed: int = 0
+
+    command = EventSink(VelocityCommand)
+    pose = EventSource(Pose2D)
+    ticks = EventSource(WheelTicks)
+    motion_done = EventSource(MotionDone)
+    simulator = Facet(Simulator)
+
+    def configure(self) -> None:
+        a = self.attributes
+        model = DriveModel(a.axle, a.wheel_radius_ratio, a.max_speed, a.max_turn_rate,
+                           a.max_acceleration)
+        self.robot = Robot(model)
+        self.robot.teleport(np.array(a.start))
+        self.drive = TimedDrive(self.robot)
+        self.rng = np.random.default_rng(a.seed)
+        self.measured_travel = np.zeros(2)
+        self.last = self.now()
+
+    def on_command(self, command: VelocityCommand) -> None:
+        self.drive.command(command.u1, command.u2, command.duration, command.seq)
+
+    @periodic("rate")
+    def step(self) -> None:
+        now = self.now()
+        dt, started = now - self.last, self.last
+        self.last = now
+        if dt <= 0:
+            return
+        before = self.robot.wheel_travel.copy()
+        for seq, into in self.drive.advance(dt):
+            self.motion_done.push(MotionDone(seq=seq, stamp=started + into))
+        increment = self.robot.wheel_travel - before
+        if self.attributes.odometry_noise:
+            increment *= 1 + self.rng.normal(0, self.attributes.odometry_noise, 2)
+        self.measured_travel += increment
+        counts = np.round(self.measured_travel * 1000 * self.attributes.ticks_per_mm)
+        self.ticks.push(WheelTicks(stamp=now, left=int(counts[0]), right=int(counts[1])))
+        self.pose.push(self._truth())
+
+    def _truth(self) -> Pose2D:
+        x, y, theta = self.robot.pose
+        return Pose2D(stamp=self.last, x=x, y=y, theta=theta)
+
+    def teleport(self, x: float, y: float, theta: float) -> Pose2D:
+        self.robot.teleport(np.array([x, y, theta]))
+        self.drive.queue.clear()
+        self.drive.hold = (0.0, 0.0)
+        return self._truth()
+
+    def reset(self) -> Pose2D:
+        return self.teleport(*self.attributes.start)
+
+    def truth(self) -> Pose2D:
+        return self._truth()

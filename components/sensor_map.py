@@ -1,0 +1,46 @@
+"""SensorMap: s = H(true pose) + noise, the observation the method learns from."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydantic import field_validator
+
+from zccm import Component, EventSink, EventSource
+from zccm.interfaces.thesis import Pose2D, SensorObservation
+from zccm.sim.sensors import SensorMap as Map
+from zccm.sim.sensors import SensorMapError
+
+
+class SensorMap(Component):
+    class Attributes(Component.Attributes):
+        map: str = "H1"  # H1, H2, H3 or "[expr, expr, expr]" in x, y, theta
+        noise: float = 0.0  # std. dev., relative to max(|s_i|, noise_floor)
+        noise_floor: float = 1.0
+        seed: int = 0
+
+        @field_validator("map")
+        @classmethod
+        def parses(cls, value: str) -> str:
+            try:
+                Map(value)
+            except SensorMapError as exc:
+                raise ValueError(str(exc)) from None
+            return value
+
+    pose = EventSink(Pose2D)
+    observation = EventSource(SensorObservation)
+
+    def configure(self) -> None:
+        self.sensor = Map(self.attributes.map)
+        self.rng = np.random.default_rng(self.attributes.seed)
+
+    def attributes_changed(self, names: set[str]) -> None:
+        self.configure()
+
+    def on_pose(self, pose: Pose2D) -> None:
+        s = self.sensor(np.array([pose.x, pose.y, pose.theta]))
+        if self.attributes.noise:
+            scale = np.maximum(np.abs(s), self.attributes.noise_floor)
+            s = s + self.rng.normal(0, self.attributes.noise, 3) * scale
+        self.observation.push(SensorObservation(stamp=pose.stamp, s=s.tolist(),
+                                                source=self.attributes.map))

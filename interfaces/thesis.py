@@ -1,0 +1,105 @@
+"""Message and interface types of the thesis system: what its components say to each other."""
+
+from __future__ import annotations
+
+from zccm import Interface, Message
+
+
+class Pose2D(Message):
+    """The simulator's true pose: for the sensor model, the camera and the report only."""
+
+    stamp: float
+    x: float
+    y: float
+    theta: float
+
+
+class VelocityCommand(Message):
+    """Nominal inputs: u1 forward (m/s), u2 rotation (rad/s).
+
+    duration 0: hold until the next command. duration > 0: a timed move, executed exactly
+    in simulated time and then stopped; the robot answers with MotionDone(seq).
+    """
+
+    stamp: float
+    u1: float
+    u2: float
+    duration: float = 0.0
+    seq: int = 0
+
+
+class MotionDone(Message):
+    seq: int
+    stamp: float
+
+
+class WheelTicks(Message):
+    """Cumulative encoder counts of the two wheels (ARIA's convention: ticks per mm)."""
+
+    stamp: float
+    left: int
+    right: int
+
+
+class OdometryEstimate(Message):
+    stamp: float
+    x: float
+    y: float
+    theta: float
+    covariance: list[float]  # 3x3, row major, over (x, y, theta)
+
+
+class SensorObservation(Message):
+    """What the method sees: s, stamped with the instant it was sensed."""
+
+    stamp: float
+    s: list[float]
+    confidence: float = 1.0
+    source: str = ""
+
+
+class ExplorationDataset(Message):
+    observations: list[list[float]]
+    chained: list[list[float]]
+    stages: list[int]
+    virtual_rotation: float
+    drive_per_unit: float
+    jacobians: list[list[float]]
+
+
+class FitReport(Message):
+    max_error: float
+    rms_error: float
+    kernels: int
+    sigma: float
+    observations: int
+    kernel_centres: list[list[float]]
+    time_axis: list[list[float]]
+
+
+class RunResult(Message):
+    run: int
+    converged: bool
+    reason: str
+    sim_time_s: float
+    final_chained: list[float]
+
+
+class Simulator(Interface):
+    def teleport(self, x: float, y: float, theta: float) -> Pose2D: ...
+
+    def reset(self) -> Pose2D: ...
+
+    def truth(self) -> Pose2D: ...
+
+
+class Mapping(Interface):
+    def to_chained(self, s: list[float]) -> list[float]: ...
+
+
+class Exploration(Interface):
+    def start(self) -> bool: ...
+
+
+class Control(Interface):
+    def start(self, run: int, timeout: float) -> bool: ...
