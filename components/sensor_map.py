@@ -18,9 +18,13 @@ class SensorMap(Component):
         noise_floor: float = 1.0
         seed: int = 0
 
-        @field_validator("map")
+        @field_validator("map", mode="before")
         @classmethod
-        def parses(cls, value: str) -> str:
+        def parses(cls, value: object) -> str:
+            if isinstance(value, list):  # `--set sensor.map="[a, b, c]"` reads as YAML list
+                value = "[" + ", ".join(str(item) for item in value) + "]"
+            if not isinstance(value, str):
+                raise ValueError("expected H1, H2, H3 or a list of three expressions")
             try:
                 Map(value)
             except SensorMapError as exc:

@@ -87,10 +87,12 @@ def _check(node: ast.AST, text: str) -> None:
         raise SensorMapError(f"sensor map: unknown name '{node.id}' at {where}"
                              f" (variables: x, y, theta)")
     if isinstance(node, ast.Call):
-        name = node.func.id if isinstance(node.func, ast.Name) else None
-        if name not in FUNCTIONS or node.keywords or len(node.args) != 1:
-            raise SensorMapError(f"sensor map: call at {where} must be one of "
-                                 f"{', '.join(FUNCTIONS)} with one argument")
+        name = ast.get_source_segment(text.strip(), node.func) or "?"
+        if name not in FUNCTIONS:
+            raise SensorMapError(f"sensor map: '{name}' at {where} is not allowed"
+                                 f" (functions: {', '.join(FUNCTIONS)})")
+        if node.keywords or len(node.args) != 1:
+            raise SensorMapError(f"sensor map: {name}() at {where} takes one argument")
 
 
 def _evaluate(node: ast.expr, scope: dict[str, np.ndarray]) -> np.ndarray:

@@ -64,6 +64,10 @@ class Container:
     # -- the clock -----------------------------------------------------------------------
     def _on_clock_control(self, query: zenoh.Query) -> None:
         assert self.plan.clock is not None
+        if (query.payload.to_bytes() if query.payload else b"") == b'"stop"':
+            self._clock_stop.set()
+            query.reply(query.key_expr, json.dumps({"stopped": True}), encoding=JSON)
+            return
         pacer = TickPacer(self.plan.clock.step, self.plan.clock.rate)
         publisher = self.session.declare_publisher(
             keys.clock(self.plan.name), encoding=zenoh.Encoding(ClockTick.wire_encoding()),

@@ -290,7 +290,15 @@ class Launcher:
 
     # -- stopping ------------------------------------------------------------------------
     def _shutdown(self) -> None:
-        """Passivate in reverse start order, then remove; the summary keeps the states seen."""
+        """Stop the clock, passivate in reverse start order, then remove.
+
+        With simulated time stopped first, nothing periodic runs while the instances go
+        passive one by one; the summary keeps the states seen before shutdown.
+        """
+        if self.plan.clock is not None and self.plan.clock.source in self.tracked:
+            with contextlib.suppress(AdminError):
+                assert self.session is not None
+                request(self.session, keys.clock_control(self.plan.name), "stop", timeout=2.0)
         for name in reversed(self.names):
             if self.tracked[name].state in LIVE_STATES:
                 with contextlib.suppress(AdminError):

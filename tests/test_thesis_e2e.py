@@ -1,0 +1,36 @@
+"""The whole H1 experiment through Zenoh: seven instances on two nodes, sim time, a report."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from .conftest import ROOT, Processes
+
+
+def test_h1_experiment_reproduces_the_thesis(procs: Processes, tmp_path: Path) -> None:
+    result = procs.run("launch", str(ROOT / "deployments" / "thesis_h1.yaml"),
+                       "--out", str(tmp_path), timeout=300)
+    assert result.returncode == 0, result.stderr[-3000:]
+    report = json.loads((tmp_path / "report.json").read_text())
+    assert report["deployment"] == "thesis-h1" and report["sensor_map"] == "H1"
+    observations = report["observations"]
+    assert observations["total"] == observations["stage1"] + observations["stage2"] <= 179
+    assert observations["stage2"] == 125
+    assert report["fit"]["max_error"] <= 0.014  # the thesis's max E_phi for H1
+    [run] = report["runs"]
+    assert run["start"] == [-2.0, 0.5, 0.785398]
+    assert run["converged"] and run["final_distance"] <= 0.0114  # the thesis's figure
+    assert report["success"] is True
+    for figure in ("trajectory.png", "sensor_space.png"):
+        assert (tmp_path / figure).stat().st_size > 10_000
+    assert (tmp_path / "map.json").exists()
+    assert "progress explorer:" in result.stderr and "stage 2: exploring" in result.stderr
+
+
+def test_a_bad_sensor_map_is_refused_before_launch(procs: Processes, tmp_path: Path) -> None:
+    result = procs.run("launch", str(ROOT / "deployments" / "thesis_h1.yaml"),
+                       "--set", "sensor.map=[x, y, os.system(1)]", "--out", str(tmp_path))
+    assert result.returncode == 2
+    assert "--set sensor.map" in result.stderr and "is not allowed" in result.stderr
+    assert "Traceback" not in result.stderr
