@@ -30,6 +30,7 @@ class Experiment(Component):
         run_timeout: float = 30.0  # s of sim time per run
         success_distance: float = 0.05  # m from the exploration origin
         explore_timeout: float = 3000.0  # s of sim time
+        explore: bool = True  # false: use the map the mapper loaded (mapper.load)
 
     observation = EventSink(SensorObservation)
     dataset = EventSink(ExplorationDataset)
@@ -70,11 +71,11 @@ class Experiment(Component):
     def run(self) -> None:
         a = self.attributes
         self.wait_for(lambda: bool(self.sensor_label), timeout=10.0)
-        self.exploration.start()
-        if not self.wait_for(lambda: self.fitted is not None and self.data is not None,
-                             timeout=a.explore_timeout):
-            raise TimeoutError("exploration and fit did not finish in time")
-        assert self.data is not None and self.fitted is not None
+        if a.explore:
+            self.exploration.start()
+            if not self.wait_for(lambda: self.fitted is not None and self.data is not None,
+                                 timeout=a.explore_timeout):
+                raise TimeoutError("exploration and fit did not finish in time")
         runs, paths = [], []
         for index, start in enumerate(a.starts):
             self.progress(index, len(a.starts), f"control run {index + 1}")
@@ -101,21 +102,25 @@ class Experiment(Component):
         self.progress(len(a.starts), len(a.starts), "report")
         report = self._report(runs)
         self._figures(runs, paths)
-        self.finish({"success": report["success"], "fit_max_error": report["fit"]["max_error"],
+        fit = report["fit"]
+        self.finish({"success": report["success"],
+                     "fit_max_error": fit["max_error"] if fit else None,
                      "final_distances": [round(r["final_distance"], 4) for r in runs]})
 
     def _report(self, runs: list[dict]) -> dict:
-        assert self.data is not None and self.fitted is not None
-        stages = self.data.stages
+        stages = self.data.stages if self.data else []
+        fitted = self.fitted
         report = {
             "deployment": self.context.deployment,
             "sensor_map": self.sensor_label,
             "observations": {"stage1": stages.count(1), "stage2": stages.count(2),
                              "total": len(stages)},
-            "fit": {"max_error": self.fitted.max_error, "rms_error": self.fitted.rms_error,
-                    "kernels": self.fitted.kernels, "sigma": self.fitted.sigma},
-            "virtual_input": {"rotation_s": self.data.virtual_rotation,
-                              "drive_per_unit_s": self.data.drive_per_unit},
+            "fit": None if fitted is None else {
+                "max_error": fitted.max_error, "rms_error": fitted.rms_error,
+                "kernels": fitted.kernels, "sigma": fitted.sigma},
+            "virtual_input": None if self.data is None else {
+                "rotation_s": self.data.virtual_rotation,
+                "drive_per_unit_s": self.data.drive_per_unit},
             "runs": runs,
             "success": all(r["converged"] and r["final_distance"] <
                            self.attributes.success_distance for r in runs),
@@ -124,8 +129,9 @@ class Experiment(Component):
         return report
 
     def _figures(self, runs: list[dict], paths: list[np.ndarray]) -> None:
-        assert self.data is not None and self.fitted is not None
         plot_trajectories(self.out_dir / "trajectory.png", runs, paths)
-        plot_sensor_space(self.out_dir / "sensor_space.png", np.array(self.data.observations),
-                          self.data.stages, np.array(self.fitted.kernel_centres),
-                          np.array(self.fitted.time_axis), self.sensor_label)
+        if self.data is not None and self.fitted is not None:
+            plot_sensor_space(self.out_dir / "sensor_space.png",
+                              np.array(self.data.observations), self.data.stages,
+                              np.array(self.fitted.kernel_centres),
+                              np.array(self.fitted.time_axis), self.sensor_label)

@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
+from pydantic import field_validator
 from scipy.optimize import least_squares
 
 from zccm import Component, EventSink, EventSource, Facet
@@ -38,6 +39,13 @@ class Mapper(Component):
         load: str | None = None  # a saved map to serve without exploring
         save: str = "map.json"  # in the results folder; "" to not save
 
+        @field_validator("load")
+        @classmethod
+        def readable(cls, value: str | None) -> str | None:
+            if value is not None:
+                RbfMap.load(Path(value))  # refuses, naming the file, before anything starts
+            return value
+
     dataset = EventSink(ExplorationDataset)
     fit = EventSource(FitReport)
     mapping = Facet(Mapping)
@@ -45,7 +53,8 @@ class Mapper(Component):
     def configure(self) -> None:
         self.model: RbfMap | InverseMap | None = None
         if self.attributes.load:
-            self.model = RbfMap.load(Path(self.attributes.load))
+            path = Path(self.attributes.load)
+            self.model = RbfMap.load(path if path.is_absolute() else Path.cwd() / path)
 
     def on_dataset(self, data: ExplorationDataset) -> None:
         s, z = np.array(data.observations), np.array(data.chained)

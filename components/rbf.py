@@ -43,9 +43,12 @@ class RbfMap:
 
     @classmethod
     def load(cls, path: Path) -> RbfMap:
-        data = json.loads(Path(path).read_text())
-        if data.get("format") != "zccm-rbf-1":
-            raise ValueError(f"{path}: not a zccm RBF map (format {data.get('format')!r})")
+        try:
+            data = json.loads(Path(path).read_text())
+        except (OSError, ValueError) as exc:
+            raise ValueError(f"{path}: cannot read a map: {exc}") from None
+        if not isinstance(data, dict) or data.get("format") != "zccm-rbf-1":
+            raise ValueError(f"{path}: not a zccm RBF map")
         return cls(np.array(data["centre"]), np.array(data["scale"]), np.array(data["kernels"]),
                    float(data["sigma"]), np.array(data["weights"]))
 

@@ -27,6 +27,18 @@ def test_h1_experiment_reproduces_the_thesis(procs: Processes, tmp_path: Path) -
     assert (tmp_path / "map.json").exists()
     assert "progress explorer:" in result.stderr and "stage 2: exploring" in result.stderr
 
+    # The saved map drives the robot again, with no exploration, from another start.
+    again = tmp_path / "again"
+    result = procs.run("launch", str(ROOT / "deployments" / "thesis_h1.yaml"),
+                       "--set", f"mapper.load={tmp_path / 'map.json'}",
+                       "--set", "experiment.explore=false",
+                       "--set", "experiment.starts=[[-1.5, -0.4, -0.3]]",
+                       "--out", str(again), timeout=120)
+    assert result.returncode == 0, result.stderr[-3000:]
+    report = json.loads((again / "report.json").read_text())
+    assert report["observations"]["total"] == 0 and report["fit"] is None
+    assert report["success"] is True, report["runs"]
+
 
 def test_a_bad_sensor_map_is_refused_before_launch(procs: Processes, tmp_path: Path) -> None:
     result = procs.run("launch", str(ROOT / "deployments" / "thesis_h1.yaml"),
@@ -34,3 +46,6 @@ def test_a_bad_sensor_map_is_refused_before_launch(procs: Processes, tmp_path: P
     assert result.returncode == 2
     assert "--set sensor.map" in result.stderr and "is not allowed" in result.stderr
     assert "Traceback" not in result.stderr
+    missing = procs.run("launch", str(ROOT / "deployments" / "thesis_h1.yaml"),
+                        "--set", "mapper.load=no-such-map.json", "--out", str(tmp_path))
+    assert missing.returncode == 2 and "no-such-map.json: cannot read a map" in missing.stderr
