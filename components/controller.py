@@ -17,6 +17,9 @@ from zccm.interfaces.thesis import (
 from .time_axis import TimeAxisLaw
 
 FINAL_SEQ_BASE = 1_000_000  # timed moves of the controller, apart from the explorer's
+# Observation intervals before tau = 0 at which the last stretch is sent as one move that ends
+# at an absolute instant: early enough to arrive in time however late messages run.
+FINAL_STRETCH = 4.0
 
 
 class Controller(Component):
@@ -60,10 +63,11 @@ class Controller(Component):
         law = TimeAxisLaw(self.attributes.poles, self.attributes.speed)
         u1, u2 = law(np.array(z))
         remaining = abs(z[0]) / abs(u1)
-        if remaining <= 1.5 * self.interval:  # the last stretch, timed exactly
+        if remaining <= FINAL_STRETCH * self.interval:  # the last stretch, ends at tau = 0
             self.finishing = FINAL_SEQ_BASE + self.run_id
             self.command.push(VelocityCommand(stamp=self.now(), u1=u1, u2=u2,
-                                              duration=remaining, seq=self.finishing))
+                                              until=observation.stamp + remaining,
+                                              seq=self.finishing))
             return
         self.command.push(VelocityCommand(stamp=self.now(), u1=u1, u2=u2))
 

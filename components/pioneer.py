@@ -75,7 +75,10 @@ class PioneerSim(Component):
         self.last = self.now()
 
     def on_command(self, command: VelocityCommand) -> None:
-        self.drive.command(command.u1, command.u2, command.duration, command.seq)
+        duration = command.duration
+        if command.until is not None:  # simulated time already done counts against it
+            duration = max(command.until - self.last, 1e-9)
+        self.drive.command(command.u1, command.u2, duration, command.seq)
 
     @periodic("rate")
     def step(self) -> None:

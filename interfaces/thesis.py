@@ -18,7 +18,8 @@ class VelocityCommand(Message):
     """Nominal inputs: u1 forward (m/s), u2 rotation (rad/s).
 
     duration 0: hold until the next command. duration > 0: a timed move, executed exactly
-    in simulated time and then stopped; the robot answers with MotionDone(seq).
+    in simulated time and then stopped; the robot answers with MotionDone(seq). ``until``:
+    like a timed move, but ending at that simulated instant, however late the command came.
     """
 
     stamp: float
@@ -26,6 +27,7 @@ class VelocityCommand(Message):
     u2: float
     duration: float = 0.0
     seq: int = 0
+    until: float | None = None
 
 
 class MotionDone(Message):
