@@ -59,6 +59,8 @@ class Mapper(Component):
     def on_dataset(self, data: ExplorationDataset) -> None:
         s, z = np.array(data.observations), np.array(data.chained)
         a = self.attributes
+        if a.save:
+            (self.out_dir / "dataset.json").write_text(data.model_dump_json())
         if a.method == "inverse":
             self.model = fit_inverse(s, z, a.kernels_per_axis, a.sigma_scale, a.regularisation)
             rbf, centres = self.model.psi, self.model.psi(self.model.psi.centre
