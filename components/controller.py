@@ -18,8 +18,8 @@ from .time_axis import TimeAxisLaw
 
 FINAL_SEQ_BASE = 1_000_000  # timed moves of the controller, apart from the explorer's
 # Observation intervals before tau = 0 at which the last stretch is sent as one move that ends
-# at an absolute instant: early enough to arrive in time however late messages run.
-FINAL_STRETCH = 4.0
+# at an absolute instant: early enough to arrive in time with up to two intervals of latency.
+FINAL_STRETCH = 2.5
 
 
 class Controller(Component):
