@@ -1,0 +1,78 @@
+"""The thesis components' own logic, run detached: no Zenoh, plain calls."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from zccm.components.odometry import Odometry, dead_reckon
+from zccm.components.pioneer import PioneerSim, TimedDrive
+from zccm.components.sensor_map import SensorMap
+from zccm.interfaces.thesis import Pose2D, WheelTicks
+from zccm.sim.kinematics import Robot
+
+
+def test_timed_moves_end_exactly_inside_a_step() -> None:
+    drive = TimedDrive(Robot())
+    drive.command(1.0, 0.0, 0.025, seq=7)
+    drive.command(0.0, 1.0, 0.01, seq=8)
+    done = drive.advance(0.01) + drive.advance(0.01) + drive.advance(0.01)
+    assert [seq for seq, _ in done] == [7] and done[0][1] == pytest.approx(0.005)
+    assert drive.robot.pose[0] == pytest.approx(0.025)
+    done = drive.advance(0.01)
+    assert [seq for seq, _ in done] == [8]
+    assert drive.robot.pose[2] == pytest.approx(0.01)  # 0.005 s in the step before, 0.005 now
+    drive.advance(0.05)
+    assert drive.robot.pose[2] == pytest.approx(0.01)  # stopped after the timed moves
+
+
+def test_pioneer_facet_teleports_and_reads_truth() -> None:
+    pioneer = PioneerSim({"start": [1.0, 2.0, 0.5]})
+    pioneer.configure()
+    assert pioneer.truth().x == 1.0
+    moved = pioneer.teleport(-2.0, 0.5, 0.785398)
+    assert (moved.x, moved.y, moved.theta) == (-2.0, 0.5, 0.785398)
+    assert pioneer.reset().theta == 0.5
+
+
+def test_odometry_dead_reckons_and_grows_its_covariance() -> None:
+    pose = np.zeros(3)
+    for _ in range(100):  # a quarter circle of radius 1 on a 0.33 m axle
+        arc_length = np.pi / 2 / 100
+        pose = dead_reckon(pose, arc_length * (1 - 0.165), arc_length * (1 + 0.165), 0.33)
+    assert np.allclose(pose, [1.0, 1.0, np.pi / 2], atol=1e-3)
+    odometry = Odometry()
+    odometry.configure()
+    ticks_per_metre = 128_000
+    for k in range(11):
+        odometry.on_ticks(WheelTicks(stamp=k * 0.1, left=k * ticks_per_metre // 10,
+                                     right=k * ticks_per_metre // 10))
+    [*_, last] = odometry.estimate._send.sent
+    assert last.x == pytest.approx(1.0) and last.y == pytest.approx(0.0)
+    covariance = np.array(last.covariance).reshape(3, 3)
+    assert covariance[0, 0] > 0 and covariance[1, 1] > 0
+    first = np.array(odometry.estimate._send.sent[0].covariance).reshape(3, 3)
+    assert np.trace(covariance) > np.trace(first)
+
+
+def test_sensor_map_applies_the_map_and_relative_noise() -> None:
+    sensor = SensorMap({"map": "H2"})
+    sensor.configure()
+    sensor.on_pose(Pose2D(stamp=1.5, x=0.1, y=0.2, theta=0.3))
+    [observation] = sensor.observation._send.sent
+    assert observation.stamp == 1.5 and observation.source == "H2"
+    assert np.allclose(observation.s, [np.sinh(0.2), np.exp(0.1), np.arctan(0.3)])
+    noisy = SensorMap({"map": "H1", "noise": 0.01, "seed": 3})
+    noisy.configure()
+    for _ in range(2000):
+        noisy.on_pose(Pose2D(stamp=0.0, x=5.0, y=0.0, theta=0.0))
+    values = np.array([o.s for o in noisy.observation._send.sent])
+    assert values[:, 0].std() == pytest.approx(0.05, rel=0.1)  # 1 % of 5
+    assert values[:, 1].std() == pytest.approx(0.01, rel=0.1)  # 1 % of the floor, 1 unit
+
+
+def test_a_list_of_expressions_is_a_map() -> None:
+    sensor = SensorMap({"map": ["x + exp(y)", "exp(x) - y", "theta**3"]})
+    assert sensor.attributes.map == "[x + exp(y), exp(x) - y, theta**3]"
+    with pytest.raises(ValueError, match="unknown name 'z'"):
+        SensorMap({"map": "[x, y, z]"})
