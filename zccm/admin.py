@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import time
 from dataclasses import dataclass
 from typing import Any
 
@@ -49,10 +50,16 @@ def live_instances(session: zenoh.Session, deployment: str = "*",
     return sorted(found, key=lambda i: (i.deployment, i.node, i.instance))
 
 
-def find_instance(session: zenoh.Session, name: str) -> LiveInstance:
+def find_instance(session: zenoh.Session, name: str, patience: float = 2.0) -> LiveInstance:
     """Resolve ``INSTANCE`` or ``DEPLOYMENT/INSTANCE`` against what is alive."""
     deployment, _, instance = name.rpartition("/")
-    matches = [i for i in live_instances(session, deployment or "*") if i.instance == instance]
+    deadline = time.monotonic() + patience
+    while True:
+        matches = [i for i in live_instances(session, deployment or "*")
+                   if i.instance == instance]
+        if matches or time.monotonic() > deadline:
+            break
+        time.sleep(0.2)
     if not matches:
         raise AdminError(f"no live instance '{name}' (see `zccm list`)")
     if len(matches) > 1:

@@ -11,7 +11,7 @@ from typing import Any
 import zenoh
 
 from .admin import AdminError
-from .domain import load_domain, open_session
+from .domain import load_domain, open_session, settle
 from .errors import PlanError, ZccmError
 
 
@@ -19,6 +19,7 @@ def _session_tool(fn: Callable[[zenoh.Session, argparse.Namespace], int]) -> Cal
     def run(args: argparse.Namespace) -> int:
         session = open_session(load_domain(args.domain))
         try:
+            settle(session)
             return fn(session, args)
         finally:
             session.close()

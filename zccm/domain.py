@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import time
 from pathlib import Path
 from typing import Any, Literal
 
@@ -135,6 +136,23 @@ def open_session(domain: Domain, node: str | None = None) -> zenoh.Session:
         connect = connect + listen
         listen = [_any_port(ep) for ep in listen]
     return zenoh.open(_config(base | {"listen/endpoints": listen, "connect/endpoints": connect}))
+
+
+def settle(session: zenoh.Session, timeout: float = 2.0, quiet: float = 0.2) -> None:
+    """Wait until gossip stops adding peers, so a tool sees the whole domain at once.
+
+    Peers do not route for each other: a tool that asks before it is linked to a container
+    would not hear that container's answers.
+    """
+    deadline = time.monotonic() + timeout
+    count, stable_since = -1, time.monotonic()
+    while time.monotonic() < deadline:
+        now_count = len(list(session.info.peers_zid()))
+        if now_count != count:
+            count, stable_since = now_count, time.monotonic()
+        elif count > 0 and time.monotonic() - stable_since >= quiet:
+            return
+        time.sleep(0.03)
 
 
 def _any_port(endpoint: str) -> str:
