@@ -24,13 +24,11 @@ class RbfMap:
     kernels: np.ndarray  # (P, 3) centres, in scaled coordinates
     sigma: float  # in scaled coordinates: the typical width
     weights: np.ndarray  # (P + 4, 3)
-    widths: np.ndarray | None = None  # (P,) per-kernel widths, for data placement
 
     def features(self, s: np.ndarray) -> np.ndarray:
         u = (np.atleast_2d(s) - self.centre) / self.scale
         distances = ((u[:, None, :] - self.kernels[None, :, :]) ** 2).sum(axis=-1)
-        widths = self.sigma if self.widths is None else self.widths[None, :]
-        gauss = np.exp(-distances / (2 * widths**2))
+        gauss = np.exp(-distances / (2 * self.sigma**2))
         return np.hstack([gauss, np.ones((len(u), 1)), u])
 
     def __call__(self, s: np.ndarray) -> np.ndarray:
@@ -54,28 +52,15 @@ class RbfMap:
 
 
 def fit(s: np.ndarray, z: np.ndarray, kernels_per_axis: int = 6, sigma_scale: float = 1.4,
-        regularisation: float = 1e-6, placement: str = "grid") -> RbfMap:
-    """Fit phi. ``placement``: "grid" (kernels_per_axis^3 centres over the scaled box) or
-    "data" (a centre on every observation; sigma from their median neighbour distance)."""
+        regularisation: float = 1e-6) -> RbfMap:
     s, z = np.asarray(s, dtype=float), np.asarray(z, dtype=float)
     low, high = s.min(axis=0), s.max(axis=0)
     centre = (low + high) / 2
     scale = np.where(high > low, (high - low) / 2, 1.0)
-    if placement == "data":
-        kernels = np.unique(np.round((s - centre) / scale, 9), axis=0)
-        gaps = np.linalg.norm(kernels[:, None] - kernels[None], axis=-1)
-        np.fill_diagonal(gaps, np.inf)
-        nearest = np.sort(gaps, axis=1)[:, :3].mean(axis=1)
-        spacing = float(np.median(nearest))
-    elif placement == "grid":
-        axis = np.linspace(-1, 1, kernels_per_axis)
-        kernels = np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1).reshape(-1, 3)
-        spacing = 2 / (kernels_per_axis - 1) if kernels_per_axis > 1 else 1.0
-    else:
-        raise ValueError(f"unknown kernel placement {placement!r} (grid or data)")
+    axis = np.linspace(-1, 1, kernels_per_axis)
+    kernels = np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1).reshape(-1, 3)
+    spacing = 2 / (kernels_per_axis - 1) if kernels_per_axis > 1 else 1.0
     model = RbfMap(centre, scale, kernels, spacing * sigma_scale, np.zeros((len(kernels) + 4, 3)))
-    if placement == "data":
-        model.widths = nearest * sigma_scale
     q = model.features(s)
     model.weights = np.linalg.solve(q.T @ q + regularisation * np.eye(q.shape[1]), q.T @ z)
     return model
@@ -91,9 +76,8 @@ def jacobian(model: RbfMap, x: np.ndarray) -> np.ndarray:
     """d model / d input at one point: (3 outputs, 3 inputs)."""
     u = (np.asarray(x, dtype=float) - model.centre) / model.scale
     offsets = u[None, :] - model.kernels
-    widths = np.full(len(model.kernels), model.sigma) if model.widths is None else model.widths
-    gauss = np.exp(-(offsets**2).sum(axis=1) / (2 * widths**2))
-    d_gauss = -gauss[:, None] * offsets / widths[:, None] ** 2 / model.scale[None, :]
+    gauss = np.exp(-(offsets**2).sum(axis=1) / (2 * model.sigma**2))
+    d_gauss = -gauss[:, None] * offsets / model.sigma**2 / model.scale[None, :]
     kernels = len(model.kernels)
     return (model.weights[:kernels].T @ d_gauss
             + model.weights[kernels + 1:].T / model.scale[None, :])

@@ -148,3 +148,14 @@ def test_h1_end_to_end_without_zenoh() -> None:
             break
         probe.move(u1, u2, 0.02)
     assert np.hypot(*probe.robot.pose[:2]) <= 0.0114
+
+
+def test_the_rbf_jacobian_matches_finite_differences() -> None:
+    from zccm.components.rbf import jacobian
+
+    rng = np.random.default_rng(0)
+    s = rng.uniform(-1, 1, (80, 3))
+    model = fit(s, np.sin(s))
+    x, h = np.array([0.1, 0.2, -0.3]), 1e-6
+    numeric = np.stack([(model(x + h * e) - model(x - h * e)) / (2 * h) for e in np.eye(3)], 1)
+    assert np.allclose(numeric, jacobian(model, x), atol=1e-6)
