@@ -38,12 +38,14 @@ class Controller(Component):
     def configure(self) -> None:
         self.run_id: int | None = None
         self.finishing: int | None = None
+        self.mixing = np.eye(2)
         self.deadline = self.started = self.previous_stamp = 0.0
         self.interval = 0.01
         self.last_z: list[float] = [0.0, 0.0, 0.0]
 
     def start(self, run: int, timeout: float) -> bool:
         self.run_id, self.finishing = run, None
+        self.mixing = np.array(self.mapping.inputs())
         self.started = self.now()
         self.deadline = self.started + (timeout or self.attributes.timeout)
         return True
@@ -61,8 +63,9 @@ class Controller(Component):
         z = self.mapping.to_chained(observation.s)
         self.last_z = z
         law = TimeAxisLaw(self.attributes.poles, self.attributes.speed)
-        u1, u2 = law(np.array(z))
-        remaining = abs(z[0]) / abs(u1)
+        drive, turn = law(np.array(z))
+        remaining = abs(z[0]) / abs(drive)
+        u1, u2 = (float(u) for u in self.mixing @ np.array([drive, turn]))
         if remaining <= FINAL_STRETCH * self.interval:  # the last stretch, ends at tau = 0
             self.finishing = FINAL_SEQ_BASE + self.run_id
             self.command.push(VelocityCommand(stamp=self.now(), u1=u1, u2=u2,

@@ -37,6 +37,9 @@ class ExplorationConfig:
     samples_per_axis: int = 5  # Stage 2
     ranges: tuple[float, float, float] = (3.0, 1.2, 2.5)  # z1 (drive), z2 (turn), z3 (virtual)
     order: tuple[int, int, int] = (2, 0, 1)  # outermost first: virtual, drive, turn
+    decouple: bool = False  # find the input mix that drives without turning and turns in place
+    decouple_turn: float = 0.5  # s of rotation between the two Jacobian measurements
+    decouple_samples: int = 5
 
 
 @dataclass
@@ -44,6 +47,7 @@ class VirtualInput:
     rotation: float  # s of rotation at +turn to reach the direction psi*
     drive_per_unit: float  # s of driving per unit of z3
     jacobians: np.ndarray  # columns j1, j2, j3 in sensor space
+    mixing: np.ndarray  # (2, 2): physical (u1, u2) = mixing @ (drive, turn)
 
 
 @dataclass
@@ -74,12 +78,20 @@ class Explorer:
         self.z = np.zeros(3)
         self.data = Dataset()
         self.report = report or (lambda stage, done, total: None)
+        self.mixing = np.eye(2)
+        self.segments: list[tuple[float, float, float]] = []  # physical inputs, in order
+        self.recorded_at: list[int] = []  # how many segments preceded each record
+
+    def _move(self, v1: float, v2: float, duration: float) -> None:
+        u1, u2 = self.mixing @ np.array([v1, v2])
+        self.probe.move(float(u1), float(u2), duration)
+        self.segments.append((float(u1), float(u2), duration))
 
     # -- inputs, applied to both systems -------------------------------------------------
     def apply(self, u1: float, u2: float, duration: float) -> None:
         if duration <= 0:
             return
-        self.probe.move(u1, u2, duration)
+        self._move(u1, u2, duration)
         z1, z2, z3 = self.z
         self.z = np.array([z1 + u1 * duration, z2 + u2 * duration,
                            z3 + u1 * (z2 * duration + u2 * duration**2 / 2)])
@@ -89,25 +101,44 @@ class Explorer:
         if amount == 0:
             return
         c = self.config
-        self.probe.move(0.0, c.turn, virtual.rotation)
-        self.probe.move(np.sign(amount) * c.speed, 0.0, abs(amount) * virtual.drive_per_unit)
-        self.probe.move(0.0, -c.turn, virtual.rotation)
+        self._move(0.0, c.turn, virtual.rotation)
+        self._move(np.sign(amount) * c.speed, 0.0, abs(amount) * virtual.drive_per_unit)
+        self._move(0.0, -c.turn, virtual.rotation)
         self.z = self.z + np.array([0.0, 0.0, amount])
 
     def record(self, stage: int) -> np.ndarray:
         s = self.probe.observe()
         self.data.add(s, self.z, stage)
+        self.recorded_at.append(len(self.segments))
         return s
+
+    def _replay_chained(self) -> None:
+        """Recompute the equivalent system's states in the current input coordinates.
+
+        Only for Stage 1, before any virtual input: those act on z3 alone, not as replayed.
+        """
+        inverse = np.linalg.inv(self.mixing)
+        states, z = [np.zeros(3)], np.zeros(3)
+        for u1, u2, duration in self.segments:
+            v1, v2 = inverse @ np.array([u1, u2])
+            z = np.array([z[0] + v1 * duration, z[1] + v2 * duration,
+                          z[2] + v1 * (z[1] * duration + v2 * duration**2 / 2)])
+            states.append(z)
+        self.data.chained = [states[k].copy() for k in self.recorded_at]
+        self.z = states[-1].copy()
 
     # -- Stage 1 -------------------------------------------------------------------------
     def stage1(self) -> VirtualInput:
         c = self.config
-        total = 2 * c.jacobian_samples + 2 * c.jacobian_samples
+        total = 4 * c.jacobian_samples + (2 * c.decouple_samples if c.decouple else 0)
         s0 = self.record(1)
         j1 = self._slope(c.speed, 0.0, s0) / c.speed
         self.report("stage 1: jacobians", len(self.data.stage), total)
         j2 = self._slope(0.0, c.turn, s0) / c.turn
         self.report("stage 1: jacobians", len(self.data.stage), total)
+        if c.decouple:
+            j1, j2 = self._decouple(j1, j2)
+            self.report("stage 1: decoupling the inputs", len(self.data.stage), total)
         forbidden = np.cross(_unit(j1), _unit(j2))
         if np.linalg.norm(forbidden) < 1e-6:
             raise ValueError("the two inputs move the sensors along one direction:"
@@ -134,15 +165,42 @@ class Explorer:
         # det[j1/|j1|, j2/|j2|, j3/|j1|] = +-1 with j3 = drive_per_unit * j_psi
         drive_per_unit = np.linalg.norm(j1) / sideways / c.speed
         j3 = j_psi * drive_per_unit * c.speed
-        return VirtualInput(rotation, drive_per_unit, np.column_stack([j1, j2, j3]))
+        return VirtualInput(rotation, drive_per_unit, np.column_stack([j1, j2, j3]), self.mixing)
 
-    def _slope(self, u1: float, u2: float, s0: np.ndarray) -> np.ndarray:
+    def _decouple(self, j1: np.ndarray, j2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Find the input mix that turns in place and the one that drives without turning.
+
+        A rotation in place has the same effect wherever the robot points, while a drive's
+        effect turns with the robot: measuring both Jacobians again after a rotation gives
+        the mix a with a*j1 + j2 unchanged (turning in place). The pure drive is then the mix
+        whose effect has no part along that rotation (the sensors' heading axis apart from
+        their position axes, as in H1-H3). Returns the Jacobians of the mixed inputs.
+        """
         c = self.config
+        self.apply(0.0, c.turn, c.decouple_turn)
+        turned = self.record(1)
+        j1_turned = self._slope(c.speed, 0.0, turned, c.decouple_samples - 1) / c.speed
+        j2_turned = self._slope(0.0, c.turn, turned, c.decouple_samples - 1) / c.turn
+        self.apply(0.0, -c.turn, c.decouple_turn)
+        d1, d2 = j1_turned - j1, j2_turned - j2
+        a = -float(d1 @ d2) / float(d1 @ d1) if d1 @ d1 > 1e-12 else 0.0
+        rotation = a * j1 + j2
+        scale = float(j2 @ rotation)
+        b = -float(j1 @ rotation) / scale if abs(scale) > 1e-6 * float(j1 @ j1) else 0.0
+        a, b = float(np.clip(a, -1, 1)), float(np.clip(b, -1, 1))
+        self.mixing = np.array([[1.0, a], [b, 1.0]])
+        self._replay_chained()
+        return j1 + b * j2, a * j1 + j2
+
+    def _slope(self, u1: float, u2: float, s0: np.ndarray,
+               samples_wanted: int | None = None) -> np.ndarray:
+        c = self.config
+        count = samples_wanted or c.jacobian_samples
         samples = [s0]
-        for _ in range(c.jacobian_samples):
+        for _ in range(count):
             self.apply(u1, u2, c.jacobian_step)
             samples.append(self.record(1))
-        self.apply(-u1, -u2, c.jacobian_step * c.jacobian_samples)
+        self.apply(-u1, -u2, c.jacobian_step * count)
         times = np.arange(len(samples)) * c.jacobian_step
         values = np.array(samples)
         centred = times - times.mean()

@@ -27,6 +27,7 @@ class Explorer(Component):
         samples_per_axis: int = 5
         ranges: tuple[float, float, float] = (3.0, 1.2, 2.5)  # drive, turn, virtual
         order: tuple[int, int, int] = (2, 0, 1)  # outermost first
+        decouple: bool = False  # learn the input mix first (unequal wheels; docs/method.md)
         move_timeout: float = 5.0  # s of sim time beyond a move's own duration
 
     observation = EventSink(SensorObservation)
@@ -78,7 +79,7 @@ class Explorer(Component):
         a = self.attributes
         config = ExplorationConfig(speed=a.speed, turn=a.turn, jacobian_samples=a.jacobian_samples,
                                    samples_per_axis=a.samples_per_axis, ranges=a.ranges,
-                                   order=a.order)
+                                   order=a.order, decouple=a.decouple)
         method = Method(self, config, report=lambda text, done, total: self.progress(
             done, total, text))
         virtual, data = method.run()
@@ -86,6 +87,6 @@ class Explorer(Component):
         self.dataset.push(ExplorationDataset(
             observations=s.tolist(), chained=z.tolist(), stages=data.stage,
             virtual_rotation=virtual.rotation, drive_per_unit=virtual.drive_per_unit,
-            jacobians=virtual.jacobians.tolist()))
+            jacobians=virtual.jacobians.tolist(), mixing=virtual.mixing.tolist()))
         self.log.info("explored: %d observations (stage 1: %d, stage 2: %d)", len(data.stage),
                       data.count(1), data.count(2))

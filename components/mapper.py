@@ -52,12 +52,15 @@ class Mapper(Component):
 
     def configure(self) -> None:
         self.model: RbfMap | InverseMap | None = None
+        self.mixing = np.eye(2)
         if self.attributes.load:
             path = Path(self.attributes.load)
             self.model = RbfMap.load(path if path.is_absolute() else Path.cwd() / path)
+            self.mixing = self.model.mixing
 
     def on_dataset(self, data: ExplorationDataset) -> None:
         s, z = np.array(data.observations), np.array(data.chained)
+        self.mixing = np.array(data.mixing)
         a = self.attributes
         if a.save:
             (self.out_dir / "dataset.json").write_text(data.model_dump_json())
@@ -68,6 +71,7 @@ class Mapper(Component):
                                                          * self.model.psi.kernels)
         else:
             self.model = rbf = fit(s, z, a.kernels_per_axis, a.sigma_scale, a.regularisation)
+            rbf.mixing = self.mixing
             centres = rbf.centre + rbf.scale * rbf.kernels
             if a.save:
                 rbf.save(self.out_dir / a.save)
@@ -83,3 +87,8 @@ class Mapper(Component):
         if self.model is None:
             raise RuntimeError("no map fitted or loaded yet")
         return self.model(np.array(s)).tolist()
+
+    def inputs(self) -> list[list[float]]:
+        if self.model is None:
+            raise RuntimeError("no map fitted or loaded yet")
+        return self.mixing.tolist()

@@ -11,7 +11,7 @@ tail (1, s) beside the kernels carries the map's trend, so the kernels only fit 
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +24,7 @@ class RbfMap:
     kernels: np.ndarray  # (P, 3) centres, in scaled coordinates
     sigma: float  # in scaled coordinates: the typical width
     weights: np.ndarray  # (P + 4, 3)
+    mixing: np.ndarray = field(default_factory=lambda: np.eye(2))  # the inputs it was learned in
 
     def features(self, s: np.ndarray) -> np.ndarray:
         u = (np.atleast_2d(s) - self.centre) / self.scale
@@ -48,7 +49,8 @@ class RbfMap:
         if not isinstance(data, dict) or data.get("format") != "zccm-rbf-1":
             raise ValueError(f"{path}: not a zccm RBF map")
         return cls(np.array(data["centre"]), np.array(data["scale"]), np.array(data["kernels"]),
-                   float(data["sigma"]), np.array(data["weights"]))
+                   float(data["sigma"]), np.array(data["weights"]),
+                   np.array(data.get("mixing", np.eye(2).tolist())))
 
 
 def fit(s: np.ndarray, z: np.ndarray, kernels_per_axis: int = 6, sigma_scale: float = 1.4,

@@ -9,7 +9,8 @@ instances:
   pioneer: {type: PioneerSim, node: robot, attributes: {wheel_radius_ratio: 1.5, axle: 2.0}}
   odometry: {type: Odometry, node: robot}
   sensor: {type: SensorMap, node: robot, attributes: {map: H1}}
-  explorer: {type: Explorer, node: station}
+  # The drive input turns the robot too: learn the input mix first (docs/method.md).
+  explorer: {type: Explorer, node: station, attributes: {decouple: true}}
   mapper: {type: Mapper, node: station}
   controller: {type: Controller, node: station}
   experiment:

@@ -67,6 +67,7 @@ class ExplorationDataset(Message):
     virtual_rotation: float
     drive_per_unit: float
     jacobians: list[list[float]]
+    mixing: list[list[float]] = [[1.0, 0.0], [0.0, 1.0]]  # physical = mixing @ (drive, turn)
 
 
 class FitReport(Message):
@@ -97,6 +98,10 @@ class Simulator(Interface):
 
 class Mapping(Interface):
     def to_chained(self, s: list[float]) -> list[float]: ...
+
+    def inputs(self) -> list[list[float]]:
+        """The input mix the map was learned with: physical (u1, u2) = mix @ (drive, turn)."""
+        ...
 
 
 class Exploration(Interface):

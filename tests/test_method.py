@@ -159,3 +159,27 @@ def test_the_rbf_jacobian_matches_finite_differences() -> None:
     x, h = np.array([0.1, 0.2, -0.3]), 1e-6
     numeric = np.stack([(model(x + h * e) - model(x - h * e)) / (2 * h) for e in np.eye(3)], 1)
     assert np.allclose(numeric, jacobian(model, x), atol=1e-6)
+
+
+def test_decoupling_finds_the_input_mix_of_unequal_wheels() -> None:
+    model = DriveModel(axle=2.0, wheel_radius_ratio=1.5)  # slide 39's matrix
+    probe = DirectProbe(Robot(model), SensorMap("H1"))
+    explorer = Explorer(probe, ExplorationConfig(decouple=True))
+    virtual, data = explorer.run()
+    # turning in place needs v = 0: a = -(R-1)/(R+1) = -0.2; driving straight: b = -0.2
+    assert virtual.mixing[0, 1] == pytest.approx(-0.2, abs=0.03)
+    assert virtual.mixing[1, 0] == pytest.approx(-0.2, abs=0.03)
+    assert len(data.stage) <= 179
+    s, z = data.arrays()
+    phi = fit(s, z)
+    law = TimeAxisLaw()
+    probe.robot.teleport(np.array([-2.0, 0.5, np.pi / 4]))
+    for _ in range(500):
+        chained = phi(probe.observe())
+        drive, turn = law(chained)
+        u1, u2 = virtual.mixing @ np.array([drive, turn])
+        if abs(chained[0]) < 0.03:
+            probe.move(u1, u2, abs(chained[0]))
+            break
+        probe.move(u1, u2, 0.02)
+    assert np.hypot(*probe.robot.pose[:2]) < 0.01
