@@ -96,7 +96,8 @@ class Experiment(Component):
             runs.append({"start": list(start), "final_pose": final, "final_distance": distance,
                          "converged": converged,
                          "sim_time_s": result.sim_time_s if result else a.run_timeout,
-                         "reason": result.reason if result else "no result"})
+                         "reason": result.reason if result else "no result",
+                         "final_chained": result.final_chained if result else None})
             with self.lock:
                 paths.append(np.array(self.trail).reshape(-1, 3))
         self.progress(len(a.starts), len(a.starts), "report")

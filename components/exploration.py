@@ -19,6 +19,8 @@ from typing import Protocol
 
 import numpy as np
 
+from .time_axis import chained_step
+
 
 class Probe(Protocol):
     def move(self, u1: float, u2: float, duration: float) -> None: ...
@@ -92,9 +94,7 @@ class Explorer:
         if duration <= 0:
             return
         self._move(u1, u2, duration)
-        z1, z2, z3 = self.z
-        self.z = np.array([z1 + u1 * duration, z2 + u2 * duration,
-                           z3 + u1 * (z2 * duration + u2 * duration**2 / 2)])
+        self.z = chained_step(self.z, u1, u2, duration)
 
     def virtual(self, virtual: VirtualInput, amount: float) -> None:
         """u(3) for ``amount`` units of z3: rotate to psi*, drive, rotate back."""
@@ -121,8 +121,7 @@ class Explorer:
         states, z = [np.zeros(3)], np.zeros(3)
         for u1, u2, duration in self.segments:
             v1, v2 = inverse @ np.array([u1, u2])
-            z = np.array([z[0] + v1 * duration, z[1] + v2 * duration,
-                          z[2] + v1 * (z[1] * duration + v2 * duration**2 / 2)])
+            z = chained_step(z, v1, v2, duration)
             states.append(z)
         self.data.chained = [states[k].copy() for k in self.recorded_at]
         self.z = states[-1].copy()

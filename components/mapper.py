@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Literal
 
 import numpy as np
 from pydantic import field_validator
@@ -12,10 +11,10 @@ from scipy.optimize import least_squares
 from zccm import Component, EventSink, EventSource, Facet
 from zccm.interfaces.thesis import ExplorationDataset, FitReport, Mapping
 
-from .rbf import InverseMap, RbfMap, fit, fit_errors, fit_inverse
+from .rbf import RbfMap, fit, fit_errors
 
 
-def time_axis(model: RbfMap | InverseMap, observations: np.ndarray, chained: np.ndarray,
+def time_axis(model: RbfMap, observations: np.ndarray, chained: np.ndarray,
               points: int = 25) -> np.ndarray:
     """Sensor values where phi(s) = (tau, 0, 0), for tau across the explored range."""
     taus = np.linspace(chained[:, 0].min(), chained[:, 0].max(), points)
@@ -33,9 +32,6 @@ class Mapper(Component):
         kernels_per_axis: int = 6
         sigma_scale: float = 1.4  # sigma = grid spacing x this, in scaled sensor units
         regularisation: float = 1e-6
-        # "direct": phi: s -> z as an RBF (the thesis); "inverse": an RBF psi: z -> s on the
-        # explored grid, inverted by Newton's method (see docs/method.md)
-        method: Literal["direct", "inverse"] = "direct"
         load: str | None = None  # a saved map to serve without exploring
         save: str = "map.json"  # in the results folder; "" to not save
 
@@ -51,37 +47,27 @@ class Mapper(Component):
     mapping = Facet(Mapping)
 
     def configure(self) -> None:
-        self.model: RbfMap | InverseMap | None = None
-        self.mixing = np.eye(2)
+        self.model: RbfMap | None = None
         if self.attributes.load:
             path = Path(self.attributes.load)
             self.model = RbfMap.load(path if path.is_absolute() else Path.cwd() / path)
-            self.mixing = self.model.mixing
 
     def on_dataset(self, data: ExplorationDataset) -> None:
         s, z = np.array(data.observations), np.array(data.chained)
-        self.mixing = np.array(data.mixing)
         a = self.attributes
+        self.model = fit(s, z, a.kernels_per_axis, a.sigma_scale, a.regularisation)
+        self.model.mixing = np.array(data.mixing)
         if a.save:
+            self.model.save(self.out_dir / a.save)
             (self.out_dir / "dataset.json").write_text(data.model_dump_json())
-        if a.method == "inverse":
-            self.model = fit_inverse(s, z, a.kernels_per_axis, a.sigma_scale, a.regularisation)
-            rbf, centres = self.model.psi, self.model.psi(self.model.psi.centre
-                                                         + self.model.psi.scale
-                                                         * self.model.psi.kernels)
-        else:
-            self.model = rbf = fit(s, z, a.kernels_per_axis, a.sigma_scale, a.regularisation)
-            rbf.mixing = self.mixing
-            centres = rbf.centre + rbf.scale * rbf.kernels
-            if a.save:
-                rbf.save(self.out_dir / a.save)
         worst, rms = fit_errors(self.model, s, z)
-        self.fit.push(FitReport(max_error=worst, rms_error=rms, kernels=len(rbf.kernels),
-                                sigma=rbf.sigma, observations=len(s),
+        centres = self.model.centre + self.model.scale * self.model.kernels
+        self.fit.push(FitReport(max_error=worst, rms_error=rms, kernels=len(self.model.kernels),
+                                sigma=self.model.sigma, observations=len(s),
                                 kernel_centres=centres.tolist(),
                                 time_axis=time_axis(self.model, s, z).tolist()))
         self.log.info("fitted %d kernels to %d observations: max error %.4f, rms %.4f",
-                      len(rbf.kernels), len(s), worst, rms)
+                      len(self.model.kernels), len(s), worst, rms)
 
     def to_chained(self, s: list[float]) -> list[float]:
         if self.model is None:
@@ -91,4 +77,4 @@ class Mapper(Component):
     def inputs(self) -> list[list[float]]:
         if self.model is None:
             raise RuntimeError("no map fitted or loaded yet")
-        return self.mixing.tolist()
+        return self.model.mixing.tolist()

@@ -68,54 +68,8 @@ def fit(s: np.ndarray, z: np.ndarray, kernels_per_axis: int = 6, sigma_scale: fl
     return model
 
 
-def fit_errors(model: RbfMap | InverseMap, s: np.ndarray, z: np.ndarray) -> tuple[float, float]:
+def fit_errors(model: RbfMap, s: np.ndarray, z: np.ndarray) -> tuple[float, float]:
     """(max, rms) of |phi(s_i) - z_i| over the observations."""
     errors = np.linalg.norm(model(np.asarray(s)) - np.asarray(z), axis=1)
     return float(errors.max()), float(np.sqrt((errors**2).mean()))
 
-
-def jacobian(model: RbfMap, x: np.ndarray) -> np.ndarray:
-    """d model / d input at one point: (3 outputs, 3 inputs)."""
-    u = (np.asarray(x, dtype=float) - model.centre) / model.scale
-    offsets = u[None, :] - model.kernels
-    gauss = np.exp(-(offsets**2).sum(axis=1) / (2 * model.sigma**2))
-    d_gauss = -gauss[:, None] * offsets / model.sigma**2 / model.scale[None, :]
-    kernels = len(model.kernels)
-    return (model.weights[:kernels].T @ d_gauss
-            + model.weights[kernels + 1:].T / model.scale[None, :])
-
-
-@dataclass
-class InverseMap:
-    """phi(s) as the inverse of a fitted psi: z -> s, found by Newton's method.
-
-    psi lives on the regular grid the exploration pattern made in z, where kernels fit best;
-    inverting it needs H to be invertible over the explored region, as the method assumes.
-    """
-
-    psi: RbfMap
-    chained: np.ndarray  # starting points for Newton: the explored z
-    sensed: np.ndarray  # and where psi puts them
-
-    def __call__(self, s: np.ndarray) -> np.ndarray:
-        if np.ndim(s) == 2:
-            return np.array([self(row) for row in s])
-        s = np.asarray(s, dtype=float)
-        scaled = (self.sensed - s) / self.psi.scale
-        z = self.chained[np.argmin((scaled**2).sum(axis=1))].copy()
-        for _ in range(30):
-            residual = self.psi(z) - s
-            step = np.linalg.lstsq(jacobian(self.psi, z), residual, rcond=None)[0]
-            size = np.linalg.norm(step)
-            if size > 1.0:  # trust region: one explored cell at a time
-                step *= 1.0 / size
-            z = z - step
-            if size < 1e-10:
-                break
-        return z
-
-
-def fit_inverse(s: np.ndarray, z: np.ndarray, kernels_per_axis: int = 6,
-                sigma_scale: float = 1.4, regularisation: float = 1e-6) -> InverseMap:
-    psi = fit(z, s, kernels_per_axis, sigma_scale, regularisation)
-    return InverseMap(psi, np.asarray(z, dtype=float), psi(np.asarray(z, dtype=float)))

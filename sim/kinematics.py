@@ -59,12 +59,11 @@ def arc(pose: np.ndarray, v: float, omega: float, dt: float) -> np.ndarray:
 
 @dataclass
 class Robot:
-    """A simulated robot: its true pose, the speeds it has, the wheel travel it has made."""
+    """A simulated robot: its true pose, its speed, the wheel travel it has made."""
 
     model: DriveModel = field(default_factory=DriveModel)
     pose: np.ndarray = field(default_factory=lambda: np.zeros(3))
     speed: float = 0.0
-    turn_rate: float = 0.0
     wheel_travel: np.ndarray = field(default_factory=lambda: np.zeros(2))
 
     def step(self, u1: float, u2: float, dt: float) -> None:
@@ -75,8 +74,8 @@ class Robot:
         self.pose = arc(self.pose, v, omega, dt)
         left, right = self.model.wheel_speeds(v, omega)
         self.wheel_travel += np.array([left, right]) * dt
-        self.speed, self.turn_rate = v, omega
+        self.speed = v
 
     def teleport(self, pose: np.ndarray) -> None:
         self.pose = np.asarray(pose, dtype=float).copy()
-        self.speed = self.turn_rate = 0.0
+        self.speed = 0.0

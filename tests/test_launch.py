@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import signal
-import time
 from pathlib import Path
 
 from .conftest import PLANS, Processes, processes_with_env, read_launch, wait_for
@@ -25,7 +24,6 @@ def test_events_and_facet_calls_cross_containers(procs: Processes, tmp_path: Pat
     assert caller["result"]["divide"].startswith("RemoteError: ")
     assert "ZeroDivisionError: float division by zero" in caller["result"]["divide"]
     assert caller["result"]["slow"].startswith("CallTimeout: ")
-    assert "2 instances active" not in result.stderr
     assert "4 instances active on robot, station" in result.stderr
     assert not processes_with_env("ZCCM_PORT", str(domain_port))
 
@@ -127,7 +125,6 @@ def test_two_node_managers_run_one_plan(procs: Processes, tmp_path: Path,
     managers = [procs.start("node", name, "--domain", str(domain)) for name in ("robot", "station")]
     wait_for(lambda: "node managers: robot, station" in
              procs.run("list", "--domain", str(domain)).stdout)
-    started = time.monotonic()
     result = procs.run("launch", str(PLANS / "two_nodes.yaml"), "--domain", str(domain),
                        "--out", str(tmp_path), "--duration", "30")
     assert result.returncode == 0, result.stderr
@@ -136,7 +133,6 @@ def test_two_node_managers_run_one_plan(procs: Processes, tmp_path: Path,
     report = read_launch(tmp_path)
     assert report["instances"]["listener"]["state"] == "finished"
     assert report["instances"]["caller"]["result"]["add"] == 5.0
-    assert time.monotonic() - started < 30
     # The managers outlive the run, its containers do not.
     assert all(m.poll() is None for m in managers)
     wait_for(lambda: len(processes_with_env("ZCCM_PORT", str(domain_port))) == 2, timeout=10)

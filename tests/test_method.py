@@ -8,7 +8,7 @@ import pytest
 from zccm.components.exploration import ExplorationConfig, Explorer
 from zccm.components.rbf import RbfMap, fit, fit_errors
 from zccm.components.time_axis import TimeAxisLaw, chained_step
-from zccm.sim.kinematics import DriveModel, Robot, arc
+from zccm.sim.kinematics import MOBILESIM_LIMITS, PIONEER_LIMITS, DriveModel, Robot, arc
 from zccm.sim.sensors import SensorMap, SensorMapError
 
 
@@ -47,8 +47,10 @@ def test_wheel_ratio_leaks_into_every_axis() -> None:
     model = DriveModel(axle=2.0, wheel_radius_ratio=1.5)
     assert model.body_velocity(1.0, 0.0) == pytest.approx((1.25, 0.25))  # slide 39, L = 2
     assert model.body_velocity(0.0, 1.0) == pytest.approx((0.25, 1.25))
-    limited = DriveModel(max_speed=1.0, max_turn_rate=1.74)
-    assert limited.body_velocity(3.0, -5.0) == (1.0, -1.74)
+    mobilesim = DriveModel(max_speed=MOBILESIM_LIMITS[0], max_turn_rate=MOBILESIM_LIMITS[1])
+    assert mobilesim.body_velocity(3.0, -5.0) == (1.0, -1.74)
+    pioneer = DriveModel(max_speed=PIONEER_LIMITS[0], max_turn_rate=PIONEER_LIMITS[1])
+    assert pioneer.body_velocity(3.0, -9.0) == pytest.approx((1.2, -np.radians(300)))
 
 
 def test_sensor_maps_and_their_errors() -> None:
@@ -63,12 +65,19 @@ def test_sensor_maps_and_their_errors() -> None:
         SensorMap("[x, y]")
 
 
-def test_jacobians_match_the_analytic_jacobian_of_h1() -> None:
-    explorer, _ = explore("H1")
+@pytest.mark.parametrize("spec", ["H1", "H2"])
+def test_jacobians_match_the_analytic_jacobian(spec: str) -> None:
+    explorer, _ = explore(spec)
     virtual = explorer.stage1()
     j1, j2, _ = virtual.jacobians.T
-    assert np.allclose(j1, [1, 0, 0], atol=1e-3)  # dH1/dq . F(q) e1 at the origin
-    assert np.allclose(j2, [0, 0, 1], atol=1e-3)
+    # The estimate is a slope over its excursion, so compare at the excursion's middle:
+    # dH/dq . F(q) e_i with F = [e1, e3] at heading 0.
+    middle = explorer.config.jacobian_samples * explorer.config.jacobian_step / 2
+    sensors = SensorMap(spec)
+    assert np.allclose(j1, sensors.jacobian(np.array([middle, 0, 0]))[:, 0], atol=5e-3)
+    assert np.allclose(j2, sensors.jacobian(np.array([0, 0, middle]))[:, 2], atol=5e-3)
+    if spec == "H1":
+        assert np.allclose(j1, [1, 0, 0], atol=1e-3) and np.allclose(j2, [0, 0, 1], atol=1e-3)
 
 
 def test_the_virtual_input_moves_mostly_in_the_forbidden_direction() -> None:
@@ -148,17 +157,6 @@ def test_h1_end_to_end_without_zenoh() -> None:
             break
         probe.move(u1, u2, 0.02)
     assert np.hypot(*probe.robot.pose[:2]) <= 0.0114
-
-
-def test_the_rbf_jacobian_matches_finite_differences() -> None:
-    from zccm.components.rbf import jacobian
-
-    rng = np.random.default_rng(0)
-    s = rng.uniform(-1, 1, (80, 3))
-    model = fit(s, np.sin(s))
-    x, h = np.array([0.1, 0.2, -0.3]), 1e-6
-    numeric = np.stack([(model(x + h * e) - model(x - h * e)) / (2 * h) for e in np.eye(3)], 1)
-    assert np.allclose(numeric, jacobian(model, x), atol=1e-6)
 
 
 def test_decoupling_finds_the_input_mix_of_unequal_wheels() -> None:

@@ -28,8 +28,6 @@ RUNS = [
     ("H3", "thesis_h3.yaml", []),
     ("H1, R = 1.5", "thesis_wheels.yaml", []),
     ("H1, R = 1.8", "thesis_wheels.yaml", ["pioneer.wheel_radius_ratio=1.8"]),
-    ("H2, inverse map", "thesis_h2.yaml", ["mapper.method=inverse"]),
-    ("H3, inverse map", "thesis_h3.yaml", ["mapper.method=inverse"]),
 ]
 
 

@@ -16,8 +16,6 @@ from collections.abc import Callable
 class Clock:
     """Time as a component sees it; ``wait_until`` returns False when ``stop`` is set first."""
 
-    simulated = False
-
     def now(self) -> float:
         raise NotImplementedError
 
@@ -43,12 +41,9 @@ class WallClock(Clock):
 class SimClock(Clock):
     """Simulated seconds, advanced by ticks; zero until the first tick arrives."""
 
-    simulated = True
-
     def __init__(self) -> None:
         self._t = 0.0
         self._changed = threading.Condition()
-        self._listeners: list[Callable[[float], None]] = []
 
     def now(self) -> float:
         return self._t
@@ -59,11 +54,6 @@ class SimClock(Clock):
                 return
             self._t = t
             self._changed.notify_all()
-        for listener in self._listeners:
-            listener(t)
-
-    def on_advance(self, listener: Callable[[float], None]) -> None:
-        self._listeners.append(listener)
 
     def wait_until(self, deadline: float, stop: threading.Event) -> bool:
         with self._changed:

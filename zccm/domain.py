@@ -53,7 +53,6 @@ class Domain(BaseModel):
     router: list[str] = Field(default_factory=list)
     nodes: dict[str, NodeEntry] = Field(default_factory=dict)
     tls: TlsEntry | None = None
-    source: str = "<embedded default>"
     embedded: bool = True
 
     def endpoints_for(self, node: str | None) -> tuple[list[str], list[str]]:
@@ -102,7 +101,7 @@ def load_domain(path: Path | str | None) -> Domain:
         problems.append(located.problem(("mode",), "client mode needs a 'router' endpoint"))
     if problems:
         raise PlanError(problems)
-    return domain.model_copy(update={"source": str(path), "embedded": False})
+    return domain.model_copy(update={"embedded": False})
 
 
 def _problem(located: Located, err: Any) -> str:

@@ -17,7 +17,6 @@ class Operation:
     name: str
     arguments: type[BaseModel]
     result: TypeAdapter[Any]
-    result_type: Any
 
     def encode_call(self, args: tuple[Any, ...], kwargs: dict[str, Any]) -> bytes:
         names = list(self.arguments.model_fields)
@@ -73,5 +72,4 @@ def _operation_of(owner: type, name: str, fn: Any) -> Operation:
         __config__=ConfigDict(extra="forbid"),
         **fields,
     )
-    result_type = hints["return"]
-    return Operation(name, arguments, TypeAdapter(result_type), result_type)
+    return Operation(name, arguments, TypeAdapter(hints["return"]))

@@ -14,7 +14,7 @@ import zenoh
 
 from . import keys
 from .admin import AdminError, find_instance, info, live_instances, request
-from .message import ENVELOPE, Message, describe_payload, split_encoding
+from .message import ENVELOPE, Envelope, Message, describe_payload, split_encoding
 from .yamlsrc import parse_value
 
 
@@ -94,15 +94,14 @@ def echo(session: zenoh.Session, target: str, count: int | None, out: TextIO,
 
 
 def _describe(sample: zenoh.Sample) -> dict[str, Any]:
-    raw = sample.attachment.to_bytes() if sample.attachment is not None else b""
-    header = raw[ENVELOPE.size:]
-    stamp = seq = None
-    if len(raw) >= ENVELOPE.size:
-        _, stamp_ns, seq = ENVELOPE.unpack_from(raw)
-        stamp = stamp_ns / 1e9
+    attachment = sample.attachment
+    envelope = Envelope.unpack(attachment.to_bytes() if attachment is not None else None)
+    known = envelope.seq > 0
     encoding = str(sample.encoding)
-    return {"key": str(sample.key_expr), "type": split_encoding(encoding)[1], "seq": seq,
-            "stamp": stamp, "data": describe_payload(encoding, sample.payload.to_bytes(), header)}
+    return {"key": str(sample.key_expr), "type": split_encoding(encoding)[1],
+            "seq": envelope.seq if known else None,
+            "stamp": envelope.stamp_ns / 1e9 if known else None,
+            "data": describe_payload(encoding, sample.payload.to_bytes(), envelope.header)}
 
 
 def hz(session: zenoh.Session, target: str, duration: float | None, out: TextIO,
