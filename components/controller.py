@@ -1,4 +1,8 @@
-"""Controller: time-axis control through the mapper's facet, until tau = 0 or a timeout."""
+"""Controller: time-axis control through the mapper's facet, until tau = 0 or a timeout.
+
+Each run goes through the phases of ``Approach`` (turn in place, settle the state part, steer
+for tau = 0); the run ends with the last stretch, sent as one move ending at tau = 0.
+"""
 
 from __future__ import annotations
 
@@ -14,7 +18,7 @@ from zccm.interfaces.thesis import (
     VelocityCommand,
 )
 
-from .time_axis import TimeAxisLaw
+from .time_axis import Approach, TimeAxisLaw
 
 FINAL_SEQ_BASE = 1_000_000  # timed moves of the controller, apart from the explorer's
 # Observation intervals before tau = 0 at which the last stretch is sent as one move that ends
@@ -26,9 +30,11 @@ class Controller(Component):
     class Attributes(Component.Attributes):
         poles: tuple[float, float] = (-5.0, -5.0)
         speed: float = 1.0
+        heading_limit: float = 1.2  # |zeta2| the law may ask for: the explored headings
+        align_above: float = 1.2  # |zeta2| beyond which a run first turns in place
         timeout: float = 30.0  # s of sim time, when start() gives none
 
-    observation = EventSink(SensorObservation)
+    observation = EventSink(SensorObservation, latest_only=True)  # act on the newest
     motion_done = EventSink(MotionDone)
     command = EventSource(VelocityCommand)
     result = EventSource(RunResult)
@@ -42,9 +48,14 @@ class Controller(Component):
         self.deadline = self.started = self.previous_stamp = 0.0
         self.interval = 0.01
         self.last_z: list[float] = [0.0, 0.0, 0.0]
+        self.ages: list[float] = []
+        self.approach = Approach()
 
     def start(self, run: int, timeout: float) -> bool:
+        a = self.attributes
+        self.approach = Approach(TimeAxisLaw(a.poles, a.speed, a.heading_limit), a.align_above)
         self.run_id, self.finishing = run, None
+        self.ages: list[float] = []
         self.mixing = np.array(self.mapping.inputs())
         self.started = self.now()
         self.deadline = self.started + (timeout or self.attributes.timeout)
@@ -62,11 +73,12 @@ class Controller(Component):
             return
         z = self.mapping.to_chained(observation.s)
         self.last_z = z
-        law = TimeAxisLaw(self.attributes.poles, self.attributes.speed)
-        drive, turn = law(np.array(z))
-        remaining = abs(z[0]) / abs(drive)
+        self.ages.append(self.now() - observation.stamp)
+        drive, turn = self.approach(np.array(z))
+        remaining = abs(z[0]) / self.attributes.speed
         u1, u2 = (float(u) for u in self.mixing @ np.array([drive, turn]))
-        if remaining <= FINAL_STRETCH * self.interval:  # the last stretch, ends at tau = 0
+        last_stretch = remaining <= FINAL_STRETCH * self.interval
+        if self.approach.phase == "converge" and last_stretch:  # ends at tau = 0
             self.finishing = FINAL_SEQ_BASE + self.run_id
             self.command.push(VelocityCommand(stamp=self.now(), u1=u1, u2=u2,
                                               until=observation.stamp + remaining,
@@ -82,5 +94,6 @@ class Controller(Component):
         assert self.run_id is not None
         self.result.push(RunResult(run=self.run_id, converged=converged, reason=reason,
                                    sim_time_s=self.now() - self.started,
-                                   final_chained=self.last_z))
+                                   final_chained=self.last_z,
+                                   observation_age_s=float(np.mean(self.ages or [0.0]))))
         self.run_id = self.finishing = None

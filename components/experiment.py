@@ -97,6 +97,7 @@ class Experiment(Component):
                          "converged": converged,
                          "sim_time_s": result.sim_time_s if result else a.run_timeout,
                          "reason": result.reason if result else "no result",
+                         "observation_age_s": result.observation_age_s if result else None,
                          "final_chained": result.final_chained if result else None})
             with self.lock:
                 paths.append(np.array(self.trail).reshape(-1, 3))
@@ -118,6 +119,7 @@ class Experiment(Component):
                              "total": len(stages)},
             "fit": None if fitted is None else {
                 "max_error": fitted.max_error, "rms_error": fitted.rms_error,
+                "max_error_axes": fitted.max_error_axes, "observations": fitted.observations,
                 "kernels": fitted.kernels, "sigma": fitted.sigma},
             "virtual_input": None if self.data is None else {
                 "rotation_s": self.data.virtual_rotation,

@@ -37,7 +37,7 @@ class ExplorationConfig:
     search_step: float = np.pi / 9  # s of rotation between candidate directions
     search_drive: float = 0.1  # s of driving to measure each candidate
     samples_per_axis: int = 5  # Stage 2
-    ranges: tuple[float, float, float] = (3.0, 1.2, 2.5)  # z1 (drive), z2 (turn), z3 (virtual)
+    ranges: tuple[float, float, float] = (2.25, 1.2, 2.0)  # z1 (drive), z2 (turn), z3 (virtual)
     order: tuple[int, int, int] = (2, 0, 1)  # outermost first: virtual, drive, turn
     decouple: bool = False  # find the input mix that drives without turning and turns in place
     decouple_turn: float = 0.5  # s of rotation between the two Jacobian measurements
@@ -57,14 +57,23 @@ class Dataset:
     observations: list[np.ndarray] = field(default_factory=list)
     chained: list[np.ndarray] = field(default_factory=list)
     stage: list[int] = field(default_factory=list)
+    # False for the search for psi*: those observations, taken at headings up to pi, measure
+    # the drive's effect; they lie outside the explored region and are not fitted
+    for_fit: list[bool] = field(default_factory=list)
 
-    def add(self, s: np.ndarray, z: np.ndarray, stage: int) -> None:
+    def add(self, s: np.ndarray, z: np.ndarray, stage: int, for_fit: bool = True) -> None:
         self.observations.append(np.asarray(s, dtype=float).copy())
         self.chained.append(np.asarray(z, dtype=float).copy())
         self.stage.append(stage)
+        self.for_fit.append(for_fit)
 
-    def arrays(self) -> tuple[np.ndarray, np.ndarray]:
-        return np.array(self.observations), np.array(self.chained)
+    def arrays(self, for_fit: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """(s, z); with ``for_fit`` only the observations phi is fitted to."""
+        s, z = np.array(self.observations), np.array(self.chained)
+        if for_fit:
+            chosen = np.array(self.for_fit, dtype=bool)
+            return s[chosen], z[chosen]
+        return s, z
 
     def count(self, stage: int) -> int:
         return sum(1 for s in self.stage if s == stage)
@@ -106,9 +115,9 @@ class Explorer:
         self._move(0.0, -c.turn, virtual.rotation)
         self.z = self.z + np.array([0.0, 0.0, amount])
 
-    def record(self, stage: int) -> np.ndarray:
+    def record(self, stage: int, for_fit: bool = True) -> np.ndarray:
         s = self.probe.observe()
-        self.data.add(s, self.z, stage)
+        self.data.add(s, self.z, stage, for_fit)
         self.recorded_at.append(len(self.segments))
         return s
 
@@ -146,9 +155,9 @@ class Explorer:
         effects, scores = [], []
         for _ in range(c.jacobian_samples):
             self.apply(0.0, c.turn, c.search_step)
-            before = self.record(1)
+            before = self.record(1, for_fit=False)
             self.apply(c.speed, 0.0, c.search_drive)
-            after = self.record(1)
+            after = self.record(1, for_fit=False)
             self.apply(-c.speed, 0.0, c.search_drive)
             effect = (after - before) / (c.speed * c.search_drive)
             effects.append(effect)

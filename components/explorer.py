@@ -18,16 +18,18 @@ from zccm.interfaces.thesis import (
 from .exploration import ExplorationConfig
 from .exploration import Explorer as Method
 
+DEFAULTS = ExplorationConfig()
+
 
 class Explorer(Component):
     class Attributes(Component.Attributes):
-        speed: float = 1.0
-        turn: float = 1.0
-        jacobian_samples: int = 9
-        samples_per_axis: int = 5
-        ranges: tuple[float, float, float] = (3.0, 1.2, 2.5)  # drive, turn, virtual
-        order: tuple[int, int, int] = (2, 0, 1)  # outermost first
-        decouple: bool = False  # learn the input mix first (unequal wheels; docs/method.md)
+        speed: float = DEFAULTS.speed
+        turn: float = DEFAULTS.turn
+        jacobian_samples: int = DEFAULTS.jacobian_samples
+        samples_per_axis: int = DEFAULTS.samples_per_axis
+        ranges: tuple[float, float, float] = DEFAULTS.ranges  # drive, turn, virtual
+        order: tuple[int, int, int] = DEFAULTS.order  # outermost first
+        decouple: bool = DEFAULTS.decouple  # learn the input mix first (docs/method.md)
         move_timeout: float = 5.0  # s of sim time beyond a move's own duration
 
     observation = EventSink(SensorObservation)
@@ -86,6 +88,7 @@ class Explorer(Component):
         s, z = data.arrays()
         self.dataset.push(ExplorationDataset(
             observations=s.tolist(), chained=z.tolist(), stages=data.stage,
+            for_fit=data.for_fit,
             virtual_rotation=virtual.rotation, drive_per_unit=virtual.drive_per_unit,
             jacobians=virtual.jacobians.tolist(), mixing=virtual.mixing.tolist()))
         self.log.info("explored: %d observations (stage 1: %d, stage 2: %d)", len(data.stage),

@@ -32,6 +32,7 @@ class Mapper(Component):
         kernels_per_axis: int = 6
         sigma_scale: float = 1.4  # sigma = grid spacing x this, in scaled sensor units
         regularisation: float = 1e-6
+        origin_weight: float = 100.0  # weight of the observations at the exploration origin
         load: str | None = None  # a saved map to serve without exploring
         save: str = "map.json"  # in the results folder; "" to not save
 
@@ -54,15 +55,20 @@ class Mapper(Component):
 
     def on_dataset(self, data: ExplorationDataset) -> None:
         s, z = np.array(data.observations), np.array(data.chained)
+        if data.for_fit:
+            chosen = np.array(data.for_fit, dtype=bool)
+            s, z = s[chosen], z[chosen]
         a = self.attributes
-        self.model = fit(s, z, a.kernels_per_axis, a.sigma_scale, a.regularisation)
+        self.model = fit(s, z, a.kernels_per_axis, a.sigma_scale, a.regularisation,
+                         a.origin_weight)
         self.model.mixing = np.array(data.mixing)
         if a.save:
             self.model.save(self.out_dir / a.save)
             (self.out_dir / "dataset.json").write_text(data.model_dump_json())
-        worst, rms = fit_errors(self.model, s, z)
+        worst, rms, axes = fit_errors(self.model, s, z)
         centres = self.model.centre + self.model.scale * self.model.kernels
-        self.fit.push(FitReport(max_error=worst, rms_error=rms, kernels=len(self.model.kernels),
+        self.fit.push(FitReport(max_error=worst, rms_error=rms, max_error_axes=axes,
+                                kernels=len(self.model.kernels),
                                 sigma=self.model.sigma, observations=len(s),
                                 kernel_centres=centres.tolist(),
                                 time_axis=time_axis(self.model, s, z).tolist()))

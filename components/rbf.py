@@ -6,6 +6,9 @@ Sensor coordinates are first scaled per axis to [-1, 1] over the observations, s
 serves maps whose axes differ by orders of magnitude (H3's theta^3 beside x + e^y). Kernel
 centres sit on a regular grid over that box; sigma = grid spacing x ``sigma_scale``. A linear
 tail (1, s) beside the kernels carries the map's trend, so the kernels only fit the bends.
+
+The observations at the exploration origin, the goal of control, weigh ``origin_weight`` times
+the others, so that phi is right where the robot must stop (docs/method.md).
 """
 
 from __future__ import annotations
@@ -54,8 +57,10 @@ class RbfMap:
 
 
 def fit(s: np.ndarray, z: np.ndarray, kernels_per_axis: int = 6, sigma_scale: float = 1.4,
-        regularisation: float = 1e-6) -> RbfMap:
+        regularisation: float = 1e-6, origin_weight: float = 100.0) -> RbfMap:
+    """theta = (Q^T W Q + lambda I)^-1 Q^T W z; W weighs the observations at z = 0."""
     s, z = np.asarray(s, dtype=float), np.asarray(z, dtype=float)
+    w = np.where(np.linalg.norm(z, axis=1) < 1e-9, origin_weight, 1.0)
     low, high = s.min(axis=0), s.max(axis=0)
     centre = (low + high) / 2
     scale = np.where(high > low, (high - low) / 2, 1.0)
@@ -64,12 +69,16 @@ def fit(s: np.ndarray, z: np.ndarray, kernels_per_axis: int = 6, sigma_scale: fl
     spacing = 2 / (kernels_per_axis - 1) if kernels_per_axis > 1 else 1.0
     model = RbfMap(centre, scale, kernels, spacing * sigma_scale, np.zeros((len(kernels) + 4, 3)))
     q = model.features(s)
-    model.weights = np.linalg.solve(q.T @ q + regularisation * np.eye(q.shape[1]), q.T @ z)
+    weighted = q * w[:, None]
+    model.weights = np.linalg.solve(q.T @ weighted + regularisation * np.eye(q.shape[1]),
+                                    weighted.T @ z)
     return model
 
 
-def fit_errors(model: RbfMap, s: np.ndarray, z: np.ndarray) -> tuple[float, float]:
-    """(max, rms) of |phi(s_i) - z_i| over the observations."""
-    errors = np.linalg.norm(model(np.asarray(s)) - np.asarray(z), axis=1)
-    return float(errors.max()), float(np.sqrt((errors**2).mean()))
+def fit_errors(model: RbfMap, s: np.ndarray, z: np.ndarray) -> tuple[float, float, list[float]]:
+    """(max, rms) of |phi(s_i) - z_i| over the observations, and the max per axis of z."""
+    residuals = model(np.asarray(s)) - np.asarray(z)
+    errors = np.linalg.norm(residuals, axis=1)
+    axes = np.abs(residuals).max(axis=0)
+    return float(errors.max()), float(np.sqrt((errors**2).mean())), axes.tolist()
 

@@ -3,6 +3,12 @@
 With tau = z1 and the state part (zeta3, zeta2) = (z3, z2), tau-time runs at |u1|, and the
 law below makes zeta3'' + 2a zeta3' + b zeta3 = 0 in that time, a double integrator with
 poles p1, p2 (default -5, -5): u2 = -k1 u1 zeta3 - k2 |u1| zeta2, k1 = p1 p2, k2 = -(p1 + p2).
+
+The law needs tau-time to converge in: from tau = 0 it has none, and a large zeta3 asks for
+headings the learned chart never saw. ``Approach`` wraps it for any start (docs/method.md):
+turn in place while zeta2 is far outside the explored headings, then keep the direction of u1
+fixed, through tau = 0 if need be, with zeta2 held within a limit, until the state part has
+converged; only then steer for tau = 0.
 """
 
 from __future__ import annotations
@@ -16,14 +22,68 @@ import numpy as np
 class TimeAxisLaw:
     poles: tuple[float, float] = (-5.0, -5.0)
     speed: float = 1.0
+    heading_limit: float | None = None  # bound on zeta2 the law may ask for; None: none
+
+    @property
+    def gains(self) -> tuple[float, float]:
+        return self.poles[0] * self.poles[1], -(self.poles[0] + self.poles[1])
+
+    def __call__(self, z: np.ndarray, direction: float | None = None) -> tuple[float, float]:
+        """(u1, u2); ``direction`` fixes the sign of u1, else it points towards tau = 0."""
+        tau, zeta2, zeta3 = z
+        if direction is None:
+            direction = 1.0 if tau < 0 else -1.0
+        k1, k2 = self.gains
+        # in |tau|-time zeta3' = w = direction * zeta2, and the law sets w' = v
+        wanted = -k1 / k2 * zeta3
+        if self.heading_limit is not None:
+            wanted = float(np.clip(wanted, -self.heading_limit, self.heading_limit))
+        v = -k2 * (direction * zeta2 - wanted)  # = -k1 zeta3 - k2 w while unbounded
+        return direction * self.speed, direction * self.speed * v
+
+    def distance_needed(self, z: np.ndarray, tolerance: float, longest: float = 6.0) -> float:
+        """The tau-distance after which zeta3 stays within ``tolerance`` on the way to 0."""
+        tau, zeta2, zeta3 = (float(v) for v in z)
+        k1, k2 = self.gains
+        limit = self.heading_limit if self.heading_limit is not None else float("inf")
+        w = (1.0 if tau < 0 else -1.0) * zeta2  # zeta3' in |tau|-time
+        step, last_outside = 0.005, 0.0
+        for k in range(1, int(longest / step) + 1):  # the law above, in plain floats
+            wanted = min(max(-k1 / k2 * zeta3, -limit), limit)
+            zeta3 += w * step
+            w += -k2 * (w - wanted) * step
+            if abs(zeta3) > tolerance:
+                last_outside = k * step
+        return last_outside
+
+
+@dataclass
+class Approach:
+    """Align, converge the state part with u1 held, then the time-axis law to tau = 0."""
+
+    law: TimeAxisLaw = TimeAxisLaw(heading_limit=1.2)
+    align_above: float = 1.2  # |zeta2| that starts a turn in place
+    aligned_below: float = 0.05  # |zeta2| that ends it
+    turn: float = 1.0  # |u2| while turning in place
+    settled: float = 0.002  # |zeta3| and |zeta2| at which the state part has converged
+    phase: str = "align"
+    direction: float = 0.0  # sign of u1 while converging the state part
+    turning: bool = False
 
     def __call__(self, z: np.ndarray) -> tuple[float, float]:
         tau, zeta2, zeta3 = z
-        u1 = self.speed if tau < 0 else -self.speed
-        k1 = self.poles[0] * self.poles[1]
-        k2 = -(self.poles[0] + self.poles[1])
-        u2 = -k1 * u1 * zeta3 - k2 * abs(u1) * zeta2
-        return u1, u2
+        if self.phase == "align":
+            self.turning = abs(zeta2) > (self.aligned_below if self.turning else self.align_above)
+            if self.turning:
+                return 0.0, -float(np.sign(zeta2)) * self.turn
+            self.phase, self.direction = "settle", 1.0 if tau <= 0 else -1.0
+        if self.phase == "settle":
+            towards = self.direction * tau < 0
+            room = towards and abs(tau) >= self.law.distance_needed(z, self.settled)
+            if max(abs(zeta2), abs(zeta3)) > self.settled and not room:
+                return self.law(z, self.direction)
+            self.phase = "converge"
+        return self.law(z)
 
 
 def chained_step(z: np.ndarray, u1: float, u2: float, dt: float) -> np.ndarray:

@@ -64,6 +64,7 @@ class ExplorationDataset(Message):
     observations: list[list[float]]
     chained: list[list[float]]
     stages: list[int]
+    for_fit: list[bool] = []  # which observations phi is fitted to; empty: all
     virtual_rotation: float
     drive_per_unit: float
     jacobians: list[list[float]]
@@ -71,8 +72,9 @@ class ExplorationDataset(Message):
 
 
 class FitReport(Message):
-    max_error: float
+    max_error: float  # max |phi(s_i) - z_i| over the fitted observations
     rms_error: float
+    max_error_axes: list[float] = []  # the same per axis of z; the third is the thesis's E_phi3
     kernels: int
     sigma: float
     observations: int
@@ -86,6 +88,7 @@ class RunResult(Message):
     reason: str
     sim_time_s: float
     final_chained: list[float]
+    observation_age_s: float = 0.0  # mean sim time from an observation's stamp to its command
 
 
 class Simulator(Interface):

@@ -28,6 +28,20 @@ def test_events_and_facet_calls_cross_containers(procs: Processes, tmp_path: Pat
     assert not processes_with_env("ZCCM_PORT", str(domain_port))
 
 
+def test_a_latest_only_sink_skips_a_backlog_and_counts_it(procs: Processes,
+                                                          tmp_path: Path) -> None:
+    result = procs.run("launch", str(PLANS / "latest.yaml"), "--out", str(tmp_path),
+                       "--duration", "2")
+    assert result.returncode == 0, result.stderr
+    instances = read_launch(tmp_path)["instances"]
+    sent = instances["talker"]["counters"]["sent"]
+    heard = json.loads((tmp_path / "laggard.json").read_text())
+    assert heard[-1] == sent and heard == sorted(heard) and len(heard) < sent / 2
+    counters = instances["laggard"]["counters"]
+    assert counters["received"] + counters["superseded"] == sent
+    assert counters["dropped"] == 0
+
+
 def test_a_receptacle_without_provider(procs: Processes, tmp_path: Path) -> None:
     result = procs.run("launch", str(PLANS / "unbound.yaml"), "--out", str(tmp_path))
     assert result.returncode == 0, result.stderr

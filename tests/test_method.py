@@ -7,7 +7,7 @@ import pytest
 
 from zccm.components.exploration import ExplorationConfig, Explorer
 from zccm.components.rbf import RbfMap, fit, fit_errors
-from zccm.components.time_axis import TimeAxisLaw, chained_step
+from zccm.components.time_axis import Approach, TimeAxisLaw, chained_step
 from zccm.sim.kinematics import MOBILESIM_LIMITS, PIONEER_LIMITS, DriveModel, Robot, arc
 from zccm.sim.sensors import SensorMap, SensorMapError
 
@@ -144,7 +144,7 @@ def test_time_axis_law_on_the_exact_chained_system() -> None:
 def test_h1_end_to_end_without_zenoh() -> None:
     explorer, probe = explore("H1")
     _, data = explorer.run()
-    s, z = data.arrays()
+    s, z = data.arrays(for_fit=True)
     model = fit(s, z)
     assert fit_errors(model, s, z)[0] <= 0.014
     law = TimeAxisLaw()
@@ -168,7 +168,7 @@ def test_decoupling_finds_the_input_mix_of_unequal_wheels() -> None:
     assert virtual.mixing[0, 1] == pytest.approx(-0.2, abs=0.03)
     assert virtual.mixing[1, 0] == pytest.approx(-0.2, abs=0.03)
     assert len(data.stage) <= 179
-    s, z = data.arrays()
+    s, z = data.arrays(for_fit=True)
     phi = fit(s, z)
     law = TimeAxisLaw()
     probe.robot.teleport(np.array([-2.0, 0.5, np.pi / 4]))
@@ -181,3 +181,38 @@ def test_decoupling_finds_the_input_mix_of_unequal_wheels() -> None:
             break
         probe.move(u1, u2, 0.02)
     assert np.hypot(*probe.robot.pose[:2]) < 0.01
+
+
+def circle_starts(radius: float = 2.0, count: int = 8) -> list[np.ndarray]:
+    starts = []
+    for k in range(count):
+        angle = 2 * np.pi * k / count
+        x, y = radius * np.cos(angle), radius * np.sin(angle)
+        heading = np.arctan2(-y, -x) + (np.pi / 4 if k % 2 == 0 else -np.pi / 4)
+        starts.append(np.array([x, y, np.arctan2(np.sin(heading), np.cos(heading))]))
+    return starts
+
+
+def test_approach_reaches_the_origin_from_every_start_on_a_circle() -> None:
+    explorer, probe = explore("H1")
+    _, data = explorer.run()
+    phi = fit(*data.arrays(for_fit=True))
+    distances = []
+    for start in circle_starts():  # two start on tau = 0, four face away from the chart
+        approach = Approach()
+        probe.robot.teleport(start)
+        for _ in range(3000):
+            chained = phi(probe.observe())
+            u1, u2 = approach(chained)
+            if approach.phase == "converge" and abs(chained[0]) < 0.03:
+                probe.move(u1, u2, abs(chained[0]))
+                break
+            probe.move(u1, u2, 0.01)
+        distances.append(np.hypot(*probe.robot.pose[:2]))
+    assert max(distances) < 0.01, distances
+
+
+def test_the_plain_law_has_no_room_from_tau_zero() -> None:
+    law = TimeAxisLaw(heading_limit=1.0)
+    assert law.distance_needed(np.array([0.0, 0.0, 2.0]), 0.002) > 2.0
+    assert law.distance_needed(np.array([-2.0, 0.785, 0.5]), 0.002) < 2.0

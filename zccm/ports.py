@@ -61,14 +61,20 @@ class EventSource(Port, Generic[M]):
 
 
 class EventSink(Port, Generic[M]):
-    """Receives events of one message type; the handler is ``on_<port>`` or decorated."""
+    """Receives events of one message type; the handler is ``on_<port>`` or decorated.
+
+    Every event is delivered in order by default. With ``latest_only`` a handler that falls
+    behind gets the newest event that waited and the older ones are counted as superseded
+    (ROS's keep-last of depth 1): what a feedback loop wants from a fast sensor.
+    """
 
     kind = "sink"
 
-    def __init__(self, type_: type[M]) -> None:
+    def __init__(self, type_: type[M], latest_only: bool = False) -> None:
         _require(type_, Message, "EventSink")
         super().__init__(type_)
         self.handler_name = ""
+        self.latest_only = latest_only
 
     def __set_name__(self, owner: type, name: str) -> None:
         super().__set_name__(owner, name)

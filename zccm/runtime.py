@@ -49,6 +49,7 @@ class Counters:
     errors: int = 0
     calls: int = 0
     overruns: int = 0
+    superseded: int = 0  # events a latest-only sink skipped for a newer one
 
 
 class RuntimeContext(Context):
@@ -179,11 +180,18 @@ class InstanceRuntime:
 
     def _pump(self, subscriber: zenoh.Subscriber[Any], port: EventSink[Any],
               handler: Callable[[Any], None], expected: zenoh.Encoding) -> None:
-        lock, channel = self._lock, subscriber.handler
+        lock, channel, counters = self._lock, subscriber.handler, self.counters
         deliver = self._delivery(port, handler, expected)
         try:
             while True:
                 sample = channel.recv()  # the channel, not the subscriber, which may go
+                if port.latest_only:
+                    while (newer := channel.try_recv()) is not None:
+                        sample = newer
+                        counters.superseded += 1
+                    with lock:
+                        deliver(sample)
+                    continue
                 with lock:
                     deliver(sample)
                     for _ in range(BATCH):  # what queued meanwhile, without waking again
@@ -367,9 +375,9 @@ class InstanceRuntime:
         pending = threading.Event()
         stop = self.context.stop
 
-        def fire() -> None:
+        def fire() -> None:  # a finished instance's work is done: its timers stop
             pending.clear()
-            if self.state in LIVE_STATES and not stop.is_set():
+            if self.state is State.ACTIVE and not stop.is_set():
                 method()
 
         deadline = self.clock.now() + self._period(rate)

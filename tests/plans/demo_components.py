@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import time
 
 from zccm import Component, EventSink, EventSource, Facet, Interface, Message, Receptacle, periodic
 from zccm.errors import CallError
@@ -79,6 +80,26 @@ class Listener(Component):
 
     def on_frame(self, message: Frame) -> None:
         self.heard.append(len(message.data))
+
+    def passivate(self) -> None:
+        (self.out_dir / f"{self.name}.json").write_text(json.dumps(self.heard))
+
+
+class Laggard(Component):
+    """A slow handler on a latest-only sink: it hears the newest count, never a backlog."""
+
+    class Attributes(Component.Attributes):
+        work: float = 0.02  # s of wall time per event
+
+    count = EventSink(Count, latest_only=True)
+    finite = False
+
+    def configure(self) -> None:
+        self.heard: list[int] = []
+
+    def on_count(self, message: Count) -> None:
+        self.heard.append(message.n)
+        time.sleep(self.attributes.work)
 
     def passivate(self) -> None:
         (self.out_dir / f"{self.name}.json").write_text(json.dumps(self.heard))
