@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
-PLAN ?= deployments/thesis_h1.yaml
+PLAN ?= deployments/thesis_camera.yaml
 OUT ?= out
 
 .PHONY: run test lint bench clean

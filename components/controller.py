@@ -2,9 +2,16 @@
 
 Each run goes through the phases of ``Approach`` (turn in place, settle the state part, steer
 for tau = 0); the run ends with the last stretch, sent as one move ending at tau = 0.
+
+An observation is phi evaluated at the instant it was sensed (its stamp). With odometry
+connected, the controller carries it to the newest odometry instant along the robot's own
+motion since then (``advance_along``), so a camera's latency does not become the loop's
+(`use_capture_stamp: false` ignores the stamp: the observation counts as current).
 """
 
 from __future__ import annotations
+
+from collections import deque
 
 import numpy as np
 
@@ -13,12 +20,13 @@ from zccm.interfaces.thesis import (
     Control,
     Mapping,
     MotionDone,
+    OdometryEstimate,
     RunResult,
     SensorObservation,
     VelocityCommand,
 )
 
-from .time_axis import Approach, TimeAxisLaw
+from .time_axis import Approach, TimeAxisLaw, advance_along
 
 FINAL_SEQ_BASE = 1_000_000  # timed moves of the controller, apart from the explorer's
 # Observation intervals before tau = 0 at which the last stretch is sent as one move that ends
@@ -32,10 +40,12 @@ class Controller(Component):
         speed: float = 1.0
         heading_limit: float = 1.2  # |zeta2| the law may ask for: the explored headings
         align_above: float = 1.2  # |zeta2| beyond which a run first turns in place
+        use_capture_stamp: bool = True  # bring observations to now with odometry
         timeout: float = 30.0  # s of sim time, when start() gives none
 
     observation = EventSink(SensorObservation, latest_only=True)  # act on the newest
     motion_done = EventSink(MotionDone)
+    odometry = EventSink(OdometryEstimate)
     command = EventSource(VelocityCommand)
     result = EventSource(RunResult)
     mapping = Receptacle(Mapping, timeout=2.0)
@@ -50,6 +60,7 @@ class Controller(Component):
         self.last_z: list[float] = [0.0, 0.0, 0.0]
         self.ages: list[float] = []
         self.approach = Approach()
+        self.path: deque[tuple[float, float, float, float]] = deque(maxlen=400)
 
     def start(self, run: int, timeout: float) -> bool:
         a = self.attributes
@@ -61,27 +72,48 @@ class Controller(Component):
         self.deadline = self.started + (timeout or self.attributes.timeout)
         return True
 
+    def on_odometry(self, estimate: OdometryEstimate) -> None:
+        self.path.append((estimate.stamp, estimate.x, estimate.y, estimate.theta))
+
+    def _present(self, z: np.ndarray, stamp: float) -> tuple[np.ndarray, float]:
+        """(z, instant): the observation's z brought to the newest odometry, if it can be."""
+        if not self.attributes.use_capture_stamp:
+            return z, self.now()
+        path = np.array(self.path) if self.path else np.zeros((0, 4))
+        if len(path) < 2 or path[0, 0] > stamp or path[-1, 0] <= stamp:
+            return z, stamp
+        later = path[path[:, 0] > stamp]
+        before = path[path[:, 0] <= stamp][-1]
+        weight = (stamp - before[0]) / (later[0, 0] - before[0])
+        start = before[1:] + weight * (later[0, 1:] - before[1:])
+        start[2] = before[3] + weight * float(np.angle(np.exp(1j * (later[0, 3] - before[3]))))
+        poses = np.vstack([start, later[:, 1:]])
+        return advance_along(z, poses, self.mixing), float(later[-1, 0])
+
     def on_observation(self, observation: SensorObservation) -> None:
         if observation.stamp > self.previous_stamp:
             self.interval = 0.8 * self.interval + 0.2 * (observation.stamp - self.previous_stamp)
             self.previous_stamp = observation.stamp
         if self.run_id is None or self.finishing is not None:
             return
+        if observation.stamp < self.started:  # sensed before this run began (a late frame)
+            return
         if self.now() > self.deadline:
             self.command.push(VelocityCommand(stamp=self.now(), u1=0.0, u2=0.0))
             self._report(False, "timeout")
             return
-        z = self.mapping.to_chained(observation.s)
-        self.last_z = z
+        sensed = np.array(self.mapping.to_chained(observation.s))
+        self.last_z = sensed.tolist()
         self.ages.append(self.now() - observation.stamp)
-        drive, turn = self.approach(np.array(z))
+        z, instant = self._present(sensed, observation.stamp)
+        drive, turn = self.approach(z)
         remaining = abs(z[0]) / self.attributes.speed
         u1, u2 = (float(u) for u in self.mixing @ np.array([drive, turn]))
         last_stretch = remaining <= FINAL_STRETCH * self.interval
         if self.approach.phase == "converge" and last_stretch:  # ends at tau = 0
             self.finishing = FINAL_SEQ_BASE + self.run_id
             self.command.push(VelocityCommand(stamp=self.now(), u1=u1, u2=u2,
-                                              until=observation.stamp + remaining,
+                                              until=instant + remaining,
                                               seq=self.finishing))
             return
         self.command.push(VelocityCommand(stamp=self.now(), u1=u1, u2=u2))

@@ -20,8 +20,10 @@ from zccm.interfaces.thesis import (
     SensorObservation,
     Simulator,
 )
+from zccm.interfaces.vision import Image
 
-from .report import plot_sensor_space, plot_trajectories, write_report
+from .images import decode
+from .report import plot_camera_view, plot_sensor_space, plot_trajectories, write_report
 
 
 class Experiment(Component):
@@ -37,6 +39,7 @@ class Experiment(Component):
     fit = EventSink(FitReport)
     result = EventSink(RunResult)
     pose = EventSink(Pose2D)
+    image = EventSink(Image, latest_only=True)  # camera plans: for the camera-view figure
     simulator = Receptacle(Simulator, timeout=5.0)
     exploration = Receptacle(Exploration, timeout=5.0)
     control = Receptacle(Control, timeout=5.0)
@@ -50,6 +53,7 @@ class Experiment(Component):
         self.trail: list[tuple[float, float, float]] = []
         self.recording = False
         self.lock = threading.Lock()
+        self.frame: Image | None = None
 
     def on_observation(self, observation: SensorObservation) -> None:
         self.sensor_label = observation.source
@@ -62,6 +66,9 @@ class Experiment(Component):
 
     def on_result(self, result: RunResult) -> None:
         self.results[result.run] = result
+
+    def on_image(self, image: Image) -> None:
+        self.frame = image
 
     def on_pose(self, pose: Pose2D) -> None:
         if self.recording:
@@ -138,3 +145,8 @@ class Experiment(Component):
                               np.array(self.data.observations), self.data.stages,
                               np.array(self.fitted.kernel_centres),
                               np.array(self.fitted.time_axis), self.sensor_label)
+            frame = decode(self.frame)[0] if self.frame is not None else None
+            if frame is not None:
+                plot_camera_view(self.out_dir / "camera_view.png", frame,
+                                 np.array(self.data.observations), self.data.stages,
+                                 np.array(self.fitted.time_axis))

@@ -170,10 +170,23 @@ class Explorer:
         sideways = abs(float(j_psi @ forbidden))
         if sideways < 1e-9:
             raise ValueError("no rotation gives the drive an effect in the forbidden direction")
-        # det[j1/|j1|, j2/|j2|, j3/|j1|] = +-1 with j3 = drive_per_unit * j_psi
-        drive_per_unit = np.linalg.norm(j1) / sideways / c.speed
+        drive_per_unit = self._bracket(np.array(effects) @ forbidden) / sideways / c.speed
         j3 = j_psi * drive_per_unit * c.speed
         return VirtualInput(rotation, drive_per_unit, np.column_stack([j1, j2, j3]), self.mixing)
+
+    def _bracket(self, sideways: np.ndarray) -> float:
+        """The forbidden-direction effect of one unit of z3: the Lie bracket [g1, g2].
+
+        In the chained form z3' = z2 z1': a drive after a small rotation h moves z3 at the
+        rate h. The sideways effect of the drive after rotations h and 2h (the first two
+        candidates of the search) gives its slope at 0 by Richardson's rule; one unit of the
+        virtual input must have that effect, so that z3 means what the chained form says,
+        whatever the sensors' scales (for H1-H3 this equals det[j1/|j1|, j2/|j2|, j3/|j1|]
+        = +-1; for a camera, which sees sideways motion foreshortened, it does not).
+        """
+        h = self.config.search_step * self.config.turn
+        slope = (4 * sideways[0] / h - sideways[1] / (2 * h)) / 3
+        return abs(float(slope))
 
     def _decouple(self, j1: np.ndarray, j2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Find the input mix that turns in place and the one that drives without turning.

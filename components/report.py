@@ -58,3 +58,27 @@ def plot_sensor_space(path: Path, observations: np.ndarray, stages: list[int],
     figure.tight_layout()
     figure.savefig(path, dpi=110)
     plt.close(figure)
+
+
+def plot_camera_view(path: Path, frame: np.ndarray, observations: np.ndarray,
+                     stages: list[int], axis: np.ndarray) -> None:
+    """The camera's last frame with the explored detections and the learned time axis."""
+    height, width = frame.shape[:2]
+    figure, axes = plt.subplots(figsize=(10, 10 * height / width + 0.6))
+    axes.imshow(frame[:, :, ::-1])
+    stage = np.array(stages)
+    for number, colour in ((1, "tab:orange"), (2, "tab:cyan")):
+        chosen = observations[stage == number]
+        if len(chosen):
+            axes.scatter(chosen[:, 0], chosen[:, 1], s=8, c=colour,
+                         label=f"stage {number} detections")
+    if len(axis):
+        axes.plot(axis[:, 0], axis[:, 1], c="tab:red", lw=2, label="time axis, phi = (tau, 0, 0)")
+    axes.set_xlim(0, width)
+    axes.set_ylim(height, 0)
+    axes.set_title("Camera view: detections while exploring, and the learned time axis")
+    axes.legend(loc="lower right", fontsize=8)
+    axes.set_axis_off()
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)

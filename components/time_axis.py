@@ -14,6 +14,7 @@ converged; only then steer for tau = 0.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from itertools import pairwise
 
 import numpy as np
 
@@ -90,3 +91,21 @@ def chained_step(z: np.ndarray, u1: float, u2: float, dt: float) -> np.ndarray:
     """Exact step of z' = g1(z) u1 + g2 u2 for constant inputs."""
     z1, z2, z3 = z
     return np.array([z1 + u1 * dt, z2 + u2 * dt, z3 + u1 * (z2 * dt + u2 * dt**2 / 2)])
+
+
+def advance_along(z: np.ndarray, poses: np.ndarray, mixing: np.ndarray) -> np.ndarray:
+    """z carried along the robot's own motion between odometry poses (N, 3), oldest first.
+
+    Each step's forward travel and turn are the inputs it applied (in the mixed inputs the
+    chart was learned in), so the equivalent system moves as the robot did meanwhile: how an
+    observation sensed in the past is brought to the present.
+    """
+    inverse = np.linalg.inv(mixing)
+    for before, after in pairwise(poses):
+        heading = (before[2] + after[2]) / 2
+        dx, dy = after[0] - before[0], after[1] - before[1]
+        forward = dx * np.cos(heading) + dy * np.sin(heading)
+        turn = float(np.angle(np.exp(1j * (after[2] - before[2]))))
+        drive, rotate = inverse @ np.array([forward, turn])
+        z = chained_step(z, float(drive), float(rotate), 1.0)
+    return z
