@@ -46,13 +46,21 @@ class PinholeCamera:
         return np.array([self.distortion[0], self.distortion[1], 0.0, 0.0])
 
     def project(self, points: np.ndarray) -> np.ndarray:
-        """Pixels (N, 2) of world points (N, 3); points behind the camera come out as NaN."""
+        """Pixels (N, 2) of world points (N, 3).
+
+        Points behind the camera, or well outside its field of view (where the distortion
+        polynomial no longer describes the lens), come out as NaN.
+        """
         points = np.asarray(points, dtype=float).reshape(-1, 3)
-        rotation = self.rotation
+        rotation, matrix = self.rotation, self.matrix
         translation = -rotation @ np.asarray(self.position)
         pixels, _ = cv2.projectPoints(points, cv2.Rodrigues(rotation)[0], translation,
-                                      self.matrix, self.coefficients)
+                                      matrix, self.coefficients)
         pixels = pixels.reshape(-1, 2)
-        depth = (points - np.asarray(self.position)) @ rotation[2]
-        pixels[depth <= 0.05] = np.nan
+        local = points @ rotation.T + translation
+        depth = local[:, 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            radius = np.hypot(local[:, 0], local[:, 1]) / depth
+        corner = np.hypot(self.width / 2, self.height / 2) / matrix[0, 0]
+        pixels[(depth <= 0.05) | ~(radius <= 1.25 * corner)] = np.nan
         return pixels

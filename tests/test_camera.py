@@ -99,3 +99,18 @@ def test_a_late_observation_is_carried_along_the_robots_motion() -> None:
         expected = chained_step(expected, 1.0, 0.5, 0.01)
     carried = advance_along(z0, np.array(poses), np.eye(2))
     assert np.allclose(carried, expected, atol=1e-6)
+
+
+def test_panning_moves_the_view_while_the_camera_runs() -> None:
+    from zccm.components.sim_camera import SimCamera
+
+    camera = SimCamera({"width": 640, "height": 360, "noise": 0.0})
+    camera.configure()
+    camera.attributes = camera.attributes.model_copy(update={"pan": 0.2})
+    camera.attributes_changed({"pan"})
+    assert camera.repoint.is_set()  # the capture loop points the renderer anew before a frame
+    pose = np.array([0.0, 0.0, 0.0])
+    before = BeaconDetector().detect(camera.renderer.render(pose)).observation
+    camera.renderer.point(camera._camera())
+    after = BeaconDetector().detect(camera.renderer.render(pose)).observation
+    assert after[0] - before[0] < -50  # panned right: the robot moves left in the image
