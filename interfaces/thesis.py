@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from zccm import Interface, Message
+from typing import Any
+
+from zccm import Interface, Message, foxglove
 
 
 class Pose2D(Message):
@@ -12,6 +14,17 @@ class Pose2D(Message):
     x: float
     y: float
     theta: float
+
+    def to_foxglove(self) -> tuple[str, dict[str, Any]]:
+        return "foxglove.PoseInFrame", {"timestamp": foxglove.timestamp(self.stamp),
+                                        "frame_id": "world",
+                                        "pose": foxglove.planar_pose(self.x, self.y, self.theta)}
+
+    @classmethod
+    def from_foxglove(cls, shape: dict[str, Any]) -> Pose2D:
+        pose = shape["pose"]
+        return cls(stamp=foxglove.seconds(shape["timestamp"]), x=pose["position"]["x"],
+                   y=pose["position"]["y"], theta=foxglove.heading(pose["orientation"]))
 
 
 class VelocityCommand(Message):

@@ -53,12 +53,184 @@ def cmd_launch(args: argparse.Namespace) -> int:
     domain = load_domain(args.domain)
     for warning in plan.warnings:
         print(f"warning: {warning}", file=sys.stderr)
+    record = None
+    if args.record:
+        from .recording import Recorder
+
+        metadata = recording_metadata(args.plan, args.set, args.domain, plan.document)
+        record = lambda session: Recorder(  # noqa: E731
+            session, Path(args.record), plan.name, metadata=metadata)
     try:
         launcher = Launcher(plan, domain, Path(args.out), [args.node] if args.node else None,
-                            args.duration)
+                            args.duration, record=record)
     except LaunchError as exc:
         raise ZccmError(str(exc)) from None
     return launcher.run()
+
+
+def recording_metadata(plan_path: str | None, overrides: list[str], domain_path: str | None,
+                       document: dict[str, Any] | None) -> dict[str, str]:
+    """What a recording stores about what produced it."""
+    import json
+
+    meta = {"overrides": json.dumps(overrides),
+            "domain": Path(domain_path).read_text() if domain_path else "embedded default"}
+    if plan_path:
+        meta["plan_path"] = str(Path(plan_path).resolve())
+        meta["plan"] = Path(plan_path).read_text()
+    if document is not None:
+        meta["plan_resolved"] = json.dumps(document)
+    return meta
+
+
+def cmd_record(args: argparse.Namespace) -> int:
+    import signal
+    import threading
+
+    from .recording import Recorder
+
+    session = open_session(load_domain(args.domain))
+    metadata = recording_metadata(None, [], args.domain, None)
+    metadata["deployment"] = args.deployment
+    recorder = Recorder(session, Path(args.output), args.deployment, args.topics, args.exclude,
+                        args.compression, args.split_size, args.split_duration, metadata)
+    done = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: done.set())
+    recorder.start()
+    print(f"recording {args.deployment} to {args.output} (Ctrl-C to finish)", file=sys.stderr)
+    done.wait(args.duration) if args.duration else done.wait()
+    stats = recorder.stop()
+    session.close()
+    print(f"recorded {stats.written} messages to {', '.join(map(str, stats.files))}",
+          file=sys.stderr)
+    return 0
+
+
+def cmd_info(args: argparse.Namespace) -> int:
+    from .recording import contents
+
+    found = contents(Path(args.file))
+    span = (found.end_ns - found.start_ns) / 1e9
+    state = "complete" if found.complete else f"unfinished ({found.problem or 'no footer'})"
+    print(f"{args.file}: {found.messages} messages over {span:.3f} s, {state}")
+    print(f"{'TOPIC':<52} {'SCHEMA':<34} {'COUNT':>8} {'RATE HZ':>9}")
+    for channel in sorted(found.channels.values(), key=lambda c: c.topic):
+        seconds = (channel.last_ns - channel.first_ns) / 1e9
+        rate = (channel.count - 1) / seconds if seconds > 0 and channel.count > 1 else 0.0
+        print(f"{channel.topic:<52} {channel.schema:<34} {channel.count:>8} {rate:>9.1f}")
+    for name, values in sorted(found.metadata.items()):
+        for key, value in values.items():
+            print(f"\n[{name}.{key}]\n{value.rstrip()}")
+    if not found.complete:
+        print(f"\nthe file is unfinished: `zccm mcap recover {args.file} FIXED.mcap` writes a"
+              " finished copy", file=sys.stderr)
+    return 0
+
+
+def cmd_mcap(args: argparse.Namespace) -> int:
+    from .recording import RecordingError, recover
+
+    if not Path(args.input).exists():
+        raise RecordingError(f"{args.input}: no such file")
+    written, problem = recover(Path(args.input), Path(args.output))
+    note = f" (the input ends early: {problem})" if problem else ""
+    print(f"wrote {written} messages to {args.output}{note}")
+    return 0
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    from .replay import Player
+
+    remap = {}
+    for item in args.remap:
+        old, sep, new = item.partition("=")
+        if not sep or not old or not new:
+            raise ZccmError(f"--remap {item}: expected OLD=NEW")
+        remap[old] = new
+    if args.replace:
+        return replay_replacing(args, remap)
+    session = open_session(load_domain(args.domain))
+    try:
+        settle(session)
+        player = Player(session, Path(args.file), args.rate, args.topics, args.exclude,
+                        args.start, args.end, args.loop, remap, args.clock)
+        stats = player.run()
+    finally:
+        session.close()
+    report_replay(stats)
+    return 0
+
+
+def report_replay(stats: Any) -> None:
+    print(f"published {stats.published} messages", file=sys.stderr)
+    for reason, count in stats.skipped.items():
+        print(f"skipped {count}: {reason}", file=sys.stderr)
+
+
+def replay_replacing(args: argparse.Namespace, remap: dict[str, str]) -> int:
+    """Launch the recording's plan without the replaced instances; replay stands in for them."""
+    import json
+    import threading
+
+    from .launch import Launcher, LaunchError
+    from .plan import load_plan
+    from .recording import RecordingError, contents
+    from .replay import Player
+
+    found = contents(Path(args.file))
+    stored = found.metadata.get("zccm", {})
+    source = stored.get("plan_path")
+    if not source or not Path(source).exists():
+        raise RecordingError(f"{args.file}: --replace needs the recording's plan, and "
+                             f"{source or 'no plan'} is not there")
+    plan = load_plan(source, json.loads(stored.get("overrides", "[]")))
+    replaced = set(args.replace)
+    topics = [f"{keys_root()}/{plan.name}/{name}/*" for name in replaced]
+    clock = plan.clock is not None and plan.clock.source in replaced
+    outcome: dict[str, Any] = {}
+
+    def play(launcher: Launcher) -> None:
+        assert launcher.session is not None
+
+        def run() -> None:
+            player = Player(launcher.session, Path(args.file), args.rate, topics, args.exclude,
+                            args.start, args.end, False, remap, clock, launcher.stop)
+            try:
+                outcome["stats"] = player.run()
+            except ZccmError as exc:
+                outcome["error"] = str(exc)
+            launcher.stop.wait(args.linger)
+            launcher.stop.set()
+
+        threading.Thread(target=run, name="zccm-replay", daemon=True).start()
+
+    record = None
+    if args.record:
+        from .recording import Recorder
+
+        metadata = recording_metadata(source, json.loads(stored.get("overrides", "[]")),
+                                      args.domain, plan.document)
+        metadata["replayed_from"] = str(Path(args.file).resolve())
+        record = lambda session: Recorder(  # noqa: E731
+            session, Path(args.record), plan.name, metadata=metadata)
+    try:
+        launcher = Launcher(plan, load_domain(args.domain), Path(args.out), None, None,
+                            record=record, replaced=replaced, on_active=play)
+    except LaunchError as exc:
+        raise ZccmError(str(exc)) from None
+    code = launcher.run()
+    if "error" in outcome:
+        raise ZccmError(outcome["error"])
+    if "stats" in outcome:
+        report_replay(outcome["stats"])
+    return code
+
+
+def keys_root() -> str:
+    from .keys import ROOT
+
+    return ROOT
 
 
 def cmd_node(args: argparse.Namespace) -> int:
@@ -162,6 +334,40 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--node", help="launch only this logical node's part of the plan")
     p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
     p.add_argument("--out", default="out", metavar="DIR", help="results folder (default: out)")
+    p.add_argument("--record", metavar="FILE", help="record the run to an MCAP file")
+    p = command("record", cmd_record, "record a deployment's messages to MCAP")
+    p.add_argument("-o", "--output", default="recording.mcap", metavar="FILE")
+    p.add_argument("--deployment", default="*", metavar="NAME", help="default: every one")
+    p.add_argument("--topics", nargs="*", default=[], metavar="GLOB",
+                   help="keys to record (whole key, or the part after zccm/DEPLOYMENT/)")
+    p.add_argument("--exclude", nargs="*", default=[], metavar="GLOB")
+    p.add_argument("--compression", default="zstd", choices=("zstd", "lz4", "none"))
+    split = p.add_mutually_exclusive_group()
+    split.add_argument("--split-size", type=float, metavar="MB")
+    split.add_argument("--split-duration", type=float, metavar="S")
+    p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
+    p = command("info", cmd_info, "what an MCAP recording holds", False)
+    p.add_argument("file")
+    p = command("mcap", cmd_mcap, "MCAP file tools: recover IN OUT", False)
+    p.add_argument("action", choices=("recover",))
+    p.add_argument("input")
+    p.add_argument("output")
+    p = command("replay", cmd_replay, "publish a recording's messages on their keys")
+    p.add_argument("file")
+    p.add_argument("--rate", type=float, default=1.0, help="0: as fast as possible")
+    p.add_argument("--topics", nargs="*", default=[], metavar="GLOB")
+    p.add_argument("--exclude", nargs="*", default=[], metavar="GLOB")
+    p.add_argument("--start", type=float, metavar="S", help="seconds into the recording")
+    p.add_argument("--end", type=float, metavar="S")
+    p.add_argument("--loop", action="store_true")
+    p.add_argument("--remap", nargs="*", default=[], metavar="OLD=NEW")
+    p.add_argument("--clock", action="store_true", help="also publish the deployment clock")
+    p.add_argument("--replace", nargs="*", default=[], metavar="INSTANCE",
+                   help="launch the recorded plan with these instances replayed")
+    p.add_argument("--out", default="out", metavar="DIR", help="with --replace: results folder")
+    p.add_argument("--record", metavar="FILE", help="with --replace: record the new run")
+    p.add_argument("--linger", type=float, default=2.0, metavar="S",
+                   help="with --replace: seconds the graph runs on after the replay")
     p = command("node", cmd_node, "run the node manager of a host")
     p.add_argument("name", help="logical node name")
     command("container", cmd_container, "host instances (started by launch or node)", False)

@@ -16,9 +16,10 @@ import queue
 import signal
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import zenoh
 
@@ -30,6 +31,9 @@ from .hosts import LocalHost, RemoteHost
 from .lifecycle import LIVE_STATES, State
 from .message import AdminEvent
 from .plan import Plan
+
+if TYPE_CHECKING:
+    from .recording import Recorder
 
 START_TIMEOUT = 30.0
 
@@ -51,7 +55,13 @@ class Tracked:
 
 class Launcher:
     def __init__(self, plan: Plan, domain: Domain, out_dir: Path, nodes: list[str] | None = None,
-                 duration: float | None = None, display: Display | None = None) -> None:
+                 duration: float | None = None, display: Display | None = None,
+                 record: Callable[[zenoh.Session], Recorder] | None = None,
+                 replaced: set[str] | None = None,
+                 on_active: Callable[[Launcher], None] | None = None) -> None:
+        """``record`` makes the recorder that runs from before the first message to the end;
+        ``replaced`` instances are not started (a replay stands in for them) and
+        ``on_active`` is called once the rest is active and the clock started."""
         self.plan = plan
         self.domain = domain
         self.out_dir = out_dir
@@ -62,7 +72,14 @@ class Launcher:
                               f" (nodes: {', '.join(plan.nodes)})")
         self.duration = duration
         self.display = display or Display()
-        self.names = [n for n in plan.start_order() if plan.instances[n].node in self.nodes]
+        self.replaced = replaced or set()
+        unknown = self.replaced - set(plan.instances)
+        if unknown:
+            raise LaunchError(f"plan {plan.name} has no instance {', '.join(sorted(unknown))}")
+        self.record, self.on_active = record, on_active
+        self.recorder: Recorder | None = None
+        self.names = [n for n in plan.start_order() if plan.instances[n].node in self.nodes
+                      and n not in self.replaced]
         self.tracked = {name: Tracked(name) for name in self.names}
         self.events: queue.SimpleQueue[AdminEvent] = queue.SimpleQueue()
         self.hosts: dict[str, LocalHost | RemoteHost] = {}
@@ -76,6 +93,9 @@ class Launcher:
             signal.signal(sig, self._on_signal)
         self.out_dir.mkdir(parents=True, exist_ok=True)
         self.session = open_session(self.domain)
+        if self.record is not None:
+            self.recorder = self.record(self.session)
+            self.recorder.start()
         subscriber = self.session.declare_subscriber(
             keys.admin_events(self.plan.name), self._on_event)
         started = time.monotonic()
@@ -86,21 +106,30 @@ class Launcher:
             self.display.line(f"{self.plan.name}: {len(self.names)} instances active on "
                               f"{', '.join(self.nodes)} in {time.monotonic() - started:.2f} s")
             self._start_clock()
+            if self.on_active is not None:
+                self.on_active(self)
             self._supervise()
         except LaunchError as exc:
             self.display.line(f"error: {exc}")
             self._shutdown()
-            subscriber.undeclare()
-            self.session.close()
+            self._end_session(subscriber)
             return 1
         self._shutdown()
-        subscriber.undeclare()
-        self.session.close()
+        self._end_session(subscriber)
         self._summary()
         failed = [t for t in self.tracked.values() if t.state == State.ERROR.value]
         code = 130 if self.interrupted else (1 if failed else 0)
         self._write_report(code, time.monotonic() - started)
         return code
+
+    def _end_session(self, subscriber: zenoh.Subscriber[Any]) -> None:
+        subscriber.undeclare()
+        if self.recorder is not None:
+            stats = self.recorder.stop()
+            files = ", ".join(str(f) for f in stats.files)
+            self.display.line(f"recorded {stats.written} messages to {files}")
+        assert self.session is not None
+        self.session.close()
 
     def _on_signal(self, *_: Any) -> None:
         self.interrupted = True
@@ -127,7 +156,9 @@ class Launcher:
     def _start_hosts(self) -> None:
         assert self.session is not None
         for node in self.nodes:
-            self._start_host(node)
+            hosted = [n for n in self.names if self.plan.instances[n].node == node]
+            if hosted:
+                self._start_host(node, hosted if self.replaced else None)
 
     def _start_host(self, node: str, instances: list[str] | None = None) -> None:
         assert self.session is not None
@@ -172,7 +203,8 @@ class Launcher:
         clock = self.plan.clock
         if clock is None or clock.source not in self.tracked:
             return
-        others = [n for n in self.plan.instances if n not in self.tracked]
+        others = [n for n in self.plan.instances if n not in self.tracked
+                  and n not in self.replaced]
         if others:
             self.display.line(f"clock waits for instances on other nodes: {', '.join(others)}")
             while not self.stop.is_set() and not self._all_live(others):

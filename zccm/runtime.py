@@ -34,6 +34,7 @@ from .ports import EventSink, EventSource, Facet, Receptacle
 log = logging.getLogger("zccm.runtime")
 BLOCK = zenoh.CongestionControl.BLOCK
 JSON = zenoh.Encoding("application/json")
+ADMIN_EVENT = zenoh.Encoding(AdminEvent.wire_encoding())
 # Samples a sink's channel holds before Zenoh holds back the sender: deep for small events,
 # shallow for frames so that a slow sink does not hoard gigabytes.
 EVENT_DEPTH = 1024
@@ -413,7 +414,7 @@ class InstanceRuntime:
     def announce(self, kind: str, **fields: Any) -> None:
         event = AdminEvent(instance=self.spec.name, node=self.spec.node, kind=kind, **fields)
         self.session.put(keys.admin_events(self.plan.name, self.spec.name, kind),
-                         event.model_dump_json(), encoding=JSON)
+                         event.model_dump_json(), encoding=ADMIN_EVENT)
 
     # -- the admin facet -----------------------------------------------------------------
     def info(self) -> dict[str, Any]:

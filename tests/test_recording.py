@@ -1,0 +1,180 @@
+"""Recording to MCAP and replaying: schemas, crash safety, replay into live components."""
+
+from __future__ import annotations
+
+import json
+import signal
+import time
+from pathlib import Path
+
+import cv2
+import jsonschema
+import numpy as np
+from mcap.reader import make_reader
+
+from zccm.domain import load_domain, open_session
+from zccm.recording import contents
+from zccm.replay import Player
+from zccm.sim.camera import PinholeCamera
+from zccm.sim.render import Renderer
+
+from .conftest import PLANS, Processes, wait_for
+
+
+def video_plan(tmp_path: Path, frames: int = 30) -> Path:
+    renderer = Renderer(PinholeCamera(width=640, height=360), seed=4)
+    video = tmp_path / "beacon.avi"
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"MJPG"), 15.0, (640, 360))
+    for k in range(frames):
+        writer.write(renderer.render(np.array([-1.0 + 0.05 * k, 0.2, 0.1])))
+    writer.release()
+    plan = tmp_path / "video.yaml"
+    text = (PLANS / "video.yaml.in").read_text().replace("@VIDEO@", str(video))
+    plan.write_text(text.replace("realtime: false", "realtime: true"))
+    return plan
+
+
+def messages(path: Path) -> list[tuple[str, str, bytes, object]]:
+    with path.open("rb") as stream:
+        return [(channel.topic, schema.name, message.data, message)
+                for schema, channel, message in make_reader(stream).iter_messages()]
+
+
+def test_every_recorded_message_matches_its_channels_schema(procs: Processes,
+                                                            tmp_path: Path) -> None:
+    plan = video_plan(tmp_path)
+    recording = tmp_path / "run.mcap"
+    result = procs.run("launch", str(plan), "--out", str(tmp_path / "out"), "--duration", "30",
+                       "--record", str(recording), cwd=PLANS)
+    assert result.returncode == 0, result.stderr[-3000:]
+    with recording.open("rb") as stream:
+        reader = make_reader(stream)
+        summary = reader.get_summary()
+        schemas = {s.id: s for s in summary.schemas.values()}
+        validators = {i: jsonschema.Draft202012Validator(json.loads(s.data))
+                      for i, s in schemas.items()}
+        assert all(s.encoding == "jsonschema" for s in schemas.values())
+        seen: dict[str, int] = {}
+        for schema, channel, message in reader.iter_messages():
+            assert channel.message_encoding == "json"
+            validators[schema.id].validate(json.loads(message.data))
+            seen[schema.name] = seen.get(schema.name, 0) + 1
+            assert message.log_time >= message.publish_time > 0
+        metadata = {m.name: m.metadata for m in reader.iter_metadata()}
+    assert seen["foxglove.CompressedImage"] == 30
+    assert seen["zccm.interfaces.thesis.SensorObservation"] == 30
+    assert seen["zccm.AdminEvent"] > 0
+    assert metadata["zccm"]["plan_path"] == str(plan.resolve())
+    images = [m for t, _, _, m in messages(recording) if t.endswith("camera/image")]
+    assert [m.sequence for m in images] == list(range(1, 31))  # the sender's sequence numbers
+    info = procs.run("info", str(recording))
+    assert "foxglove.CompressedImage" in info.stdout and "complete" in info.stdout
+    assert "[zccm.plan]" in info.stdout
+
+
+def test_a_killed_recorder_loses_at_most_a_second(procs: Processes, tmp_path: Path,
+                                                 domain_port: int, monkeypatch) -> None:
+    monkeypatch.setenv("ZCCM_PORT", str(domain_port))
+    recording = tmp_path / "killed.mcap"
+    recorder = procs.start("record", "-o", str(recording), "--deployment", "talk")
+    session = open_session(load_domain(None))
+    sent: list[int] = []
+    try:
+        wait_for(lambda: recording.exists(), timeout=20)
+        wait_for(lambda: list(session.info.peers_zid()), timeout=20)
+        time.sleep(1.0)  # the recorder's subscription reaches this session
+        deadline = time.monotonic() + 3.0
+        while time.monotonic() < deadline:  # 200 messages a second, each stamped when sent
+            sent.append(time.time_ns())
+            session.put("zccm/talk/talker/count", json.dumps({"n": len(sent)}),
+                        encoding="application/json;demo_components.Count")
+            time.sleep(0.005)
+        killed_at = time.time_ns()
+        recorder.send_signal(signal.SIGKILL)
+        recorder.wait(10)
+    finally:
+        session.close()
+    found = contents(recording)
+    assert not found.complete and found.messages > 100
+    kept = [stamp for stamp in sent if stamp <= found.end_ns]
+    assert (killed_at - kept[-1]) / 1e9 < 1.0  # lost: at most the last second before the kill
+    info = procs.run("info", str(recording))
+    assert info.returncode == 0 and "unfinished" in info.stdout
+    assert "zccm mcap recover" in info.stderr and "Traceback" not in info.stderr
+    fixed = tmp_path / "fixed.mcap"
+    result = procs.run("mcap", "recover", str(recording), str(fixed))
+    assert result.returncode == 0, result.stderr
+    with fixed.open("rb") as stream:
+        summary = make_reader(stream).get_summary()
+    assert summary.statistics.message_count == found.messages
+    assert contents(fixed).complete
+
+
+def test_replay_publishes_in_order_and_skips_what_does_not_decode(tmp_path: Path,
+                                                                  domain_port: int,
+                                                                  monkeypatch) -> None:
+    monkeypatch.setenv("ZCCM_PORT", str(domain_port))
+    source = tmp_path / "talk.mcap"
+    from mcap.writer import Writer
+
+    with source.open("wb") as stream:
+        writer = Writer(stream)
+        writer.start()
+        count = writer.register_schema("demo_components.Count", "jsonschema", b"{}")
+        good = writer.register_channel("zccm/talk/talker/count", "json", count,
+                                       {"zccm.encoding": "application/json;demo_components.Count",
+                                        "zccm.type": "demo_components.Count",
+                                        "zccm.kind": "json"})
+        odd = writer.register_channel("zccm/talk/talker/odd", "cbor", count, {})
+        base = time.time_ns()
+        for n in range(1, 51):
+            writer.add_message(good, base + n * 2_000_000, json.dumps({"n": n}).encode(),
+                               base + n * 2_000_000, n)
+        writer.add_message(odd, base + 200_000_000, b"\x00", base, 0)
+        writer.finish()
+    monkeypatch.syspath_prepend(str(PLANS))
+    session = open_session(load_domain(None))
+    heard: list[int] = []
+    subscriber = session.declare_subscriber(
+        "zccm/talk/**", lambda s: heard.append(json.loads(s.payload.to_bytes())["n"]))
+    try:
+        time.sleep(0.3)
+        stats = Player(session, source, rate=1.0, remap={}).run()
+        wait_for(lambda: len(heard) >= 50, timeout=5)
+    finally:
+        subscriber.undeclare()
+        session.close()
+    assert heard == list(range(1, 51)) and stats.published == 50
+    assert any("message encoding 'cbor' is not json" in r for r in stats.skipped)
+    assert len(stats.errors_ms) == 50
+
+
+def test_bad_recordings_give_clear_errors(procs: Processes, tmp_path: Path) -> None:
+    garbage = tmp_path / "garbage.mcap"
+    garbage.write_bytes(b"this is not an mcap file at all")
+    for command in (["info", str(garbage)], ["replay", str(garbage)],
+                    ["info", str(tmp_path / "missing.mcap")]):
+        result = procs.run(*command)
+        assert result.returncode == 1, (command, result.stderr)
+        assert "Traceback" not in result.stderr and str(tmp_path) in result.stderr
+
+
+def test_replaying_frames_into_a_fresh_detector_gives_the_same_observations(
+        procs: Processes, tmp_path: Path) -> None:
+    plan = video_plan(tmp_path)
+    first = tmp_path / "first.mcap"
+    result = procs.run("launch", str(plan), "--out", str(tmp_path / "a"), "--duration", "30",
+                       "--record", str(first), cwd=PLANS)
+    assert result.returncode == 0, result.stderr[-3000:]
+    second = tmp_path / "second.mcap"
+    result = procs.run("replay", str(first), "--replace", "camera", "--record", str(second),
+                       "--out", str(tmp_path / "b"), "--linger", "1", timeout=90, cwd=PLANS)
+    assert result.returncode == 0, result.stderr[-3000:]
+
+    def observations(path: Path) -> list[bytes]:
+        return [data for topic, _, data, _ in messages(path)
+                if topic.endswith("detector/observation")]
+
+    assert len(observations(first)) == 30
+    assert observations(second) == observations(first)  # byte for byte
+

@@ -1,0 +1,374 @@
+"""Recording a deployment to MCAP through Zenoh, like any other subscriber, and reading it back.
+
+One channel per key. A message travels into the file as it came off the wire (JSON, message
+encoding ``json``, schema encoding ``jsonschema`` with the type's JSON Schema), except types
+with a Foxglove shape (``to_foxglove``: images, poses), which are written in that shape so
+Foxglove's panels show them, and raw blobs of types this host cannot import, kept as a JSON
+header and base64 bytes. logTime is the receive time, publishTime the sender's (from the
+envelope), sequence the sender's sequence number. The writer closes a chunk at least every
+half second, so a recorder killed outright loses at most that; ``recover`` finishes such a
+file. Liveliness and admin requests are not samples and are never recorded.
+"""
+
+from __future__ import annotations
+
+import fnmatch
+import importlib
+import json
+import threading
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+import zenoh
+from mcap.exceptions import McapError
+from mcap.records import Channel, Footer, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader
+from mcap.writer import CompressionType, Writer
+
+from . import foxglove, keys
+from .errors import ZccmError
+from .message import AdminEvent, ClockTick, Envelope, split_encoding
+from .message import Message as ZccmMessage
+
+COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
+               "none": CompressionType.NONE}
+FLUSH_EVERY = 0.5  # s: the most a killed recorder loses
+QUEUE_DEPTH = 200_000
+BLOB_SCHEMA = {"type": "object", "properties": {"header": {"type": "object"},
+                                                "data": foxglove.BYTES},
+               "required": ["header", "data"]}
+BUILTIN = {ClockTick.__type_name__: ClockTick, AdminEvent.__type_name__: AdminEvent}
+
+
+class RecordingError(ZccmError):
+    pass
+
+
+def message_class(type_name: str) -> type[ZccmMessage] | None:
+    """The Message class a type name stands for, if this host can import it."""
+    if type_name in BUILTIN:
+        return BUILTIN[type_name]
+    module, _, name = type_name.rpartition(".")
+    try:
+        found = getattr(importlib.import_module(module), name, None) if module else None
+    except ImportError:
+        return None
+    return found if isinstance(found, type) and issubclass(found, ZccmMessage) else None
+
+
+def key_matches(key: str, patterns: list[str]) -> bool:
+    """Globs match the whole key or the part after ``zccm/<deployment>/`` (``camera/*``)."""
+    tail = key.split("/", 2)[2] if key.count("/") >= 2 else key
+    return any(fnmatch.fnmatchcase(key, p) or fnmatch.fnmatchcase(tail, p) for p in patterns)
+
+
+def selected(key: str, topics: list[str], exclude: list[str]) -> bool:
+    if "/@alive/" in key:
+        return False
+    if topics and not key_matches(key, topics):
+        return False
+    return not key_matches(key, exclude)
+
+
+@dataclass
+class ChannelInfo:
+    id: int
+    schema_name: str
+    kind: str  # "json" (as received), "foxglove" (converted), "blob" (header + base64)
+
+
+@dataclass
+class RecordStats:
+    received: int = 0
+    written: int = 0
+    files: list[Path] = field(default_factory=list)
+    undecodable: int = 0
+
+
+class Recorder:
+    """Subscribes to a deployment's keys (or all) and writes what arrives to MCAP files."""
+
+    def __init__(self, session: zenoh.Session, path: Path, deployment: str = "*",
+                 topics: list[str] | None = None, exclude: list[str] | None = None,
+                 compression: str = "zstd", split_size_mb: float | None = None,
+                 split_duration: float | None = None,
+                 metadata: dict[str, str] | None = None) -> None:
+        if compression not in COMPRESSION:
+            raise RecordingError(f"--compression {compression}: expected one of "
+                                 f"{', '.join(COMPRESSION)}")
+        self.session, self.path, self.deployment = session, Path(path), deployment
+        self.topics, self.exclude = list(topics or []), list(exclude or [])
+        self.compression = COMPRESSION[compression]
+        self.split_size = split_size_mb * 1e6 if split_size_mb else None
+        self.split_duration = split_duration
+        self.metadata = metadata or {}
+        self.stats = RecordStats()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._subscribers: list[zenoh.Subscriber[Any]] = []
+
+    # -- files -----------------------------------------------------------------------------
+    def _file_path(self) -> Path:
+        if self.split_size is None and self.split_duration is None:
+            return self.path
+        return self.path.with_name(f"{self.path.stem}-{len(self.stats.files):04d}"
+                                   f"{self.path.suffix or '.mcap'}")
+
+    def _open(self) -> None:
+        path = self._file_path()
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self._stream: IO[bytes] = path.open("wb")
+        self._writer = Writer(self._stream, compression=self.compression)
+        self._writer.start(profile="", library="zccm")
+        if self.metadata:  # what produced the recording: plan, overrides, domain
+            self._writer.add_metadata("zccm", self.metadata)
+        self._schemas: dict[str, int] = {}
+        self._channels: dict[str, ChannelInfo] = {}
+        self._opened = time.monotonic()
+        self._flushed = time.monotonic()
+        self.stats.files.append(path)
+
+    def _close(self) -> None:
+        self._writer.finish()
+        self._stream.close()
+
+    # -- the loop --------------------------------------------------------------------------
+    def start(self) -> None:
+        self._open()
+        # Zenoh's wildcards never match a chunk that starts with @: the clock and the admin
+        # events need patterns of their own.
+        for pattern in (f"{keys.ROOT}/{self.deployment}/**", keys.clock(self.deployment),
+                        keys.admin_events(self.deployment)):
+            self._subscribers.append(self.session.declare_subscriber(
+                pattern, zenoh.handlers.FifoChannel(QUEUE_DEPTH)))
+        self._thread = threading.Thread(target=self._loop, name="zccm-recorder", daemon=True)
+        self._thread.start()
+
+    def stop(self) -> RecordStats:
+        """Write what is queued, finish the file properly."""
+        if self._thread is not None:
+            self._stop.set()
+            self._thread.join()
+        self._close()
+        return self.stats
+
+    def _loop(self) -> None:
+        channels = [subscriber.handler for subscriber in self._subscribers]
+        while True:
+            taken = 0
+            for channel in channels:
+                for _ in range(256):
+                    sample = channel.try_recv()
+                    if sample is None:
+                        break
+                    taken += 1
+                    self.stats.received += 1
+                    self._write(sample, time.time_ns())
+            self._maybe_flush()
+            if not taken:
+                if self._stop.is_set():
+                    break
+                time.sleep(0.001)
+        for channel in channels:  # what arrived before the stop
+            while (sample := channel.try_recv()) is not None:
+                self.stats.received += 1
+                self._write(sample, time.time_ns())
+        for subscriber in self._subscribers:
+            subscriber.undeclare()
+
+    def _maybe_flush(self) -> None:
+        now = time.monotonic()
+        if now - self._flushed >= FLUSH_EVERY:
+            self._writer.flush()
+            self._flushed = now
+        size = self._stream.tell()
+        if ((self.split_size and size >= self.split_size)
+                or (self.split_duration and now - self._opened >= self.split_duration)):
+            self._close()
+            self._open()
+
+    def _write(self, sample: zenoh.Sample, received_ns: int) -> None:
+        key = str(sample.key_expr)
+        if not selected(key, self.topics, self.exclude):
+            return
+        encoding = str(sample.encoding)
+        attachment = sample.attachment
+        envelope = Envelope.unpack(attachment.to_bytes()) if attachment is not None else None
+        payload = sample.payload.to_bytes()
+        info = self._channels.get(key) or self._channel(key, encoding, payload, envelope)
+        data = self._data(info, encoding, payload, envelope)
+        if data is None:
+            self.stats.undecodable += 1
+            return
+        published = envelope.wall_ns if envelope is not None else received_ns
+        sequence = envelope.seq % 2**32 if envelope is not None else 0
+        self._writer.add_message(info.id, log_time=received_ns, data=data,
+                                 publish_time=published, sequence=sequence)
+        self.stats.written += 1
+
+    def _channel(self, key: str, encoding: str, payload: bytes,
+                 envelope: Envelope | None) -> ChannelInfo:
+        base, type_name = split_encoding(encoding)
+        cls = message_class(type_name)
+        kind, schema_name, schema = "json", type_name or "unknown", {"type": "object"}
+        if cls is not None:
+            schema = cls.model_json_schema(mode="serialization")
+            example = _decode(cls, payload, envelope)
+            if example is not None and hasattr(example, "to_foxglove"):
+                schema_name, _ = example.to_foxglove()
+                kind, schema = "foxglove", foxglove.SCHEMAS[schema_name]
+            elif cls.__blob_field__ is not None:
+                kind, schema = "blob", BLOB_SCHEMA
+        elif base != "application/json":
+            kind, schema = "blob", BLOB_SCHEMA
+        schema_id = self._schemas.get(schema_name)
+        if schema_id is None:
+            schema_id = self._writer.register_schema(schema_name, "jsonschema",
+                                                     json.dumps(schema).encode())
+            self._schemas[schema_name] = schema_id
+        channel_id = self._writer.register_channel(
+            key, "json", schema_id,
+            {"zccm.encoding": encoding, "zccm.type": type_name, "zccm.kind": kind})
+        info = ChannelInfo(channel_id, schema_name, kind)
+        self._channels[key] = info
+        return info
+
+    def _data(self, info: ChannelInfo, encoding: str, payload: bytes,
+              envelope: Envelope | None) -> bytes | None:
+        if info.kind == "json":
+            return payload
+        header = envelope.header if envelope is not None else b""
+        if info.kind == "blob":
+            try:
+                header_json = json.loads(header) if header else {}
+            except ValueError:
+                return None
+            return json.dumps({"header": header_json,
+                               "data": foxglove.encode_bytes(payload)}).encode()
+        cls = message_class(split_encoding(encoding)[1])
+        message = _decode(cls, payload, envelope) if cls is not None else None
+        if message is None:
+            return None
+        _, shape = message.to_foxglove()  # type: ignore[attr-defined]
+        return json.dumps(shape).encode()
+
+
+def _decode(cls: type[ZccmMessage], payload: bytes,
+            envelope: Envelope | None) -> ZccmMessage | None:
+    try:
+        return cls.decode(payload, envelope.header if envelope is not None else b"")
+    except Exception:  # a payload that does not match its type is counted, not raised
+        return None
+
+
+# -- reading -----------------------------------------------------------------------------
+@dataclass
+class ChannelSummary:
+    topic: str
+    schema: str
+    encoding: str
+    count: int = 0
+    first_ns: int = 0
+    last_ns: int = 0
+
+
+@dataclass
+class Contents:
+    channels: dict[int, ChannelSummary]
+    metadata: dict[str, dict[str, str]]
+    start_ns: int
+    end_ns: int
+    messages: int
+    complete: bool  # False: the file ends without its footer (a killed recorder)
+    problem: str = ""
+
+
+def read_records(path: Path) -> Iterator[tuple[Schema | None, Channel, Message]]:
+    """Messages in file order, from the data section alone: works on unfinished files."""
+    schemas: dict[int, Schema] = {}
+    channels: dict[int, Channel] = {}
+    with Path(path).open("rb") as stream:
+        for record in StreamReader(stream, skip_magic=False).records:
+            if isinstance(record, Schema):
+                schemas[record.id] = record
+            elif isinstance(record, Channel):
+                channels[record.id] = record
+            elif isinstance(record, Message):
+                channel = channels[record.channel_id]
+                yield schemas.get(channel.schema_id), channel, record
+
+
+def contents(path: Path) -> Contents:
+    """What a recording holds; an unfinished or damaged file is read up to where it breaks."""
+    path = Path(path)
+    if not path.exists():
+        raise RecordingError(f"{path}: no such file")
+    channels: dict[int, ChannelSummary] = {}
+    metadata: dict[str, dict[str, str]] = {}
+    schema_names: dict[int, str] = {}
+    count, start, end, problem, complete = 0, 0, 0, "", True
+    try:
+        with path.open("rb") as stream:
+            for record in StreamReader(stream, skip_magic=False).records:
+                if isinstance(record, Metadata):
+                    metadata[record.name] = dict(record.metadata)
+                elif isinstance(record, Schema):
+                    schema_names[record.id] = record.name
+                elif isinstance(record, Channel):
+                    channels.setdefault(record.id, ChannelSummary(record.topic, "",
+                                                                  record.message_encoding))
+                    channels[record.id].schema = str(record.schema_id)
+                elif isinstance(record, Message):
+                    summary = channels[record.channel_id]
+                    summary.count += 1
+                    summary.first_ns = summary.first_ns or record.log_time
+                    summary.last_ns = record.log_time
+                    count += 1
+                    start = min(start or record.log_time, record.log_time)
+                    end = max(end, record.log_time)
+                elif isinstance(record, Footer):
+                    break
+            else:
+                complete = False
+    except (McapError, EOFError, ValueError, KeyError, OSError) as exc:
+        complete, problem = False, f"{type(exc).__name__}: {exc}"
+    if count == 0 and not channels and problem:
+        raise RecordingError(f"{path}: not an MCAP recording ({problem})")
+    for summary in channels.values():
+        summary.schema = schema_names.get(int(summary.schema), "(no schema)")
+    return Contents(channels, metadata, start, end, count, complete and not problem, problem)
+
+
+def recover(source: Path, target: Path) -> tuple[int, str]:
+    """Copy every complete message of a damaged or unfinished file into a finished one."""
+    written, problem = 0, ""
+    with Path(target).open("wb") as stream:
+        writer = Writer(stream)
+        writer.start(profile="", library="zccm recover")
+        schema_ids: dict[int, int] = {}
+        channel_ids: dict[int, int] = {}
+        try:
+            with Path(source).open("rb") as raw:
+                for record in StreamReader(raw, skip_magic=False).records:
+                    if isinstance(record, Schema):
+                        schema_ids[record.id] = writer.register_schema(
+                            record.name, record.encoding, record.data)
+                    elif isinstance(record, Channel):
+                        channel_ids[record.id] = writer.register_channel(
+                            record.topic, record.message_encoding,
+                            schema_ids.get(record.schema_id, 0), dict(record.metadata))
+                    elif isinstance(record, Message):
+                        writer.add_message(channel_ids[record.channel_id], record.log_time,
+                                           record.data, record.publish_time, record.sequence)
+                        written += 1
+                    elif isinstance(record, Metadata):
+                        writer.add_metadata(record.name, dict(record.metadata))
+                    elif isinstance(record, Footer):
+                        break
+        except (McapError, EOFError, ValueError, KeyError, OSError) as exc:
+            problem = f"{type(exc).__name__}: {exc}"
+        writer.finish()
+    return written, problem

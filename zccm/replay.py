@@ -1,0 +1,172 @@
+"""Replaying a recording: its samples back on their keys, at recorded timing scaled by a rate.
+
+Each sample goes out as it travelled: the recorded JSON as is, a Foxglove-shaped channel turned
+back into its type first, a blob back into raw bytes and header; with a fresh envelope that
+keeps the sender's publish time and sequence number, so sinks type-check and count as they
+would live. Admin events are never replayed (they would confuse a live launcher); the
+deployment clock only with ``clock``. A message that does not decode is skipped and counted.
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import zenoh
+from mcap.exceptions import McapError
+
+from . import foxglove
+from .message import ENVELOPE
+from .recording import RecordingError, message_class, read_records, selected
+
+SPIN = 0.002  # s before a sample's time at which the player stops sleeping and spins
+
+
+@dataclass
+class ReplayStats:
+    published: int = 0
+    skipped: dict[str, int] = field(default_factory=dict)  # reason -> count
+    errors_ms: list[float] = field(default_factory=list)  # publish time minus its target
+
+    def skip(self, reason: str) -> None:
+        self.skipped[reason] = self.skipped.get(reason, 0) + 1
+
+
+@dataclass
+class Sample:
+    key: str
+    encoding: str
+    payload: bytes
+    attachment_header: bytes
+    log_ns: int
+    publish_ns: int
+    sequence: int
+
+
+class Player:
+    def __init__(self, session: zenoh.Session, path: Path, rate: float = 1.0,
+                 topics: list[str] | None = None, exclude: list[str] | None = None,
+                 start: float | None = None, end: float | None = None, loop: bool = False,
+                 remap: dict[str, str] | None = None, clock: bool = False,
+                 stop: threading.Event | None = None) -> None:
+        if rate < 0:
+            raise RecordingError(f"--rate {rate}: must be 0 (as fast as possible) or more")
+        self.session, self.path, self.rate = session, Path(path), rate
+        self.topics, self.exclude = list(topics or []), [*(exclude or []), "*/@admin/*"]
+        if not clock:
+            self.exclude.append("*/@clock")
+        self.start, self.end, self.loop = start, end, loop
+        self.remap = remap or {}
+        self.stop = stop or threading.Event()
+        self.stats = ReplayStats()
+        self._publishers: dict[tuple[str, str], zenoh.Publisher] = {}
+
+    def samples(self) -> list[Sample]:
+        """The selected samples of the file, in recorded order, ready for the wire."""
+        if not self.path.exists():
+            raise RecordingError(f"{self.path}: no such file")
+        chosen: list[Sample] = []
+        first: int | None = None
+        try:
+            for schema, channel, record in read_records(self.path):
+                first = record.log_time if first is None else first
+                offset = (record.log_time - first) / 1e9
+                if self.start is not None and offset < self.start:
+                    continue
+                if self.end is not None and offset > self.end:
+                    break
+                if not selected(channel.topic, self.topics, self.exclude):
+                    continue
+                sample = self._to_wire(schema.name if schema else "", channel.topic,
+                                       channel.message_encoding, dict(channel.metadata), record)
+                if sample is not None:
+                    chosen.append(sample)
+        except (McapError, EOFError, ValueError, KeyError, OSError) as exc:
+            if not chosen:
+                raise RecordingError(f"{self.path}: cannot be read: {type(exc).__name__}: "
+                                     f"{exc}") from None
+            self.stats.skip(f"file ends early ({type(exc).__name__}); replaying what precedes")
+        return chosen
+
+    def _to_wire(self, schema_name: str, topic: str, message_encoding: str,
+                 metadata: dict[str, str], record: object) -> Sample | None:
+        if message_encoding != "json":
+            self.stats.skip(f"channel {topic}: message encoding '{message_encoding}' is not json")
+            return None
+        encoding = metadata.get("zccm.encoding", "application/json")
+        kind = metadata.get("zccm.kind", "json")
+        data: bytes = record.data  # type: ignore[attr-defined]
+        header = b""
+        try:
+            if kind == "blob":
+                shape = json.loads(data)
+                header = json.dumps(shape["header"]).encode() if shape["header"] else b""
+                data = foxglove.decode_bytes(shape["data"])
+            elif kind == "foxglove":
+                cls = message_class(metadata.get("zccm.type", ""))
+                if cls is None or not hasattr(cls, "from_foxglove"):
+                    self.stats.skip(f"channel {topic}: type {metadata.get('zccm.type')} "
+                                    "cannot be imported here")
+                    return None
+                data, header = cls.from_foxglove(json.loads(data)).encode()
+            else:
+                cls = message_class(metadata.get("zccm.type", ""))
+                if cls is not None:
+                    cls.decode(data)  # validated, as a receiver would
+        except Exception as exc:  # a recorded message that does not match its schema
+            self.stats.skip(f"channel {topic}: a message does not match {schema_name}: "
+                            f"{type(exc).__name__}")
+            return None
+        return Sample(self._remapped(topic), encoding, data, header,
+                      record.log_time, record.publish_time,  # type: ignore[attr-defined]
+                      record.sequence)  # type: ignore[attr-defined]
+
+    def _remapped(self, key: str) -> str:
+        for old, new in self.remap.items():
+            if key == old or key.startswith(old.rstrip("/") + "/"):
+                return new + key[len(old.rstrip("/")):] if key != old else new
+        return key
+
+    def _publisher(self, key: str, encoding: str) -> zenoh.Publisher:
+        found = self._publishers.get((key, encoding))
+        if found is None:
+            found = self.session.declare_publisher(
+                key, encoding=zenoh.Encoding(encoding),
+                congestion_control=zenoh.CongestionControl.BLOCK)
+            self._publishers[(key, encoding)] = found
+        return found
+
+    def run(self) -> ReplayStats:
+        samples = self.samples()
+        while True:
+            self._play(samples)
+            if not self.loop or self.stop.is_set() or not samples:
+                break
+        for publisher in self._publishers.values():
+            publisher.undeclare()
+        return self.stats
+
+    def _play(self, samples: list[Sample]) -> None:
+        if not samples:
+            return
+        origin_log = samples[0].log_ns
+        origin_wall = time.perf_counter() + 0.05
+        for sample in samples:
+            if self.stop.is_set():
+                return
+            if self.rate > 0:
+                target = origin_wall + (sample.log_ns - origin_log) / 1e9 / self.rate
+                while (ahead := target - time.perf_counter()) > SPIN:
+                    time.sleep(ahead - SPIN)
+                while time.perf_counter() < target:
+                    pass
+            attachment = ENVELOPE.pack(time.time_ns(), sample.publish_ns,
+                                       sample.sequence) + sample.attachment_header
+            self._publisher(sample.key, sample.encoding).put(sample.payload,
+                                                             attachment=attachment)
+            if self.rate > 0:
+                self.stats.errors_ms.append((time.perf_counter() - target) * 1e3)
+            self.stats.published += 1
