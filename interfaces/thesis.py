@@ -18,12 +18,13 @@ class Pose2D(Message):
     def to_foxglove(self) -> tuple[str, dict[str, Any]]:
         return "foxglove.PoseInFrame", {"timestamp": foxglove.timestamp(self.stamp),
                                         "frame_id": "world",
-                                        "pose": foxglove.planar_pose(self.x, self.y, self.theta)}
+                                        "pose": foxglove.planar_pose(self.x, self.y, self.theta),
+                                        **foxglove.exact_stamp(self.stamp)}
 
     @classmethod
     def from_foxglove(cls, shape: dict[str, Any]) -> Pose2D:
         pose = shape["pose"]
-        return cls(stamp=foxglove.seconds(shape["timestamp"]), x=pose["position"]["x"],
+        return cls(stamp=foxglove.stamp_of(shape), x=pose["position"]["x"],
                    y=pose["position"]["y"], theta=foxglove.heading(pose["orientation"]))
 
 

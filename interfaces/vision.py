@@ -20,7 +20,8 @@ class Image(Message):
     def to_foxglove(self) -> tuple[str, dict[str, Any]]:
         shape: dict[str, Any] = {"timestamp": foxglove.timestamp(self.stamp),
                                  "frame_id": self.frame_id,
-                                 "data": foxglove.encode_bytes(self.data)}
+                                 "data": foxglove.encode_bytes(self.data),
+                                 **foxglove.exact_stamp(self.stamp)}
         if self.format == "jpeg":
             return "foxglove.CompressedImage", {**shape, "format": "jpeg"}
         return "foxglove.RawImage", {**shape, "width": self.width, "height": self.height,
@@ -29,11 +30,12 @@ class Image(Message):
     @classmethod
     def from_foxglove(cls, shape: dict[str, Any]) -> Image:
         data = foxglove.decode_bytes(shape["data"])
+        stamp = foxglove.stamp_of(shape)
         if "format" in shape:
             width, height = _jpeg_size(data)
-            return cls(stamp=foxglove.seconds(shape["timestamp"]), format="jpeg", width=width,
-                       height=height, frame_id=shape["frame_id"], data=data)
-        return cls(stamp=foxglove.seconds(shape["timestamp"]), format="bgr8",
+            return cls(stamp=stamp, format="jpeg", width=width, height=height,
+                       frame_id=shape["frame_id"], data=data)
+        return cls(stamp=stamp, format="bgr8",
                    width=shape["width"], height=shape["height"], frame_id=shape["frame_id"],
                    data=data)
 

@@ -114,3 +114,13 @@ def test_panning_moves_the_view_while_the_camera_runs() -> None:
     camera.renderer.point(camera._camera())
     after = BeaconDetector().detect(camera.renderer.render(pose)).observation
     assert after[0] - before[0] < -50  # panned right: the robot moves left in the image
+
+
+def test_an_image_survives_its_foxglove_shape_exactly() -> None:
+    image = encode(Renderer(PinholeCamera(width=640, height=360)).render(np.zeros(3)), 1 / 15)
+    name, shape = image.to_foxglove()
+    assert name == "foxglove.CompressedImage"
+    assert Image.from_foxglove(shape) == image  # stamp to the bit, size read from the JPEG
+    raw = encode(np.zeros((4, 6, 3), np.uint8), 0.1, raw=True)
+    name, shape = raw.to_foxglove()
+    assert name == "foxglove.RawImage" and Image.from_foxglove(shape) == raw

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import signal
+import threading
 import time
 from pathlib import Path
 
@@ -131,6 +132,7 @@ def test_replay_publishes_in_order_and_skips_what_does_not_decode(tmp_path: Path
             writer.add_message(good, base + n * 2_000_000, json.dumps({"n": n}).encode(),
                                base + n * 2_000_000, n)
         writer.add_message(odd, base + 200_000_000, b"\x00", base, 0)
+        writer.add_message(good, base + 300_000_000, b'{"n": "three"}', base, 51)
         writer.finish()
     monkeypatch.syspath_prepend(str(PLANS))
     session = open_session(load_domain(None))
@@ -146,6 +148,7 @@ def test_replay_publishes_in_order_and_skips_what_does_not_decode(tmp_path: Path
         session.close()
     assert heard == list(range(1, 51)) and stats.published == 50
     assert any("message encoding 'cbor' is not json" in r for r in stats.skipped)
+    assert any("a message does not match demo_components.Count" in r for r in stats.skipped)
     assert len(stats.errors_ms) == 50
 
 
@@ -178,3 +181,80 @@ def test_replaying_frames_into_a_fresh_detector_gives_the_same_observations(
     assert len(observations(first)) == 30
     assert observations(second) == observations(first)  # byte for byte
 
+
+
+def test_replay_options_select_remap_and_loop(tmp_path: Path, domain_port: int,
+                                              monkeypatch) -> None:
+    from mcap.writer import Writer
+
+    monkeypatch.setenv("ZCCM_PORT", str(domain_port))
+    monkeypatch.syspath_prepend(str(PLANS))
+    source = tmp_path / "ticks.mcap"
+    with source.open("wb") as stream:
+        writer = Writer(stream)
+        writer.start()
+        schema = writer.register_schema("demo_components.Count", "jsonschema", b"{}")
+        meta = {"zccm.encoding": "application/json;demo_components.Count",
+                "zccm.type": "demo_components.Count", "zccm.kind": "json"}
+        count = writer.register_channel("zccm/talk/talker/count", "json", schema, meta)
+        clock = writer.register_channel("zccm/talk/@clock", "json", schema, meta)
+        for n in range(1, 21):  # 20 messages 10 ms apart, a clock tick beside each
+            writer.add_message(count, n * 10_000_000, json.dumps({"n": n}).encode(), 0, n)
+            writer.add_message(clock, n * 10_000_000, json.dumps({"n": -n}).encode(), 0, n)
+        writer.finish()
+    session = open_session(load_domain(None))
+    heard: list[tuple[str, int]] = []
+    subscriber = session.declare_subscriber(
+        "zccm/**", lambda s: heard.append((str(s.key_expr),
+                                           json.loads(s.payload.to_bytes())["n"])))
+    clock_heard: list[int] = []
+    clock_subscriber = session.declare_subscriber(
+        "zccm/talk/@clock", lambda s: clock_heard.append(json.loads(s.payload.to_bytes())["n"]))
+    try:
+        time.sleep(0.3)
+        # seconds 0.05 to 0.1 of the recording (messages 6 to 11), on another key, twice
+        stop = threading.Event()
+        player = Player(session, source, rate=0, start=0.05, end=0.1, loop=True,
+                        remap={"zccm/talk/talker": "zccm/other/talker"}, stop=stop)
+        runner = threading.Thread(target=player.run)
+        runner.start()
+        wait_for(lambda: len([h for h in heard if h[0].startswith("zccm/other")]) >= 12)
+        stop.set()
+        runner.join(5)
+        Player(session, source, rate=0, clock=True, topics=["@clock", "*/@clock"]).run()
+        wait_for(lambda: len(clock_heard) >= 20)
+    finally:
+        subscriber.undeclare()
+        clock_subscriber.undeclare()
+        session.close()
+    other = [n for key, n in heard if key == "zccm/other/talker/count"]
+    assert other[:12] == [6, 7, 8, 9, 10, 11] * 2
+    assert not [key for key, _ in heard if key == "zccm/talk/talker/count"]
+    assert clock_heard[:20] == [-n for n in range(1, 21)]  # the clock only with clock=True
+
+
+def test_a_recording_splits_by_duration_and_ends_each_file(tmp_path: Path, domain_port: int,
+                                                           monkeypatch) -> None:
+    from zccm.recording import Recorder
+
+    monkeypatch.setenv("ZCCM_PORT", str(domain_port))
+    session = open_session(load_domain(None))
+    recorder = Recorder(session, tmp_path / "split.mcap", "talk", split_duration=0.4,
+                        compression="lz4", metadata={"plan": "none"})
+    recorder.start()
+    try:
+        time.sleep(0.2)
+        for n in range(120):  # 1.2 s at 100 Hz
+            session.put("zccm/talk/talker/count", json.dumps({"n": n}),
+                        encoding="application/json;demo_components.Count")
+            time.sleep(0.01)
+    finally:
+        stats = recorder.stop()
+        session.close()
+    assert len(stats.files) >= 3 and stats.files[0].name == "split-0000.mcap"
+    total = 0
+    for path in stats.files:
+        found = contents(path)
+        assert found.complete and found.metadata["zccm"] == {"plan": "none"}
+        total += found.messages
+    assert total == stats.written == 120

@@ -9,8 +9,9 @@ from .conftest import ROOT, Processes
 
 
 def test_h1_experiment_reproduces_the_thesis(procs: Processes, tmp_path: Path) -> None:
+    recording = tmp_path / "run.mcap"
     result = procs.run("launch", str(ROOT / "deployments" / "thesis_h1.yaml"),
-                       "--out", str(tmp_path), timeout=300)
+                       "--out", str(tmp_path), "--record", str(recording), timeout=300)
     assert result.returncode == 0, result.stderr[-3000:]
     report = json.loads((tmp_path / "report.json").read_text())
     assert report["deployment"] == "thesis-h1" and report["sensor_map"] == "H1"
@@ -26,6 +27,14 @@ def test_h1_experiment_reproduces_the_thesis(procs: Processes, tmp_path: Path) -
         assert (tmp_path / figure).stat().st_size > 10_000
     assert (tmp_path / "map.json").exists()
     assert "progress explorer:" in result.stderr and "stage 2: exploring" in result.stderr
+
+    # The recorded exploration dataset, replayed into a fresh mapper, gives the same map.
+    refit = tmp_path / "refit"
+    result = procs.run("replay", str(recording), "--replace", "pioneer", "odometry", "sensor",
+                       "explorer", "controller", "experiment", "--topics", "explorer/dataset",
+                       "--rate", "0", "--linger", "2", "--out", str(refit), timeout=120)
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert (refit / "map.json").read_bytes() == (tmp_path / "map.json").read_bytes()
 
     # The saved map drives the robot again, with no exploration, from another start.
     again = tmp_path / "again"

@@ -186,7 +186,7 @@ def replay_replacing(args: argparse.Namespace, remap: dict[str, str]) -> int:
                              f"{source or 'no plan'} is not there")
     plan = load_plan(source, json.loads(stored.get("overrides", "[]")))
     replaced = set(args.replace)
-    topics = [f"{keys_root()}/{plan.name}/{name}/*" for name in replaced]
+    outputs = [f"{keys_root()}/{plan.name}/{name}/*" for name in replaced]
     clock = plan.clock is not None and plan.clock.source in replaced
     outcome: dict[str, Any] = {}
 
@@ -194,8 +194,9 @@ def replay_replacing(args: argparse.Namespace, remap: dict[str, str]) -> int:
         assert launcher.session is not None
 
         def run() -> None:
-            player = Player(launcher.session, Path(args.file), args.rate, topics, args.exclude,
-                            args.start, args.end, False, remap, clock, launcher.stop)
+            player = Player(launcher.session, Path(args.file), args.rate, args.topics,
+                            args.exclude, args.start, args.end, False, remap, clock,
+                            launcher.stop, within=outputs)
             try:
                 outcome["stats"] = player.run()
             except ZccmError as exc:

@@ -53,6 +53,18 @@ def seconds(stamp: dict[str, int]) -> float:
     return stamp["sec"] + stamp["nsec"] * 1e-9
 
 
+def exact_stamp(seconds: float) -> dict[str, float]:
+    """The stamp as the float it was, beside Foxglove's {sec, nsec}, which rounds it to a
+    nanosecond: replay gives back the very message (Foxglove ignores the extra field)."""
+    return {"zccm_stamp": seconds}
+
+
+def stamp_of(shape: dict[str, Any]) -> float:
+    if "zccm_stamp" in shape:
+        return float(shape["zccm_stamp"])
+    return seconds(shape["timestamp"])
+
+
 def encode_bytes(data: bytes) -> str:
     return base64.b64encode(data).decode("ascii")
 

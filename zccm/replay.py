@@ -20,7 +20,7 @@ from mcap.exceptions import McapError
 
 from . import foxglove
 from .message import ENVELOPE
-from .recording import RecordingError, message_class, read_records, selected
+from .recording import RecordingError, key_matches, message_class, read_records, selected
 
 SPIN = 0.002  # s before a sample's time at which the player stops sleeping and spins
 
@@ -51,13 +51,17 @@ class Player:
                  topics: list[str] | None = None, exclude: list[str] | None = None,
                  start: float | None = None, end: float | None = None, loop: bool = False,
                  remap: dict[str, str] | None = None, clock: bool = False,
-                 stop: threading.Event | None = None) -> None:
+                 stop: threading.Event | None = None, within: list[str] | None = None) -> None:
+        """``within``: keys must also match one of these (the outputs of replaced instances)."""
         if rate < 0:
             raise RecordingError(f"--rate {rate}: must be 0 (as fast as possible) or more")
         self.session, self.path, self.rate = session, Path(path), rate
         self.topics, self.exclude = list(topics or []), [*(exclude or []), "*/@admin/*"]
         if not clock:
             self.exclude.append("*/@clock")
+        self.within = within
+        if within is not None and clock:
+            self.within = [*within, "*/@clock"]
         self.start, self.end, self.loop = start, end, loop
         self.remap = remap or {}
         self.stop = stop or threading.Event()
@@ -79,6 +83,8 @@ class Player:
                 if self.end is not None and offset > self.end:
                     break
                 if not selected(channel.topic, self.topics, self.exclude):
+                    continue
+                if self.within is not None and not key_matches(channel.topic, self.within):
                     continue
                 sample = self._to_wire(schema.name if schema else "", channel.topic,
                                        channel.message_encoding, dict(channel.metadata), record)
@@ -133,9 +139,9 @@ class Player:
     def _publisher(self, key: str, encoding: str) -> zenoh.Publisher:
         found = self._publishers.get((key, encoding))
         if found is None:
-            found = self.session.declare_publisher(
+            found = self.session.declare_publisher(  # express: timing is the point here
                 key, encoding=zenoh.Encoding(encoding),
-                congestion_control=zenoh.CongestionControl.BLOCK)
+                congestion_control=zenoh.CongestionControl.BLOCK, express=self.rate > 0)
             self._publishers[(key, encoding)] = found
         return found
 

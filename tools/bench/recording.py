@@ -1,13 +1,13 @@
 """Recording under load, and replay timing.
 
-    python tools/bench/recording.py [--seconds S] [--json FILE]
+    python tools/bench/recording.py [--seconds S] [--fps F] [--no-replay] [--json FILE]
 
-A publisher process sends a 1920x1080 JPEG frame (a rendered camera frame, as the Image type)
-at 30 fps and a small JSON message at 1 kHz, each counted; a `zccm record` process records
-them; the published and recorded counts are compared (the baseline: what was published, in
-the same run). Then the recording is replayed at rate 1 into a subscriber and the replay's
+A publisher process sends a 1920x1080 JPEG frame (a rendered camera frame, as the Image
+type) at 30 fps (``--fps``) and a small JSON message at 1 kHz, each counted; a `zccm record`
+process records them; the published and recorded counts are compared (the baseline: what
+was published, in the same run). Then the recording is replayed at rate 1 and the replay's
 own timing error (publish instant minus its target, per message) is reported, with the
-inter-arrival error at the subscriber against the recorded inter-arrival times.
+inter-arrival error at a subscriber in another process against the recorded inter-arrivals.
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ from zccm.components.images import encode
 from zccm.sim.camera import PinholeCamera
 from zccm.sim.render import Renderer
 from zccm.interfaces.vision import Image
-seconds = float(sys.argv[1])
+seconds, fps = float(sys.argv[1]), float(sys.argv[2])
 frame = encode(Renderer(PinholeCamera()).render(np.array([0.0, 0.0, 0.3])), 0.0)
 payload, header = frame.encode()
 session = open_session(load_domain(None))
@@ -50,7 +50,7 @@ while (now := time.perf_counter() - start) < seconds:
     while counts < now * 1000:
         counts += 1
         small.put(json.dumps({"n": counts}), attachment=ENVELOPE.pack(time.time_ns(), 0, counts))
-    if frames < now * 30:
+    if frames < now * fps:
         frames += 1
         image.put(payload, attachment=ENVELOPE.pack(time.time_ns(), 0, frames) + header)
     time.sleep(0.0005)
@@ -60,9 +60,26 @@ session.close()
 '''
 
 
+LISTENER = r'''
+import json, sys, time
+from zccm.domain import load_domain, open_session
+arrivals = []
+session = open_session(load_domain(None))
+subscriber = session.declare_subscriber("zccm/bench/sensor/**", lambda s: arrivals.append(
+    (time.monotonic_ns(), json.loads(s.payload.to_bytes())["n"])))
+print("ready", flush=True)
+sys.stdin.readline()
+subscriber.undeclare()
+print(json.dumps(arrivals))
+session.close()
+'''
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--seconds", type=float, default=60.0)
+    parser.add_argument("--fps", type=float, default=30.0, help="JPEG frames per second")
+    parser.add_argument("--no-replay", action="store_true", help="only the recording part")
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
     env = dict(os.environ, ZCCM_PORT=os.environ.get("ZCCM_PORT", "17990"))
@@ -71,7 +88,8 @@ def main() -> None:
                                  "--deployment", "bench", "--compression", "lz4"],
                                 env=env, stderr=subprocess.PIPE, text=True)
     time.sleep(1.5)
-    published = json.loads(subprocess.run([sys.executable, "-c", PUBLISHER, str(args.seconds)],
+    published = json.loads(subprocess.run([sys.executable, "-c", PUBLISHER, str(args.seconds),
+                                           str(args.fps)],
                                           env=env, capture_output=True, text=True,
                                           check=True).stdout)
     recorder.send_signal(signal.SIGINT)
@@ -81,39 +99,43 @@ def main() -> None:
 
     found = contents(out)
     recorded = {c.topic.rsplit("/", 2)[-2]: c.count for c in found.channels.values()}
-    result = {"seconds": args.seconds, "published_frames": published["frames"],
+    result = {"seconds": args.seconds, "fps": args.fps, "published_frames": published["frames"],
               "recorded_frames": recorded.get("camera", 0),
               "published_small": published["counts"], "recorded_small": recorded.get("sensor", 0),
               "jpeg_kib": published["jpeg_bytes"] / 1024, "file_mib": out.stat().st_size / 2**20}
-    result.update(replay_timing(out, env))
+    if not args.no_replay:
+        result.update(replay_timing(out, env))
     print(json.dumps(result, indent=2))
     if args.json:
         args.json.write_text(json.dumps(result, indent=2))
 
 
 def replay_timing(path: Path, env: dict[str, str]) -> dict[str, float]:
+    """The player in this process, the subscriber in another (so neither waits for the
+    other's GIL); both read the system's monotonic clock."""
     os.environ.update(env)
     from zccm.domain import load_domain, open_session
     from zccm.replay import Player
 
+    listener = subprocess.Popen([sys.executable, "-c", LISTENER], env=env, text=True,
+                                stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+    assert listener.stdout is not None and listener.stdin is not None
+    listener.stdout.readline()
     session = open_session(load_domain(None))
-    arrivals: list[tuple[int, int]] = []
-    subscriber = session.declare_subscriber(
-        "zccm/bench/sensor/**", lambda s: arrivals.append(
-            (time.perf_counter_ns(), int(json.loads(s.payload.to_bytes())["n"]))))
-    time.sleep(0.5)
+    time.sleep(1.0)
     player = Player(session, path, rate=1.0, topics=["sensor/*"], end=20.0)
     samples = player.samples()
     recorded = {json.loads(s.payload)["n"]: s.log_ns for s in samples}
     player.run()
     time.sleep(1.0)
-    subscriber.undeclare()
     session.close()
+    listener.stdin.write("\n")
+    listener.stdin.flush()
+    arrivals = json.loads(listener.stdout.readline())
+    listener.wait(10)
     errors = np.abs(player.stats.errors_ms)
-    gaps = []
-    for (t0, n0), (t1, n1) in pairwise(arrivals):
-        if n0 in recorded and n1 in recorded:
-            gaps.append(abs((t1 - t0) - (recorded[n1] - recorded[n0])) / 1e6)
+    gaps = [abs((t1 - t0) - (recorded[n1] - recorded[n0])) / 1e6
+            for (t0, n0), (t1, n1) in pairwise(arrivals) if n0 in recorded and n1 in recorded]
     return {"replayed": player.stats.published, "heard": len(arrivals),
             "publish_error_median_ms": float(np.median(errors)),
             "publish_error_p99_ms": float(np.percentile(errors, 99)),
