@@ -28,6 +28,9 @@ lint: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python tools/bench/transport.py
+	$(BIN)/python tools/bench/launch_time.py
+	$(BIN)/python tools/bench/detector.py
+	$(BIN)/python tools/bench/recording.py
 
 clean:
 	rm -rf $(VENV) out build *.egg-info
