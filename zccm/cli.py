@@ -104,6 +104,9 @@ def cmd_record(args: argparse.Namespace) -> int:
     session.close()
     print(f"recorded {stats.written} messages to {', '.join(map(str, stats.files))}",
           file=sys.stderr)
+    if stats.undecodable:
+        print(f"skipped {stats.undecodable} messages that did not decode as their type",
+              file=sys.stderr)
     return 0
 
 

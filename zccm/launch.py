@@ -127,7 +127,8 @@ class Launcher:
         if self.recorder is not None:
             stats = self.recorder.stop()
             files = ", ".join(str(f) for f in stats.files)
-            self.display.line(f"recorded {stats.written} messages to {files}")
+            skipped = f" ({stats.undecodable} did not decode)" if stats.undecodable else ""
+            self.display.line(f"recorded {stats.written} messages to {files}{skipped}")
         assert self.session is not None
         self.session.close()
 
