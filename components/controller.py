@@ -25,6 +25,7 @@ from zccm.interfaces.thesis import (
     SensorObservation,
     VelocityCommand,
 )
+from zccm.sim.kinematics import wrap_angle
 
 from .time_axis import Approach, TimeAxisLaw, advance_along
 
@@ -86,7 +87,7 @@ class Controller(Component):
         before = path[path[:, 0] <= stamp][-1]
         weight = (stamp - before[0]) / (later[0, 0] - before[0])
         start = before[1:] + weight * (later[0, 1:] - before[1:])
-        start[2] = before[3] + weight * float(np.angle(np.exp(1j * (later[0, 3] - before[3]))))
+        start[2] = before[3] + weight * wrap_angle(later[0, 3] - before[3])
         poses = np.vstack([start, later[:, 1:]])
         return advance_along(z, poses, self.mixing), float(later[-1, 0])
 

@@ -11,11 +11,10 @@ from __future__ import annotations
 
 import json
 
-import numpy as np
-
 from zccm import Component, EventSink, EventSource
 from zccm.interfaces.thesis import SensorObservation
 from zccm.interfaces.vision import Image
+from zccm.sim.kinematics import wrap_angle
 
 from .beacon import BeaconDetector as Method
 from .beacon import DetectorConfig
@@ -52,7 +51,7 @@ class BeaconDetector(Component):
         heading = float(found.observation[2])
         if self.reference is None:
             self.reference = heading
-        heading = self.reference + float(np.angle(np.exp(1j * (heading - self.reference))))
+        heading = self.reference + wrap_angle(heading - self.reference)
         self.observation.push(SensorObservation(stamp=image.stamp, s=[float(u), float(v), heading],
                                                 confidence=found.confidence, source="camera"))
 

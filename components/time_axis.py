@@ -18,6 +18,8 @@ from itertools import pairwise
 
 import numpy as np
 
+from zccm.sim.kinematics import wrap_angle
+
 
 @dataclass(frozen=True)
 class TimeAxisLaw:
@@ -105,7 +107,7 @@ def advance_along(z: np.ndarray, poses: np.ndarray, mixing: np.ndarray) -> np.nd
         heading = (before[2] + after[2]) / 2
         dx, dy = after[0] - before[0], after[1] - before[1]
         forward = dx * np.cos(heading) + dy * np.sin(heading)
-        turn = float(np.angle(np.exp(1j * (after[2] - before[2]))))
+        turn = wrap_angle(after[2] - before[2])
         drive, rotate = inverse @ np.array([forward, turn])
         z = chained_step(z, float(drive), float(rotate), 1.0)
     return z

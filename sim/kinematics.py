@@ -46,6 +46,11 @@ class DriveModel:
         return v - omega * self.axle / 2, v + omega * self.axle / 2
 
 
+def wrap_angle(angle: float) -> float:
+    """The same angle in (-pi, pi]."""
+    return float(np.angle(np.exp(1j * angle)))
+
+
 def arc(pose: np.ndarray, v: float, omega: float, dt: float) -> np.ndarray:
     """Exact pose after moving at constant (v, omega) for dt."""
     x, y, theta = pose

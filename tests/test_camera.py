@@ -80,11 +80,12 @@ def test_the_heading_stays_on_one_branch() -> None:
     detector = DetectorComponent()
     detector.configure()
     renderer = Renderer(CAMERA, noise=0.0, lighting=0.0)
-    for theta in np.linspace(0.0, 2 * np.pi, 25):  # one full turn in place
+    for theta in np.linspace(2.0, 2.0 + 2 * np.pi, 25):  # one full turn from near 90 degrees
         detector.on_image(encode(renderer.render(np.array([0.0, 0.0, theta])), theta))
     headings = np.array([o.s[2] for o in detector.observation._send.sent])
     reference = headings[0]
-    assert np.all(np.abs(headings - reference) <= np.pi + 1e-9)
+    assert reference > 1.5  # so the image's raw angles, in (-pi, pi], would leave the branch
+    assert headings.max() > np.pi and np.all(np.abs(headings - reference) <= np.pi + 1e-9)
 
 
 def test_a_late_observation_is_carried_along_the_robots_motion() -> None:

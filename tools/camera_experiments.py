@@ -13,29 +13,12 @@ Every row is a real `zccm launch` of deployments/thesis_camera.yaml with its rep
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import subprocess
-import sys
-import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+from launching import ROOT, finish_table, launch
+
 PLAN = ROOT / "deployments" / "thesis_camera.yaml"
 MOVED = ["camera.pan=0.12", "camera.tilt=0.58"]  # rad: from 0 and 0.6435
-
-
-def launch(label: str, overrides: list[str], out: Path, port: int) -> tuple[dict, float]:
-    command = [sys.executable, "-m", "zccm", "launch", str(PLAN), "--out", str(out)]
-    for item in overrides:
-        command += ["--set", item]
-    started = time.perf_counter()
-    result = subprocess.run(command, env=dict(os.environ, ZCCM_PORT=str(port)),
-                            capture_output=True, text=True, timeout=900)
-    wall = time.perf_counter() - started
-    if not (out / "report.json").exists():
-        raise RuntimeError(f"{label}: no report\n{result.stderr[-3000:]}")
-    return json.loads((out / "report.json").read_text()), wall
 
 
 def main() -> None:
@@ -59,18 +42,14 @@ def main() -> None:
     lines = ["| run | observations | final distances (m) | success | mean observation age (s) |"
              " wall time (s) |", "|---|---:|---|---|---:|---:|"]
     for index, (label, folder, overrides) in enumerate(runs):
-        report, wall = launch(label, overrides, args.out / folder, 17800 + index)
+        report, wall = launch(PLAN, overrides, args.out / folder, 17800 + index)
         distances = ", ".join(f"{r['final_distance']:.4f}" for r in report["runs"])
         ages = [r["observation_age_s"] for r in report["runs"] if r["observation_age_s"]]
         age = sum(ages) / len(ages) if ages else float("nan")
         lines.append(f"| {label} | {report['observations']['total']} | {distances} |"
                      f" {'yes' if report['success'] else 'no'} | {age:.3f} | {wall:.0f} |")
         print(lines[-1], flush=True)
-    table = "\n".join(lines) + "\n"
-    print()
-    print(table)
-    if args.markdown:
-        args.markdown.write_text(table)
+    finish_table(lines, args.markdown)
 
 
 if __name__ == "__main__":

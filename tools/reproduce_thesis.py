@@ -9,15 +9,11 @@ back; nothing here computes a result of its own.
 from __future__ import annotations
 
 import argparse
-import json
 import math
-import os
-import subprocess
-import sys
-import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+from launching import ROOT, finish_table, launch
+
 THESIS = {  # max E_phi3 (m) and final distance (m), from the thesis presentation
     "H1": {"max_error": 0.014, "final_distance": 0.0114, "observations": 179},
     "H2": {"max_error": 0.076, "final_distance": None, "observations": 179},
@@ -58,21 +54,6 @@ RUNS = [
 ]
 
 
-def launch(plan: str, overrides: list[str], out: Path, port: int) -> tuple[dict, float]:
-    command = [sys.executable, "-m", "zccm", "launch", str(ROOT / "deployments" / plan),
-               "--out", str(out)]
-    for item in overrides:
-        command += ["--set", item]
-    started = time.perf_counter()
-    result = subprocess.run(command, env=dict(os.environ, ZCCM_PORT=str(port)),
-                            capture_output=True, text=True, timeout=600)
-    wall = time.perf_counter() - started
-    report = out / "report.json"
-    if not report.exists():
-        raise RuntimeError(f"{plan} {overrides}: no report\n{result.stderr[-3000:]}")
-    return json.loads(report.read_text()), wall
-
-
 def fixed(value: float) -> str:
     return f"{value:.4f}" if value >= 1e-4 else f"{value:.1e}"
 
@@ -91,7 +72,7 @@ def main() -> None:
         if args.only and label not in args.only:
             continue
         out = args.out / "".join(c for c in label if c.isalnum() or c in "._")
-        report, wall = launch(plan, overrides, out, 17900 + index)
+        report, wall = launch(ROOT / "deployments" / plan, overrides, out, 17900 + index)
         thesis = THESIS.get(label, {})
         o = report["observations"]
         distances = ", ".join(f"{r['final_distance']:.4f}" for r in report["runs"])
@@ -105,11 +86,7 @@ def main() -> None:
             f" {distances} | {t_distance if t_distance is not None else '-'} |"
             f" {'yes' if report['success'] else 'no'} | {wall:.1f} |")
         print(lines[-1], flush=True)
-    table = "\n".join(lines) + "\n"
-    print()
-    print(table)
-    if args.markdown:
-        args.markdown.write_text(table)
+    finish_table(lines, args.markdown)
 
 
 if __name__ == "__main__":

@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from collections.abc import Callable, Sequence
+from functools import partial
 from pathlib import Path
 from typing import Any
 
 import zenoh
 
+from . import keys
 from .admin import AdminError
 from .domain import load_domain, open_session, settle
 from .errors import PlanError, ZccmError
@@ -58,8 +61,8 @@ def cmd_launch(args: argparse.Namespace) -> int:
         from .recording import Recorder
 
         metadata = recording_metadata(args.plan, args.set, args.domain, plan.document)
-        record = lambda session: Recorder(  # noqa: E731
-            session, Path(args.record), plan.name, metadata=metadata)
+        record = partial(Recorder, path=Path(args.record), deployment=plan.name,
+                         metadata=metadata)
     try:
         launcher = Launcher(plan, domain, Path(args.out), [args.node] if args.node else None,
                             args.duration, record=record)
@@ -71,8 +74,6 @@ def cmd_launch(args: argparse.Namespace) -> int:
 def recording_metadata(plan_path: str | None, overrides: list[str], domain_path: str | None,
                        document: dict[str, Any] | None) -> dict[str, str]:
     """What a recording stores about what produced it."""
-    import json
-
     meta = {"overrides": json.dumps(overrides),
             "domain": Path(domain_path).read_text() if domain_path else "embedded default"}
     if plan_path:
@@ -173,7 +174,6 @@ def report_replay(stats: Any) -> None:
 
 def replay_replacing(args: argparse.Namespace, remap: dict[str, str]) -> int:
     """Launch the recording's plan without the replaced instances; replay stands in for them."""
-    import json
     import threading
 
     from .launch import Launcher, LaunchError
@@ -189,7 +189,7 @@ def replay_replacing(args: argparse.Namespace, remap: dict[str, str]) -> int:
                              f"{source or 'no plan'} is not there")
     plan = load_plan(source, json.loads(stored.get("overrides", "[]")))
     replaced = set(args.replace)
-    outputs = [f"{keys_root()}/{plan.name}/{name}/*" for name in replaced]
+    outputs = [f"{keys.ROOT}/{plan.name}/{name}/*" for name in replaced]
     clock = plan.clock is not None and plan.clock.source in replaced
     outcome: dict[str, Any] = {}
 
@@ -216,8 +216,8 @@ def replay_replacing(args: argparse.Namespace, remap: dict[str, str]) -> int:
         metadata = recording_metadata(source, json.loads(stored.get("overrides", "[]")),
                                       args.domain, plan.document)
         metadata["replayed_from"] = str(Path(args.file).resolve())
-        record = lambda session: Recorder(  # noqa: E731
-            session, Path(args.record), plan.name, metadata=metadata)
+        record = partial(Recorder, path=Path(args.record), deployment=plan.name,
+                         metadata=metadata)
     try:
         launcher = Launcher(plan, load_domain(args.domain), Path(args.out), None, None,
                             record=record, replaced=replaced, on_active=play)
@@ -229,12 +229,6 @@ def replay_replacing(args: argparse.Namespace, remap: dict[str, str]) -> int:
     if "stats" in outcome:
         report_replay(outcome["stats"])
     return code
-
-
-def keys_root() -> str:
-    from .keys import ROOT
-
-    return ROOT
 
 
 def cmd_node(args: argparse.Namespace) -> int:

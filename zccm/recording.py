@@ -76,13 +76,12 @@ def selected(key: str, topics: list[str], exclude: list[str]) -> bool:
 @dataclass
 class ChannelInfo:
     id: int
-    schema_name: str
     kind: str  # "json" (as received), "foxglove" (converted), "blob" (header + base64)
+    cls: type[ZccmMessage] | None  # for "foxglove": the type to decode before converting
 
 
 @dataclass
 class RecordStats:
-    received: int = 0
     written: int = 0
     files: list[Path] = field(default_factory=list)
     undecodable: int = 0
@@ -165,7 +164,6 @@ class Recorder:
                     if sample is None:
                         break
                     taken += 1
-                    self.stats.received += 1
                     self._write(sample, time.time_ns())
             self._maybe_flush()
             if not taken:
@@ -174,7 +172,6 @@ class Recorder:
                 time.sleep(0.001)
         for channel in channels:  # what arrived before the stop
             while (sample := channel.try_recv()) is not None:
-                self.stats.received += 1
                 self._write(sample, time.time_ns())
         for subscriber in self._subscribers:
             subscriber.undeclare()
@@ -199,7 +196,7 @@ class Recorder:
         envelope = Envelope.unpack(attachment.to_bytes()) if attachment is not None else None
         payload = sample.payload.to_bytes()
         info = self._channels.get(key) or self._channel(key, encoding, payload, envelope)
-        data = self._data(info, encoding, payload, envelope)
+        data = self._data(info, payload, envelope)
         if data is None:
             self.stats.undecodable += 1
             return
@@ -232,12 +229,11 @@ class Recorder:
         channel_id = self._writer.register_channel(
             key, "json", schema_id,
             {"zccm.encoding": encoding, "zccm.type": type_name, "zccm.kind": kind})
-        info = ChannelInfo(channel_id, schema_name, kind)
+        info = ChannelInfo(channel_id, kind, cls)
         self._channels[key] = info
         return info
 
-    def _data(self, info: ChannelInfo, encoding: str, payload: bytes,
-              envelope: Envelope | None) -> bytes | None:
+    def _data(self, info: ChannelInfo, payload: bytes, envelope: Envelope | None) -> bytes | None:
         if info.kind == "json":
             return payload
         header = envelope.header if envelope is not None else b""
@@ -248,8 +244,8 @@ class Recorder:
                 return None
             return json.dumps({"header": header_json,
                                "data": foxglove.encode_bytes(payload)}).encode()
-        cls = message_class(split_encoding(encoding)[1])
-        message = _decode(cls, payload, envelope) if cls is not None else None
+        assert info.cls is not None
+        message = _decode(info.cls, payload, envelope)
         if message is None:
             return None
         _, shape = message.to_foxglove()  # type: ignore[attr-defined]
@@ -268,8 +264,9 @@ def _decode(cls: type[ZccmMessage], payload: bytes,
 @dataclass
 class ChannelSummary:
     topic: str
-    schema: str
+    schema_id: int
     encoding: str
+    schema: str = ""  # its name, once the file has been read
     count: int = 0
     first_ns: int = 0
     last_ns: int = 0
@@ -318,9 +315,8 @@ def contents(path: Path) -> Contents:
                 elif isinstance(record, Schema):
                     schema_names[record.id] = record.name
                 elif isinstance(record, Channel):
-                    channels.setdefault(record.id, ChannelSummary(record.topic, "",
-                                                                  record.message_encoding))
-                    channels[record.id].schema = str(record.schema_id)
+                    channels.setdefault(record.id, ChannelSummary(
+                        record.topic, record.schema_id, record.message_encoding))
                 elif isinstance(record, Message):
                     summary = channels[record.channel_id]
                     summary.count += 1
@@ -338,7 +334,7 @@ def contents(path: Path) -> Contents:
     if count == 0 and not channels and problem:
         raise RecordingError(f"{path}: not an MCAP recording ({problem})")
     for summary in channels.values():
-        summary.schema = schema_names.get(int(summary.schema), "(no schema)")
+        summary.schema = schema_names.get(summary.schema_id, "(no schema)")
     return Contents(channels, metadata, start, end, count, complete and not problem, problem)
 
 

@@ -131,9 +131,11 @@ class Player:
                       record.sequence)  # type: ignore[attr-defined]
 
     def _remapped(self, key: str) -> str:
+        """OLD=NEW renames a key, or every key under OLD as a prefix."""
         for old, new in self.remap.items():
-            if key == old or key.startswith(old.rstrip("/") + "/"):
-                return new + key[len(old.rstrip("/")):] if key != old else new
+            prefix = old.rstrip("/")
+            if key == prefix or key.startswith(prefix + "/"):
+                return new.rstrip("/") + key[len(prefix):]
         return key
 
     def _publisher(self, key: str, encoding: str) -> zenoh.Publisher:
