@@ -3,6 +3,9 @@
 Each run goes through the phases of ``Approach`` (turn in place, settle the state part, steer
 for tau = 0); the run ends with the last stretch, sent as one move ending at tau = 0.
 
+The last ``slow_within`` of tau is driven at ``final_speed``: a late command then costs
+millimetres, not centimetres, whatever the load on the machines in between.
+
 An observation is phi evaluated at the instant it was sensed (its stamp). With odometry
 connected, the controller carries it to the newest odometry instant along the robot's own
 motion since then (``advance_along``), so a camera's latency does not become the loop's
@@ -39,6 +42,9 @@ class Controller(Component):
     class Attributes(Component.Attributes):
         poles: tuple[float, float] = (-5.0, -5.0)
         speed: float = 1.0
+        final_speed: float = 0.2  # |u1| over the last slow_within of tau
+        slow_within: float = 0.15
+        final_lead: float = 0.25  # s of sim time, at least, that the last move is sent ahead
         heading_limit: float = 1.2  # |zeta2| the law may ask for: the explored headings
         align_above: float = 1.2  # |zeta2| beyond which a run first turns in place
         use_capture_stamp: bool = True  # bring observations to now with odometry
@@ -107,10 +113,15 @@ class Controller(Component):
         self.last_z = sensed.tolist()
         self.ages.append(self.now() - observation.stamp)
         z, instant = self._present(sensed, observation.stamp)
+        a = self.attributes
         drive, turn = self.approach(z)
-        remaining = abs(z[0]) / self.attributes.speed
+        speed = a.speed
+        if self.approach.phase == "converge" and abs(z[0]) <= a.slow_within:
+            speed = min(a.final_speed, a.speed)
+            drive, turn = drive * speed / a.speed, turn * speed / a.speed
+        remaining = abs(z[0]) / speed
         u1, u2 = (float(u) for u in self.mixing @ np.array([drive, turn]))
-        last_stretch = remaining <= FINAL_STRETCH * self.interval
+        last_stretch = remaining <= max(FINAL_STRETCH * self.interval, a.final_lead)
         if self.approach.phase == "converge" and last_stretch:  # ends at tau = 0
             self.finishing = FINAL_SEQ_BASE + self.run_id
             self.command.push(VelocityCommand(stamp=self.now(), u1=u1, u2=u2,

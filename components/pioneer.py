@@ -77,7 +77,11 @@ class PioneerSim(Component):
     def on_command(self, command: VelocityCommand) -> None:
         duration = command.duration
         if command.until is not None:  # simulated time already done counts against it
-            duration = max(command.until - self.last, 1e-9)
+            duration = command.until - self.last
+            if duration <= 0:
+                self.log.warning("timed move %d arrived %.3f s of sim time after its end",
+                                 command.seq, -duration)
+            duration = max(duration, 1e-9)
         self.drive.command(command.u1, command.u2, duration, command.seq)
 
     @periodic("rate")

@@ -17,6 +17,7 @@ instances:
 connections:
   - {from: pioneer.pose, to: [sensor.pose, experiment.pose]}
   - {from: pioneer.ticks, to: odometry.ticks}
+  - {from: odometry.estimate, to: controller.odometry}
   - {from: pioneer.motion_done, to: [explorer.motion_done, controller.motion_done]}
   - {from: sensor.observation, to: [explorer.observation, controller.observation, experiment.observation]}
   - {from: explorer.command, to: pioneer.command}

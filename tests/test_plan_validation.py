@@ -231,6 +231,23 @@ def test_clock_source_must_exist(tmp_path: Path) -> None:
     assert ":2:" in problem and "no instance 'nobody' to be the clock source" in problem
 
 
+def test_clock_lead_must_span_two_steps(tmp_path: Path) -> None:
+    plan = """
+        name: p
+        clock: {source: a, rate: 5, step: 0.01, lead: 0.01}
+        instances:
+          a: {type: "demo_components:Talker"}
+        """
+    [problem] = problems_of(tmp_path, plan)
+    assert ":2:" in problem and "clock.lead" in problem
+    assert "lead 0.01 s must be at least two steps (0.02 s)" in problem
+    path = tmp_path / "plan.yaml"
+    clock = load_plan(path, ["clock.lead=null", "clock.rate=7"]).clock
+    assert clock is not None and clock.lead is None and clock.rate == 7
+    [problem] = problems_of(tmp_path, plan, ["clock.lead=0.001"])
+    assert problem.startswith("--set clock.lead:") and "at least two steps" in problem
+
+
 def test_set_overrides_are_validated_like_the_file(tmp_path: Path) -> None:
     path = tmp_path / "plan.yaml"
     path.write_text(GOOD)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import ctypes
 import json
 import logging
+import os
 import signal
 import sys
 import threading
@@ -21,7 +22,7 @@ from typing import Any
 import zenoh
 
 from . import keys
-from .clock import Clock, SimClock, TickPacer, WallClock
+from .clock import Clock, Followers, SimClock, TickPacer, WallClock
 from .domain import Domain, open_session
 from .lifecycle import LIVE_STATES, State, Transition
 from .message import ClockTick
@@ -29,6 +30,7 @@ from .plan import Plan, plan_from_document
 from .runtime import JSON, InstanceRuntime, _error
 
 log = logging.getLogger("zccm.container")
+HEARTBEAT = 0.2  # s of wall time between progress reports, at the most
 
 
 class Container:
@@ -43,16 +45,19 @@ class Container:
         self._lock = threading.Lock()
         self.clock: Clock = SimClock() if plan.clock else WallClock()
         self._entities: list[Any] = []
-        if isinstance(self.clock, SimClock):
-            sim = self.clock
-            self._entities.append(session.declare_subscriber(
-                keys.clock(plan.name), lambda s: sim.advance(ClockTick.decode(
-                    s.payload.to_bytes()).t)))
-        names = instances or plan.instances_on(node)
         self.runtimes: dict[str, InstanceRuntime] = {}
+        self._reported = self._reported_at = 0.0
+        self._report_lock = threading.Lock()
+        if plan.clock is not None:
+            progress = self._progress_key = keys.clock_progress(plan.name, f"{node}/{os.getpid()}")
+            self._progress = session.declare_publisher(progress, encoding=JSON)
+            self._entities.append(session.declare_queryable(progress, self._on_progress_query))
+            self._entities.append(session.declare_subscriber(keys.clock(plan.name),
+                                                             self._on_tick))
+        names = instances or plan.instances_on(node)
         for name in names:
-            self.runtimes[name] = InstanceRuntime(session, plan, plan.instances[name],
-                                                  self.clock, out_dir)
+            self.runtimes[name] = self._follows(InstanceRuntime(
+                session, plan, plan.instances[name], self.clock, out_dir))
             self._entities.append(session.declare_queryable(
                 keys.admin(plan.name, name, "restart"), self._on_restart))
         if plan.clock and plan.clock.source in self.runtimes:
@@ -62,24 +67,77 @@ class Container:
             keys.container_control(plan.name, node, "shutdown"), self._on_shutdown))
 
     # -- the clock -----------------------------------------------------------------------
+    def _on_tick(self, sample: zenoh.Sample) -> None:
+        """Follow the tick; with a lead, have each instance say how far it has got."""
+        assert isinstance(self.clock, SimClock) and self.plan.clock is not None
+        t = ClockTick.decode(sample.payload.to_bytes()).t
+        self.clock.advance(t)
+        if self.plan.clock.lead is not None:
+            for runtime in list(self.runtimes.values()):
+                runtime.follow(t)
+
+    def _follows(self, runtime: InstanceRuntime) -> InstanceRuntime:
+        if self.plan.clock is not None and self.plan.clock.lead is not None:
+            runtime.on_progress = self._report_progress
+        return runtime
+
+    def _reached(self) -> float:
+        live = [r.reached() for r in list(self.runtimes.values()) if r.state is not State.REMOVED]
+        return min(live, default=self.clock.now())
+
+    def _on_progress_query(self, query: zenoh.Query) -> None:
+        query.reply(self._progress_key, json.dumps(self._reached()), encoding=JSON)
+
+    def _report_progress(self) -> None:
+        """Publish the sim time every instance here has reached: in steps of lead/4, and
+        at least every HEARTBEAT s, so the pacer knows a follower that is stuck at 0."""
+        assert self.plan.clock is not None and self.plan.clock.lead is not None
+        reached = self._reached()
+        with self._report_lock:
+            wall = time.monotonic()
+            if (reached < self._reported + self.plan.clock.lead / 4
+                    and wall - self._reported_at < HEARTBEAT):
+                return
+            self._reported, self._reported_at = reached, wall
+        self._progress.put(json.dumps(reached))
+
     def _on_clock_control(self, query: zenoh.Query) -> None:
         assert self.plan.clock is not None
         if (query.payload.to_bytes() if query.payload else b"") == b'"stop"':
             self._clock_stop.set()
             query.reply(query.key_expr, json.dumps({"stopped": True}), encoding=JSON)
             return
-        pacer = TickPacer(self.plan.clock.step, self.plan.clock.rate)
+        threading.Thread(target=self._drive_clock, daemon=True, name="zccm-clock").start()
+        query.reply(query.key_expr, json.dumps({"started": True}), encoding=JSON)
+
+    def _drive_clock(self) -> None:
+        """Publish the ticks; with a lead, first learn who follows (each container answers
+        with how far it has got), then hear their progress as it comes."""
+        clock = self.plan.clock
+        assert clock is not None
+        followers = None
+        if clock.lead is not None:
+            followers = Followers(clock.lead)
+            prefix = len(keys.clock_progress(self.plan.name, ""))
+
+            def heard(sample: zenoh.Sample) -> None:
+                followers.report(str(sample.key_expr)[prefix:],
+                                 float(json.loads(sample.payload.to_bytes())))
+
+            self._entities.append(self.session.declare_subscriber(
+                keys.clock_progress(self.plan.name), heard))
+            for reply in self.session.get(keys.clock_progress(self.plan.name), timeout=2.0):
+                if reply.ok is not None:
+                    heard(reply.ok)
+        pacer = TickPacer(clock.step, clock.rate, followers=followers)
         publisher = self.session.declare_publisher(
             keys.clock(self.plan.name), encoding=zenoh.Encoding(ClockTick.wire_encoding()),
             congestion_control=zenoh.CongestionControl.BLOCK)
-        rate = self.plan.clock.rate
 
         def publish(t: float) -> None:
-            publisher.put(ClockTick(t=t, rate=rate).encode()[0])
+            publisher.put(ClockTick(t=t, rate=clock.rate).encode()[0])
 
-        threading.Thread(target=pacer.run, args=(publish, self._clock_stop), daemon=True,
-                         name="zccm-clock").start()
-        query.reply(query.key_expr, json.dumps({"started": True}), encoding=JSON)
+        pacer.run(publish, self._clock_stop)
 
     # -- restarts and shutdown -----------------------------------------------------------
     def _on_restart(self, query: zenoh.Query) -> None:
@@ -91,8 +149,9 @@ class Container:
             old = self.runtimes[name]
             try:
                 _retire(old)
-                fresh = InstanceRuntime(self.session, self.plan, self.plan.instances[name],
-                                        self.clock, self.out_dir, restarts=old.restarts + 1)
+                fresh = self._follows(InstanceRuntime(
+                    self.session, self.plan, self.plan.instances[name], self.clock,
+                    self.out_dir, restarts=old.restarts + 1))
                 self.runtimes[name] = fresh
                 fresh.transition(Transition.CONFIGURE)
                 fresh.transition(Transition.ACTIVATE)

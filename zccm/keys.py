@@ -60,6 +60,11 @@ def clock_control(deployment: str) -> str:
     return f"{ROOT}/{deployment}/@clock/control"
 
 
+def clock_progress(deployment: str, follower: str = "**") -> str:
+    """Where a container says how far its instances have worked through the ticks."""
+    return f"{ROOT}/{deployment}/@clock/progress/{follower}"
+
+
 def container_control(deployment: str, node: str, op: str) -> str:
     return f"{ROOT}/{deployment}/@container/{node}/{op}"
 

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator
 
 from . import keys, registry
 from .component import Component
@@ -40,6 +40,17 @@ class ClockEntry(BaseModel):
     source: str
     rate: float = Field(1.0, gt=0)
     step: float = Field(0.01, gt=0)
+    # simulated seconds the clock may run ahead of the slowest instance; null: free-running
+    lead: float | None = Field(0.05, gt=0)
+
+    @field_validator("lead")
+    @classmethod
+    def lead_spans_steps(cls, lead: float | None, info: ValidationInfo) -> float | None:
+        step = info.data.get("step")
+        if lead is not None and step is not None and lead < 2 * step:
+            raise ValueError(f"lead {lead:g} s must be at least two steps ({2 * step:g} s),"
+                             " or null for a free-running clock")
+        return lead
 
 
 class PlanEntry(BaseModel):
@@ -119,15 +130,29 @@ class Plan:
 
 
 def apply_overrides(located: Located, overrides: list[str]) -> tuple[list[str], set[KeyPath]]:
-    """Apply ``INSTANCE.ATTR=VALUE`` settings; returns problems and the paths they set."""
+    """Apply ``INSTANCE.ATTR=VALUE`` settings; returns problems and the paths they set.
+
+    ``clock.FIELD=VALUE`` sets the plan's clock (rate, step, lead) unless an instance is
+    named ``clock``.
+    """
     problems: list[str] = []
     touched: set[KeyPath] = set()
-    instances = located.data.get("instances") if isinstance(located.data, dict) else None
+    data = located.data if isinstance(located.data, dict) else {}
+    instances = data.get("instances")
     for item in overrides:
         target, eq, text = item.partition("=")
         instance, dot, attr = target.partition(".")
         if not eq or not dot or not attr:
             problems.append(f"--set {item}: expected INSTANCE.ATTR=VALUE")
+            continue
+        if instance == "clock" and isinstance(data.get("clock"), dict) and not (
+                isinstance(instances, dict) and "clock" in instances):
+            try:
+                data["clock"][attr] = parse_value(text)
+            except ValueError as exc:
+                problems.append(f"--set {item}: {exc}")
+                continue
+            touched.add(("clock", attr))
             continue
         if not isinstance(instances, dict) or not isinstance(instances.get(instance), dict):
             known = ", ".join(instances) if isinstance(instances, dict) else "none"
@@ -203,7 +228,8 @@ def _validation_problems(located: Located, prefix: KeyPath, exc: ValidationError
             message += f" (got {err['input']!r})"
         origin = next((t for t in touched if path[: len(t)] == t), None)
         if origin is not None:
-            problems.append(f"--set {dotted(origin[1:2] + origin[3:])}: {message}")
+            target = origin if origin[0] == "clock" else origin[1:2] + origin[3:]
+            problems.append(f"--set {dotted(target)}: {message}")
         else:
             problems.append(located.problem(path, message))
     return problems

@@ -91,6 +91,12 @@ class InstanceRuntime:
         self._drop_reports: dict[tuple[str, str], int] = {}
         self._threads: list[threading.Thread] = []
         self._pumps: list[threading.Thread] = []
+        # following the clock (container._on_tick): how far the queue and each pump have got
+        self.on_progress: Callable[[], None] | None = None
+        self._pump_state: list[tuple[bool, float]] = []  # (busy, sim time it was last empty)
+        self._marked = 0.0
+        self._marking = False
+        self._mark_lock = threading.Lock()
         self._lock = threading.Lock()
         self._worker = threading.Thread(target=self._serve, name=f"zccm-{spec.name}", daemon=True)
         self.context = RuntimeContext(self, clock, out_dir)
@@ -175,23 +181,32 @@ class InstanceRuntime:
         depth = BLOB_DEPTH if port.type.__blob_field__ else EVENT_DEPTH
         subscriber = self.session.declare_subscriber(key, zenoh.handlers.FifoChannel(depth))
         self._entities.append(subscriber)
-        pump = threading.Thread(target=self._pump, args=(subscriber, port, handler, expected),
+        self._pump_state.append((False, 0.0))
+        pump = threading.Thread(target=self._pump, args=(subscriber, port, handler, expected,
+                                                         len(self._pump_state) - 1),
                                 name=f"zccm-{self.spec.name}-{port.name}", daemon=True)
         self._pumps.append(pump)
 
     def _pump(self, subscriber: zenoh.Subscriber[Any], port: EventSink[Any],
-              handler: Callable[[Any], None], expected: zenoh.Encoding) -> None:
+              handler: Callable[[Any], None], expected: zenoh.Encoding, index: int) -> None:
         lock, channel, counters = self._lock, subscriber.handler, self.counters
         deliver = self._delivery(port, handler, expected)
         try:
+            sample = None
             while True:
-                sample = channel.recv()  # the channel, not the subscriber, which may go
+                if sample is None:  # the channel is empty: all it was sent is handled
+                    self._pump_state[index] = (False, self.clock.now())
+                    if self.on_progress is not None:
+                        self.on_progress()
+                    sample = channel.recv()
+                    self._pump_state[index] = (True, self._pump_state[index][1])
                 if port.latest_only:
                     while (newer := channel.try_recv()) is not None:
                         sample = newer
                         counters.superseded += 1
                     with lock:
                         deliver(sample)
+                    sample = channel.try_recv()
                     continue
                 with lock:
                     deliver(sample)
@@ -200,8 +215,38 @@ class InstanceRuntime:
                         if sample is None:
                             break
                         deliver(sample)
+                    else:
+                        sample = channel.try_recv()
         except zenoh.ZError:  # the subscriber was undeclared: the instance is closing
             return
+
+    # -- following the clock -------------------------------------------------------------
+    def follow(self, t: float) -> None:
+        """Send a mark for tick t through the work queue, unless one is on its way."""
+        with self._mark_lock:
+            if self._marking or self.state is State.REMOVED:
+                return
+            self._marking = True
+        self.submit(self._mark, t)
+
+    def _mark(self, t: float) -> None:
+        with self._mark_lock:
+            self._marked = t
+            now = self.clock.now()
+            self._marking = now > t
+        if now > t:  # ticks came meanwhile: the next mark carries the newest
+            self.submit(self._mark, now)
+        if self.on_progress is not None:
+            self.on_progress()
+
+    def reached(self) -> float:
+        """Sim time up to which the instance has handled its work queue and every sink.
+
+        A pump counts from the last instant its channel was empty; one woken a moment ago
+        may still show as empty, so this is right to within the event in hand.
+        """
+        busy = [since for working, since in self._pump_state if working]
+        return min([self._marked, *busy])
 
     def _enqueuer(self, fn: Callable[..., None], *bound: Any) -> Callable[[Any], None]:
         put = self._work.put

@@ -105,6 +105,41 @@ class Laggard(Component):
         (self.out_dir / f"{self.name}.json").write_text(json.dumps(self.heard))
 
 
+class Clocked(Message):
+    t: float
+
+
+class Ticker(Component):
+    """Pushes the sim time it sent at, once per clock tick."""
+
+    clocked = EventSource(Clocked)
+    finite = False
+
+    @periodic(100)
+    def tick(self) -> None:
+        self.clocked.push(Clocked(t=self.now()))
+
+
+class Straggler(Component):
+    """Slower than the clock's rate lets it be: records the sim-time age of what it handles."""
+
+    class Attributes(Component.Attributes):
+        work: float = 0.002  # s of wall time per event
+
+    clocked = EventSink(Clocked)
+    finite = False
+
+    def configure(self) -> None:
+        self.ages: list[float] = []
+
+    def on_clocked(self, message: Clocked) -> None:
+        self.ages.append(self.now() - message.t)
+        time.sleep(self.attributes.work)
+
+    def passivate(self) -> None:
+        (self.out_dir / f"{self.name}.json").write_text(json.dumps(self.ages))
+
+
 class Calculator(Component):
     arithmetic = Facet(Arithmetic)
 
