@@ -3,9 +3,6 @@
 Each run goes through the phases of ``Approach`` (turn in place, settle the state part, steer
 for tau = 0); the run ends with the last stretch, sent as one move ending at tau = 0.
 
-The last ``slow_within`` of tau is driven at ``final_speed``: a late command then costs
-millimetres, not centimetres, whatever the load on the machines in between.
-
 An observation is phi evaluated at the instant it was sensed (its stamp). With odometry
 connected, the controller carries it to the newest odometry instant along the robot's own
 motion since then (``advance_along``), so a camera's latency does not become the loop's
@@ -33,8 +30,9 @@ from zccm.sim.kinematics import wrap_angle
 from .time_axis import Approach, TimeAxisLaw, advance_along
 
 FINAL_SEQ_BASE = 1_000_000  # timed moves of the controller, apart from the explorer's
-# Observation intervals before tau = 0 at which the last stretch is sent as one move that ends
-# at an absolute instant: early enough to arrive in time with up to two intervals of latency.
+# Observation intervals (or observation ages, if longer) before tau = 0 at which the last
+# stretch is sent as one move that ends at an absolute instant: early enough to arrive in time
+# with twice the usual delay, late enough that the loop stays closed as long as it can.
 FINAL_STRETCH = 2.5
 
 
@@ -42,9 +40,6 @@ class Controller(Component):
     class Attributes(Component.Attributes):
         poles: tuple[float, float] = (-5.0, -5.0)
         speed: float = 1.0
-        final_speed: float = 0.2  # |u1| over the last slow_within of tau
-        slow_within: float = 0.15
-        final_lead: float = 0.25  # s of sim time, at least, that the last move is sent ahead
         heading_limit: float = 1.2  # |zeta2| the law may ask for: the explored headings
         align_above: float = 1.2  # |zeta2| beyond which a run first turns in place
         use_capture_stamp: bool = True  # bring observations to now with odometry
@@ -63,7 +58,7 @@ class Controller(Component):
         self.finishing: int | None = None
         self.mixing = np.eye(2)
         self.deadline = self.started = self.previous_stamp = 0.0
-        self.interval = 0.01
+        self.interval = self.age = 0.01
         self.last_z: list[float] = [0.0, 0.0, 0.0]
         self.ages: list[float] = []
         self.approach = Approach()
@@ -112,16 +107,12 @@ class Controller(Component):
         sensed = np.array(self.mapping.to_chained(observation.s))
         self.last_z = sensed.tolist()
         self.ages.append(self.now() - observation.stamp)
+        self.age = 0.8 * self.age + 0.2 * self.ages[-1]
         z, instant = self._present(sensed, observation.stamp)
-        a = self.attributes
         drive, turn = self.approach(z)
-        speed = a.speed
-        if self.approach.phase == "converge" and abs(z[0]) <= a.slow_within:
-            speed = min(a.final_speed, a.speed)
-            drive, turn = drive * speed / a.speed, turn * speed / a.speed
-        remaining = abs(z[0]) / speed
+        remaining = abs(z[0]) / self.attributes.speed
         u1, u2 = (float(u) for u in self.mixing @ np.array([drive, turn]))
-        last_stretch = remaining <= max(FINAL_STRETCH * self.interval, a.final_lead)
+        last_stretch = remaining <= FINAL_STRETCH * max(self.interval, self.age)
         if self.approach.phase == "converge" and last_stretch:  # ends at tau = 0
             self.finishing = FINAL_SEQ_BASE + self.run_id
             self.command.push(VelocityCommand(stamp=self.now(), u1=u1, u2=u2,

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import threading
+from collections import deque
 
 import numpy as np
+from pydantic import Field
 
 from zccm import Component, EventSink, EventSource, Facet
 from zccm.interfaces.thesis import (
@@ -31,6 +33,7 @@ class Explorer(Component):
         order: tuple[int, int, int] = DEFAULTS.order  # outermost first
         decouple: bool = DEFAULTS.decouple  # learn the input mix first (docs/method.md)
         move_timeout: float = 5.0  # s of sim time beyond a move's own duration
+        average: int = Field(1, ge=1)  # observations averaged at each stop: noisy sensors
 
     observation = EventSink(SensorObservation)
     motion_done = EventSink(MotionDone)
@@ -40,13 +43,13 @@ class Explorer(Component):
 
     def configure(self) -> None:
         self.requested = threading.Event()
-        self.latest: SensorObservation | None = None
+        self.recent: deque[SensorObservation] = deque(maxlen=self.attributes.average)
         self.done_seq = 0
         self.done_stamp = 0.0
         self.seq = 0
 
     def on_observation(self, observation: SensorObservation) -> None:
-        self.latest = observation
+        self.recent.append(observation)
 
     def on_motion_done(self, done: MotionDone) -> None:
         if done.seq > self.done_seq:
@@ -67,12 +70,13 @@ class Explorer(Component):
             raise TimeoutError(f"move {seq} ({duration:.3f} s) was never reported done")
 
     def observe(self) -> np.ndarray:
-        settled = self.done_stamp
-        if not self.wait_for(lambda: self.latest is not None and self.latest.stamp >= settled,
+        """The mean of the first ``average`` observations sensed after the robot stopped."""
+        settled, wanted = self.done_stamp, self.attributes.average
+        if not self.wait_for(lambda: len(self.recent) == wanted
+                             and self.recent[0].stamp >= settled,
                              timeout=self.attributes.move_timeout):
-            raise TimeoutError("no observation arrived after the robot stopped")
-        assert self.latest is not None
-        return np.array(self.latest.s)
+            raise TimeoutError(f"no {wanted} observation(s) arrived after the robot stopped")
+        return np.mean([o.s for o in list(self.recent)], axis=0)
 
     def run(self) -> None:
         while not self.requested.wait(0.1):

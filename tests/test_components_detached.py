@@ -5,10 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from zccm.components.explorer import Explorer
 from zccm.components.odometry import Odometry, dead_reckon
 from zccm.components.pioneer import PioneerSim, TimedDrive
 from zccm.components.sensor_map import SensorMap
-from zccm.interfaces.thesis import Pose2D, WheelTicks
+from zccm.interfaces.thesis import Pose2D, SensorObservation, WheelTicks
 from zccm.sim.kinematics import Robot
 
 
@@ -24,6 +25,15 @@ def test_timed_moves_end_exactly_inside_a_step() -> None:
     assert drive.robot.pose[2] == pytest.approx(0.01)  # 0.005 s in the step before, 0.005 now
     drive.advance(0.05)
     assert drive.robot.pose[2] == pytest.approx(0.01)  # stopped after the timed moves
+
+
+def test_the_explorer_averages_observations_sensed_after_the_stop() -> None:
+    explorer = Explorer({"average": 3})
+    explorer.configure()
+    explorer.done_stamp = 1.0  # the robot stopped at 1.0 s
+    for stamp, value in [(0.9, 100.0), (1.0, 1.0), (1.1, 2.0), (1.2, 6.0)]:
+        explorer.on_observation(SensorObservation(stamp=stamp, s=[value, 0.0, -value]))
+    assert explorer.observe().tolist() == [3.0, 0.0, -3.0]  # never the one sensed moving
 
 
 def test_pioneer_facet_teleports_and_reads_truth() -> None:

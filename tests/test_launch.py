@@ -65,6 +65,21 @@ def test_a_component_that_raises_is_restarted(procs: Processes, tmp_path: Path) 
     assert read_launch(tmp_path)["instances"]["talker"]["state"] == "active"
 
 
+def test_a_launch_whose_reader_went_away_still_shuts_down(procs: Processes, tmp_path: Path,
+                                                         domain_port: int) -> None:
+    """A parent that dies leaves the launcher writing to a broken pipe: it must still stop."""
+    launch = procs.start("launch", str(PLANS / "two_nodes.yaml"), "--out", str(tmp_path),
+                         "--set", "listener.expect=0")
+    wait_for(lambda: procs.run("list").stdout.count("active") >= 3)
+    assert launch.stdout is not None and launch.stderr is not None
+    launch.stdout.close()
+    launch.stderr.close()
+    launch.send_signal(signal.SIGTERM)
+    assert launch.wait(timeout=30) == 130
+    wait_for(lambda: not processes_with_env("ZCCM_PORT", str(domain_port)), timeout=5)
+    assert (tmp_path / "listener.json").exists(), "passivate() ran on shutdown"
+
+
 def test_bad_payloads_are_dropped_counted_and_logged(procs: Processes, tmp_path: Path,
                                                      domain_port: int) -> None:
     launch = procs.start("launch", str(PLANS / "services.yaml"), "--out", str(tmp_path))

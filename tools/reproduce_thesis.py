@@ -39,14 +39,17 @@ def circle_starts(radius: float = 2.0, count: int = 8) -> str:
     return "experiment.starts=[" + ", ".join(starts) + "]"
 
 
+NOISE = ["sensor.noise=0.01", "pioneer.odometry_noise=0.0075"]
 RUNS = [
     ("H1", "thesis_h1.yaml", []),
     ("H2", "thesis_h2.yaml", []),
     ("H3", "thesis_h3.yaml", []),
     ("H1, R = 1.5", "thesis_wheels.yaml", []),
     ("H1, R = 1.8", "thesis_wheels.yaml", ["pioneer.wheel_radius_ratio=1.8"]),
-    ("H1, 1 % sensor noise, MobileSim odometry noise", "thesis_h1.yaml",
-     ["sensor.noise=0.01", "pioneer.odometry_noise=0.0075"]),
+    *[(f"H1, 1 % sensor noise, MobileSim odometry noise (run {k})", "thesis_h1.yaml", NOISE)
+      for k in (1, 2, 3)],
+    *[(f"same noise, 10 observations averaged at each stop (run {k})", "thesis_h1.yaml",
+       [*NOISE, "explorer.average=10"]) for k in (1, 2, 3)],
     *[(f"unseen map {m}", "thesis_h1.yaml", [f"sensor.map={m}"]) for m in UNSEEN_MAPS],
     ("H1, 8 starts on a circle of 2 m", "thesis_h1.yaml", [circle_starts()]),
     ("H2, 8 starts on a circle of 2 m", "thesis_h2.yaml", [circle_starts()]),

@@ -1,10 +1,16 @@
-"""What `zccm launch` shows: log lines, and progress bars on a terminal (plain lines otherwise)."""
+"""What `zccm launch` shows: log lines, and progress bars on a terminal (plain lines otherwise).
+
+If the stream goes away (the reader of a pipe died), the display falls silent and the launch
+goes on to shut everything down: losing the screen must not leave processes running.
+"""
 
 from __future__ import annotations
 
 import shutil
 import sys
 import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import TextIO
 
 
@@ -16,9 +22,21 @@ class Display:
         self._bars: dict[str, str] = {}
         self._last_plain: dict[str, tuple[int, str]] = {}
         self._drawn = 0
+        self.gone = False
+
+    @contextmanager
+    def _writing(self) -> Iterator[bool]:
+        """Yields whether to write; a stream that fails is not written to again."""
+        with self._lock:
+            try:
+                yield not self.gone
+            except (OSError, ValueError):  # a broken pipe, a closed file
+                self.gone = True
 
     def line(self, text: str) -> None:
-        with self._lock:
+        with self._writing() as live:
+            if not live:
+                return
             self._clear()
             self.stream.write(text + "\n")
             self._draw()
@@ -26,7 +44,9 @@ class Display:
 
     def progress(self, instance: str, done: float, total: float, text: str) -> None:
         fraction = 0.0 if total <= 0 else max(0.0, min(1.0, done / total))
-        with self._lock:
+        with self._writing() as live:
+            if not live:
+                return
             if self.tty:
                 width = max(10, min(40, shutil.get_terminal_size().columns - 50))
                 filled = round(fraction * width)
@@ -44,7 +64,9 @@ class Display:
             self.stream.flush()
 
     def end_progress(self, instance: str) -> None:
-        with self._lock:
+        with self._writing() as live:
+            if not live:
+                return
             self._clear()
             self._bars.pop(instance, None)
             self._draw()
