@@ -1,7 +1,9 @@
 """Controller: time-axis control through the mapper's facet, until tau = 0 or a timeout.
 
 Each run goes through the phases of ``Approach`` (turn in place, settle the state part, steer
-for tau = 0); the run ends with the last stretch, sent as one move ending at tau = 0.
+for tau = 0). Over its last FINAL_LEAD of sim time every command is a move that ends at the
+instant tau reaches 0, each one replacing the one before: the loop stays closed, and a
+command held up on a loaded machine leaves the previous stop in force instead of overshooting.
 
 An observation is phi evaluated at the instant it was sensed (its stamp). With odometry
 connected, the controller carries it to the newest odometry instant along the robot's own
@@ -30,10 +32,7 @@ from zccm.sim.kinematics import wrap_angle
 from .time_axis import Approach, TimeAxisLaw, advance_along
 
 FINAL_SEQ_BASE = 1_000_000  # timed moves of the controller, apart from the explorer's
-# Observation intervals (or observation ages, if longer) before tau = 0 at which the last
-# stretch is sent as one move that ends at an absolute instant: early enough to arrive in time
-# with twice the usual delay, late enough that the loop stays closed as long as it can.
-FINAL_STRETCH = 2.5
+FINAL_LEAD = 0.3  # s of sim time before tau = 0 from which commands schedule the stop
 
 
 class Controller(Component):
@@ -58,7 +57,7 @@ class Controller(Component):
         self.finishing: int | None = None
         self.mixing = np.eye(2)
         self.deadline = self.started = self.previous_stamp = 0.0
-        self.interval = self.age = 0.01
+        self.interval = 0.01
         self.last_z: list[float] = [0.0, 0.0, 0.0]
         self.ages: list[float] = []
         self.approach = Approach()
@@ -96,7 +95,7 @@ class Controller(Component):
         if observation.stamp > self.previous_stamp:
             self.interval = 0.8 * self.interval + 0.2 * (observation.stamp - self.previous_stamp)
             self.previous_stamp = observation.stamp
-        if self.run_id is None or self.finishing is not None:
+        if self.run_id is None:
             return
         if observation.stamp < self.started:  # sensed before this run began (a late frame)
             return
@@ -107,13 +106,14 @@ class Controller(Component):
         sensed = np.array(self.mapping.to_chained(observation.s))
         self.last_z = sensed.tolist()
         self.ages.append(self.now() - observation.stamp)
-        self.age = 0.8 * self.age + 0.2 * self.ages[-1]
         z, instant = self._present(sensed, observation.stamp)
         drive, turn = self.approach(z)
         remaining = abs(z[0]) / self.attributes.speed
         u1, u2 = (float(u) for u in self.mixing @ np.array([drive, turn]))
-        last_stretch = remaining <= FINAL_STRETCH * max(self.interval, self.age)
-        if self.approach.phase == "converge" and last_stretch:  # ends at tau = 0
+        if self.finishing is not None and remaining <= self.interval:
+            return  # the stop in force is as good as the next one would be, and not racing it
+        if self.approach.phase == "converge" and remaining <= max(FINAL_LEAD,
+                                                                  2.5 * self.interval):
             self.finishing = FINAL_SEQ_BASE + self.run_id
             self.command.push(VelocityCommand(stamp=self.now(), u1=u1, u2=u2,
                                               until=instant + remaining,

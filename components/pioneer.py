@@ -73,15 +73,19 @@ class PioneerSim(Component):
         self.rng = np.random.default_rng(a.seed)
         self.measured_travel = np.zeros(2)
         self.last = self.now()
+        self.ended: set[int] = set()  # seqs of timed moves done
 
     def on_command(self, command: VelocityCommand) -> None:
         duration = command.duration
         if command.until is not None:  # simulated time already done counts against it
+            if command.seq in self.ended:
+                return
             duration = command.until - self.last
             if duration <= 0:
                 self.log.warning("timed move %d arrived %.3f s of sim time after its end",
                                  command.seq, -duration)
             duration = max(duration, 1e-9)
+            self.drive.queue.clear()
         self.drive.command(command.u1, command.u2, duration, command.seq)
 
     @periodic("rate")
@@ -93,6 +97,7 @@ class PioneerSim(Component):
             return
         before = self.robot.wheel_travel.copy()
         for seq, into in self.drive.advance(dt):
+            self.ended.add(seq)
             self.motion_done.push(MotionDone(seq=seq, stamp=started + into))
         increment = self.robot.wheel_travel - before
         if self.attributes.odometry_noise:

@@ -33,7 +33,9 @@ class VelocityCommand(Message):
 
     duration 0: hold until the next command. duration > 0: a timed move, executed exactly
     in simulated time and then stopped; the robot answers with MotionDone(seq). ``until``:
-    like a timed move, but ending at that simulated instant, however late the command came.
+    like a timed move, but ending at that simulated instant, however late the command came;
+    it replaces whatever move is pending, so a sender can keep correcting a scheduled stop,
+    and one for a seq that has already ended is ignored.
     """
 
     stamp: float

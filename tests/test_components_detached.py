@@ -9,7 +9,7 @@ from zccm.components.explorer import Explorer
 from zccm.components.odometry import Odometry, dead_reckon
 from zccm.components.pioneer import PioneerSim, TimedDrive
 from zccm.components.sensor_map import SensorMap
-from zccm.interfaces.thesis import Pose2D, SensorObservation, WheelTicks
+from zccm.interfaces.thesis import Pose2D, SensorObservation, VelocityCommand, WheelTicks
 from zccm.sim.kinematics import Robot
 
 
@@ -25,6 +25,19 @@ def test_timed_moves_end_exactly_inside_a_step() -> None:
     assert drive.robot.pose[2] == pytest.approx(0.01)  # 0.005 s in the step before, 0.005 now
     drive.advance(0.05)
     assert drive.robot.pose[2] == pytest.approx(0.01)  # stopped after the timed moves
+
+
+def test_a_scheduled_stop_can_be_corrected_until_it_has_happened() -> None:
+    pioneer = PioneerSim({})
+    pioneer.configure()
+    pioneer.last = 0.0  # sim time 0
+    pioneer.on_command(VelocityCommand(stamp=0.0, u1=1.0, u2=0.0, until=0.5, seq=9))
+    pioneer.on_command(VelocityCommand(stamp=0.0, u1=1.0, u2=0.0, until=0.3, seq=9))
+    done = pioneer.drive.advance(1.0)
+    assert [seq for seq, _ in done] == [9] and pioneer.robot.pose[0] == pytest.approx(0.3)
+    pioneer.ended.add(9)
+    pioneer.on_command(VelocityCommand(stamp=1.0, u1=1.0, u2=0.0, until=2.0, seq=9))  # late
+    assert not pioneer.drive.queue
 
 
 def test_the_explorer_averages_observations_sensed_after_the_stop() -> None:
