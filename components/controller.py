@@ -33,6 +33,7 @@ from .time_axis import Approach, TimeAxisLaw, advance_along
 
 FINAL_SEQ_BASE = 1_000_000  # timed moves of the controller, apart from the explorer's
 FINAL_LEAD = 0.3  # s of sim time before tau = 0 from which commands schedule the stop
+FINAL_INTERVALS = 2.5  # or this many observation intervals, for a slow sensor
 
 
 class Controller(Component):
@@ -112,8 +113,8 @@ class Controller(Component):
         u1, u2 = (float(u) for u in self.mixing @ np.array([drive, turn]))
         if self.finishing is not None and remaining <= self.interval:
             return  # the stop in force is as good as the next one would be, and not racing it
-        if self.approach.phase == "converge" and remaining <= max(FINAL_LEAD,
-                                                                  2.5 * self.interval):
+        lead = max(FINAL_LEAD, FINAL_INTERVALS * self.interval)
+        if self.approach.phase == "converge" and remaining <= lead:
             self.finishing = FINAL_SEQ_BASE + self.run_id
             self.command.push(VelocityCommand(stamp=self.now(), u1=u1, u2=u2,
                                               until=instant + remaining,

@@ -107,16 +107,15 @@ class Followers:
         with self._changed:
             while not stop.is_set():
                 now, due = time.monotonic(), t - self.lead - 1e-9
-                late = [name for name, (reached, when) in self._reached.items()
-                        if reached < due and name not in self._ignored]
+                late = {name: (reached, when) for name, (reached, when) in self._reached.items()
+                        if reached < due and name not in self._ignored}
                 if not late:
                     return waited
-                for name in late:
-                    if now - self._reached[name][1] > self.patience:
+                for name, (reached, when) in late.items():
+                    if now - when > self.patience:
                         self._ignored.add(name)
                         log.warning("clock: going on without %s: no progress for %g s (at"
-                                    " %.3f s of %.3f s)", name, self.patience,
-                                    self._reached[name][0], t)
+                                    " %.3f s of %.3f s)", name, self.patience, reached, t)
                 waited = True
                 self._changed.wait(0.05)
         return waited

@@ -48,6 +48,8 @@ class Container:
         self.runtimes: dict[str, InstanceRuntime] = {}
         self._reported = self._reported_at = 0.0
         self._report_lock = threading.Lock()
+        following = plan.clock is not None and plan.clock.lead is not None
+        self._on_progress = self._report_progress if following else None
         if plan.clock is not None:
             progress = self._progress_key = keys.clock_progress(plan.name, f"{node}/{os.getpid()}")
             self._progress = session.declare_publisher(progress, encoding=JSON)
@@ -56,8 +58,9 @@ class Container:
                                                              self._on_tick))
         names = instances or plan.instances_on(node)
         for name in names:
-            self.runtimes[name] = self._follows(InstanceRuntime(
-                session, plan, plan.instances[name], self.clock, out_dir))
+            self.runtimes[name] = InstanceRuntime(session, plan, plan.instances[name],
+                                                  self.clock, out_dir,
+                                                  on_progress=self._on_progress)
             self._entities.append(session.declare_queryable(
                 keys.admin(plan.name, name, "restart"), self._on_restart))
         if plan.clock and plan.clock.source in self.runtimes:
@@ -75,11 +78,6 @@ class Container:
         if self.plan.clock.lead is not None:
             for runtime in list(self.runtimes.values()):
                 runtime.follow(t)
-
-    def _follows(self, runtime: InstanceRuntime) -> InstanceRuntime:
-        if self.plan.clock is not None and self.plan.clock.lead is not None:
-            runtime.on_progress = self._report_progress
-        return runtime
 
     def _reached(self) -> float:
         live = [r.reached() for r in list(self.runtimes.values()) if r.state is not State.REMOVED]
@@ -149,9 +147,9 @@ class Container:
             old = self.runtimes[name]
             try:
                 _retire(old)
-                fresh = self._follows(InstanceRuntime(
-                    self.session, self.plan, self.plan.instances[name], self.clock,
-                    self.out_dir, restarts=old.restarts + 1))
+                fresh = InstanceRuntime(self.session, self.plan, self.plan.instances[name],
+                                        self.clock, self.out_dir, restarts=old.restarts + 1,
+                                        on_progress=self._on_progress)
                 self.runtimes[name] = fresh
                 fresh.transition(Transition.CONFIGURE)
                 fresh.transition(Transition.ACTIVATE)

@@ -75,7 +75,9 @@ class RuntimeContext(Context):
 
 class InstanceRuntime:
     def __init__(self, session: zenoh.Session, plan: Plan, spec: InstanceSpec, clock: Clock,
-                 out_dir: Path, restarts: int = 0) -> None:
+                 out_dir: Path, restarts: int = 0,
+                 on_progress: Callable[[], None] | None = None) -> None:
+        """``on_progress``: called as the instance works through ticks (a clock with a lead)."""
         self.session = session
         self.plan = plan
         self.spec = spec
@@ -92,7 +94,7 @@ class InstanceRuntime:
         self._threads: list[threading.Thread] = []
         self._pumps: list[threading.Thread] = []
         # following the clock (container._on_tick): how far the queue and each pump have got
-        self.on_progress: Callable[[], None] | None = None
+        self.on_progress = on_progress
         self._pump_state: list[tuple[bool, float]] = []  # (busy, sim time it was last empty)
         self._marked = 0.0
         self._marking = False
@@ -194,10 +196,10 @@ class InstanceRuntime:
         try:
             sample = None
             while True:
-                if sample is None:  # the channel is empty: all it was sent is handled
+                if sample is None and self.on_progress is not None:  # all sent is handled
                     self._pump_state[index] = (False, self.clock.now())
-                    if self.on_progress is not None:
-                        self.on_progress()
+                    self.on_progress()
+                if sample is None:
                     sample = channel.recv()
                     self._pump_state[index] = (True, self._pump_state[index][1])
                 if port.latest_only:
