@@ -18,6 +18,7 @@ from collections import deque
 import numpy as np
 
 from zccm import Component, EventSink, EventSource, Facet, Receptacle
+from zccm.algorithms.time_axis import Approach, TimeAxisLaw, advance_along
 from zccm.interfaces.thesis import (
     Control,
     Mapping,
@@ -28,8 +29,6 @@ from zccm.interfaces.thesis import (
     VelocityCommand,
 )
 from zccm.sim.kinematics import wrap_angle
-
-from .time_axis import Approach, TimeAxisLaw, advance_along
 
 FINAL_SEQ_BASE = 1_000_000  # timed moves of the controller, apart from the explorer's
 FINAL_LEAD = 0.3  # s of sim time before tau = 0 from which commands schedule the stop

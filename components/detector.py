@@ -12,12 +12,11 @@ from __future__ import annotations
 import json
 
 from zccm import Component, EventSink, EventSource
+from zccm.algorithms.beacon import BeaconFinder, DetectorConfig
 from zccm.interfaces.thesis import SensorObservation
 from zccm.interfaces.vision import Image
 from zccm.sim.kinematics import wrap_angle
 
-from .beacon import BeaconDetector as Method
-from .beacon import DetectorConfig
 from .images import decode, to_full_size
 
 
@@ -30,7 +29,7 @@ class BeaconDetector(Component):
     observation = EventSource(SensorObservation)
 
     def configure(self) -> None:
-        self.method = Method(DetectorConfig(min_confidence=self.attributes.min_confidence))
+        self.finder = BeaconFinder(DetectorConfig(min_confidence=self.attributes.min_confidence))
         self.counts = {"frames": 0, "detections": 0, "no_detection": 0, "undecodable": 0}
         self.reference: float | None = None
 
@@ -42,7 +41,7 @@ class BeaconDetector(Component):
             self.log.warning("frame at %.3f: %d bytes of %s do not decode", image.stamp,
                              len(image.data), image.format)
             return
-        found = self.method.detect(frame)
+        found = self.finder.detect(frame)
         if found is None:
             self.counts["no_detection"] += 1
             return

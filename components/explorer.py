@@ -9,6 +9,7 @@ import numpy as np
 from pydantic import Field
 
 from zccm import Component, EventSink, EventSource, Facet
+from zccm.algorithms.exploration import ExplorationConfig, ExplorationMethod
 from zccm.interfaces.thesis import (
     Exploration,
     ExplorationDataset,
@@ -17,21 +18,11 @@ from zccm.interfaces.thesis import (
     VelocityCommand,
 )
 
-from .exploration import ExplorationConfig
-from .exploration import Explorer as Method
-
-DEFAULTS = ExplorationConfig()
-
 
 class Explorer(Component):
-    class Attributes(Component.Attributes):
-        speed: float = DEFAULTS.speed
-        turn: float = DEFAULTS.turn
-        jacobian_samples: int = DEFAULTS.jacobian_samples
-        samples_per_axis: int = DEFAULTS.samples_per_axis
-        ranges: tuple[float, float, float] = DEFAULTS.ranges  # drive, turn, virtual
-        order: tuple[int, int, int] = DEFAULTS.order  # outermost first
-        decouple: bool = DEFAULTS.decouple  # learn the input mix first (docs/method.md)
+    class Attributes(Component.Attributes, ExplorationConfig):
+        """Every setting of the exploration (ExplorationConfig), and the probe's own."""
+
         move_timeout: float = 5.0  # s of sim time beyond a move's own duration
         average: int = Field(1, ge=1)  # observations averaged at each stop: noisy sensors
 
@@ -82,12 +73,8 @@ class Explorer(Component):
         while not self.requested.wait(0.1):
             if self.stopping:
                 return
-        a = self.attributes
-        config = ExplorationConfig(speed=a.speed, turn=a.turn, jacobian_samples=a.jacobian_samples,
-                                   samples_per_axis=a.samples_per_axis, ranges=a.ranges,
-                                   order=a.order, decouple=a.decouple)
-        method = Method(self, config, report=lambda text, done, total: self.progress(
-            done, total, text))
+        method = ExplorationMethod(self, self.attributes, report=lambda text, done, total:
+                                   self.progress(done, total, text))
         virtual, data = method.run()
         s, z = data.arrays()
         self.dataset.push(ExplorationDataset(

@@ -9,9 +9,8 @@ from pydantic import field_validator
 from scipy.optimize import least_squares
 
 from zccm import Component, EventSink, EventSource, Facet
+from zccm.algorithms.rbf import RbfMap, fit, fit_errors
 from zccm.interfaces.thesis import ExplorationDataset, FitReport, Mapping
-
-from .rbf import RbfMap, fit, fit_errors
 
 
 def time_axis(model: RbfMap, observations: np.ndarray, chained: np.ndarray,

@@ -7,8 +7,7 @@ from pydantic import field_validator
 
 from zccm import Component, EventSink, EventSource
 from zccm.interfaces.thesis import Pose2D, SensorObservation
-from zccm.sim.sensors import SensorMap as Map
-from zccm.sim.sensors import SensorMapError
+from zccm.sim.sensors import SensorMapError, SensorModel
 
 
 class SensorMap(Component):
@@ -26,7 +25,7 @@ class SensorMap(Component):
             if not isinstance(value, str):
                 raise ValueError("expected H1, H2, H3 or a list of three expressions")
             try:
-                Map(value)
+                SensorModel(value)
             except SensorMapError as exc:
                 raise ValueError(str(exc)) from None
             return value
@@ -35,7 +34,7 @@ class SensorMap(Component):
     observation = EventSource(SensorObservation)
 
     def configure(self) -> None:
-        self.sensor = Map(self.attributes.map)
+        self.sensor = SensorModel(self.attributes.map)
         self.rng = np.random.default_rng(self.attributes.seed)
 
     def attributes_changed(self, names: set[str]) -> None:

@@ -10,6 +10,9 @@ from zccm import Interface, Message, foxglove
 class Pose2D(Message):
     """The simulator's true pose: for the sensor model, the camera and the report only."""
 
+    __type_name__ = "thesis.Pose2D"
+    __wire_aliases__ = ("zccm.interfaces.thesis.Pose2D",)  # release 0.1
+
     stamp: float
     x: float
     y: float
@@ -38,6 +41,9 @@ class VelocityCommand(Message):
     and one for a seq that has already ended is ignored.
     """
 
+    __type_name__ = "thesis.VelocityCommand"
+    __wire_aliases__ = ("zccm.interfaces.thesis.VelocityCommand",)  # release 0.1
+
     stamp: float
     u1: float
     u2: float
@@ -47,6 +53,9 @@ class VelocityCommand(Message):
 
 
 class MotionDone(Message):
+    __type_name__ = "thesis.MotionDone"
+    __wire_aliases__ = ("zccm.interfaces.thesis.MotionDone",)  # release 0.1
+
     seq: int
     stamp: float
 
@@ -54,12 +63,18 @@ class MotionDone(Message):
 class WheelTicks(Message):
     """Cumulative encoder counts of the two wheels (ARIA's convention: ticks per mm)."""
 
+    __type_name__ = "thesis.WheelTicks"
+    __wire_aliases__ = ("zccm.interfaces.thesis.WheelTicks",)  # release 0.1
+
     stamp: float
     left: int
     right: int
 
 
 class OdometryEstimate(Message):
+    __type_name__ = "thesis.OdometryEstimate"
+    __wire_aliases__ = ("zccm.interfaces.thesis.OdometryEstimate",)  # release 0.1
+
     stamp: float
     x: float
     y: float
@@ -70,6 +85,9 @@ class OdometryEstimate(Message):
 class SensorObservation(Message):
     """What the method sees: s, stamped with the instant it was sensed."""
 
+    __type_name__ = "thesis.SensorObservation"
+    __wire_aliases__ = ("zccm.interfaces.thesis.SensorObservation",)  # release 0.1
+
     stamp: float
     s: list[float]
     confidence: float = 1.0
@@ -77,6 +95,9 @@ class SensorObservation(Message):
 
 
 class ExplorationDataset(Message):
+    __type_name__ = "thesis.ExplorationDataset"
+    __wire_aliases__ = ("zccm.interfaces.thesis.ExplorationDataset",)  # release 0.1
+
     observations: list[list[float]]
     chained: list[list[float]]
     stages: list[int]
@@ -88,6 +109,9 @@ class ExplorationDataset(Message):
 
 
 class FitReport(Message):
+    __type_name__ = "thesis.FitReport"
+    __wire_aliases__ = ("zccm.interfaces.thesis.FitReport",)  # release 0.1
+
     max_error: float  # max |phi(s_i) - z_i| over the fitted observations
     rms_error: float
     max_error_axes: list[float] = []  # the same per axis of z; the third is the thesis's E_phi3
@@ -99,6 +123,9 @@ class FitReport(Message):
 
 
 class RunResult(Message):
+    __type_name__ = "thesis.RunResult"
+    __wire_aliases__ = ("zccm.interfaces.thesis.RunResult",)  # release 0.1
+
     run: int
     converged: bool
     reason: str
@@ -108,6 +135,8 @@ class RunResult(Message):
 
 
 class Simulator(Interface):
+    __type_name__ = "thesis.Simulator"
+
     def teleport(self, x: float, y: float, theta: float) -> Pose2D: ...
 
     def reset(self) -> Pose2D: ...
@@ -116,6 +145,8 @@ class Simulator(Interface):
 
 
 class Mapping(Interface):
+    __type_name__ = "thesis.Mapping"
+
     def to_chained(self, s: list[float]) -> list[float]: ...
 
     def inputs(self) -> list[list[float]]:
@@ -124,8 +155,12 @@ class Mapping(Interface):
 
 
 class Exploration(Interface):
+    __type_name__ = "thesis.Exploration"
+
     def start(self) -> bool: ...
 
 
 class Control(Interface):
+    __type_name__ = "thesis.Control"
+
     def start(self, run: int, timeout: float) -> bool: ...

@@ -10,6 +10,9 @@ from zccm import Message, foxglove
 class Image(Message):
     """One frame; ``data`` travels as raw bytes, the rest as its header."""
 
+    __type_name__ = "vision.Image"
+    __wire_aliases__ = ("zccm.interfaces.vision.Image",)  # release 0.1
+
     stamp: float  # capture time on the deployment clock, s
     format: Literal["jpeg", "bgr8"]
     width: int

@@ -31,7 +31,7 @@ class SensorMapError(ValueError):
     pass
 
 
-class SensorMap:
+class SensorModel:
     """A parsed map; call it with poses of shape (..., 3)."""
 
     def __init__(self, spec: str) -> None:

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from zccm.components.beacon import BeaconDetector
+from zccm.algorithms.beacon import BeaconFinder
+from zccm.algorithms.time_axis import advance_along, chained_step
 from zccm.components.detector import BeaconDetector as DetectorComponent
 from zccm.components.images import decode, encode, reduction, to_full_size
-from zccm.components.time_axis import advance_along, chained_step
 from zccm.interfaces.vision import Image
 from zccm.sim.camera import PinholeCamera
 from zccm.sim.render import Renderer, beacon_view
@@ -28,7 +28,7 @@ def test_the_camera_sees_the_explored_region() -> None:
 
 def test_detections_match_the_rendered_projection_to_half_a_pixel() -> None:
     renderer = Renderer(CAMERA, seed=2)
-    detector = BeaconDetector()
+    detector = BeaconFinder()
     errors = []
     for pose in path_poses():
         frame, scale = decode(encode(renderer.render(pose), 0.0))
@@ -48,7 +48,7 @@ def test_a_5k_frame_decodes_at_half_size_and_still_lands_within_half_a_pixel() -
     image = encode(Renderer(camera, noise=1.0).render(pose), 0.0)
     frame, scale = decode(image, max_width=2560)
     assert scale == 2 and frame.shape == (1440, 2560, 3)
-    found = BeaconDetector().detect(frame)
+    found = BeaconFinder().detect(frame)
     truth = beacon_view(camera, pose)
     assert np.linalg.norm(to_full_size(found.front, scale) - truth.front) < 0.5
     assert reduction(640, 2560) == 1 and reduction(20000, 2560) == 8
@@ -56,9 +56,9 @@ def test_a_5k_frame_decodes_at_half_size_and_still_lands_within_half_a_pixel() -
 
 def test_no_beacon_no_detection() -> None:
     empty = Renderer(CAMERA).render(np.array([30.0, 0.0, 0.0]))  # far outside the view
-    assert BeaconDetector().detect(empty) is None
-    assert BeaconDetector().detect(np.zeros((480, 640, 3), np.uint8)) is None
-    assert BeaconDetector().detect(np.zeros((0, 0, 3), np.uint8)) is None
+    assert BeaconFinder().detect(empty) is None
+    assert BeaconFinder().detect(np.zeros((480, 640, 3), np.uint8)) is None
+    assert BeaconFinder().detect(np.zeros((0, 0, 3), np.uint8)) is None
 
 
 def test_garbage_bytes_are_counted_never_raised() -> None:
@@ -72,7 +72,7 @@ def test_garbage_bytes_are_counted_never_raised() -> None:
         detector.on_image(frame)
     assert detector.counts == {"frames": 4, "detections": 1, "no_detection": 0,
                                "undecodable": 3}
-    [observation] = detector.observation._send.sent
+    [observation] = detector.context.outputs["observation"]
     assert observation.stamp == 0.3 and observation.source == "camera"
 
 
@@ -82,7 +82,7 @@ def test_the_heading_stays_on_one_branch() -> None:
     renderer = Renderer(CAMERA, noise=0.0, lighting=0.0)
     for theta in np.linspace(2.0, 2.0 + 2 * np.pi, 25):  # one full turn from near 90 degrees
         detector.on_image(encode(renderer.render(np.array([0.0, 0.0, theta])), theta))
-    headings = np.array([o.s[2] for o in detector.observation._send.sent])
+    headings = np.array([o.s[2] for o in detector.context.outputs["observation"]])
     reference = headings[0]
     assert reference > 1.5  # so the image's raw angles, in (-pi, pi], would leave the branch
     assert headings.max() > np.pi and np.all(np.abs(headings - reference) <= np.pi + 1e-9)
@@ -111,9 +111,9 @@ def test_panning_moves_the_view_while_the_camera_runs() -> None:
     camera.attributes_changed({"pan"})
     assert camera.repoint.is_set()  # the capture loop points the renderer anew before a frame
     pose = np.array([0.0, 0.0, 0.0])
-    before = BeaconDetector().detect(camera.renderer.render(pose)).observation
+    before = BeaconFinder().detect(camera.renderer.render(pose)).observation
     camera.renderer.point(camera._camera())
-    after = BeaconDetector().detect(camera.renderer.render(pose)).observation
+    after = BeaconFinder().detect(camera.renderer.render(pose)).observation
     assert after[0] - before[0] < -50  # panned right: the robot moves left in the image
 
 

@@ -7,7 +7,7 @@ import json
 import threading
 from pathlib import Path
 
-from zccm.clock import Followers, TickPacer
+from zccm.lockstep import Followers, TickPacer
 
 from .conftest import PLANS, Processes
 

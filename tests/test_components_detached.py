@@ -70,11 +70,11 @@ def test_odometry_dead_reckons_and_grows_its_covariance() -> None:
     for k in range(11):
         odometry.on_ticks(WheelTicks(stamp=k * 0.1, left=k * ticks_per_metre // 10,
                                      right=k * ticks_per_metre // 10))
-    [*_, last] = odometry.estimate._send.sent
+    [*_, last] = odometry.context.outputs["estimate"]
     assert last.x == pytest.approx(1.0) and last.y == pytest.approx(0.0)
     covariance = np.array(last.covariance).reshape(3, 3)
     assert covariance[0, 0] > 0 and covariance[1, 1] > 0
-    first = np.array(odometry.estimate._send.sent[0].covariance).reshape(3, 3)
+    first = np.array(odometry.context.outputs["estimate"][0].covariance).reshape(3, 3)
     assert np.trace(covariance) > np.trace(first)
 
 
@@ -82,14 +82,14 @@ def test_sensor_map_applies_the_map_and_relative_noise() -> None:
     sensor = SensorMap({"map": "H2"})
     sensor.configure()
     sensor.on_pose(Pose2D(stamp=1.5, x=0.1, y=0.2, theta=0.3))
-    [observation] = sensor.observation._send.sent
+    [observation] = sensor.context.outputs["observation"]
     assert observation.stamp == 1.5 and observation.source == "H2"
     assert np.allclose(observation.s, [np.sinh(0.2), np.exp(0.1), np.arctan(0.3)])
     noisy = SensorMap({"map": "H1", "noise": 0.01, "seed": 3})
     noisy.configure()
     for _ in range(2000):
         noisy.on_pose(Pose2D(stamp=0.0, x=5.0, y=0.0, theta=0.0))
-    values = np.array([o.s for o in noisy.observation._send.sent])
+    values = np.array([o.s for o in noisy.context.outputs["observation"]])
     assert values[:, 0].std() == pytest.approx(0.05, rel=0.1)  # 1 % of 5
     assert values[:, 1].std() == pytest.approx(0.01, rel=0.1)  # 1 % of the floor, 1 unit
 

@@ -5,17 +5,17 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from zccm.components.exploration import ExplorationConfig, Explorer
-from zccm.components.rbf import RbfMap, fit, fit_errors
-from zccm.components.time_axis import Approach, TimeAxisLaw, chained_step
+from zccm.algorithms.exploration import ExplorationConfig, ExplorationMethod
+from zccm.algorithms.rbf import RbfMap, fit, fit_errors
+from zccm.algorithms.time_axis import Approach, TimeAxisLaw, chained_step
 from zccm.sim.kinematics import MOBILESIM_LIMITS, PIONEER_LIMITS, DriveModel, Robot, arc
-from zccm.sim.sensors import SensorMap, SensorMapError
+from zccm.sim.sensors import SensorMapError, SensorModel
 
 
 class DirectProbe:
     """A probe straight onto a simulated robot: what the Explorer component does over Zenoh."""
 
-    def __init__(self, robot: Robot, sensors: SensorMap) -> None:
+    def __init__(self, robot: Robot, sensors: SensorModel) -> None:
         self.robot, self.sensors = robot, sensors
 
     def move(self, u1: float, u2: float, duration: float) -> None:
@@ -27,9 +27,9 @@ class DirectProbe:
         return self.sensors(self.robot.pose)
 
 
-def explore(spec: str, **config: object) -> tuple[Explorer, DirectProbe]:
-    probe = DirectProbe(Robot(DriveModel()), SensorMap(spec))
-    explorer = Explorer(probe, ExplorationConfig(**config))  # type: ignore[arg-type]
+def explore(spec: str, **config: object) -> tuple[ExplorationMethod, DirectProbe]:
+    probe = DirectProbe(Robot(DriveModel()), SensorModel(spec))
+    explorer = ExplorationMethod(probe, ExplorationConfig(**config))  # type: ignore[arg-type]
     return explorer, probe
 
 
@@ -55,14 +55,14 @@ def test_wheel_ratio_leaks_into_every_axis() -> None:
 
 def test_sensor_maps_and_their_errors() -> None:
     q = np.array([0.1, 0.2, 0.3])
-    assert np.allclose(SensorMap("H2")(q), [np.sinh(0.2), np.exp(0.1), np.arctan(0.3)])
-    assert np.allclose(SensorMap("[x + exp(y), exp(x) - y, theta**3]")(q), SensorMap("H3")(q))
+    assert np.allclose(SensorModel("H2")(q), [np.sinh(0.2), np.exp(0.1), np.arctan(0.3)])
+    assert np.allclose(SensorModel("[x + exp(y), exp(x) - y, theta**3]")(q), SensorModel("H3")(q))
     with pytest.raises(SensorMapError, match="unknown name 'z' at column 8"):
-        SensorMap("[x, y, z]")
+        SensorModel("[x, y, z]")
     with pytest.raises(SensorMapError, match=r"'theta\.real' at column 8 is not allowed"):
-        SensorMap("[x, y, theta.real]")
+        SensorModel("[x, y, theta.real]")
     with pytest.raises(SensorMapError, match="three expressions"):
-        SensorMap("[x, y]")
+        SensorModel("[x, y]")
 
 
 @pytest.mark.parametrize("spec", ["H1", "H2"])
@@ -73,7 +73,7 @@ def test_jacobians_match_the_analytic_jacobian(spec: str) -> None:
     # The estimate is a slope over its excursion, so compare at the excursion's middle:
     # dH/dq . F(q) e_i with F = [e1, e3] at heading 0.
     middle = explorer.config.jacobian_samples * explorer.config.jacobian_step / 2
-    sensors = SensorMap(spec)
+    sensors = SensorModel(spec)
     assert np.allclose(j1, sensors.jacobian(np.array([middle, 0, 0]))[:, 0], atol=5e-3)
     assert np.allclose(j2, sensors.jacobian(np.array([0, 0, middle]))[:, 2], atol=5e-3)
     if spec == "H1":
@@ -161,8 +161,8 @@ def test_h1_end_to_end_without_zenoh() -> None:
 
 def test_decoupling_finds_the_input_mix_of_unequal_wheels() -> None:
     model = DriveModel(axle=2.0, wheel_radius_ratio=1.5)  # slide 39's matrix
-    probe = DirectProbe(Robot(model), SensorMap("H1"))
-    explorer = Explorer(probe, ExplorationConfig(decouple=True))
+    probe = DirectProbe(Robot(model), SensorModel("H1"))
+    explorer = ExplorationMethod(probe, ExplorationConfig(decouple=True))
     virtual, data = explorer.run()
     # turning in place needs v = 0: a = -(R-1)/(R+1) = -0.2; driving straight: b = -0.2
     assert virtual.mixing[0, 1] == pytest.approx(-0.2, abs=0.03)

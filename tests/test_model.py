@@ -84,7 +84,7 @@ def test_a_component_runs_detached() -> None:
     talker.configure()
     talker.tick()
     talker.tick()
-    sent = talker.count._send.sent  # the detached transport keeps what was pushed
+    sent = talker.context.outputs["count"]  # the detached transport keeps what was pushed
     assert [m.n for m in sent] == [1, 2]
     assert talker.context.results == [{"sent": 2}]
     with pytest.raises(TypeError, match=r"carries demo_components\.Count"):

@@ -63,7 +63,7 @@ def test_every_recorded_message_matches_its_channels_schema(procs: Processes,
             assert message.log_time >= message.publish_time > 0
         metadata = {m.name: m.metadata for m in reader.iter_metadata()}
     assert seen["foxglove.CompressedImage"] == 30
-    assert seen["zccm.interfaces.thesis.SensorObservation"] == 30
+    assert seen["thesis.SensorObservation"] == 30
     assert seen["zccm.AdminEvent"] > 0
     assert metadata["zccm"]["plan_path"] == str(plan.resolve())
     images = [m for t, _, _, m in messages(recording) if t.endswith("camera/image")]

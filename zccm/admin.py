@@ -1,37 +1,16 @@
-"""The client side of the admin facet and of liveliness: what launchers and CLI tools ask."""
+"""Finding live instances (from liveliness alone) and asking them about themselves:
+what launchers and CLI tools start from."""
 
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import dataclass
-from typing import Any
 
 import zenoh
 
-from . import keys
-from .errors import ZccmError
-
-JSON = zenoh.Encoding("application/json")
-
-
-class AdminError(ZccmError):
-    """An admin request that was refused, failed, or found nobody to answer it."""
-
-
-def request(session: zenoh.Session, key: str, payload: Any = None, timeout: float = 10.0) -> Any:
-    body = b"" if payload is None else json.dumps(payload).encode()
-    for reply in session.get(key, payload=body, encoding=JSON, timeout=timeout):
-        if reply.ok is not None:
-            return json.loads(reply.ok.payload.to_bytes() or b"null")
-        raw = reply.err.payload.to_bytes()
-        try:
-            error = json.loads(raw)
-            message = f"{error.get('type', 'Error')}: {error.get('message', '')}"
-        except (ValueError, AttributeError):
-            message = raw.decode("utf-8", "replace")
-        raise AdminError(message)
-    raise AdminError(f"no answer on {key}")
+from . import keys, protocol
+from .errors import AdminError
+from .protocol import InstanceInfo
 
 
 @dataclass(frozen=True)
@@ -68,5 +47,6 @@ def find_instance(session: zenoh.Session, name: str, patience: float = 2.0) -> L
     return matches[0]
 
 
-def info(session: zenoh.Session, live: LiveInstance, timeout: float = 5.0) -> dict[str, Any]:
-    return request(session, keys.admin(live.deployment, live.instance, "info"), timeout=timeout)
+def info(session: zenoh.Session, live: LiveInstance, timeout: float = 5.0) -> InstanceInfo:
+    return protocol.ask(session, keys.admin(live.deployment, live.instance, "info"),
+                        InstanceInfo, timeout=timeout)

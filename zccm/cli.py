@@ -13,7 +13,6 @@ from typing import Any
 import zenoh
 
 from . import keys
-from .admin import AdminError
 from .domain import load_domain, open_session, settle
 from .errors import PlanError, ZccmError
 
@@ -49,7 +48,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 
 def cmd_launch(args: argparse.Namespace) -> int:
-    from .launch import Launcher, LaunchError
+    from .launch import Launcher
     from .plan import load_plan
 
     plan = load_plan(args.plan, args.set)
@@ -63,11 +62,8 @@ def cmd_launch(args: argparse.Namespace) -> int:
         metadata = recording_metadata(args.plan, args.set, args.domain, plan.document)
         record = partial(Recorder, path=Path(args.record), deployment=plan.name,
                          metadata=metadata)
-    try:
-        launcher = Launcher(plan, domain, Path(args.out), [args.node] if args.node else None,
-                            args.duration, record=record)
-    except LaunchError as exc:
-        raise ZccmError(str(exc)) from None
+    launcher = Launcher(plan, domain, Path(args.out), [args.node] if args.node else None,
+                        args.duration, record=record)
     return launcher.run()
 
 
@@ -176,7 +172,7 @@ def replay_replacing(args: argparse.Namespace, remap: dict[str, str]) -> int:
     """Launch the recording's plan without the replaced instances; replay stands in for them."""
     import threading
 
-    from .launch import Launcher, LaunchError
+    from .launch import Launcher
     from .plan import load_plan
     from .recording import RecordingError, contents
     from .replay import Player
@@ -189,7 +185,7 @@ def replay_replacing(args: argparse.Namespace, remap: dict[str, str]) -> int:
                              f"{source or 'no plan'} is not there")
     plan = load_plan(source, json.loads(stored.get("overrides", "[]")))
     replaced = set(args.replace)
-    outputs = [f"{keys.ROOT}/{plan.name}/{name}/*" for name in replaced]
+    outputs = [keys.outputs(plan.name, name) for name in replaced]
     clock = plan.clock is not None and plan.clock.source in replaced
     outcome: dict[str, Any] = {}
 
@@ -218,11 +214,8 @@ def replay_replacing(args: argparse.Namespace, remap: dict[str, str]) -> int:
         metadata["replayed_from"] = str(Path(args.file).resolve())
         record = partial(Recorder, path=Path(args.record), deployment=plan.name,
                          metadata=metadata)
-    try:
-        launcher = Launcher(plan, load_domain(args.domain), Path(args.out), None, None,
-                            record=record, replaced=replaced, on_active=play)
-    except LaunchError as exc:
-        raise ZccmError(str(exc)) from None
+    launcher = Launcher(plan, load_domain(args.domain), Path(args.out), None, None,
+                        record=record, replaced=replaced, on_active=play)
     code = launcher.run()
     if "error" in outcome:
         raise ZccmError(outcome["error"])
@@ -409,7 +402,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         for problem in exc.problems:
             print(f"error: {problem}", file=sys.stderr)
         return 2
-    except (ZccmError, AdminError) as exc:
+    except ZccmError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
     except zenoh.ZError as exc:

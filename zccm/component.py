@@ -1,10 +1,12 @@
 """The Component base class: attributes, ports, periodic work, clock and lifecycle hooks.
 
-A component is written as if it were alone: handlers and timers of one instance never run
-concurrently (the container gives each instance one executor thread). A component that
-wants a sequential script (an experiment protocol) defines ``run()``, which the container
-starts on a thread of its own after activation; ``sleep()`` there follows the deployment
-clock and raises ``Stopped`` when the instance is passivated.
+A component is written as if it were alone: its handlers, timers, facet operations and
+lifecycle hooks never run concurrently (they all hold its executor's lock, zccm/executor.py).
+A component that wants a sequential script (an experiment protocol) defines ``run()``, which
+starts on a thread of its own after activation and does not hold that lock: it pushes, calls
+receptacles, sleeps on the deployment clock (``Stopped`` when the instance is passivated) and
+finishes, all of which are safe from any thread; to read state that handlers write, it takes
+``with self.exclusive():`` for as short as it can.
 """
 
 from __future__ import annotations
@@ -21,18 +23,12 @@ from pydantic import BaseModel, ConfigDict
 from .clock import Clock, WallClock
 from .errors import Stopped
 from .interface import Operation
-from .ports import (
-    EventSink,
-    EventSource,
-    Facet,
-    OutPort,
-    Port,
-    Receptacle,
-    ReceptacleProxy,
-    Recorder,
-)
+from .message import Message
+from .ports import EventSink, EventSource, Facet, OutPort, Port, Receptacle, ReceptacleProxy
 
 F = TypeVar("F", bound=Callable[..., Any])
+Send = Callable[[Any], None]
+Invoke = Callable[[Operation, bytes, float], bytes]
 
 
 def periodic(rate: float | str) -> Callable[[F], F]:
@@ -46,7 +42,13 @@ def periodic(rate: float | str) -> Callable[[F], F]:
 
 
 class Context:
-    """What an instance gets from its host. This default runs detached, for unit tests."""
+    """What an instance gets from its host: names, clock, folder, and its ports' transport.
+
+    ``senders`` and ``invokers`` are the transport of source ports and receptacles, by port
+    name, made by the host before the component. Without them the component runs detached,
+    for unit tests: what each source port pushed is kept in ``outputs[port]``, what it
+    finished with in ``results``, and receptacles are not connected.
+    """
 
     def __init__(
         self,
@@ -55,6 +57,8 @@ class Context:
         deployment: str = "detached",
         clock: Clock | None = None,
         out_dir: Path | None = None,
+        senders: dict[str, Send] | None = None,
+        invokers: dict[str, Invoke] | None = None,
     ) -> None:
         self.name = name
         self.node = node
@@ -62,16 +66,21 @@ class Context:
         self.clock = clock or WallClock()
         self.out_dir = out_dir or Path.cwd()
         self.stop = threading.Event()
+        self.senders = senders or {}
+        self.invokers = invokers or {}
+        self.outputs: dict[str, list[Message]] = {}
         self.results: list[Any] = []
         self.progress_reports: list[tuple[float, float, str]] = []
+        self.lock = threading.Lock()
 
-    def source_sender(self, port: EventSource[Any]) -> Callable[[Any], None]:
-        return Recorder()
+    def sender(self, port: EventSource[Any]) -> Send:
+        send = self.senders.get(port.name)
+        if send is None:
+            return self.outputs.setdefault(port.name, []).append
+        return send
 
-    def receptacle_invoker(
-        self, port: Receptacle[Any]
-    ) -> Callable[[Operation, bytes, float], bytes] | None:
-        return None
+    def invoker(self, port: Receptacle[Any]) -> Invoke | None:
+        return self.invokers.get(port.name)
 
     def report_finish(self, result: Any) -> None:
         self.results.append(result)
@@ -109,13 +118,7 @@ class Component:
                     f"{cls.__qualname__}: sink '{port.name}' needs a handler"
                     f" method '{port.handler_name}' (or @{port.name}.handler)"
                 )
-            if isinstance(port, Facet):
-                missing = [op for op in port.type.operations() if not hasattr(cls, op)]
-                if missing:
-                    raise TypeError(
-                        f"{cls.__qualname__}: facet '{port.name}' ({port.type_name})"
-                        f" lacks operations: {', '.join(missing)}"
-                    )
+        _check_operations(cls, [p for p in ports.values() if isinstance(p, Facet)])
 
     def __init__(self, attributes: BaseModel | dict[str, Any] | None = None,
                  context: Context | None = None) -> None:
@@ -127,10 +130,9 @@ class Component:
         self._bindings: dict[str, Any] = {}
         for name, port in self.__ports__.items():
             if isinstance(port, EventSource):
-                self._bindings[name] = OutPort(port, self.context.source_sender(port))
+                self._bindings[name] = OutPort(port, self.context.sender(port))
             elif isinstance(port, Receptacle):
-                invoker = self.context.receptacle_invoker(port)
-                self._bindings[name] = ReceptacleProxy(port, invoker)
+                self._bindings[name] = ReceptacleProxy(port, self.context.invoker(port))
             else:
                 self._bindings[name] = port
 
@@ -158,6 +160,11 @@ class Component:
 
     def now(self) -> float:
         return self.context.clock.now()
+
+    def exclusive(self) -> threading.Lock:
+        """The executor's lock, for a ``run()`` script that reads or writes what handlers
+        do: ``with self.exclusive(): ...``; never sleep or call a receptacle inside it."""
+        return self.context.lock
 
     def sleep(self, seconds: float) -> None:
         """Sleep on the deployment clock; raises Stopped if the instance stops meanwhile."""
@@ -197,3 +204,30 @@ class Component:
 
     def attributes_changed(self, names: set[str]) -> None:
         """Called after attributes were set while the instance lives."""
+
+
+def _check_operations(cls: type[Component], facets: list[Facet[Any]]) -> None:
+    """Every operation of every facet binds to one method of the class, and never by
+    accident: an operation named like a framework method (``configure``, ``sleep``, ...) or
+    shared by two facets must be bound with ``@facet.operation(name)``."""
+    reserved = set(dir(Component))
+    owners: dict[str, list[str]] = {}
+    for facet in facets:
+        for op in facet.type.operations():
+            if op not in facet.bound:
+                owners.setdefault(op, []).append(facet.name)
+    for facet in facets:
+        facet_name = f"{cls.__qualname__}: facet '{facet.name}' ({facet.type_name})"
+        for op in facet.type.operations():
+            how = f"bind it with @{facet.name}.operation({op!r}) on a method of another name"
+            if op not in facet.bound and op in reserved:
+                raise TypeError(f"{facet_name} operation '{op}' has the name of a framework "
+                                f"method; {how}")
+            if op not in facet.bound and len(owners[op]) > 1:
+                others = ", ".join(f for f in owners[op] if f != facet.name)
+                raise TypeError(f"{facet_name} operation '{op}' is also an operation of "
+                                f"facet {others}; {how}")
+        missing = [op for op in facet.type.operations()
+                   if not callable(getattr(cls, facet.method_name(op), None))]
+        if missing:
+            raise TypeError(f"{facet_name} lacks operations: {', '.join(missing)}")

@@ -1,17 +1,15 @@
 """A container: one process, one Zenoh session, hosting the instances of one logical node.
 
-It is started by ``zccm launch`` or by a node manager, with its assignment (the checked plan
-document, the node, the domain, the output folder) as JSON on stdin. It creates its
-instances, answers their admin facets, drives the deployment clock if it hosts the clock's
-source, restarts an instance on request, and on SIGTERM passivates and removes everything.
+It is started by ``zccm launch`` or by a node manager, with its ``Assignment`` as JSON on
+stdin. It creates its instances, follows the deployment clock (and drives it if it hosts the
+clock's source), restarts an instance on request, and on SIGTERM passivates and removes
+everything.
 """
 
 from __future__ import annotations
 
 import ctypes
-import json
 import logging
-import os
 import signal
 import sys
 import threading
@@ -21,16 +19,17 @@ from typing import Any
 
 import zenoh
 
-from . import keys
-from .clock import Clock, Followers, SimClock, TickPacer, WallClock
+from . import keys, protocol
+from .clock import Clock, SimClock, WallClock
 from .domain import Domain, open_session
+from .errors import DecodeError
 from .lifecycle import LIVE_STATES, State, Transition
-from .message import ClockTick
+from .lockstep import ClockDriver, ClockFollower
 from .plan import Plan, plan_from_document
-from .runtime import JSON, InstanceRuntime, _error
+from .protocol import Ack, Assignment, ClockCommand, ContainerReady, StateReply
+from .runtime import InstanceRuntime
 
 log = logging.getLogger("zccm.container")
-HEARTBEAT = 0.2  # s of wall time between progress reports, at the most
 
 
 class Container:
@@ -41,105 +40,51 @@ class Container:
         self.node = node
         self.out_dir = out_dir
         self.stopped = threading.Event()
-        self._clock_stop = threading.Event()
         self._lock = threading.Lock()
         self.clock: Clock = SimClock() if plan.clock else WallClock()
         self._entities: list[Any] = []
         self.runtimes: dict[str, InstanceRuntime] = {}
-        self._reported = self._reported_at = 0.0
-        self._report_lock = threading.Lock()
-        following = plan.clock is not None and plan.clock.lead is not None
-        self._on_progress = self._report_progress if following else None
+        self.follower: ClockFollower | None = None
+        self.driver: ClockDriver | None = None
         if plan.clock is not None:
-            progress = self._progress_key = keys.clock_progress(plan.name, f"{node}/{os.getpid()}")
-            self._progress = session.declare_publisher(progress, encoding=JSON)
-            self._entities.append(session.declare_queryable(progress, self._on_progress_query))
-            self._entities.append(session.declare_subscriber(keys.clock(plan.name),
-                                                             self._on_tick))
-        names = instances or plan.instances_on(node)
-        for name in names:
-            self.runtimes[name] = InstanceRuntime(session, plan, plan.instances[name],
-                                                  self.clock, out_dir,
-                                                  on_progress=self._on_progress)
+            assert isinstance(self.clock, SimClock)
+            self.follower = ClockFollower(session, plan.name, node, plan.clock, self.clock,
+                                          self._reaches)
+        for name in instances or plan.instances_on(node):
+            self.runtimes[name] = self._instance(name)
             self._entities.append(session.declare_queryable(
                 keys.admin(plan.name, name, "restart"), self._on_restart))
         if plan.clock and plan.clock.source in self.runtimes:
+            self.driver = ClockDriver(session, plan.name, plan.clock)
             self._entities.append(session.declare_queryable(
                 keys.clock_control(plan.name), self._on_clock_control))
         self._entities.append(session.declare_queryable(
             keys.container_control(plan.name, node, "shutdown"), self._on_shutdown))
 
-    # -- the clock -----------------------------------------------------------------------
-    def _on_tick(self, sample: zenoh.Sample) -> None:
-        """Follow the tick; with a lead, have each instance say how far it has got."""
-        assert isinstance(self.clock, SimClock) and self.plan.clock is not None
-        t = ClockTick.decode(sample.payload.to_bytes()).t
-        self.clock.advance(t)
-        if self.plan.clock.lead is not None:
-            for runtime in list(self.runtimes.values()):
-                runtime.follow(t)
+    def _instance(self, name: str, restarts: int = 0) -> InstanceRuntime:
+        on_reach = self.follower.report if self.follower and self.follower.lockstep else None
+        return InstanceRuntime(self.session, self.plan, self.plan.instances[name], self.clock,
+                               self.out_dir, restarts=restarts, on_reach=on_reach)
 
-    def _reached(self) -> float:
-        live = [r.reached() for r in list(self.runtimes.values()) if r.state is not State.REMOVED]
-        return min(live, default=self.clock.now())
-
-    def _on_progress_query(self, query: zenoh.Query) -> None:
-        query.reply(self._progress_key, json.dumps(self._reached()), encoding=JSON)
-
-    def _report_progress(self) -> None:
-        """Publish the sim time every instance here has reached: in steps of lead/4, and
-        at least every HEARTBEAT s, so the pacer knows a follower that is stuck at 0."""
-        assert self.plan.clock is not None and self.plan.clock.lead is not None
-        reached = self._reached()
-        with self._report_lock:
-            wall = time.monotonic()
-            if (reached < self._reported + self.plan.clock.lead / 4
-                    and wall - self._reported_at < HEARTBEAT):
-                return
-            self._reported, self._reported_at = reached, wall
-        self._progress.put(json.dumps(reached))
+    def _reaches(self) -> list[Any]:
+        return [r.reach for r in list(self.runtimes.values()) if r.reach is not None]
 
     def _on_clock_control(self, query: zenoh.Query) -> None:
-        assert self.plan.clock is not None
-        if (query.payload.to_bytes() if query.payload else b"") == b'"stop"':
-            self._clock_stop.set()
-            query.reply(query.key_expr, json.dumps({"stopped": True}), encoding=JSON)
+        assert self.driver is not None
+        try:
+            command = protocol.request_of(query, ClockCommand)
+        except DecodeError as exc:
+            protocol.refuse(query, "InvalidRequest", f"clock control: {exc}")
             return
-        threading.Thread(target=self._drive_clock, daemon=True, name="zccm-clock").start()
-        query.reply(query.key_expr, json.dumps({"started": True}), encoding=JSON)
-
-    def _drive_clock(self) -> None:
-        """Publish the ticks; with a lead, first learn who follows (each container answers
-        with how far it has got), then hear their progress as it comes."""
-        clock = self.plan.clock
-        assert clock is not None
-        followers = None
-        if clock.lead is not None:
-            followers = Followers(clock.lead)
-            prefix = len(keys.clock_progress(self.plan.name, ""))
-
-            def heard(sample: zenoh.Sample) -> None:
-                followers.report(str(sample.key_expr)[prefix:],
-                                 float(json.loads(sample.payload.to_bytes())))
-
-            self._entities.append(self.session.declare_subscriber(
-                keys.clock_progress(self.plan.name), heard))
-            for reply in self.session.get(keys.clock_progress(self.plan.name), timeout=2.0):
-                if reply.ok is not None:
-                    heard(reply.ok)
-        pacer = TickPacer(clock.step, clock.rate, followers=followers)
-        publisher = self.session.declare_publisher(
-            keys.clock(self.plan.name), encoding=zenoh.Encoding(ClockTick.wire_encoding()),
-            congestion_control=zenoh.CongestionControl.BLOCK)
-
-        def publish(t: float) -> None:
-            publisher.put(ClockTick(t=t, rate=clock.rate).encode()[0])
-
-        pacer.run(publish, self._clock_stop)
+        if command.action == "stop":
+            self.driver.stop.set()
+        elif not self.driver.stop.is_set():
+            self.driver.start()
+        protocol.answer(query, Ack())
 
     # -- restarts and shutdown -----------------------------------------------------------
     def _on_restart(self, query: zenoh.Query) -> None:
-        name = str(query.key_expr).split("/")[2]
+        name, _ = keys.admin_op(str(query.key_expr))
         threading.Thread(target=self._restart, args=(name, query), daemon=True).start()
 
     def _restart(self, name: str, query: zenoh.Query) -> None:
@@ -147,31 +92,31 @@ class Container:
             old = self.runtimes[name]
             try:
                 _retire(old)
-                fresh = InstanceRuntime(self.session, self.plan, self.plan.instances[name],
-                                        self.clock, self.out_dir, restarts=old.restarts + 1,
-                                        on_progress=self._on_progress)
+                fresh = self._instance(name, restarts=old.restarts + 1)
                 self.runtimes[name] = fresh
                 fresh.transition(Transition.CONFIGURE)
                 fresh.transition(Transition.ACTIVATE)
             except Exception as exc:
-                query.reply_err(_error(type(exc).__name__, str(exc)))
+                protocol.refuse(query, type(exc).__name__, str(exc))
                 return
-        query.reply(query.key_expr, json.dumps({"state": fresh.state.value,
-                                                "restarts": fresh.restarts}), encoding=JSON)
+        protocol.answer(query, StateReply(state=fresh.state.value, restarts=fresh.restarts))
 
     def _on_shutdown(self, query: zenoh.Query) -> None:
-        query.reply(query.key_expr, json.dumps({"stopping": True}), encoding=JSON)
+        protocol.answer(query, Ack())
         self.stopped.set()
 
     def shutdown(self) -> None:
         """Passivate and remove every instance (reverse start order), then close."""
-        self._clock_stop.set()
+        if self.driver is not None:
+            self.driver.close()
         order = [n for n in reversed(self.plan.start_order()) if n in self.runtimes]
         with self._lock:
             for name in order:
                 _retire(self.runtimes[name])
             for entity in self._entities:
                 entity.undeclare()
+            if self.follower is not None:
+                self.follower.close()
 
 
 def _retire(runtime: InstanceRuntime) -> None:
@@ -199,19 +144,18 @@ def main() -> int:
     _die_with_parent()
     logging.basicConfig(level=logging.INFO, stream=sys.stderr,
                         format="%(levelname)s %(name)s: %(message)s")
-    assignment = json.loads(sys.stdin.read())
-    node = assignment["node"]
-    domain = Domain.model_validate(assignment["domain"])
-    plan = plan_from_document(assignment["plan"], assignment["source"],
-                              Path(assignment["search_path"]))
-    out_dir = Path(assignment["out_dir"])
+    assignment = Assignment.decode(sys.stdin.read().encode())
+    domain = Domain.model_validate(assignment.domain)
+    plan = plan_from_document(assignment.plan, assignment.source, Path(assignment.search_path))
     stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())
-    session = open_session(domain, node)
+    session = open_session(domain, assignment.node)
     try:
-        container = Container(session, plan, node, out_dir, assignment.get("instances"))
-        print(json.dumps({"ready": node, "instances": list(container.runtimes)}), flush=True)
+        container = Container(session, plan, assignment.node, Path(assignment.out_dir),
+                              assignment.instances)
+        ready = ContainerReady(ready=assignment.node, instances=list(container.runtimes))
+        print(ready.encode()[0].decode(), flush=True)
         while not (stop.is_set() or container.stopped.is_set()):
             stop.wait(0.2)
         container.shutdown()

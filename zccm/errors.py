@@ -41,6 +41,23 @@ class Stopped(ZccmError):
     """Raised inside sleep() and waits when the instance is being passivated or removed."""
 
 
+class AdminError(ZccmError):
+    """A control request (admin, node manager, clock) refused, failed, or unanswered."""
+
+
+class DecodeError(ZccmError):
+    """A payload that does not fit its declared message type."""
+
+
+class UnknownType(ZccmError, LookupError):
+    """A component or message type name that nothing installed or importable defines."""
+
+
+class LaunchError(ZccmError):
+    """A launch that cannot go on: a node that does not start, an instance that never
+    comes up, a bring-up step refused."""
+
+
 class PlanError(ZccmError):
     """A deployment plan or domain file that cannot be launched; carries every problem found."""
 

@@ -3,19 +3,18 @@
 from __future__ import annotations
 
 import contextlib
-import json
 import os
 import signal
 import subprocess
 import sys
 import threading
 from collections.abc import Callable
-from typing import Any
 
 import zenoh
 
-from . import keys
-from .admin import AdminError, request
+from . import keys, protocol
+from .errors import AdminError
+from .protocol import Ack, Assignment, ContainerHandle, ContainerStatus
 
 LineSink = Callable[[str], None]
 
@@ -32,13 +31,13 @@ class LocalHost:
         self.on_line = on_line
         self.process: subprocess.Popen[str] | None = None
 
-    def start(self, assignment: dict[str, Any]) -> None:
+    def start(self, assignment: Assignment) -> None:
         env = dict(os.environ, PYTHONUNBUFFERED="1")
         self.process = subprocess.Popen(
             container_command(), stdin=subprocess.PIPE, stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT, text=True, env=env)
         assert self.process.stdin is not None
-        self.process.stdin.write(json.dumps(assignment))
+        self.process.stdin.write(assignment.encode()[0].decode())
         self.process.stdin.close()
         threading.Thread(target=self._forward, daemon=True, name=f"log-{self.node}").start()
 
@@ -79,20 +78,20 @@ class RemoteHost:
         replies = session.liveliness().get(keys.node_alive(node), timeout=0.5)
         return any(reply.ok is not None for reply in replies)
 
-    def start(self, assignment: dict[str, Any]) -> None:
-        answer = request(self.session, keys.node_manager(self.node, "start"), assignment,
-                         timeout=10.0)
-        self.handle = answer["handle"]
+    def start(self, assignment: Assignment) -> None:
+        self.handle = protocol.ask(self.session, keys.node_manager(self.node, "start"),
+                                   ContainerHandle, assignment, timeout=10.0).handle
 
     def alive(self) -> bool:
         if self.handle is None:
             return False
         try:
-            answer = request(self.session, keys.node_manager(self.node, "status"),
-                             {"handle": self.handle}, timeout=2.0)
+            status = protocol.ask(self.session, keys.node_manager(self.node, "status"),
+                                  ContainerStatus, ContainerHandle(handle=self.handle),
+                                  timeout=2.0)
         except AdminError:
             return False
-        return bool(answer.get("alive"))
+        return status.alive
 
     def exit_code(self) -> int | None:
         return None
@@ -101,5 +100,5 @@ class RemoteHost:
         if self.handle is None:
             return
         with contextlib.suppress(AdminError):
-            request(self.session, keys.node_manager(self.node, "stop"),
-                    {"handle": self.handle, "grace": grace}, timeout=grace + 5.0)
+            protocol.ask(self.session, keys.node_manager(self.node, "stop"), Ack,
+                         ContainerHandle(handle=self.handle, grace=grace), timeout=grace + 5.0)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib
 import itertools
 import json
 import queue
@@ -12,9 +11,11 @@ from typing import Any, TextIO
 
 import zenoh
 
-from . import keys
-from .admin import AdminError, find_instance, info, live_instances, request
-from .message import ENVELOPE, Envelope, Message, describe_payload, split_encoding
+from . import keys, protocol
+from .admin import find_instance, info, live_instances
+from .errors import AdminError
+from .message import Envelope, describe_payload, message_type, split_encoding
+from .protocol import AttributeValues, InstanceInfo
 from .yamlsrc import parse_value
 
 
@@ -23,8 +24,8 @@ def list_instances(session: zenoh.Session, out: TextIO) -> int:
     for live in live_instances(session):
         try:
             details = info(session, live, timeout=2.0)
-            rows.append((live.deployment, live.node, live.instance, details["type"],
-                         details["state"]))
+            rows.append((live.deployment, live.node, live.instance, details.type,
+                         details.state))
         except AdminError:
             rows.append((live.deployment, live.node, live.instance, "?", "unreachable"))
     _table(out, ("DEPLOYMENT", "NODE", "INSTANCE", "TYPE", "STATE"), rows)
@@ -40,29 +41,26 @@ def node_managers(session: zenoh.Session) -> list[str]:
     found = set()
     for reply in session.liveliness().get(keys.node_alive("*"), timeout=1.0):
         if reply.ok is not None:
-            found.add(str(reply.ok.key_expr).split("/")[2])
+            found.add(keys.node_of_manager(str(reply.ok.key_expr)))
     return sorted(found)
 
 
 def show_ports(session: zenoh.Session, name: str, out: TextIO) -> int:
     details = info(session, find_instance(session, name))
     rows = []
-    for port in details["ports"]:
-        links = port.get("sinks") or port.get("sources") or (
-            [port["provider"]] if port.get("provider") else [])
-        if port["kind"] == "facet":
-            links = port.get("operations", [])
-        rows.append((port["name"], port["kind"], port["type"], ", ".join(links) or "-"))
+    for port in details.ports:
+        links = port.operations if port.kind == "facet" else port.links
+        rows.append((port.name, port.kind, port.type, ", ".join(links) or "-"))
     _table(out, ("PORT", "KIND", "TYPE", "CONNECTED / OPERATIONS"), rows)
-    counters = " ".join(f"{k}={v}" for k, v in details["counters"].items())
-    print(f"\n{details['deployment']}/{details['instance']} on {details['node']}:"
-          f" {details['state']}, restarts={details['restarts']}, {counters}", file=out)
+    counters = " ".join(f"{k}={v}" for k, v in details.counters.items())
+    print(f"\n{details.deployment}/{details.instance} on {details.node}:"
+          f" {details.state}, restarts={details.restarts}, {counters}", file=out)
     return 0
 
 
 def resolve_key(session: zenoh.Session, target: str) -> str:
     """A full key expression as it is, or ``INSTANCE.PORT`` looked up among live instances."""
-    if "/" in target and "." not in target.split("/")[-1]:
+    if keys.is_key_expression(target):
         return target
     instance, dot, port = target.rpartition(".")
     if not dot:
@@ -145,7 +143,7 @@ def pub(session: zenoh.Session, target: str, text: str, type_name: str | None, c
     except ValueError as exc:
         raise AdminError(f"payload is not JSON: {exc}") from None
     type_name = type_name or _port_type(session, key)
-    cls = _importable_message(type_name)
+    cls = message_type(type_name)
     if cls is not None:
         if cls.__blob_field__:
             raise AdminError(f"{type_name} carries raw bytes; it cannot be published from JSON")
@@ -156,7 +154,7 @@ def pub(session: zenoh.Session, target: str, text: str, type_name: str | None, c
     time.sleep(0.3)  # give subscribers of the domain time to match the new publisher
     payload = json.dumps(data).encode()
     for seq in range(1, count + 1):
-        publisher.put(payload, attachment=ENVELOPE.pack(time.time_ns(), time.time_ns(), seq))
+        publisher.put(payload, attachment=Envelope(time.time_ns(), time.time_ns(), seq).pack())
         if seq < count:
             time.sleep(1.0 / rate)
     time.sleep(0.1)
@@ -170,20 +168,12 @@ def _port_type(session: zenoh.Session, key: str) -> str:
     if parts is None:
         raise AdminError(f"{key}: not a port key; give --type")
     deployment, instance, port = parts
-    details = request(session, keys.admin(deployment, instance, "info"), timeout=2.0)
-    for entry in details["ports"]:
-        if entry["name"] == port and entry["kind"] in ("source", "sink"):
-            return entry["type"]
+    details = protocol.ask(session, keys.admin(deployment, instance, "info"), InstanceInfo,
+                           timeout=2.0)
+    for entry in details.ports:
+        if entry.name == port and entry.kind in ("source", "sink"):
+            return entry.type
     raise AdminError(f"{deployment}/{instance} has no event port '{port}'")
-
-
-def _importable_message(type_name: str) -> type[Message] | None:
-    module_name, _, attr = type_name.rpartition(".")
-    try:
-        cls = getattr(importlib.import_module(module_name), attr)
-    except (ImportError, AttributeError, ValueError):
-        return None
-    return cls if isinstance(cls, type) and issubclass(cls, Message) else None
 
 
 def call(session: zenoh.Session, target: str, text: str, timeout: float, out: TextIO) -> int:
@@ -197,16 +187,23 @@ def call(session: zenoh.Session, target: str, text: str, timeout: float, out: Te
         raise AdminError(f"arguments are not JSON: {exc}") from None
     live = find_instance(session, instance)
     key = keys.operation(live.deployment, live.instance, facet, op)
-    result = request(session, key, arguments, timeout=timeout)
-    print(json.dumps(result), file=out)
-    return 0
+    for reply in session.get(key, payload=json.dumps(arguments).encode(), timeout=timeout):
+        if reply.ok is None:
+            raw = reply.err.payload.to_bytes()
+            error = protocol.error_of(raw)
+            raise AdminError(f"{error.type}: {error.message}" if error
+                             else f"{key}: {raw.decode('utf-8', 'replace')}")
+        print(json.dumps(json.loads(reply.ok.payload.to_bytes())), file=out)
+        return 0
+    raise AdminError(f"no answer on {key} (is {instance} providing facet '{facet}'?)")
 
 
 def config(session: zenoh.Session, action: str, name: str, attr: str | None,
            value: str | None, out: TextIO) -> int:
     live = find_instance(session, name)
     if action == "get":
-        attributes = request(session, keys.admin(live.deployment, live.instance, "get"))
+        attributes = protocol.ask(session, keys.admin(live.deployment, live.instance, "get"),
+                                  AttributeValues).values
         if attr is None:
             print(json.dumps(attributes, indent=2), file=out)
         elif attr not in attributes:
@@ -220,7 +217,8 @@ def config(session: zenoh.Session, action: str, name: str, attr: str | None,
         parsed = parse_value(value)
     except ValueError as exc:
         raise AdminError(f"{attr}: {exc}") from None
-    updated = request(session, keys.admin(live.deployment, live.instance, "set"), {attr: parsed})
+    updated = protocol.ask(session, keys.admin(live.deployment, live.instance, "set"),
+                           AttributeValues, AttributeValues(values={attr: parsed})).values
     print(json.dumps({attr: updated[attr]}), file=out)
     return 0
 

@@ -1,4 +1,9 @@
-"""The Zenoh key scheme: the one place that knows how names become keys."""
+"""The Zenoh key scheme: the one place that knows how names become keys and keys become names.
+
+Every other module builds and reads keys through these functions; none joins or splits a key
+itself. Chunks that start with ``@`` (liveliness, admin, clock, containers) are never matched
+by Zenoh's ``*`` or ``**``, which is what keeps the control plane apart from the data.
+"""
 
 from __future__ import annotations
 
@@ -13,14 +18,50 @@ def is_valid_name(name: str) -> bool:
     return bool(NAME_PATTERN.match(name))
 
 
+# -- data and operations -----------------------------------------------------------------
 def data(deployment: str, instance: str, port: str) -> str:
     return f"{ROOT}/{deployment}/{instance}/{port}"
+
+
+def outputs(deployment: str, instance: str) -> str:
+    """Every data key of one instance (its ports), for a replay that stands in for it."""
+    return f"{ROOT}/{deployment}/{instance}/*"
+
+
+def deployment_data(deployment: str = "*") -> str:
+    """Every data and operation key of a deployment (no ``@`` chunk)."""
+    return f"{ROOT}/{deployment}/**"
 
 
 def operation(deployment: str, instance: str, facet: str, op: str) -> str:
     return f"{ROOT}/{deployment}/{instance}/{facet}/{op}"
 
 
+def split_data_key(key: str) -> tuple[str, str, str] | None:
+    """Return (deployment, instance, port) for a data key, None for anything else."""
+    parts = key.split("/")
+    if len(parts) != 4 or parts[0] != ROOT or any(p.startswith("@") for p in parts[1:]):
+        return None
+    return parts[1], parts[2], parts[3]
+
+
+def within_deployment(key: str) -> str:
+    """The part of a key after ``zccm/<deployment>/`` (``camera/image``), or the key itself."""
+    parts = key.split("/", 2)
+    return parts[2] if len(parts) == 3 and parts[0] == ROOT else key
+
+
+def is_key_expression(target: str) -> bool:
+    """A command-line target that is a key (``zccm/demo/camera/image``), not ``I.PORT``."""
+    return "/" in target and "." not in target.rsplit("/", 1)[-1]
+
+
+# Globs (fnmatch, where * spans chunks) over whole keys, for recording and replay selections.
+ADMIN_GLOB = "*/@admin/*"
+CLOCK_GLOB = "*/@clock"
+
+
+# -- liveliness --------------------------------------------------------------------------
 def alive(deployment: str, node: str, instance: str) -> str:
     return f"{ROOT}/{deployment}/@alive/{node}/{instance}"
 
@@ -35,8 +76,20 @@ def parse_alive(key: str) -> tuple[str, str, str]:
     return deployment, node, instance
 
 
+def is_liveliness(key: str) -> bool:
+    parts = key.split("/")
+    return len(parts) > 2 and parts[0] == ROOT and "@alive" in parts[1:3]
+
+
+# -- the admin facet of an instance ------------------------------------------------------
 def admin(deployment: str, instance: str, op: str) -> str:
     return f"{ROOT}/{deployment}/{instance}/@admin/{op}"
+
+
+def admin_op(key: str) -> tuple[str, str]:
+    """Return (instance, operation) of an admin key."""
+    parts = key.split("/")
+    return parts[2], parts[-1]
 
 
 def admin_events(deployment: str, instance: str = "*", event: str = "*") -> str:
@@ -44,6 +97,12 @@ def admin_events(deployment: str, instance: str = "*", event: str = "*") -> str:
     return f"{ROOT}/{deployment}/{instance}/@admin/event/{event}"
 
 
+def admin_pattern(deployment: str = "*") -> str:
+    """Admin requests and events of every instance: what replay never publishes."""
+    return f"{ROOT}/{deployment}/*/@admin/**"
+
+
+# -- node managers and containers --------------------------------------------------------
 def node_manager(node: str, op: str) -> str:
     return f"{ROOT}/@node/{node}/{op}"
 
@@ -52,6 +111,16 @@ def node_alive(node: str) -> str:
     return f"{ROOT}/@node/{node}/@alive"
 
 
+def node_of_manager(key: str) -> str:
+    """The node whose manager a ``node_manager`` or ``node_alive`` key belongs to."""
+    return key.split("/")[2]
+
+
+def container_control(deployment: str, node: str, op: str) -> str:
+    return f"{ROOT}/{deployment}/@container/{node}/{op}"
+
+
+# -- the deployment clock ----------------------------------------------------------------
 def clock(deployment: str) -> str:
     return f"{ROOT}/{deployment}/@clock"
 
@@ -60,18 +129,11 @@ def clock_control(deployment: str) -> str:
     return f"{ROOT}/{deployment}/@clock/control"
 
 
-def clock_progress(deployment: str, follower: str = "**") -> str:
+def clock_reached(deployment: str, follower: str = "**") -> str:
     """Where a container says how far its instances have worked through the ticks."""
-    return f"{ROOT}/{deployment}/@clock/progress/{follower}"
+    return f"{ROOT}/{deployment}/@clock/reached/{follower}"
 
 
-def container_control(deployment: str, node: str, op: str) -> str:
-    return f"{ROOT}/{deployment}/@container/{node}/{op}"
-
-
-def split_data_key(key: str) -> tuple[str, str, str] | None:
-    """Return (deployment, instance, port) for a data key, None for anything else."""
-    parts = key.split("/")
-    if len(parts) != 4 or parts[0] != ROOT or any(p.startswith("@") for p in parts[1:]):
-        return None
-    return parts[1], parts[2], parts[3]
+def follower_of(key: str) -> str:
+    """The follower name in a ``clock_reached`` key."""
+    return key.split("/", 4)[4]

@@ -1,56 +1,43 @@
-"""`zccm launch`: start a plan's containers, bring its instances up, supervise, shut down.
+"""`zccm launch`: start a plan's containers, bring its instances up, shut them down.
 
 The launcher is the plan's execution manager. It starts one container per logical node
 (through that node's manager when one is running, as a child process otherwise),
 configures and activates the instances in dependency order, starts the deployment clock
-once every instance of the plan is active, applies restart policies, and on Ctrl-C,
-SIGTERM, the end of ``--duration`` or when every finite instance has finished, passivates
-and removes everything and ends every container it started.
+once every instance of the plan is active, hands over to the supervisor (zccm/supervisor.py)
+until the run is over, then passivates and removes everything and ends every container it
+started.
 """
 
 from __future__ import annotations
 
 import contextlib
 import json
-import queue
 import signal
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import zenoh
 
-from . import keys
-from .admin import AdminError, live_instances, request
+from . import keys, protocol
+from .admin import live_instances
 from .display import Display
 from .domain import Domain, open_session
+from .errors import AdminError, DecodeError, LaunchError
 from .hosts import LocalHost, RemoteHost
 from .lifecycle import LIVE_STATES, State
-from .message import AdminEvent
+from .message import Message
 from .plan import Plan
+from .protocol import AdminEvent, Assignment, ClockCommand, CountersReply, StateReply
+from .supervisor import Supervisor
 
 if TYPE_CHECKING:
     from .recording import Recorder
 
 START_TIMEOUT = 30.0
-
-
-class LaunchError(Exception):
-    pass
-
-
-@dataclass
-class Tracked:
-    name: str
-    state: str = "starting"
-    restarts: int = 0
-    next_restart: float | None = None
-    result: Any = None
-    text: str = ""
-    counters: dict[str, int] = field(default_factory=dict)
+M = TypeVar("M", bound=Message)
 
 
 class Launcher:
@@ -80,8 +67,8 @@ class Launcher:
         self.recorder: Recorder | None = None
         self.names = [n for n in plan.start_order() if plan.instances[n].node in self.nodes
                       and n not in self.replaced]
-        self.tracked = {name: Tracked(name) for name in self.names}
-        self.events: queue.SimpleQueue[AdminEvent] = queue.SimpleQueue()
+        self.supervisor = Supervisor(plan, self.names, self, self.display)
+        self.tracked = self.supervisor.tracked
         self.hosts: dict[str, LocalHost | RemoteHost] = {}
         self.stop = threading.Event()
         self.interrupted = False
@@ -101,14 +88,14 @@ class Launcher:
         started = time.monotonic()
         try:
             self._start_hosts()
-            self._await_alive(set(self.names))
-            self._bring_up(self.names)
+            self.await_alive(set(self.names))
+            self.bring_up(self.names)
             self.display.line(f"{self.plan.name}: {len(self.names)} instances active on "
                               f"{', '.join(self.nodes)} in {time.monotonic() - started:.2f} s")
             self._start_clock()
             if self.on_active is not None:
                 self.on_active(self)
-            self._supervise()
+            self.supervisor.run(self.duration, self.stop)
         except LaunchError as exc:
             self.display.line(f"error: {exc}")
             self._shutdown()
@@ -138,30 +125,25 @@ class Launcher:
 
     def _on_event(self, sample: zenoh.Sample) -> None:
         try:
-            self.events.put(AdminEvent.decode(sample.payload.to_bytes()))
-        except Exception:  # an event we cannot read is not a reason to stop supervising
+            self.supervisor.events.put(AdminEvent.decode(sample.payload.to_bytes()))
+        except DecodeError:  # an event we cannot read is not a reason to stop supervising
             return
 
     # -- starting ------------------------------------------------------------------------
-    def assignment(self, node: str, instances: list[str] | None = None) -> dict[str, Any]:
-        return {
-            "node": node,
-            "plan": self.plan.document,
-            "source": str(self.plan.source),
-            "search_path": str(self.plan.source.parent.resolve()),
-            "domain": self.domain.model_dump(),
-            "out_dir": str(self.out_dir.resolve()),
-            "instances": instances,
-        }
+    def assignment(self, node: str, instances: list[str] | None = None) -> Assignment:
+        return Assignment(node=node, plan=self.plan.document, source=str(self.plan.source),
+                          search_path=str(self.plan.source.parent.resolve()),
+                          domain=self.domain.model_dump(), out_dir=str(self.out_dir.resolve()),
+                          instances=instances)
 
     def _start_hosts(self) -> None:
         assert self.session is not None
         for node in self.nodes:
             hosted = [n for n in self.names if self.plan.instances[n].node == node]
             if hosted:
-                self._start_host(node, hosted if self.replaced else None)
+                self.start_host(node, hosted if self.replaced else None)
 
-    def _start_host(self, node: str, instances: list[str] | None = None) -> None:
+    def start_host(self, node: str, instances: list[str] | None = None) -> None:
         assert self.session is not None
         if RemoteHost.available(self.session, node):
             host: LocalHost | RemoteHost = RemoteHost(self.session, node)
@@ -174,7 +156,7 @@ class Launcher:
             raise LaunchError(f"cannot start node {node}: {exc}") from None
         self.hosts[node] = host
 
-    def _await_alive(self, names: set[str], timeout: float = START_TIMEOUT) -> None:
+    def await_alive(self, names: set[str], timeout: float = START_TIMEOUT) -> None:
         assert self.session is not None
         deadline = time.monotonic() + timeout
         while True:
@@ -188,17 +170,26 @@ class Launcher:
                 raise LaunchError(f"instances never came up ({why}): {missing}")
             time.sleep(0.02)
 
-    def _admin(self, name: str, op: str, payload: Any = None, timeout: float = 60.0) -> Any:
+    def _admin(self, name: str, op: str, reply: type[M], timeout: float = 60.0) -> M:
         assert self.session is not None
-        return request(self.session, keys.admin(self.plan.name, name, op), payload, timeout)
+        return protocol.ask(self.session, keys.admin(self.plan.name, name, op), reply,
+                            timeout=timeout)
 
-    def _bring_up(self, names: list[str]) -> None:
+    def bring_up(self, names: list[str]) -> None:
         for op in ("configure", "activate"):
             for name in names:
                 try:
-                    self.tracked[name].state = self._admin(name, op)["state"]
+                    self.tracked[name].state = self._admin(name, op, StateReply).state
                 except AdminError as exc:
                     raise LaunchError(f"{name}: {op} failed: {exc}") from None
+
+    def restart_instance(self, name: str) -> StateReply:
+        return self._admin(name, "restart", StateReply)
+
+    def _clock(self, action: str, timeout: float) -> None:
+        assert self.session is not None
+        protocol.ask(self.session, keys.clock_control(self.plan.name), protocol.Ack,
+                     ClockCommand(action=action), timeout=timeout)
 
     def _start_clock(self) -> None:
         clock = self.plan.clock
@@ -210,116 +201,16 @@ class Launcher:
             self.display.line(f"clock waits for instances on other nodes: {', '.join(others)}")
             while not self.stop.is_set() and not self._all_live(others):
                 time.sleep(0.1)
-        assert self.session is not None
-        request(self.session, keys.clock_control(self.plan.name), timeout=10.0)
+        self._clock("start", timeout=10.0)
 
     def _all_live(self, names: list[str]) -> bool:
         for name in names:
             try:
-                if self._admin(name, "state", timeout=1.0) not in LIVE_STATES:
+                if self._admin(name, "state", StateReply, timeout=1.0).state not in LIVE_STATES:
                     return False
             except AdminError:
                 return False
         return True
-
-    # -- supervising ---------------------------------------------------------------------
-    def _supervise(self) -> None:
-        deadline = None if self.duration is None else time.monotonic() + self.duration
-        finite = [n for n in self.names if self.plan.instances[n].finite]
-        last_host_check = time.monotonic()
-        while not self.stop.is_set():
-            try:
-                event = self.events.get(timeout=0.1)
-                self._handle(event)
-            except queue.Empty:
-                pass
-            now = time.monotonic()
-            self._restart_due(now)
-            if now - last_host_check > 0.5:
-                self._check_hosts()
-                last_host_check = now
-            if deadline is not None and now >= deadline:
-                self.display.line(f"{self.plan.name}: duration of {self.duration:g} s reached")
-                return
-            if finite and all(self._settled(n) for n in finite):
-                return
-
-    def _settled(self, name: str) -> bool:
-        tracked = self.tracked[name]
-        if tracked.state == State.FINISHED.value:
-            return True
-        return tracked.state == State.ERROR.value and tracked.next_restart is None
-
-    def _handle(self, event: AdminEvent) -> None:
-        tracked = self.tracked.get(event.instance)
-        if tracked is None:
-            return
-        if event.kind == "progress":
-            self.display.progress(event.instance, event.done or 0, event.total or 0, event.text)
-            return
-        if event.kind != "state" or event.state is None:
-            return
-        tracked.state = event.state
-        if event.state == State.FINISHED.value:
-            tracked.result = event.result
-            self.display.end_progress(event.instance)
-            self.display.line(f"{event.instance}: finished")
-            if self.plan.instances[event.instance].restart == "always":
-                self._schedule_restart(tracked)
-        elif event.state == State.ERROR.value:
-            tracked.text = event.text
-            self.display.line(f"{event.instance}: error: {event.text}")
-            if self.plan.instances[event.instance].restart != "never":
-                self._schedule_restart(tracked)
-
-    def _schedule_restart(self, tracked: Tracked) -> None:
-        spec = self.plan.instances[tracked.name]
-        if tracked.restarts >= spec.max_restarts:
-            self.display.line(f"{tracked.name}: not restarted again"
-                              f" ({tracked.restarts} of max_restarts {spec.max_restarts} used)")
-            tracked.next_restart = None
-            return
-        delay = spec.backoff * (2 ** tracked.restarts)
-        tracked.next_restart = time.monotonic() + delay
-
-    def _restart_due(self, now: float) -> None:
-        for tracked in self.tracked.values():
-            if tracked.next_restart is None or tracked.next_restart > now:
-                continue
-            tracked.next_restart = None
-            tracked.restarts += 1
-            try:
-                answer = self._admin(tracked.name, "restart")
-                tracked.state = answer["state"]
-                self.display.line(f"{tracked.name}: restarted ({tracked.restarts}), "
-                                  f"{tracked.state}")
-            except AdminError as exc:
-                self.display.line(f"{tracked.name}: restart failed: {exc}")
-                self._schedule_restart(tracked)
-
-    def _check_hosts(self) -> None:
-        for node, host in list(self.hosts.items()):
-            if host.alive():
-                continue
-            lost = [n for n in self.names if self.plan.instances[n].node == node]
-            self.display.line(f"{node}: container ended (exit code {host.exit_code()});"
-                              f" lost {', '.join(lost)}")
-            again = [n for n in lost if self.plan.instances[n].restart != "never"
-                     and self.tracked[n].restarts < self.plan.instances[n].max_restarts]
-            for name in lost:
-                self.tracked[name].state = State.ERROR.value
-                self.tracked[name].next_restart = None
-            del self.hosts[node]
-            if again:
-                for name in again:
-                    self.tracked[name].restarts += 1
-                try:
-                    self._start_host(node, again)
-                    self._await_alive(set(again))
-                    self._bring_up(again)
-                    self.display.line(f"{node}: container restarted with {', '.join(again)}")
-                except LaunchError as exc:
-                    self.display.line(f"{node}: restart failed: {exc}")
 
     # -- stopping ------------------------------------------------------------------------
     def _shutdown(self) -> None:
@@ -330,16 +221,16 @@ class Launcher:
         """
         if self.plan.clock is not None and self.plan.clock.source in self.tracked:
             with contextlib.suppress(AdminError):
-                assert self.session is not None
-                request(self.session, keys.clock_control(self.plan.name), "stop", timeout=2.0)
+                self._clock("stop", timeout=2.0)
         for name in reversed(self.names):
             if self.tracked[name].state in LIVE_STATES:
                 with contextlib.suppress(AdminError):
-                    self._admin(name, "passivate", timeout=10.0)
+                    self._admin(name, "passivate", StateReply, timeout=10.0)
         for name in self.names:
             try:
-                self.tracked[name].counters = self._admin(name, "counters", timeout=2.0)
-                self._admin(name, "remove", timeout=10.0)
+                self.tracked[name].counters = self._admin(name, "counters", CountersReply,
+                                                          timeout=2.0).counters
+                self._admin(name, "remove", StateReply, timeout=10.0)
             except AdminError:
                 pass
         for host in self.hosts.values():

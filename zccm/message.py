@@ -5,26 +5,33 @@ blob) travels as those bytes, untouched, with its other fields as a JSON header 
 attachment: large payloads are never base64- or text-encoded on the way.
 
 Every sample carries an attachment: wall time (ns), the sender's clock stamp (ns) and a
-per-port sequence number, then the optional JSON header. The message type name rides in
-the sample's encoding as its schema, so a receiver checks the type before decoding.
+per-port sequence number, then the optional JSON header (``Envelope``). The message type's
+wire name rides in the sample's encoding as its schema, so a receiver checks the type before
+decoding. A wire name is declared (``__type_name__``) so that moving a class to another module
+does not orphan recordings; names it had before are kept as ``__wire_aliases__``, and every
+name a class was ever known by finds it again (``message_type``).
 """
 
 from __future__ import annotations
 
+import importlib
 import json
 import struct
 from dataclasses import dataclass
+from importlib.metadata import entry_points
 from typing import Any, ClassVar, Self
 
 from pydantic import BaseModel, ConfigDict, ValidationError, create_model
 
+from .errors import DecodeError
+
 JSON_ENCODING = "application/json"
 BLOB_ENCODING = "application/octet-stream"
+# The envelope's layout: wall time ns, clock stamp ns, sequence. ``Envelope`` packs and
+# unpacks it; the publisher's hot path (bindings.Publisher.send) uses this struct directly.
 ENVELOPE = struct.Struct("<qqQ")
-
-
-class DecodeError(Exception):
-    """A payload that does not fit its declared message type."""
+INTERFACE_GROUP = "zccm.interfaces"  # entry points: modules that define message types
+_BY_WIRE_NAME: dict[str, type[Message]] = {}
 
 
 class Message(BaseModel):
@@ -33,6 +40,7 @@ class Message(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
     __type_name__: ClassVar[str] = ""
+    __wire_aliases__: ClassVar[tuple[str, ...]] = ()
     __blob_field__: ClassVar[str | None] = None
     __header_fields__: ClassVar[set[str]] = set()
     __header_model__: ClassVar[type[BaseModel] | None] = None
@@ -42,6 +50,8 @@ class Message(BaseModel):
         super().__pydantic_init_subclass__(**kwargs)
         if "__type_name__" not in cls.__dict__ or not cls.__dict__["__type_name__"]:
             cls.__type_name__ = f"{cls.__module__}.{cls.__qualname__}"
+        for name in cls.wire_names():
+            _BY_WIRE_NAME[name] = cls
         blobs = [name for name, f in cls.model_fields.items() if f.annotation is bytes]
         if len(blobs) > 1:
             raise TypeError(
@@ -58,6 +68,11 @@ class Message(BaseModel):
     @classmethod
     def type_name(cls) -> str:
         return cls.__type_name__
+
+    @classmethod
+    def wire_names(cls) -> tuple[str, ...]:
+        """The wire name and every name this type was known by before."""
+        return (cls.__type_name__, *cls.__dict__.get("__wire_aliases__", ()))
 
     @classmethod
     def wire_encoding(cls) -> str:
@@ -132,6 +147,28 @@ class Envelope:
         return cls(wall_ns, stamp_ns, seq, raw[ENVELOPE.size :])
 
 
+def message_type(name: str) -> type[Message] | None:
+    """The class a wire name (or a former one) stands for, if this host can import it.
+
+    Looks among the classes defined so far, then imports the installed interface modules
+    (entry points of ``zccm.interfaces``), then tries ``module.Class`` as a last resort.
+    """
+    if name not in _BY_WIRE_NAME:
+        for entry in entry_points(group=INTERFACE_GROUP):
+            try:
+                entry.load()
+            except Exception:  # a broken plug-in must not hide the others' types
+                continue
+    if name not in _BY_WIRE_NAME:
+        module, _, _ = name.rpartition(".")
+        try:
+            if module:
+                importlib.import_module(module)
+        except Exception:  # not a module here: an unknown type, not a failure
+            return None
+    return _BY_WIRE_NAME.get(name)
+
+
 def split_encoding(encoding: str) -> tuple[str, str]:
     """Return (base encoding, type name) of a sample's encoding string."""
     base, _, schema = encoding.partition(";")
@@ -149,25 +186,3 @@ def describe_payload(encoding: str, payload: bytes, header: bytes) -> Any:
     fields: dict[str, Any] = json.loads(header) if header else {}
     fields["<bytes>"] = len(payload)
     return fields
-
-
-class ClockTick(Message):
-    """The deployment clock: simulated seconds since the clock started."""
-
-    __type_name__ = "zccm.ClockTick"
-    t: float
-    rate: float
-
-
-class AdminEvent(Message):
-    """State changes, progress and results that an instance announces."""
-
-    __type_name__ = "zccm.AdminEvent"
-    instance: str
-    node: str
-    kind: str
-    state: str | None = None
-    done: float | None = None
-    total: float | None = None
-    text: str = ""
-    result: Any = None

@@ -1,13 +1,12 @@
 """`zccm node NAME`: the daemon of one host, starting that node's containers on request.
 
-A launcher anywhere in the domain sends it an assignment (``start``), asks whether the
+A launcher anywhere in the domain sends it an ``Assignment`` (``start``), asks whether the
 container lives (``status``) and ends it (``stop``). The daemon owns its containers: when it
 stops, they stop.
 """
 
 from __future__ import annotations
 
-import json
 import logging
 import signal
 import sys
@@ -15,10 +14,11 @@ import threading
 
 import zenoh
 
-from . import keys
+from . import keys, protocol
 from .domain import Domain, open_session
+from .errors import DecodeError
 from .hosts import LocalHost
-from .runtime import JSON, _error
+from .protocol import Ack, Assignment, ContainerHandle, ContainerStatus
 
 log = logging.getLogger("zccm.node")
 
@@ -38,11 +38,13 @@ class NodeManager:
 
     def _on_start(self, query: zenoh.Query) -> None:
         try:
-            assignment = json.loads(query.payload.to_bytes())
-            if assignment.get("node") != self.node:
-                raise ValueError(f"this is node '{self.node}', not '{assignment.get('node')}'")
-        except (ValueError, AttributeError) as exc:
-            query.reply_err(_error("InvalidAssignment", str(exc)))
+            assignment = protocol.request_of(query, Assignment)
+        except DecodeError as exc:
+            protocol.refuse(query, "InvalidAssignment", str(exc))
+            return
+        if assignment.node != self.node:
+            protocol.refuse(query, "InvalidAssignment",
+                            f"this is node '{self.node}', not '{assignment.node}'")
             return
         host = LocalHost(self.node, lambda line: print(line, file=sys.stderr, flush=True))
         host.start(assignment)
@@ -51,26 +53,35 @@ class NodeManager:
         with self._lock:
             self.containers[handle] = host
         log.info("%s: started container %s for %s", self.node, handle,
-                 assignment["plan"].get("name"))
-        query.reply(query.key_expr, json.dumps({"handle": handle}), encoding=JSON)
+                 assignment.plan.get("name"))
+        protocol.answer(query, ContainerHandle(handle=handle))
+
+    def _handle_of(self, query: zenoh.Query) -> ContainerHandle | None:
+        try:
+            return protocol.request_of(query, ContainerHandle)
+        except DecodeError as exc:
+            protocol.refuse(query, "InvalidRequest", str(exc))
+            return None
 
     def _on_status(self, query: zenoh.Query) -> None:
-        handle = _handle_of(query)
-        host = self.containers.get(handle)
-        body = {"alive": bool(host and host.alive()),
-                "exit_code": host.exit_code() if host else None}
-        query.reply(query.key_expr, json.dumps(body), encoding=JSON)
+        request = self._handle_of(query)
+        if request is None:
+            return
+        host = self.containers.get(request.handle)
+        protocol.answer(query, ContainerStatus(alive=bool(host and host.alive()),
+                                               exit_code=host.exit_code() if host else None))
 
     def _on_stop(self, query: zenoh.Query) -> None:
-        handle = _handle_of(query)
+        request = self._handle_of(query)
+        if request is None:
+            return
         with self._lock:
-            host = self.containers.pop(handle, None)
+            host = self.containers.pop(request.handle, None)
 
         def stop() -> None:
             if host is not None:
-                host.stop()
-            query.reply(query.key_expr, json.dumps({"stopped": host is not None}),
-                        encoding=JSON)
+                host.stop(request.grace)
+            protocol.answer(query, Ack(done=host is not None))
 
         threading.Thread(target=stop, daemon=True).start()
 
@@ -83,13 +94,6 @@ class NodeManager:
         for entity in self._entities:
             entity.undeclare()
         self._token.undeclare()
-
-
-def _handle_of(query: zenoh.Query) -> str:
-    try:
-        return str(json.loads(query.payload.to_bytes()).get("handle"))
-    except (ValueError, AttributeError):
-        return ""
 
 
 def serve(node: str, domain: Domain) -> int:

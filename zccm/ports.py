@@ -1,15 +1,18 @@
 """Port declarations on a component class, and what they become on a live instance.
 
 A declaration (``EventSource(Pose)``) is a descriptor on the class. On an instance it
-returns the binding the container made for it: an ``OutPort`` to push on, a receptacle
-proxy to call through. This module knows nothing of Zenoh: the container hands the
-bindings their transport as plain callables, which is what lets a component run detached
-in a unit test.
+returns what the host made for it: an ``OutPort`` to push on, a receptacle proxy to call
+through. This module knows nothing of Zenoh: the host hands the ports their transport as
+plain callables (``Context.senders``, ``Context.invokers``), which is what lets a component
+run detached in a unit test.
+
+Handlers and operations are bound by name at class definition: a sink's handler is
+``on_<port>`` or the method decorated with ``@port.handler``; a facet operation is the method
+of the same name or the one decorated with ``@facet.operation("name")``.
 """
 
 from __future__ import annotations
 
-import threading
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any, Generic, TypeVar
 
@@ -21,6 +24,7 @@ if TYPE_CHECKING:
     from .component import Component
 
 M = TypeVar("M", bound=Message)
+F = TypeVar("F", bound=Callable[..., Any])
 I = TypeVar("I", bound=Interface)  # noqa: E741
 
 
@@ -94,6 +98,23 @@ class Facet(Port, Generic[I]):
     def __init__(self, interface: type[I]) -> None:
         _require(interface, Interface, "Facet")
         super().__init__(interface)
+        self.bound: dict[str, str] = {}  # operation -> method name, when decorated
+
+    def operation(self, name: str) -> Callable[[F], F]:
+        """Implement operation ``name`` with the decorated method, whatever it is called:
+        for an operation whose name the framework uses or another facet shares."""
+        if name not in self.type.operations():
+            known = ", ".join(self.type.operations()) or "none"
+            raise TypeError(f"{self.type_name} has no operation '{name}' (has: {known})")
+
+        def bind(fn: F) -> F:
+            self.bound[name] = fn.__name__
+            return fn
+
+        return bind
+
+    def method_name(self, operation: str) -> str:
+        return self.bound.get(operation, operation)
 
 
 class Receptacle(Port, Generic[I]):
@@ -130,18 +151,6 @@ class OutPort(Generic[M]):
                 f" got {type(message).__name__}"
             )
         self._send(message)
-
-
-class Recorder(Generic[M]):
-    """The transport of a detached source port: keeps what was pushed, for tests."""
-
-    def __init__(self) -> None:
-        self.sent: list[M] = []
-        self._lock = threading.Lock()
-
-    def __call__(self, message: M) -> None:
-        with self._lock:
-            self.sent.append(message)
 
 
 Invoke = Callable[[Operation, bytes, float], bytes]

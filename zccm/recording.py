@@ -13,7 +13,6 @@ file. Liveliness and admin requests are not samples and are never recorded.
 from __future__ import annotations
 
 import fnmatch
-import importlib
 import json
 import threading
 import time
@@ -30,7 +29,7 @@ from mcap.writer import CompressionType, Writer
 
 from . import foxglove, keys
 from .errors import ZccmError
-from .message import AdminEvent, ClockTick, Envelope, split_encoding
+from .message import Envelope, message_type, split_encoding
 from .message import Message as ZccmMessage
 
 COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
@@ -40,33 +39,20 @@ QUEUE_DEPTH = 200_000
 BLOB_SCHEMA = {"type": "object", "properties": {"header": {"type": "object"},
                                                 "data": foxglove.BYTES},
                "required": ["header", "data"]}
-BUILTIN = {ClockTick.__type_name__: ClockTick, AdminEvent.__type_name__: AdminEvent}
 
 
 class RecordingError(ZccmError):
-    pass
-
-
-def message_class(type_name: str) -> type[ZccmMessage] | None:
-    """The Message class a type name stands for, if this host can import it."""
-    if type_name in BUILTIN:
-        return BUILTIN[type_name]
-    module, _, name = type_name.rpartition(".")
-    try:
-        found = getattr(importlib.import_module(module), name, None) if module else None
-    except ImportError:
-        return None
-    return found if isinstance(found, type) and issubclass(found, ZccmMessage) else None
+    """A recording that cannot be written, read or replayed as asked."""
 
 
 def key_matches(key: str, patterns: list[str]) -> bool:
     """Globs match the whole key or the part after ``zccm/<deployment>/`` (``camera/*``)."""
-    tail = key.split("/", 2)[2] if key.count("/") >= 2 else key
+    tail = keys.within_deployment(key)
     return any(fnmatch.fnmatchcase(key, p) or fnmatch.fnmatchcase(tail, p) for p in patterns)
 
 
 def selected(key: str, topics: list[str], exclude: list[str]) -> bool:
-    if "/@alive/" in key:
+    if keys.is_liveliness(key):
         return False
     if topics and not key_matches(key, topics):
         return False
@@ -139,7 +125,7 @@ class Recorder:
         self._open()
         # Zenoh's wildcards never match a chunk that starts with @: the clock and the admin
         # events need patterns of their own.
-        for pattern in (f"{keys.ROOT}/{self.deployment}/**", keys.clock(self.deployment),
+        for pattern in (keys.deployment_data(self.deployment), keys.clock(self.deployment),
                         keys.admin_events(self.deployment)):
             self._subscribers.append(self.session.declare_subscriber(
                 pattern, zenoh.handlers.FifoChannel(QUEUE_DEPTH)))
@@ -209,7 +195,7 @@ class Recorder:
     def _channel(self, key: str, encoding: str, payload: bytes,
                  envelope: Envelope | None) -> ChannelInfo:
         base, type_name = split_encoding(encoding)
-        cls = message_class(type_name)
+        cls = message_type(type_name)
         kind, schema_name, schema = "json", type_name or "unknown", {"type": "object"}
         if cls is not None:
             schema = cls.model_json_schema(mode="serialization")

@@ -8,12 +8,9 @@ from importlib.metadata import entry_points
 from pathlib import Path
 
 from .component import Component
+from .errors import UnknownType
 
 GROUP = "zccm.components"
-
-
-class UnknownType(LookupError):
-    pass
 
 
 def known_types() -> dict[str, str]:

@@ -18,9 +18,9 @@ from pathlib import Path
 import zenoh
 from mcap.exceptions import McapError
 
-from . import foxglove
-from .message import ENVELOPE
-from .recording import RecordingError, key_matches, message_class, read_records, selected
+from . import foxglove, keys
+from .message import Envelope, message_type
+from .recording import RecordingError, key_matches, read_records, selected
 
 SPIN = 0.002  # s before a sample's time at which the player stops sleeping and spins
 
@@ -56,12 +56,12 @@ class Player:
         if rate < 0:
             raise RecordingError(f"--rate {rate}: must be 0 (as fast as possible) or more")
         self.session, self.path, self.rate = session, Path(path), rate
-        self.topics, self.exclude = list(topics or []), [*(exclude or []), "*/@admin/*"]
+        self.topics, self.exclude = list(topics or []), [*(exclude or []), keys.ADMIN_GLOB]
         if not clock:
-            self.exclude.append("*/@clock")
+            self.exclude.append(keys.CLOCK_GLOB)
         self.within = within
         if within is not None and clock:
-            self.within = [*within, "*/@clock"]
+            self.within = [*within, keys.CLOCK_GLOB]
         self.start, self.end, self.loop = start, end, loop
         self.remap = remap or {}
         self.stop = stop or threading.Event()
@@ -102,8 +102,11 @@ class Player:
         if message_encoding != "json":
             self.stats.skip(f"channel {topic}: message encoding '{message_encoding}' is not json")
             return None
-        encoding = metadata.get("zccm.encoding", "application/json")
         kind = metadata.get("zccm.kind", "json")
+        cls = message_type(metadata.get("zccm.type", ""))
+        # the type's current wire name, also for a recording made under a former one
+        encoding = (cls.wire_encoding() if cls is not None
+                    else metadata.get("zccm.encoding", "application/json"))
         data: bytes = record.data  # type: ignore[attr-defined]
         header = b""
         try:
@@ -112,16 +115,13 @@ class Player:
                 header = json.dumps(shape["header"]).encode() if shape["header"] else b""
                 data = foxglove.decode_bytes(shape["data"])
             elif kind == "foxglove":
-                cls = message_class(metadata.get("zccm.type", ""))
                 if cls is None or not hasattr(cls, "from_foxglove"):
                     self.stats.skip(f"channel {topic}: type {metadata.get('zccm.type')} "
                                     "cannot be imported here")
                     return None
                 data, header = cls.from_foxglove(json.loads(data)).encode()
-            else:
-                cls = message_class(metadata.get("zccm.type", ""))
-                if cls is not None:
-                    cls.decode(data)  # validated, as a receiver would
+            elif cls is not None:
+                cls.decode(data)  # validated, as a receiver would
         except Exception as exc:  # a recorded message that does not match its schema
             self.stats.skip(f"channel {topic}: a message does not match {schema_name}: "
                             f"{type(exc).__name__}")
@@ -171,8 +171,8 @@ class Player:
                     time.sleep(ahead - SPIN)
                 while time.perf_counter() < target:
                     pass
-            attachment = ENVELOPE.pack(time.time_ns(), sample.publish_ns,
-                                       sample.sequence) + sample.attachment_header
+            attachment = Envelope(time.time_ns(), sample.publish_ns, sample.sequence,
+                                  sample.attachment_header).pack()
             self._publisher(sample.key, sample.encoding).put(sample.payload,
                                                              attachment=attachment)
             if self.rate > 0:

@@ -7,6 +7,7 @@ import time
 
 from zccm import Component, EventSink, EventSource, Facet, Interface, Message, Receptacle, periodic
 from zccm.errors import CallError
+from zccm.interfaces.thesis import Pose2D, SensorObservation
 
 
 class Count(Message):
@@ -204,3 +205,22 @@ class Progressing(Component):
             self.progress(i + 1, self.attributes.steps, "working")
             self.sleep(0.05)
         self.finish({"steps": self.attributes.steps, "sim_now": self.now()})
+
+
+class Observer(Component):
+    """Counts the thesis's observations and poses it is sent: a target for replays."""
+
+    observation = EventSink(SensorObservation)
+    pose = EventSink(Pose2D)
+
+    def configure(self) -> None:
+        self.counts = {"observation": 0, "pose": 0}
+
+    def on_observation(self, message: SensorObservation) -> None:
+        self.counts["observation"] += 1
+
+    def on_pose(self, message: Pose2D) -> None:
+        self.counts["pose"] += 1
+
+    def passivate(self) -> None:
+        (self.out_dir / f"{self.name}.json").write_text(json.dumps(self.counts))

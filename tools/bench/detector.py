@@ -21,7 +21,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from zccm.components.beacon import BeaconDetector
+from zccm.algorithms.beacon import BeaconFinder
 from zccm.components.images import decode, encode, to_full_size
 from zccm.sim.camera import PinholeCamera
 from zccm.sim.render import Renderer, beacon_view
@@ -49,7 +49,7 @@ def measure(width: int, height: int, count: int) -> dict:
     hsv_pass = timed(lambda frame: cv2.cvtColor(frame, cv2.COLOR_BGR2HSV), full)
     decoded = [decode(image, MAX_DECODE_WIDTH) for image in images]
     decode_only = timed(lambda image: decode(image, MAX_DECODE_WIDTH), images)
-    detector = BeaconDetector()
+    detector = BeaconFinder()
     detector.detect(decoded[0][0])  # the first frame searches the whole frame; then tracking
     found = []
     detect_only = timed(lambda item: found.append(detector.detect(item[0])), decoded[1:])

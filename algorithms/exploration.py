@@ -1,8 +1,9 @@
 """Stage 1 (Jacobians, the virtual input) and Stage 2 (the fixed exploration pattern).
 
 Plain code over a ``Probe``: something that can apply an input for a duration and observe
-the sensors. The Explorer component is such a probe over Zenoh; tests use a simulated robot
-directly. The same inputs are applied to the equivalent chained-form system
+the sensors. The Explorer component (zccm.components.explorer) is such a probe over Zenoh;
+tests use a simulated robot directly. The same inputs are applied to the equivalent
+chained-form system
 
     z' = g1(z) u1 + g2 u2,   g1 = [1, 0, z2],  g2 = [0, 1, 0],
 
@@ -18,6 +19,7 @@ from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
+from pydantic import BaseModel, ConfigDict
 
 from .time_axis import chained_step
 
@@ -28,8 +30,10 @@ class Probe(Protocol):
     def observe(self) -> np.ndarray: ...
 
 
-@dataclass
-class ExplorationConfig:
+class ExplorationConfig(BaseModel):
+    """The exploration's settings; the Explorer component's attributes extend this model."""
+
+    model_config = ConfigDict(extra="forbid")
     speed: float = 1.0  # |u1| while exploring
     turn: float = 1.0  # |u2| while exploring
     jacobian_samples: int = 9  # per axis, Stage 1
@@ -79,7 +83,7 @@ class Dataset:
         return sum(1 for s in self.stage if s == stage)
 
 
-class Explorer:
+class ExplorationMethod:
     """Runs both stages on a probe, keeping the equivalent system's state in step."""
 
     def __init__(self, probe: Probe, config: ExplorationConfig | None = None,
@@ -138,7 +142,9 @@ class Explorer:
     # -- Stage 1 -------------------------------------------------------------------------
     def stage1(self) -> VirtualInput:
         c = self.config
-        total = 4 * c.jacobian_samples + (2 * c.decouple_samples if c.decouple else 0)
+        # what record() is called for: s0, two slopes and the search; the decoupling's turned
+        # start and its two shorter slopes
+        total = 1 + 4 * c.jacobian_samples + (2 * c.decouple_samples - 1 if c.decouple else 0)
         s0 = self.record(1)
         j1 = self._slope(c.speed, 0.0, s0) / c.speed
         self.report("stage 1: jacobians", len(self.data.stage), total)

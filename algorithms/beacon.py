@@ -49,7 +49,7 @@ class _Blob:
     area: float
 
 
-class BeaconDetector:
+class BeaconFinder:
     """Stateful: it remembers the last detection's window. ``reset()`` forgets it."""
 
     def __init__(self, config: DetectorConfig | None = None) -> None:

@@ -1,0 +1,229 @@
+"""Bindings: one class per Zenoh entity a port becomes, as rmw_zenoh has one per publisher,
+subscription, service and client.
+
+- ``Publisher`` (an event source): a Zenoh publisher, the envelope, the sequence number.
+- ``Subscription`` (an event sink): a Zenoh subscriber with a FIFO channel per key it reads,
+  and a pump thread of ours that takes samples out and delivers them under the instance's
+  lock (no Python of ours runs on Zenoh's threads for events).
+- ``FacetServer`` (a facet): one queryable per operation, whose calls are queued to the
+  instance's executor.
+- ``Querier`` (a receptacle): the calls to the bound facet, with typed errors.
+
+A runtime builds publishers and queriers before its component (the component's constructor
+gets them as plain callables) and the inputs right after, before anything is delivered.
+"""
+
+from __future__ import annotations
+
+import itertools
+import logging
+import threading
+import time
+from collections.abc import Callable
+from typing import Any
+
+import zenoh
+
+from . import keys, protocol
+from .errors import CallTimeout, DecodeError, ProviderUnavailable, RemoteError, Stopped
+from .executor import Counters, Executor, OnError
+from .interface import Operation
+from .lifecycle import LIVE_STATES, State
+from .lockstep import Reach
+from .message import ENVELOPE, Message, split_encoding
+from .ports import EventSink
+
+log = logging.getLogger("zccm.bindings")
+BLOCK = zenoh.CongestionControl.BLOCK
+JSON = zenoh.Encoding("application/json")
+# Samples a sink's channel holds before Zenoh holds back the sender: deep for small events,
+# shallow for frames so that a slow sink does not hoard gigabytes.
+EVENT_DEPTH = 1024
+BLOB_DEPTH = 16
+BATCH = 64  # events a pump delivers under one taking of the lock
+
+
+class DropLog:
+    """Drops are counted and logged with key and reason: the first, then every 1000th."""
+
+    def __init__(self, instance: str, counters: Counters) -> None:
+        self.instance = instance
+        self.counters = counters
+        self._seen: dict[tuple[str, str], int] = {}
+
+    def __call__(self, key: str, reason: str) -> None:
+        self.counters.dropped += 1
+        seen = self._seen.get((key, reason), 0) + 1
+        self._seen[(key, reason)] = seen
+        if seen == 1 or seen % 1000 == 0:
+            log.warning("%s: dropped a sample on %s: %s (%d so far)", self.instance, key,
+                        reason, seen)
+
+
+class Publisher:
+    def __init__(self, session: zenoh.Session, key: str, cls: type[Message],
+                 clock_now: Callable[[], float], counters: Counters) -> None:
+        self._publisher = session.declare_publisher(
+            key, encoding=zenoh.Encoding(cls.wire_encoding()), congestion_control=BLOCK)
+        self._sequence = itertools.count(1)
+        self._now = clock_now
+        self._counters = counters
+
+    def send(self, message: Message) -> None:
+        """The hot path: the envelope's struct (message.ENVELOPE) packed inline."""
+        payload, header = message.encode()
+        envelope = ENVELOPE.pack(time.time_ns(), int(self._now() * 1e9), next(self._sequence))
+        self._publisher.put(payload, attachment=envelope + header if header else envelope)
+        self._counters.sent += 1
+
+    def undeclare(self) -> None:
+        self._publisher.undeclare()
+
+
+class Querier:
+    """Calls to one bound facet: ``invoke(operation, request, timeout)`` returns the reply."""
+
+    def __init__(self, session: zenoh.Session, deployment: str, instance: str,
+                 facet: str) -> None:
+        self.session = session
+        self.deployment, self.instance, self.facet = deployment, instance, facet
+
+    def invoke(self, operation: Operation, request: bytes, timeout: float) -> bytes:
+        key = keys.operation(self.deployment, self.instance, self.facet, operation.name)
+        started = time.monotonic()
+        for reply in self.session.get(key, payload=request, encoding=JSON, timeout=timeout):
+            if reply.ok is not None:
+                return reply.ok.payload.to_bytes()
+            raw = reply.err.payload.to_bytes()
+            error = protocol.error_of(raw)
+            if error is None:  # not the provider's: Zenoh's own word, a timeout
+                raise CallTimeout(f"{key}: no reply within {timeout:g} s"
+                                  f" ({raw.decode('utf-8', 'replace')})")
+            raise RemoteError(key, error.type, error.message)
+        if time.monotonic() - started < timeout * 0.9:
+            raise ProviderUnavailable(f"{key}: no live instance provides it")
+        raise CallTimeout(f"{key}: no reply within {timeout:g} s")
+
+
+class Subscription:
+    """One event sink: its own key and each connected source's, each with a channel and a
+    pump. Declared before the component exists; ``start`` gives it the handler."""
+
+    def __init__(self, session: zenoh.Session, name: str, port: EventSink[Any],
+                 sources: list[str], counters: Counters, drop: DropLog,
+                 reach: Reach | None) -> None:
+        self.name, self.port, self.counters, self.drop, self.reach = (
+            name, port, counters, drop, reach)
+        depth = BLOB_DEPTH if port.type.__blob_field__ else EVENT_DEPTH
+        self._subscribers = [session.declare_subscriber(key, zenoh.handlers.FifoChannel(depth))
+                             for key in sources]
+        self._pumps: list[threading.Thread] = []
+
+    def start(self, handler: Callable[[Any], None], lock: threading.Lock,
+              state: Callable[[], State], fail: OnError) -> None:
+        deliver = self._delivery(handler, state, fail)
+        for subscriber in self._subscribers:
+            slot = self.reach.add_sink() if self.reach is not None else -1
+            pump = threading.Thread(target=self._pump, args=(subscriber.handler, deliver, lock,
+                                                             slot),
+                                    name=f"zccm-{self.name}-{self.port.name}", daemon=True)
+            self._pumps.append(pump)
+            pump.start()
+
+    def _pump(self, channel: Any, deliver: Callable[[zenoh.Sample], None],
+              lock: threading.Lock, slot: int) -> None:
+        counters, latest_only, reach = self.counters, self.port.latest_only, self.reach
+        try:
+            sample = None
+            while True:
+                if sample is None:
+                    if reach is not None:  # all that was sent is handled
+                        reach.sink_empty(slot)
+                    sample = channel.recv()
+                    if reach is not None:
+                        reach.sink_busy(slot)
+                if latest_only:
+                    while (newer := channel.try_recv()) is not None:
+                        sample = newer
+                        counters.superseded += 1
+                    with lock:
+                        deliver(sample)
+                    sample = channel.try_recv()
+                    continue
+                with lock:
+                    deliver(sample)
+                    for _ in range(BATCH):  # what queued meanwhile, without waking again
+                        sample = channel.try_recv()
+                        if sample is None:
+                            break
+                        deliver(sample)
+                    else:
+                        sample = channel.try_recv()
+        except zenoh.ZError:  # the subscriber was undeclared: the instance is closing
+            return
+
+    def _delivery(self, handler: Callable[[Any], None], state: Callable[[], State],
+                  fail: OnError) -> Callable[[zenoh.Sample], None]:
+        """The per-sample path, with its lookups done once: it is the hot loop."""
+        port, counters, drop = self.port, self.counters, self.drop
+        cls = port.type
+        expected = zenoh.Encoding(cls.wire_encoding())
+        decode, assemble, blob = cls.decode, cls._assemble, cls.__blob_field__
+        bare_blob = blob is not None and cls.__header_model__ is None
+        skip, live = ENVELOPE.size, LIVE_STATES
+
+        def deliver(sample: zenoh.Sample) -> None:
+            if (now := state()) not in live:
+                drop(str(sample.key_expr), f"instance is {now.value}")
+                return
+            if sample.encoding != expected and not self._former_name(sample):
+                _, type_name = split_encoding(str(sample.encoding))
+                drop(str(sample.key_expr), f"message type '{type_name}', port '{port.name}' "
+                                           f"takes '{port.type_name}'")
+                return
+            if bare_blob:
+                message = assemble({blob: sample.payload.to_bytes()})
+            else:
+                attachment = sample.attachment
+                header = attachment.to_bytes()[skip:] if attachment is not None else b""
+                try:
+                    message = decode(sample.payload.to_bytes(), header)
+                except DecodeError as exc:
+                    drop(str(sample.key_expr), f"invalid {port.type_name}: {exc}")
+                    return
+            counters.received += 1
+            try:
+                handler(message)
+            except Stopped:
+                pass
+            except Exception as exc:
+                fail(exc, f"handler of sink '{port.name}'")
+
+        return deliver
+
+    def _former_name(self, sample: zenoh.Sample) -> bool:
+        """A sender of an older release may still use a name the type had before."""
+        base, type_name = split_encoding(str(sample.encoding))
+        cls = self.port.type
+        return (type_name in cls.wire_names()
+                and base == split_encoding(cls.wire_encoding())[0])
+
+    def undeclare(self) -> None:
+        for subscriber in self._subscribers:
+            subscriber.undeclare()
+
+
+class FacetServer:
+    """One queryable per operation of a facet; calls run on the instance's executor."""
+
+    def __init__(self, session: zenoh.Session, deployment: str, instance: str, facet: str,
+                 operations: dict[str, Operation], executor: Executor,
+                 serve: Callable[[Operation, zenoh.Query], None]) -> None:
+        self._queryables = [
+            session.declare_queryable(keys.operation(deployment, instance, facet, name),
+                                      executor.enqueuer(serve, operation))
+            for name, operation in operations.items()]
+
+    def undeclare(self) -> None:
+        for queryable in self._queryables:
+            queryable.undeclare()

@@ -1,0 +1,182 @@
+"""The executor of one instance: its work, one item at a time, under one lock.
+
+The locking rule, which handlers, timers, facet operations, admin requests, lifecycle hooks
+and ``run()`` scripts all follow: **whoever runs component code or changes the instance's
+state holds the instance's lock.** The worker thread takes it for each queued item (timer
+firings, facet calls, admin requests, transitions, marks of the deployment clock); each sink's
+pump thread takes it for each batch of events it delivers (zccm/bindings.py). The one
+exception is ``run()``, which runs on its own thread without the lock because it sleeps and
+waits: what it does to the instance (``finish``, a failure) is queued to the worker, and it
+takes ``Component.exclusive()`` itself to touch what handlers touch.
+
+Timers run on threads of their own that only wait on the deployment clock and queue a
+firing; a firing still queued when the next is due is counted as an overrun, not queued twice.
+"""
+
+from __future__ import annotations
+
+import logging
+import queue
+import threading
+import traceback
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+from .clock import Clock
+from .errors import Stopped
+
+if TYPE_CHECKING:
+    from .component import Component
+
+log = logging.getLogger("zccm.executor")
+OnError = Callable[[BaseException, str], None]
+
+
+@dataclass
+class Counters:
+    """What an instance did; plain ints, since the delivery path adds to them per event."""
+
+    received: int = 0
+    sent: int = 0
+    dropped: int = 0
+    errors: int = 0
+    calls: int = 0
+    overruns: int = 0
+    superseded: int = 0  # events a latest-only sink skipped for a newer one
+
+
+class Executor:
+    def __init__(self, name: str, lock: threading.Lock, clock: Clock, stop: threading.Event,
+                 counters: Counters, on_error: OnError) -> None:
+        self.name = name
+        self.lock = lock
+        self.clock = clock
+        self.stop = stop
+        self.counters = counters
+        self.on_error = on_error
+        self._work: queue.SimpleQueue[tuple[Callable[..., Any], tuple[Any, ...]] | None] = (
+            queue.SimpleQueue())
+        self._worker = threading.Thread(target=self._serve, name=f"zccm-{name}", daemon=True)
+        self._activity: list[threading.Thread] = []
+
+    def start(self) -> None:
+        self._worker.start()
+
+    # -- queued work ---------------------------------------------------------------------
+    def submit(self, fn: Callable[..., Any], *args: Any) -> None:
+        self._work.put((fn, args))
+
+    def enqueuer(self, fn: Callable[..., None], *bound: Any) -> Callable[[Any], None]:
+        """A callback for Zenoh's threads: it only queues ``fn(*bound, item)``."""
+        put = self._work.put
+
+        def enqueue(item: Any) -> None:
+            put((fn, (*bound, item)))
+
+        return enqueue
+
+    def call(self, fn: Callable[..., Any], *args: Any, timeout: float = 60.0) -> Any:
+        """Run fn on the worker and wait for its result (or its exception)."""
+        done = threading.Event()
+        outcome: list[tuple[bool, Any]] = []
+
+        def task() -> None:
+            try:
+                outcome.append((True, fn(*args)))
+            except BaseException as exc:  # handed back to the caller's thread
+                outcome.append((False, exc))
+            done.set()
+
+        self.submit(task)
+        if not done.wait(timeout):
+            raise TimeoutError(f"{self.name}: busy for more than {timeout:g} s")
+        ok, value = outcome[0]
+        if not ok:
+            raise value
+        return value
+
+    def _serve(self) -> None:
+        while (item := self._work.get()) is not None:
+            fn, args = item
+            try:
+                with self.lock:
+                    fn(*args)
+            except Exception as exc:
+                self.on_error(exc, getattr(fn, "__name__", str(fn)))
+            # A held zenoh.Query is only finalised when the last reference goes.
+            del item, fn, args
+
+    def close(self) -> None:
+        """End the worker once what is queued has run."""
+        self._work.put(None)
+
+    # -- timers and run() ----------------------------------------------------------------
+    def start_activity(self, component: Component, is_active: Callable[[], bool]) -> None:
+        """Start the component's timers and its ``run()`` script (after activation)."""
+        self.stop.clear()
+        for method, rate in type(component).__periodic__.items():
+            self._activity.append(threading.Thread(
+                target=self._tick, args=(component, getattr(component, method), rate, is_active),
+                name=f"zccm-{self.name}-{method}", daemon=True))
+        run = getattr(component, "run", None)
+        if callable(run):
+            self._activity.append(threading.Thread(target=self._run_script, args=(run,),
+                                                   name=f"zccm-{self.name}-run", daemon=True))
+        for thread in self._activity:
+            thread.start()
+
+    def stop_activity(self) -> None:
+        """Stop timers and ``run()``: they see ``stop`` at their next wait."""
+        self.stop.set()
+        wake = getattr(self.clock, "wake", None)
+        if wake:
+            wake()
+        current = threading.current_thread()
+        for thread in self._activity:
+            if thread is not current:
+                thread.join(timeout=5.0)
+        self._activity = []
+
+    def _tick(self, component: Component, method: Callable[[], None], rate: float | str,
+              is_active: Callable[[], bool]) -> None:
+        pending = threading.Event()
+        stop = self.stop
+
+        def fire() -> None:  # a finished instance's work is done: its timers stop
+            pending.clear()
+            if is_active() and not stop.is_set():
+                method()
+
+        fire.__name__ = f"timer {method.__name__}()"
+        deadline = self.clock.now() + _period(component, rate)
+        while self.clock.wait_until(deadline, stop):
+            if pending.is_set():
+                self.counters.overruns += 1
+            else:
+                pending.set()
+                self.submit(fire)
+            period = _period(component, rate)
+            deadline += period
+            now = self.clock.now()
+            if deadline < now - period:
+                deadline = now + period
+
+    def _run_script(self, run: Callable[[], None]) -> None:
+        try:
+            run()
+        except Stopped:
+            pass
+        except Exception as exc:
+            self.submit(self.on_error, exc, "run()")
+
+
+def _period(component: Component, rate: float | str) -> float:
+    """A rate named by an attribute is read again each period, so `config set` applies."""
+    hz = float(getattr(component.attributes, rate)) if isinstance(rate, str) else rate
+    return 1.0 / hz if hz > 0 else 1.0
+
+
+def format_failure(exc: BaseException) -> str:
+    """The traceback of a component's own exception: a bug to fix, so it is shown whole."""
+    return "".join(traceback.format_exception(exc)).rstrip()

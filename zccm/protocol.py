@@ -1,0 +1,240 @@
+"""The control plane: every message that launchers, node managers, containers and instances
+exchange besides the components' own data, and the one list of the keys they travel on.
+
+Each message is a ``Message`` with one encoder and one decoder (its own ``encode``/``decode``);
+``ask`` sends a request and decodes the reply or the error, ``answer`` and ``refuse`` are what
+a queryable sends back. ``CONTROL`` lists every control key with who serves it and what it
+carries, so access rules can be derived from one place.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Literal, TypeVar
+
+import zenoh
+
+from . import keys
+from .errors import AdminError
+from .message import DecodeError, Message
+
+M = TypeVar("M", bound=Message)
+
+
+# -- replies common to every request -----------------------------------------------------
+class ErrorReply(Message):
+    """A request that was refused or failed: the error's type name and message."""
+
+    __type_name__ = "zccm.ErrorReply"
+    type: str
+    message: str = ""
+
+
+class Ack(Message):
+    """A request that needs no answer but that it was done."""
+
+    __type_name__ = "zccm.Ack"
+    done: bool = True
+
+
+# -- node managers and containers --------------------------------------------------------
+class Assignment(Message):
+    """What a container is to host: the checked plan, its node, the domain, where to write."""
+
+    __type_name__ = "zccm.Assignment"
+    node: str
+    plan: dict[str, Any]
+    source: str
+    search_path: str
+    domain: dict[str, Any]
+    out_dir: str
+    instances: list[str] | None = None  # None: every instance of the node
+
+
+class ContainerReady(Message):
+    """The container's first line on stdout, once its instances exist."""
+
+    __type_name__ = "zccm.ContainerReady"
+    ready: str
+    instances: list[str]
+
+
+class ContainerHandle(Message):
+    """Names one container a node manager started; ``grace`` for a stop."""
+
+    __type_name__ = "zccm.ContainerHandle"
+    handle: str
+    grace: float = 5.0
+
+
+class ContainerStatus(Message):
+    __type_name__ = "zccm.ContainerStatus"
+    alive: bool
+    exit_code: int | None = None
+
+
+# -- the admin facet of an instance ------------------------------------------------------
+class StateReply(Message):
+    __type_name__ = "zccm.StateReply"
+    state: str
+    restarts: int = 0
+
+
+class CountersReply(Message):
+    __type_name__ = "zccm.CountersReply"
+    counters: dict[str, int]
+
+
+class AttributeValues(Message):
+    """Attribute values by name: the reply of ``get``, the request and reply of ``set``."""
+
+    __type_name__ = "zccm.AttributeValues"
+    values: dict[str, Any]
+
+
+class PortInfo(Message):
+    __type_name__ = "zccm.PortInfo"
+    name: str
+    kind: str
+    type: str
+    key: str
+    links: list[str] = []  # sinks of a source, sources of a sink, provider of a receptacle
+    operations: list[str] = []
+    encoding: str = ""
+    json_schema: dict[str, Any] = {}
+
+
+class InstanceInfo(Message):
+    __type_name__ = "zccm.InstanceInfo"
+    deployment: str
+    instance: str
+    node: str
+    type: str
+    cls: str
+    state: str
+    restarts: int
+    counters: dict[str, int]
+    ports: list[PortInfo]
+    attributes: dict[str, Any]
+    last_error: str = ""
+    result: Any = None
+
+
+class AdminEvent(Message):
+    """State changes, progress and results that an instance announces."""
+
+    __type_name__ = "zccm.AdminEvent"
+    instance: str
+    node: str
+    kind: str
+    state: str | None = None
+    done: float | None = None
+    total: float | None = None
+    text: str = ""
+    result: Any = None
+
+
+# -- the deployment clock ----------------------------------------------------------------
+class ClockTick(Message):
+    """The deployment clock: simulated seconds since the clock started."""
+
+    __type_name__ = "zccm.ClockTick"
+    t: float
+    rate: float
+
+
+class ClockCommand(Message):
+    __type_name__ = "zccm.ClockCommand"
+    action: Literal["start", "stop"]
+
+
+class ClockReached(Message):
+    """The sim time up to which every instance of one container has handled its work."""
+
+    __type_name__ = "zccm.ClockReached"
+    t: float
+
+
+# -- the list of control keys ------------------------------------------------------------
+@dataclass(frozen=True)
+class ControlKey:
+    """One key of the control plane: its pattern, who serves it, what it carries."""
+
+    pattern: str
+    served_by: Literal["instance", "container", "clock source", "node manager", "launcher"]
+    request: type[Message] | None
+    reply: type[Message] | None  # None: a publication, not a query
+    operator_only: bool  # changes the deployment; everything else only reads it
+
+
+ADMIN_READS = {"info": InstanceInfo, "state": StateReply, "counters": CountersReply,
+               "get": AttributeValues}
+ADMIN_WRITES = {"set": AttributeValues, "configure": StateReply, "activate": StateReply,
+                "passivate": StateReply, "remove": StateReply, "restart": StateReply}
+
+CONTROL: list[ControlKey] = [
+    *(ControlKey(keys.admin("*", "*", op), "instance", None, reply, False)
+      for op, reply in ADMIN_READS.items()),
+    *(ControlKey(keys.admin("*", "*", op), "container" if op == "restart" else "instance",
+                 AttributeValues if op == "set" else None, reply, True)
+      for op, reply in ADMIN_WRITES.items()),
+    ControlKey(keys.admin_events("*"), "instance", None, None, False),
+    ControlKey(keys.alive_pattern(), "instance", None, None, False),
+    ControlKey(keys.container_control("*", "*", "shutdown"), "container", None, Ack, True),
+    ControlKey(keys.clock("*"), "clock source", None, None, False),
+    ControlKey(keys.clock_control("*"), "clock source", ClockCommand, Ack, True),
+    ControlKey(keys.clock_reached("*", "**"), "container", None, ClockReached, False),
+    ControlKey(keys.node_manager("*", "start"), "node manager", Assignment, ContainerHandle,
+               True),
+    ControlKey(keys.node_manager("*", "status"), "node manager", ContainerHandle,
+               ContainerStatus, False),
+    ControlKey(keys.node_manager("*", "stop"), "node manager", ContainerHandle, Ack, True),
+    ControlKey(keys.node_alive("*"), "node manager", None, None, False),
+]
+
+
+# -- sending and answering ---------------------------------------------------------------
+def encoding_of(cls: type[Message]) -> zenoh.Encoding:
+    return zenoh.Encoding(cls.wire_encoding())
+
+
+def error_of(raw: bytes) -> ErrorReply | None:
+    """The error a zccm server sent; None for anything else (Zenoh's own timeout text)."""
+    try:
+        return ErrorReply.decode(raw)
+    except DecodeError:
+        return None
+
+
+def ask(session: zenoh.Session, key: str, reply_type: type[M], request: Message | None = None,
+        timeout: float = 10.0) -> M:
+    """One query, its reply decoded; AdminError names the key for a refusal or no answer."""
+    payload = request.encode()[0] if request is not None else b""
+    for reply in session.get(key, payload=payload, timeout=timeout):
+        if reply.ok is not None:
+            try:
+                return reply_type.decode(reply.ok.payload.to_bytes())
+            except DecodeError as exc:
+                raise AdminError(f"{key}: the reply is not a {reply_type.type_name()}: "
+                                 f"{exc}") from None
+        raw = reply.err.payload.to_bytes()
+        error = error_of(raw)
+        if error is None:
+            raise AdminError(f"{key}: {raw.decode('utf-8', 'replace')}")
+        raise AdminError(f"{error.type}: {error.message}")
+    raise AdminError(f"no answer on {key}")
+
+
+def answer(query: zenoh.Query, message: Message, key: str | None = None) -> None:
+    """Reply on the query's key, or on ``key`` where the query was a pattern."""
+    query.reply(key or query.key_expr, message.encode()[0], encoding=encoding_of(type(message)))
+
+
+def refuse(query: zenoh.Query, kind: str, text: str) -> None:
+    query.reply_err(ErrorReply(type=kind, message=text).encode()[0],
+                    encoding=encoding_of(ErrorReply))
+
+
+def request_of(query: zenoh.Query, cls: type[M]) -> M:
+    """The query's payload as ``cls``; DecodeError if it is not one."""
+    return cls.decode(query.payload.to_bytes() if query.payload is not None else b"")

@@ -1,0 +1,122 @@
+"""The admin facet of one instance: what launchers and `zccm list/ports/config` ask of it.
+
+Reads (``state``, ``counters``, ``get``, ``info``) are answered on Zenoh's thread from what is
+cheap to read: the ports' description, with their JSON Schemas, is built once, on the first
+``info``. Writes (``set`` and the lifecycle transitions) are queued to the instance's executor,
+so they hold its lock like everything else that touches the component. ``restart`` is the
+container's (it replaces the instance) and is not answered here.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import TYPE_CHECKING, Any
+
+import zenoh
+
+from . import keys, protocol
+from .errors import DecodeError, LifecycleError
+from .lifecycle import Transition
+from .plan import Endpoint
+from .ports import EventSink, EventSource, Facet, Receptacle
+from .protocol import AttributeValues, CountersReply, InstanceInfo, PortInfo, StateReply
+
+if TYPE_CHECKING:
+    from .runtime import InstanceRuntime
+
+TRANSITIONS = {t.value: t for t in Transition}
+
+
+class Servant:
+    def __init__(self, session: zenoh.Session, runtime: InstanceRuntime) -> None:
+        self.runtime = runtime
+        self._ports: list[PortInfo] | None = None
+        self._queryable = session.declare_queryable(
+            keys.admin(runtime.plan.name, runtime.spec.name, "*"), self._on_query)
+
+    def _on_query(self, query: zenoh.Query) -> None:
+        _, op = keys.admin_op(str(query.key_expr))
+        runtime = self.runtime
+        if op == "state":
+            protocol.answer(query, StateReply(state=runtime.state.value,
+                                              restarts=runtime.restarts))
+        elif op == "counters":
+            protocol.answer(query, CountersReply(
+                counters=dataclasses.asdict(runtime.counters)))
+        elif op == "get":
+            protocol.answer(query, AttributeValues(values=self._attributes()))
+        elif op == "info":
+            protocol.answer(query, self.info())
+        elif op == "set":
+            runtime.executor.submit(self._set, query)
+        elif op in TRANSITIONS:
+            runtime.executor.submit(self._transition, query, TRANSITIONS[op])
+        elif op != "restart":
+            protocol.refuse(query, "UnknownOperation", f"no admin operation '{op}'")
+
+    def _attributes(self) -> dict[str, Any]:
+        return self.runtime.component.attributes.model_dump(mode="json")
+
+    def info(self) -> InstanceInfo:
+        runtime, spec = self.runtime, self.runtime.spec
+        if self._ports is None:
+            self._ports = self._describe_ports()
+        return InstanceInfo(
+            deployment=runtime.plan.name, instance=spec.name, node=spec.node, type=spec.type,
+            cls=spec.cls.type_name(), state=runtime.state.value, restarts=runtime.restarts,
+            counters=dataclasses.asdict(runtime.counters), ports=self._ports,
+            attributes=self._attributes(), last_error=runtime.last_error,
+            result=runtime.result)
+
+    def _describe_ports(self) -> list[PortInfo]:
+        plan, name = self.runtime.plan, self.runtime.spec.name
+        described = []
+        for port in self.runtime.spec.cls.ports().values():
+            here = Endpoint(name, port.name)
+            entry: dict[str, Any] = {"name": port.name, "kind": port.kind,
+                                     "type": port.type_name,
+                                     "key": keys.data(plan.name, name, port.name)}
+            if isinstance(port, EventSink):
+                entry["links"] = [str(s) for s in plan.sources_of(here)]
+            if isinstance(port, EventSource):
+                entry["links"] = [str(s) for s in plan.events.get(here, [])]
+            if isinstance(port, Receptacle) and (bound := plan.facets.get(here)):
+                entry["links"] = [str(bound)]
+            if isinstance(port, Facet):
+                entry["operations"] = list(port.type.operations())
+            if isinstance(port, (EventSink, EventSource)):
+                entry["encoding"] = port.type.wire_encoding()
+                entry["json_schema"] = port.type.model_json_schema()
+            described.append(PortInfo(**entry))
+        return described
+
+    def _set(self, query: zenoh.Query) -> None:
+        component = self.runtime.component
+        try:
+            changes = protocol.request_of(query, AttributeValues).values
+            current = component.attributes.model_dump()
+            unknown = set(changes) - set(current)
+            if unknown:
+                raise ValueError(f"unknown attributes: {', '.join(sorted(unknown))}"
+                                 f" (have: {', '.join(current)})")
+            updated = type(component.attributes).model_validate(current | changes)
+        except (ValueError, DecodeError) as exc:
+            protocol.refuse(query, "InvalidAttributes", str(exc))
+            return
+        component.attributes = updated
+        try:
+            component.attributes_changed(set(changes))
+        except Exception as exc:
+            self.runtime.fail(exc, "attributes_changed()")
+        protocol.answer(query, AttributeValues(values=self._attributes()))
+
+    def _transition(self, query: zenoh.Query, transition: Transition) -> None:
+        try:
+            state = self.runtime.run_transition(transition)
+        except LifecycleError as exc:
+            protocol.refuse(query, "LifecycleError", str(exc))
+            return
+        protocol.answer(query, StateReply(state=state.value, restarts=self.runtime.restarts))
+
+    def undeclare(self) -> None:
+        self._queryable.undeclare()

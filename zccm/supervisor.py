@@ -1,0 +1,160 @@
+"""Supervision of a launched plan: what each instance is doing, restart policies, and the loss
+of a container, until the launch is over (a duration, a stop, every finite instance settled).
+
+The launcher (zccm/launch.py) brings the plan up and down; between the two it hands over to
+``Supervisor.run``, which reads the instances' admin events and acts on them:
+``restart: never | on-failure | always`` with ``max_restarts`` and a doubling ``backoff``;
+a container that ended is started again with the instances whose policy allows it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import queue
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+from .display import Display
+from .errors import AdminError, LaunchError
+from .lifecycle import State
+from .plan import Plan
+from .protocol import AdminEvent, StateReply
+
+
+@dataclass
+class Tracked:
+    """What the launcher knows of one instance, from its events and answers."""
+
+    name: str
+    state: str = "starting"
+    restarts: int = 0
+    next_restart: float | None = None
+    result: Any = None
+    text: str = ""
+    counters: dict[str, int] = field(default_factory=dict)
+
+
+class BringUp(Protocol):
+    """What the supervisor needs of the launcher to put a lost container back."""
+
+    hosts: dict[str, Any]
+
+    def restart_instance(self, name: str) -> StateReply: ...
+
+    def start_host(self, node: str, instances: list[str] | None = None) -> None: ...
+
+    def await_alive(self, names: set[str]) -> None: ...
+
+    def bring_up(self, names: list[str]) -> None: ...
+
+
+class Supervisor:
+    def __init__(self, plan: Plan, names: list[str], launcher: BringUp,
+                 display: Display) -> None:
+        self.plan = plan
+        self.names = names
+        self.launcher = launcher
+        self.display = display
+        self.tracked = {name: Tracked(name) for name in names}
+        self.events: queue.SimpleQueue[AdminEvent] = queue.SimpleQueue()
+
+    def run(self, duration: float | None, stop: threading.Event) -> None:
+        """Until ``duration`` has passed, ``stop`` is set, or every finite instance settled."""
+        deadline = None if duration is None else time.monotonic() + duration
+        finite = [n for n in self.names if self.plan.instances[n].finite]
+        last_host_check = time.monotonic()
+        while not stop.is_set():
+            with contextlib.suppress(queue.Empty):
+                self.handle(self.events.get(timeout=0.1))
+            now = time.monotonic()
+            self._restart_due(now)
+            if now - last_host_check > 0.5:
+                self._check_hosts()
+                last_host_check = now
+            if deadline is not None and now >= deadline:
+                self.display.line(f"{self.plan.name}: duration of {duration:g} s reached")
+                return
+            if finite and all(self._settled(n) for n in finite):
+                return
+
+    def _settled(self, name: str) -> bool:
+        tracked = self.tracked[name]
+        if tracked.state == State.FINISHED.value:
+            return True
+        return tracked.state == State.ERROR.value and tracked.next_restart is None
+
+    def handle(self, event: AdminEvent) -> None:
+        tracked = self.tracked.get(event.instance)
+        if tracked is None:
+            return
+        if event.kind == "progress":
+            self.display.progress(event.instance, event.done or 0, event.total or 0, event.text)
+            return
+        if event.kind != "state" or event.state is None:
+            return
+        tracked.state = event.state
+        policy = self.plan.instances[event.instance].restart
+        if event.state == State.FINISHED.value:
+            tracked.result = event.result
+            self.display.end_progress(event.instance)
+            self.display.line(f"{event.instance}: finished")
+            if policy == "always":
+                self._schedule_restart(tracked)
+        elif event.state == State.ERROR.value:
+            tracked.text = event.text
+            self.display.line(f"{event.instance}: error: {event.text}")
+            if policy != "never":
+                self._schedule_restart(tracked)
+
+    def _schedule_restart(self, tracked: Tracked) -> None:
+        spec = self.plan.instances[tracked.name]
+        if tracked.restarts >= spec.max_restarts:
+            self.display.line(f"{tracked.name}: not restarted again"
+                              f" ({tracked.restarts} of max_restarts {spec.max_restarts} used)")
+            tracked.next_restart = None
+            return
+        tracked.next_restart = time.monotonic() + spec.backoff * (2 ** tracked.restarts)
+
+    def _restart_due(self, now: float) -> None:
+        for tracked in self.tracked.values():
+            if tracked.next_restart is None or tracked.next_restart > now:
+                continue
+            tracked.next_restart = None
+            tracked.restarts += 1
+            try:
+                tracked.state = self.launcher.restart_instance(tracked.name).state
+                self.display.line(f"{tracked.name}: restarted ({tracked.restarts}), "
+                                  f"{tracked.state}")
+            except AdminError as exc:
+                self.display.line(f"{tracked.name}: restart failed: {exc}")
+                self._schedule_restart(tracked)
+
+    def _check_hosts(self) -> None:
+        hosts = self.launcher.hosts
+        for node, host in list(hosts.items()):
+            if host.alive():
+                continue
+            lost = [n for n in self.names if self.plan.instances[n].node == node]
+            self.display.line(f"{node}: container ended (exit code {host.exit_code()});"
+                              f" lost {', '.join(lost)}")
+            again = [n for n in lost if self.plan.instances[n].restart != "never"
+                     and self.tracked[n].restarts < self.plan.instances[n].max_restarts]
+            for name in lost:
+                self.tracked[name].state = State.ERROR.value
+                self.tracked[name].next_restart = None
+            del hosts[node]
+            if again:
+                self._restart_container(node, again)
+
+    def _restart_container(self, node: str, names: list[str]) -> None:
+        for name in names:
+            self.tracked[name].restarts += 1
+        try:
+            self.launcher.start_host(node, names)
+            self.launcher.await_alive(set(names))
+            self.launcher.bring_up(names)
+            self.display.line(f"{node}: container restarted with {', '.join(names)}")
+        except LaunchError as exc:
+            self.display.line(f"{node}: restart failed: {exc}")
