@@ -216,3 +216,15 @@ def test_the_plain_law_has_no_room_from_tau_zero() -> None:
     law = TimeAxisLaw(heading_limit=1.0)
     assert law.distance_needed(np.array([0.0, 0.0, 2.0]), 0.002) > 2.0
     assert law.distance_needed(np.array([-2.0, 0.785, 0.5]), 0.002) < 2.0
+
+
+@pytest.mark.parametrize("decouple", [False, True])
+def test_stage_1_progress_ends_at_its_total(decouple: bool) -> None:
+    reports: list[tuple[str, int, int]] = []
+    probe = DirectProbe(Robot(DriveModel()), SensorModel("H1"))
+    method = ExplorationMethod(probe, ExplorationConfig(decouple=decouple),
+                               report=lambda text, done, total: reports.append((text, done, total)))
+    method.stage1()
+    assert all(done <= total for _, done, total in reports)
+    _, done, total = reports[-1]
+    assert done == total == len(method.data.stage)

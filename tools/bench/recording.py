@@ -30,7 +30,7 @@ PUBLISHER = r'''
 import json, sys, time
 import numpy as np
 from zccm.domain import load_domain, open_session
-from zccm.message import ENVELOPE
+from zccm.message import Envelope
 from zccm.components.images import encode
 from zccm.sim.camera import PinholeCamera
 from zccm.sim.render import Renderer
@@ -49,10 +49,10 @@ frames = counts = 0
 while (now := time.perf_counter() - start) < seconds:
     while counts < now * 1000:
         counts += 1
-        small.put(json.dumps({"n": counts}), attachment=ENVELOPE.pack(time.time_ns(), 0, counts))
+        small.put(json.dumps({"n": counts}), attachment=Envelope(time.time_ns(), 0, counts).pack())
     if frames < now * fps:
         frames += 1
-        image.put(payload, attachment=ENVELOPE.pack(time.time_ns(), 0, frames) + header)
+        image.put(payload, attachment=Envelope(time.time_ns(), 0, frames, header).pack())
     time.sleep(0.0005)
 time.sleep(1.0)
 print(json.dumps({"frames": frames, "counts": counts, "jpeg_bytes": len(payload)}))
