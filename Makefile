@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 PLAN ?= deployments/thesis_camera.yaml
 OUT ?= out
 
-.PHONY: run test lint bench clean
+.PHONY: run test lint bench fuzz clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -22,6 +22,10 @@ run: $(STAMP)
 test: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest
+
+# the plan and domain loaders under a long fuzz run (make test runs a short one)
+fuzz: $(STAMP)
+	ZCCM_FUZZ_EXAMPLES=20000 $(BIN)/python -m pytest -q tests/test_fuzz.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

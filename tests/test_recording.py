@@ -14,7 +14,7 @@ import numpy as np
 from mcap.reader import make_reader
 
 from zccm.domain import load_domain, open_session
-from zccm.recording import contents
+from zccm.mcapfile import summarise as contents
 from zccm.replay import Player
 from zccm.sim.camera import PinholeCamera
 from zccm.sim.render import Renderer

@@ -20,12 +20,19 @@ import logging
 import threading
 import time
 from collections.abc import Callable
-from typing import Any
+from typing import Any, Protocol
 
 import zenoh
 
 from . import keys, protocol
-from .errors import CallTimeout, DecodeError, ProviderUnavailable, RemoteError, Stopped
+from .errors import (
+    CallTimeout,
+    DecodeError,
+    ProviderUnavailable,
+    RemoteError,
+    Stopped,
+    zenoh_reason,
+)
 from .executor import Counters, Executor, OnError
 from .interface import Operation
 from .lifecycle import LIVE_STATES, State
@@ -43,16 +50,22 @@ BLOB_DEPTH = 16
 BATCH = 64  # events a pump delivers under one taking of the lock
 
 
+class Lifecycle(Protocol):
+    state: State
+
+
 class DropLog:
     """Drops are counted and logged with key and reason: the first, then every 1000th."""
 
     def __init__(self, instance: str, counters: Counters) -> None:
         self.instance = instance
         self.counters = counters
+        self.last = ""
         self._seen: dict[tuple[str, str], int] = {}
 
     def __call__(self, key: str, reason: str) -> None:
         self.counters.dropped += 1
+        self.last = f"{key}: {reason}"
         seen = self._seen.get((key, reason), 0) + 1
         self._seen[(key, reason)] = seen
         if seen == 1 or seen % 1000 == 0:
@@ -65,16 +78,22 @@ class Publisher:
                  clock_now: Callable[[], float], counters: Counters) -> None:
         self._publisher = session.declare_publisher(
             key, encoding=zenoh.Encoding(cls.wire_encoding()), congestion_control=BLOCK)
-        self._sequence = itertools.count(1)
-        self._now = clock_now
-        self._counters = counters
+        self.send = self._sender(self._publisher, clock_now, counters)
 
-    def send(self, message: Message) -> None:
-        """The hot path: the envelope's struct (message.ENVELOPE) packed inline."""
-        payload, header = message.encode()
-        envelope = ENVELOPE.pack(time.time_ns(), int(self._now() * 1e9), next(self._sequence))
-        self._publisher.put(payload, attachment=envelope + header if header else envelope)
-        self._counters.sent += 1
+    @staticmethod
+    def _sender(publisher: zenoh.Publisher, now: Callable[[], float],
+                counters: Counters) -> Callable[[Message], None]:
+        """The hot path, as a closure over its locals: the envelope's struct
+        (message.ENVELOPE) packed inline."""
+        sequence, pack, put = itertools.count(1), ENVELOPE.pack, publisher.put
+
+        def send(message: Message) -> None:
+            payload, header = message.encode()
+            envelope = pack(time.time_ns(), int(now() * 1e9), next(sequence))
+            put(payload, attachment=envelope + header if header else envelope)
+            counters.sent += 1
+
+        return send
 
     def undeclare(self) -> None:
         self._publisher.undeclare()
@@ -98,7 +117,7 @@ class Querier:
             error = protocol.error_of(raw)
             if error is None:  # not the provider's: Zenoh's own word, a timeout
                 raise CallTimeout(f"{key}: no reply within {timeout:g} s"
-                                  f" ({raw.decode('utf-8', 'replace')})")
+                                  f" ({zenoh_reason(raw.decode('utf-8', 'replace'))})")
             raise RemoteError(key, error.type, error.message)
         if time.monotonic() - started < timeout * 0.9:
             raise ProviderUnavailable(f"{key}: no live instance provides it")
@@ -119,9 +138,10 @@ class Subscription:
                              for key in sources]
         self._pumps: list[threading.Thread] = []
 
-    def start(self, handler: Callable[[Any], None], lock: threading.Lock,
-              state: Callable[[], State], fail: OnError) -> None:
-        deliver = self._delivery(handler, state, fail)
+    def start(self, handler: Callable[[Any], None], lock: threading.Lock, host: Lifecycle,
+              fail: OnError) -> None:
+        """``host.state`` is read for every event: only a live instance handles one."""
+        deliver = self._delivery(handler, host, fail)
         for subscriber in self._subscribers:
             slot = self.reach.add_sink() if self.reach is not None else -1
             pump = threading.Thread(target=self._pump, args=(subscriber.handler, deliver, lock,
@@ -162,7 +182,7 @@ class Subscription:
         except zenoh.ZError:  # the subscriber was undeclared: the instance is closing
             return
 
-    def _delivery(self, handler: Callable[[Any], None], state: Callable[[], State],
+    def _delivery(self, handler: Callable[[Any], None], host: Lifecycle,
                   fail: OnError) -> Callable[[zenoh.Sample], None]:
         """The per-sample path, with its lookups done once: it is the hot loop."""
         port, counters, drop = self.port, self.counters, self.drop
@@ -173,8 +193,8 @@ class Subscription:
         skip, live = ENVELOPE.size, LIVE_STATES
 
         def deliver(sample: zenoh.Sample) -> None:
-            if (now := state()) not in live:
-                drop(str(sample.key_expr), f"instance is {now.value}")
+            if host.state not in live:
+                drop(str(sample.key_expr), f"instance is {host.state.value}")
                 return
             if sample.encoding != expected and not self._former_name(sample):
                 _, type_name = split_encoding(str(sample.encoding))

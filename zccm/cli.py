@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
+import os
 import sys
 from collections.abc import Callable, Sequence
 from functools import partial
@@ -14,7 +16,55 @@ import zenoh
 
 from . import keys
 from .domain import load_domain, open_session, settle
-from .errors import PlanError, ZccmError
+from .errors import PlanError, UsageError, ZccmError, zenoh_reason
+
+
+def _number(text: str, at_least: float, strictly: bool, integer: bool) -> float:
+    try:
+        value = int(text) if integer else float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
+    if not math.isfinite(value) or value < at_least or (strictly and value == at_least):
+        bound = f"more than {at_least:g}" if strictly else f"at least {at_least:g}"
+        raise argparse.ArgumentTypeError(f"must be a finite number {bound}, got '{text}'")
+    return value
+
+
+def seconds(text: str) -> float:
+    """A duration or an offset: finite and not negative."""
+    return _number(text, 0.0, False, False)
+
+
+def positive(text: str) -> float:
+    return _number(text, 0.0, True, False)
+
+
+def count(text: str) -> int:
+    return int(_number(text, 1, False, True))
+
+
+def output_file(text: str, option: str) -> Path:
+    """A file this command will write: its folder must exist, and it must not be one."""
+    path = Path(text)
+    if path.is_dir():
+        raise UsageError(f"{option} {text}: is a folder; give a file name")
+    if not path.parent.is_dir():
+        raise UsageError(f"{option} {text}: the folder {path.parent} does not exist")
+    if not os.access(path.parent, os.W_OK):
+        raise UsageError(f"{option} {text}: the folder {path.parent} is not writable")
+    return path
+
+
+def output_folder(text: str, option: str) -> Path:
+    """A results folder: made if missing, refused if it is a file."""
+    path = Path(text)
+    if path.exists() and not path.is_dir():
+        raise UsageError(f"{option} {text}: exists and is not a folder")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"{option} {text}: cannot create it: {exc.strerror}") from None
+    return path
 
 
 def _session_tool(fn: Callable[[zenoh.Session, argparse.Namespace], int]) -> Callable[..., int]:
@@ -60,9 +110,11 @@ def cmd_launch(args: argparse.Namespace) -> int:
         from .recording import Recorder
 
         metadata = recording_metadata(args.plan, args.set, args.domain, plan.document)
-        record = partial(Recorder, path=Path(args.record), deployment=plan.name,
+        record = partial(Recorder, path=output_file(args.record, "--record"),
+                         deployment=plan.name,
                          metadata=metadata)
-    launcher = Launcher(plan, domain, Path(args.out), [args.node] if args.node else None,
+    launcher = Launcher(plan, domain, output_folder(args.out, "--out"),
+                        [args.node] if args.node else None,
                         args.duration, record=record)
     return launcher.run()
 
@@ -86,10 +138,11 @@ def cmd_record(args: argparse.Namespace) -> int:
 
     from .recording import Recorder
 
+    path = output_file(args.output, "-o")
     session = open_session(load_domain(args.domain))
     metadata = recording_metadata(None, [], args.domain, None)
     metadata["deployment"] = args.deployment
-    recorder = Recorder(session, Path(args.output), args.deployment, args.topics, args.exclude,
+    recorder = Recorder(session, path, args.deployment, args.topics, args.exclude,
                         args.compression, args.split_size, args.split_duration, metadata)
     done = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -108,9 +161,9 @@ def cmd_record(args: argparse.Namespace) -> int:
 
 
 def cmd_info(args: argparse.Namespace) -> int:
-    from .recording import contents
+    from .mcapfile import summarise
 
-    found = contents(Path(args.file))
+    found = summarise(Path(args.file))
     span = (found.end_ns - found.start_ns) / 1e9
     state = "complete" if found.complete else f"unfinished ({found.problem or 'no footer'})"
     print(f"{args.file}: {found.messages} messages over {span:.3f} s, {state}")
@@ -129,12 +182,10 @@ def cmd_info(args: argparse.Namespace) -> int:
 
 
 def cmd_mcap(args: argparse.Namespace) -> int:
-    from .recording import RecordingError, recover
+    from .mcapfile import recover
 
-    if not Path(args.input).exists():
-        raise RecordingError(f"{args.input}: no such file")
-    written, problem = recover(Path(args.input), Path(args.output))
-    note = f" (the input ends early: {problem})" if problem else ""
+    written, problem = recover(Path(args.input), output_file(args.output, "OUT"))
+    note = f" (the input {problem})" if problem else ""
     print(f"wrote {written} messages to {args.output}{note}")
     return 0
 
@@ -173,11 +224,11 @@ def replay_replacing(args: argparse.Namespace, remap: dict[str, str]) -> int:
     import threading
 
     from .launch import Launcher
+    from .mcapfile import RecordingError, summarise
     from .plan import load_plan
-    from .recording import RecordingError, contents
     from .replay import Player
 
-    found = contents(Path(args.file))
+    found = summarise(Path(args.file))
     stored = found.metadata.get("zccm", {})
     source = stored.get("plan_path")
     if not source or not Path(source).exists():
@@ -212,9 +263,11 @@ def replay_replacing(args: argparse.Namespace, remap: dict[str, str]) -> int:
         metadata = recording_metadata(source, json.loads(stored.get("overrides", "[]")),
                                       args.domain, plan.document)
         metadata["replayed_from"] = str(Path(args.file).resolve())
-        record = partial(Recorder, path=Path(args.record), deployment=plan.name,
+        record = partial(Recorder, path=output_file(args.record, "--record"),
+                         deployment=plan.name,
                          metadata=metadata)
-    launcher = Launcher(plan, load_domain(args.domain), Path(args.out), None, None,
+    launcher = Launcher(plan, load_domain(args.domain), output_folder(args.out, "--out"), None,
+                        None,
                         record=record, replaced=replaced, on_active=play)
     code = launcher.run()
     if "error" in outcome:
@@ -323,7 +376,7 @@ def parser() -> argparse.ArgumentParser:
     p = command("launch", cmd_launch, "launch a plan and supervise it until it ends")
     plan_args(p)
     p.add_argument("--node", help="launch only this logical node's part of the plan")
-    p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
+    p.add_argument("--duration", type=seconds, metavar="S", help="stop after S seconds")
     p.add_argument("--out", default="out", metavar="DIR", help="results folder (default: out)")
     p.add_argument("--record", metavar="FILE", help="record the run to an MCAP file")
     p = command("record", cmd_record, "record a deployment's messages to MCAP")
@@ -334,9 +387,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--exclude", nargs="*", default=[], metavar="GLOB")
     p.add_argument("--compression", default="zstd", choices=("zstd", "lz4", "none"))
     split = p.add_mutually_exclusive_group()
-    split.add_argument("--split-size", type=float, metavar="MB")
-    split.add_argument("--split-duration", type=float, metavar="S")
-    p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
+    split.add_argument("--split-size", type=positive, metavar="MB")
+    split.add_argument("--split-duration", type=positive, metavar="S")
+    p.add_argument("--duration", type=seconds, metavar="S", help="stop after S seconds")
     p = command("info", cmd_info, "what an MCAP recording holds", False)
     p.add_argument("file")
     p = command("mcap", cmd_mcap, "MCAP file tools: recover IN OUT", False)
@@ -345,11 +398,11 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("output")
     p = command("replay", cmd_replay, "publish a recording's messages on their keys")
     p.add_argument("file")
-    p.add_argument("--rate", type=float, default=1.0, help="0: as fast as possible")
+    p.add_argument("--rate", type=seconds, default=1.0, help="0: as fast as possible")
     p.add_argument("--topics", nargs="*", default=[], metavar="GLOB")
     p.add_argument("--exclude", nargs="*", default=[], metavar="GLOB")
-    p.add_argument("--start", type=float, metavar="S", help="seconds into the recording")
-    p.add_argument("--end", type=float, metavar="S")
+    p.add_argument("--start", type=seconds, metavar="S", help="seconds into the recording")
+    p.add_argument("--end", type=seconds, metavar="S")
     p.add_argument("--loop", action="store_true")
     p.add_argument("--remap", nargs="*", default=[], metavar="OLD=NEW")
     p.add_argument("--clock", action="store_true", help="also publish the deployment clock")
@@ -357,7 +410,7 @@ def parser() -> argparse.ArgumentParser:
                    help="launch the recorded plan with these instances replayed")
     p.add_argument("--out", default="out", metavar="DIR", help="with --replace: results folder")
     p.add_argument("--record", metavar="FILE", help="with --replace: record the new run")
-    p.add_argument("--linger", type=float, default=2.0, metavar="S",
+    p.add_argument("--linger", type=seconds, default=2.0, metavar="S",
                    help="with --replace: seconds the graph runs on after the replay")
     p = command("node", cmd_node, "run the node manager of a host")
     p.add_argument("name", help="logical node name")
@@ -370,22 +423,22 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("instance", help="INSTANCE or DEPLOYMENT/INSTANCE")
     p = command("echo", cmd_echo, "print the messages on a key, one JSON line each")
     p.add_argument("key", help="key expression or INSTANCE.PORT")
-    p.add_argument("--count", type=int, help="exit after N messages")
-    p.add_argument("--timeout", type=float, help="give up after S seconds without a message")
+    p.add_argument("--count", type=count, help="exit after N messages")
+    p.add_argument("--timeout", type=positive, help="give up after S seconds without a message")
     p = command("hz", cmd_hz, "print the rate of messages on a key")
     p.add_argument("key", help="key expression or INSTANCE.PORT")
-    p.add_argument("--window", type=float, default=1.0, help="report every S seconds")
-    p.add_argument("--duration", type=float, help="exit after S seconds")
+    p.add_argument("--window", type=positive, default=1.0, help="report every S seconds")
+    p.add_argument("--duration", type=seconds, help="exit after S seconds")
     p = command("pub", cmd_pub, "publish a JSON message on a key")
     p.add_argument("key", help="key or INSTANCE.PORT")
     p.add_argument("json", help="the message as JSON")
     p.add_argument("--type", help="message type name (default: the port's)")
-    p.add_argument("--count", type=int, default=1)
-    p.add_argument("--rate", type=float, default=10.0, help="Hz, when --count > 1")
+    p.add_argument("--count", type=count, default=1)
+    p.add_argument("--rate", type=positive, default=10.0, help="Hz, when --count > 1")
     p = command("call", cmd_call, "call a facet operation: INSTANCE.FACET.OP JSON")
     p.add_argument("target", help="INSTANCE.FACET.OPERATION")
     p.add_argument("json", nargs="?", default="{}", help="arguments as a JSON object")
-    p.add_argument("--timeout", type=float, default=5.0)
+    p.add_argument("--timeout", type=positive, default=5.0)
     p = command("config", cmd_config, "get or set an instance's attributes")
     p.add_argument("action", choices=("get", "set"))
     p.add_argument("instance")
@@ -402,11 +455,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         for problem in exc.problems:
             print(f"error: {problem}", file=sys.stderr)
         return 2
+    except UsageError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     except ZccmError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
     except zenoh.ZError as exc:
-        print(f"error: zenoh: {exc}", file=sys.stderr)
+        print(f"error: zenoh: {zenoh_reason(exc)}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         return 130

@@ -93,7 +93,9 @@ class Component:
     """Base of every component type. Subclasses declare ports and an ``Attributes`` model."""
 
     class Attributes(BaseModel):
-        model_config = ConfigDict(extra="forbid", validate_assignment=True)
+        # nan and infinity are never a setting: a rate of inf spins, a gain of nan poisons
+        model_config = ConfigDict(extra="forbid", validate_assignment=True,
+                                  allow_inf_nan=False)
 
     # Whether `zccm launch` waits for this instance to call finish() before it exits.
     finite: ClassVar[bool] = False
@@ -140,6 +142,17 @@ class Component:
     @classmethod
     def ports(cls) -> dict[str, Port]:
         return cls.__ports__
+
+    @classmethod
+    def attribute_problems(cls, attributes: BaseModel) -> list[tuple[str, str]]:
+        """(attribute, problem) for values valid in type but not in meaning: the rate of a
+        ``@periodic`` timer must be more than 0. Checked in plans and at `config set`."""
+        problems = []
+        for rate in cls.__periodic__.values():
+            if isinstance(rate, str) and not float(getattr(attributes, rate)) > 0:
+                problems.append((rate, f"the rate of a timer, in Hz, must be more than 0 "
+                                       f"(got {getattr(attributes, rate)!r})"))
+        return problems
 
     @classmethod
     def type_name(cls) -> str:

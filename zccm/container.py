@@ -22,7 +22,7 @@ import zenoh
 from . import keys, protocol
 from .clock import Clock, SimClock, WallClock
 from .domain import Domain, open_session
-from .errors import DecodeError
+from .errors import DecodeError, ZccmError
 from .lifecycle import LIVE_STATES, State, Transition
 from .lockstep import ClockDriver, ClockFollower
 from .plan import Plan, plan_from_document
@@ -71,6 +71,9 @@ class Container:
 
     def _on_clock_control(self, query: zenoh.Query) -> None:
         assert self.driver is not None
+        if not keys.is_concrete(str(query.key_expr)):
+            protocol.refuse(query, "NotOneDeployment", "clock control names one deployment")
+            return
         try:
             command = protocol.request_of(query, ClockCommand)
         except DecodeError as exc:
@@ -78,13 +81,21 @@ class Container:
             return
         if command.action == "stop":
             self.driver.stop.set()
-        elif not self.driver.stop.is_set():
-            self.driver.start()
+        elif self.driver.started:
+            protocol.refuse(query, "ClockRunning", f"the clock of {self.plan.name} is already "
+                            "running; one driver per deployment")
+            return
+        else:
+            self.driver.start(command.followers)
         protocol.answer(query, Ack())
 
     # -- restarts and shutdown -----------------------------------------------------------
     def _on_restart(self, query: zenoh.Query) -> None:
         name, _ = keys.admin_op(str(query.key_expr))
+        if not keys.is_concrete(str(query.key_expr)) or name not in self.runtimes:
+            protocol.refuse(query, "NotOneInstance", "a restart names one instance: "
+                            f"{keys.admin(self.plan.name, 'INSTANCE', 'restart')}")
+            return
         threading.Thread(target=self._restart, args=(name, query), daemon=True).start()
 
     def _restart(self, name: str, query: zenoh.Query) -> None:
@@ -102,6 +113,9 @@ class Container:
         protocol.answer(query, StateReply(state=fresh.state.value, restarts=fresh.restarts))
 
     def _on_shutdown(self, query: zenoh.Query) -> None:
+        if not keys.is_concrete(str(query.key_expr)):
+            protocol.refuse(query, "NotOneContainer", "a shutdown names one container")
+            return
         protocol.answer(query, Ack())
         self.stopped.set()
 
@@ -150,7 +164,11 @@ def main() -> int:
     stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())
-    session = open_session(domain, assignment.node)
+    try:
+        session = open_session(domain, assignment.node)
+    except ZccmError as exc:
+        print(f"error: {exc}", file=sys.stderr, flush=True)
+        return 1
     try:
         container = Container(session, plan, assignment.node, Path(assignment.out_dir),
                               assignment.instances)

@@ -8,16 +8,18 @@ listens on a port of its own, and Zenoh's gossip lets the peers find each other 
 
 from __future__ import annotations
 
+import ipaddress
 import json
 import os
+import re
 import time
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import zenoh
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError
 
-from .errors import PlanError
+from .errors import PlanError, ZccmError, reason_of, zenoh_reason
 from .yamlsrc import Located
 from .yamlsrc import load as load_yaml
 
@@ -30,11 +32,43 @@ TLS_KEYS = (
     "connect_private_key",
 )
 
+NETWORK_PROTOCOLS = ("tcp", "udp", "tls", "quic", "ws")
+HOSTNAME = re.compile(r"^(?=.{1,253}$)[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?"
+                      r"(\.[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?)*$")
+
+
+def checked_endpoint(text: str) -> str:
+    """A Zenoh endpoint ``proto/host:port`` (or ``unixsock-stream/PATH``), checked here so a
+    wrong one is a plan error with its line, not Zenoh's message at launch."""
+    proto, slash, rest = text.partition("/")
+    address = re.split(r"[?#]", rest, maxsplit=1)[0]
+    if not slash or not address:
+        raise ValueError(f"'{text}': expected PROTOCOL/HOST:PORT, e.g. tcp/192.0.2.7:7447")
+    if proto == "unixsock-stream":
+        return text
+    if proto not in NETWORK_PROTOCOLS:
+        raise ValueError(f"'{text}': unknown protocol '{proto}' (use one of "
+                         f"{', '.join((*NETWORK_PROTOCOLS, 'unixsock-stream'))})")
+    host, colon, port = address.rpartition(":")
+    if not colon or not port.isdigit() or not 0 <= int(port) <= 65535:
+        raise ValueError(f"'{text}': '{address}' needs a port from 0 to 65535 (HOST:PORT)")
+    bare = host[1:-1] if host.startswith("[") and host.endswith("]") else host
+    try:
+        ipaddress.ip_address(bare)
+    except ValueError:
+        if bare != host or not HOSTNAME.match(host):
+            raise ValueError(f"'{text}': '{host}' is neither an IP address nor a host name"
+                             ) from None
+    return text
+
+
+Endpoint = Annotated[str, AfterValidator(checked_endpoint)]
+
 
 class NodeEntry(BaseModel):
     model_config = ConfigDict(extra="forbid")
-    listen: list[str] = Field(default_factory=list)
-    connect: list[str] = Field(default_factory=list)
+    listen: list[Endpoint] = Field(default_factory=list)
+    connect: list[Endpoint] = Field(default_factory=list)
 
 
 class TlsEntry(BaseModel):
@@ -50,7 +84,7 @@ class TlsEntry(BaseModel):
 class Domain(BaseModel):
     model_config = ConfigDict(extra="forbid")
     mode: Literal["peer", "client"] = "peer"
-    router: list[str] = Field(default_factory=list)
+    router: list[Endpoint] = Field(default_factory=list)
     nodes: dict[str, NodeEntry] = Field(default_factory=dict)
     tls: TlsEntry | None = None
     embedded: bool = True
@@ -105,8 +139,7 @@ def load_domain(path: Path | str | None) -> Domain:
 
 
 def _problem(located: Located, err: Any) -> str:
-    message = "unknown key" if err["type"] == "extra_forbidden" else err["msg"]
-    return located.problem(tuple(err["loc"]), message)
+    return located.problem(tuple(err["loc"]), reason_of(err))
 
 
 def _config(settings: dict[str, Any]) -> zenoh.Config:
@@ -125,16 +158,23 @@ def open_session(domain: Domain, node: str | None = None) -> zenoh.Session:
     """
     listen, connect = domain.endpoints_for(node)
     base = domain.settings()
+    who = f"node {node}" if node else "this tool"
     if listen:
         try:
             return zenoh.open(_config(base | {"listen/endpoints": listen,
                                               "connect/endpoints": connect}))
         except zenoh.ZError as exc:
             if "in use" not in str(exc):
-                raise
+                raise ZccmError(f"{who}: cannot listen on {', '.join(listen)}: "
+                                f"{zenoh_reason(exc)}") from None
         connect = connect + listen
         listen = [_any_port(ep) for ep in listen]
-    return zenoh.open(_config(base | {"listen/endpoints": listen, "connect/endpoints": connect}))
+    try:
+        return zenoh.open(_config(base | {"listen/endpoints": listen,
+                                          "connect/endpoints": connect}))
+    except zenoh.ZError as exc:
+        raise ZccmError(f"{who}: cannot open a Zenoh session (listen {listen or 'none'}, "
+                        f"connect {connect or 'none'}): {zenoh_reason(exc)}") from None
 
 
 def settle(session: zenoh.Session, timeout: float = 2.0, quiet: float = 0.2) -> None:

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import re
+from typing import Any
+
 
 class ZccmError(Exception):
     """Base of every error the framework raises on purpose."""
@@ -64,3 +67,24 @@ class PlanError(ZccmError):
     def __init__(self, problems: list[str]) -> None:
         super().__init__("\n".join(problems))
         self.problems = problems
+
+
+def reason_of(err: dict[str, Any]) -> str:
+    """One pydantic error in plain words: what a user reads after file:line: key."""
+    if err["type"] == "extra_forbidden":
+        return "unknown key"
+    if err["type"] == "missing":
+        return "required key is missing"
+    return str(err["msg"]).removeprefix("Value error, ")
+
+
+class UsageError(ZccmError):
+    """A command-line argument that cannot be used as given (exit 2, like a bad plan)."""
+
+
+RUST_SOURCE = re.compile(r"\s*\bat\s+\S+\.rs:\d+(:\d+)?\.?")
+
+
+def zenoh_reason(text: object) -> str:
+    """A Zenoh error without the paths of Zenoh's own build that it quotes."""
+    return RUST_SOURCE.sub("", str(text)).strip()

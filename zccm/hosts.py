@@ -48,6 +48,11 @@ class LocalHost:
             if line and not line.startswith('{"ready"'):
                 self.on_line(f"[{self.node}] {line}")
 
+    @property
+    def pid(self) -> str:
+        """How the container names itself to the clock (with its node)."""
+        return str(self.process.pid) if self.process is not None else ""
+
     def alive(self) -> bool:
         return self.process is not None and self.process.poll() is None
 
@@ -81,6 +86,11 @@ class RemoteHost:
     def start(self, assignment: Assignment) -> None:
         self.handle = protocol.ask(self.session, keys.node_manager(self.node, "start"),
                                    ContainerHandle, assignment, timeout=10.0).handle
+
+    @property
+    def pid(self) -> str:
+        """The node manager's handle is the container's process id on its host."""
+        return self.handle or ""
 
     def alive(self) -> bool:
         if self.handle is None:

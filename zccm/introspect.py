@@ -5,16 +5,18 @@ from __future__ import annotations
 import itertools
 import json
 import queue
+import re
 import threading
 import time
 from typing import Any, TextIO
 
 import zenoh
+from pydantic import ValidationError
 
 from . import keys, protocol
 from .admin import find_instance, info, live_instances
-from .errors import AdminError
-from .message import Envelope, describe_payload, message_type, split_encoding
+from .errors import AdminError, zenoh_reason
+from .message import Envelope, describe_payload, message_type, short_reason, split_encoding
 from .protocol import AttributeValues, InstanceInfo
 from .yamlsrc import parse_value
 
@@ -135,19 +137,32 @@ def hz(session: zenoh.Session, target: str, duration: float | None, out: TextIO,
     return 0
 
 
+TYPE_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_.:-]{0,199}$")
+
+
 def pub(session: zenoh.Session, target: str, text: str, type_name: str | None, count: int,
         rate: float, out: TextIO) -> int:
+    """Publish a JSON message, checked: against its class where this host can import it,
+    and, on a port of a live instance, by whether that instance dropped it."""
     key = resolve_key(session, target)
     try:
         data = json.loads(text)
     except ValueError as exc:
         raise AdminError(f"payload is not JSON: {exc}") from None
+    if type_name is not None and not TYPE_NAME.match(type_name):
+        raise AdminError(f"--type {type_name[:40]!r}: a type name is letters, digits, '.', "
+                         "'_', ':' and '-', at most 200 of them")
     type_name = type_name or _port_type(session, key)
     cls = message_type(type_name)
     if cls is not None:
         if cls.__blob_field__:
             raise AdminError(f"{type_name} carries raw bytes; it cannot be published from JSON")
-        cls.model_validate(data)
+        try:
+            cls.model_validate(data)
+        except ValidationError as exc:
+            raise AdminError(f"not a valid {type_name}: {short_reason(exc)}") from None
+    receiver = keys.split_data_key(key)
+    before = _dropped(session, receiver)
     encoding = zenoh.Encoding(f"application/json;{type_name}")
     publisher = session.declare_publisher(key, encoding=encoding,
                                           congestion_control=zenoh.CongestionControl.BLOCK)
@@ -159,8 +174,27 @@ def pub(session: zenoh.Session, target: str, text: str, type_name: str | None, c
             time.sleep(1.0 / rate)
     time.sleep(0.1)
     publisher.undeclare()
+    if before is not None and receiver is not None:
+        time.sleep(0.2)
+        after = _dropped(session, receiver)
+        if after is not None and after[0] > before[0]:
+            raise AdminError(f"{receiver[1]} dropped {after[0] - before[0]} of {count}: "
+                             f"{after[1]}")
     print(f"published {count} x {type_name} on {key}", file=out)
     return 0
+
+
+def _dropped(session: zenoh.Session,
+             receiver: tuple[str, str, str] | None) -> tuple[int, str] | None:
+    """(dropped count, last reason) of the instance a port key belongs to, if it is live."""
+    if receiver is None:
+        return None
+    try:
+        details = protocol.ask(session, keys.admin(receiver[0], receiver[1], "info"),
+                               InstanceInfo, timeout=2.0)
+    except AdminError:
+        return None
+    return details.counters.get("dropped", 0), details.last_drop
 
 
 def _port_type(session: zenoh.Session, key: str) -> str:
@@ -192,7 +226,7 @@ def call(session: zenoh.Session, target: str, text: str, timeout: float, out: Te
             raw = reply.err.payload.to_bytes()
             error = protocol.error_of(raw)
             raise AdminError(f"{error.type}: {error.message}" if error
-                             else f"{key}: {raw.decode('utf-8', 'replace')}")
+                             else f"{key}: {zenoh_reason(raw.decode('utf-8', 'replace'))}")
         print(json.dumps(json.loads(reply.ok.payload.to_bytes())), file=out)
         return 0
     raise AdminError(f"no answer on {key} (is {instance} providing facet '{facet}'?)")

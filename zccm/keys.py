@@ -18,6 +18,11 @@ def is_valid_name(name: str) -> bool:
     return bool(NAME_PATTERN.match(name))
 
 
+def is_concrete(key: str) -> bool:
+    """A key with no wildcard: what a control request must name before it acts."""
+    return not any(chunk in ("*", "**") or "$*" in chunk for chunk in key.split("/"))
+
+
 # -- data and operations -----------------------------------------------------------------
 def data(deployment: str, instance: str, port: str) -> str:
     return f"{ROOT}/{deployment}/{instance}/{port}"
@@ -114,6 +119,21 @@ def node_alive(node: str) -> str:
 def node_of_manager(key: str) -> str:
     """The node whose manager a ``node_manager`` or ``node_alive`` key belongs to."""
     return key.split("/")[2]
+
+
+def launch_claim(deployment: str, node: str, claim: str) -> str:
+    """The liveliness token of a launcher for one node of a deployment it brings up."""
+    return f"{ROOT}/{deployment}/@launch/{node}/{claim}"
+
+
+def launch_claims(deployment: str) -> str:
+    return f"{ROOT}/{deployment}/@launch/*/*"
+
+
+def parse_launch_claim(key: str) -> tuple[str, str]:
+    """Return (node, claim) of a launch claim."""
+    parts = key.split("/")
+    return parts[3], parts[4]
 
 
 def container_control(deployment: str, node: str, op: str) -> str:

@@ -24,7 +24,7 @@ import zenoh
 from . import keys, protocol
 from .admin import live_instances
 from .display import Display
-from .domain import Domain, open_session
+from .domain import Domain, open_session, settle
 from .errors import AdminError, DecodeError, LaunchError
 from .hosts import LocalHost, RemoteHost
 from .lifecycle import LIVE_STATES, State
@@ -80,6 +80,11 @@ class Launcher:
             signal.signal(sig, self._on_signal)
         self.out_dir.mkdir(parents=True, exist_ok=True)
         self.session = open_session(self.domain)
+        try:
+            self._claims = self._claim()
+        except LaunchError:
+            self.session.close()
+            raise
         if self.record is not None:
             self.recorder = self.record(self.session)
             self.recorder.start()
@@ -108,6 +113,33 @@ class Launcher:
         code = 130 if self.interrupted else (1 if failed else 0)
         self._write_report(code, time.monotonic() - started)
         return code
+
+    def _claim(self) -> list[Any]:
+        """Refuse to bring up a node of a deployment that is live, or that another launcher
+        is bringing up: of two launchers, the one that started first goes on."""
+        assert self.session is not None
+        mine = f"{time.time_ns():020d}_{self.session.info.zid()}"
+        tokens = [self.session.liveliness().declare_token(
+            keys.launch_claim(self.plan.name, node, mine)) for node in self.nodes]
+        if list(self.session.info.peers_zid()):  # alone, there is nobody to ask
+            settle(self.session, timeout=1.0, quiet=0.1)
+        running = [i for i in live_instances(self.session, self.plan.name, 0.5)
+                   if i.node in self.nodes]
+        earlier = []
+        for reply in self.session.liveliness().get(keys.launch_claims(self.plan.name),
+                                                   timeout=0.5):
+            if reply.ok is not None:
+                node, claim = keys.parse_launch_claim(str(reply.ok.key_expr))
+                if node in self.nodes and claim < mine:
+                    earlier.append(node)
+        if running or earlier:
+            for token in tokens:
+                token.undeclare()
+            what = (", ".join(sorted(f"{i.instance} on {i.node}" for i in running))
+                    or f"being launched on {', '.join(sorted(set(earlier)))}")
+            raise LaunchError(f"deployment {self.plan.name} is already live ({what}); stop "
+                              "that launch first, or rename this plan")
+        return tokens
 
     def _end_session(self, subscriber: zenoh.Subscriber[Any]) -> None:
         subscriber.undeclare()
@@ -186,10 +218,10 @@ class Launcher:
     def restart_instance(self, name: str) -> StateReply:
         return self._admin(name, "restart", StateReply)
 
-    def _clock(self, action: str, timeout: float) -> None:
+    def _clock(self, action: str, timeout: float, followers: list[str] | None = None) -> None:
         assert self.session is not None
         protocol.ask(self.session, keys.clock_control(self.plan.name), protocol.Ack,
-                     ClockCommand(action=action), timeout=timeout)
+                     ClockCommand(action=action, followers=followers), timeout=timeout)
 
     def _start_clock(self) -> None:
         clock = self.plan.clock
@@ -201,7 +233,11 @@ class Launcher:
             self.display.line(f"clock waits for instances on other nodes: {', '.join(others)}")
             while not self.stop.is_set() and not self._all_live(others):
                 time.sleep(0.1)
-        self._clock("start", timeout=10.0)
+        # the clock waits for the containers started here; with other launchers' parts
+        # of the plan, for those that answer when it starts
+        followers = None if others else [f"{node}/{host.pid}"
+                                         for node, host in self.hosts.items()]
+        self._clock("start", timeout=10.0, followers=followers)
 
     def _all_live(self, names: list[str]) -> bool:
         for name in names:
@@ -246,7 +282,7 @@ class Launcher:
         }
         report = {"deployment": self.plan.name, "nodes": self.nodes, "exit_code": code,
                   "wall_time_s": round(seconds, 3), "interrupted": self.interrupted,
-                  "instances": instances}
+                  "reason": self.supervisor.reason, "instances": instances}
         partial = set(self.nodes) != set(self.plan.nodes)
         name = f"launch-{'-'.join(self.nodes)}.json" if partial else "launch.json"
         (self.out_dir / name).write_text(json.dumps(report, indent=2))

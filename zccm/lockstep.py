@@ -94,6 +94,7 @@ class ClockFollower:
         self.clock = clock
         self.reaches = reaches
         self._reported = self._reported_at = 0.0
+        self._garbage = 0
         self._lock = threading.Lock()
         self.key = key = keys.clock_reached(deployment, f"{node}/{os.getpid()}")
         self._publisher = session.declare_publisher(key, encoding=protocol.encoding_of(
@@ -112,7 +113,10 @@ class ClockFollower:
         try:
             t = ClockTick.decode(sample.payload.to_bytes()).t
         except DecodeError as exc:
-            log.warning("clock: a tick that does not decode: %s", exc)
+            self._garbage += 1
+            if self._garbage == 1 or self._garbage % 1000 == 0:
+                log.warning("clock: dropped a tick that does not decode (%d so far): %s",
+                            self._garbage, exc)
             return
         self.clock.advance(t)
         if self.lockstep:
@@ -154,29 +158,45 @@ class ClockDriver:
         self._entities: list[Any] = []
         self._thread: threading.Thread | None = None
 
-    def start(self) -> None:
-        """Start the ticks; a second start while they run changes nothing."""
-        if self._thread is None:
-            self._thread = threading.Thread(target=self._drive, daemon=True, name="zccm-clock")
-            self._thread.start()
+    @property
+    def started(self) -> bool:
+        return self._thread is not None
 
-    def _drive(self) -> None:
+    def start(self, followers: list[str] | None = None) -> None:
+        """Start the ticks, waiting for ``followers`` (or for those that answer now)."""
+        self._thread = threading.Thread(target=self._drive, args=(followers,), daemon=True,
+                                        name="zccm-clock")
+        self._thread.start()
+
+    def _drive(self, expected: list[str] | None) -> None:
         followers = None
         if self.spec.lead is not None:
             followers = Followers(self.spec.lead)
+            for name in expected or []:
+                followers.expect(name)
+            strangers: set[str] = set()
 
-            def heard(sample: zenoh.Sample) -> None:
+            def heard(sample: zenoh.Sample, answer: bool = False) -> None:
+                name = keys.follower_of(str(sample.key_expr))
                 try:
                     t = ClockReached.decode(sample.payload.to_bytes()).t
                 except DecodeError:
-                    return
-                followers.report(keys.follower_of(str(sample.key_expr)), t)
+                    t = None
+                if answer and t is not None and expected is None:
+                    followers.expect(name)
+                if t is not None and followers.knows(name):
+                    followers.report(name, t)
+                elif name not in strangers:
+                    strangers.add(name)
+                    log.warning("clock: ignoring reports from %s (%s)", name,
+                                "not a container of this launch" if t is not None
+                                else "they do not decode")
 
             self._entities.append(self.session.declare_subscriber(
                 keys.clock_reached(self.deployment), heard))
             for reply in self.session.get(keys.clock_reached(self.deployment), timeout=2.0):
                 if reply.ok is not None:
-                    heard(reply.ok)
+                    heard(reply.ok, answer=True)
         publisher = self.session.declare_publisher(
             keys.clock(self.deployment), encoding=protocol.encoding_of(ClockTick),
             congestion_control=zenoh.CongestionControl.BLOCK)
@@ -205,16 +225,26 @@ class Followers:
     def __init__(self, lead: float, patience: float = 5.0) -> None:
         self.lead = lead
         self.patience = patience
-        self._reached: dict[str, tuple[float, float]] = {}  # follower -> (sim t, wall when)
+        # follower -> (sim time reached, wall time it last moved on)
+        self._reached: dict[str, tuple[float, float]] = {}
         self._ignored: set[str] = set()
         self._changed = threading.Condition()
 
-    def report(self, follower: str, t: float) -> None:
-        """Reach only grows: a late answer from before cannot take a follower back."""
+    def expect(self, follower: str) -> None:
         with self._changed:
-            before = self._reached.get(follower, (t, 0.0))[0]
-            self._reached[follower] = (max(t, before), time.monotonic())
-            if follower in self._ignored:
+            self._reached.setdefault(follower, (0.0, time.monotonic()))
+
+    def knows(self, follower: str) -> bool:
+        return follower in self._reached
+
+    def report(self, follower: str, t: float) -> None:
+        """Reach only grows: a late answer from before cannot take a follower back, and a
+        follower that only repeats where it is counts as not moving (a stuck handler)."""
+        with self._changed:
+            before = self._reached.get(follower, (-1.0, 0.0))[0]
+            if t > before:
+                self._reached[follower] = (t, time.monotonic())
+            if follower in self._ignored and t > before:
                 self._ignored.discard(follower)
                 log.info("clock: %s reports again (at %.3f s)", follower, t)
             self._changed.notify_all()

@@ -23,7 +23,7 @@ from typing import Any, ClassVar, Self
 
 from pydantic import BaseModel, ConfigDict, ValidationError, create_model
 
-from .errors import DecodeError
+from .errors import DecodeError, reason_of
 
 JSON_ENCODING = "application/json"
 BLOB_ENCODING = "application/octet-stream"
@@ -99,7 +99,7 @@ class Message(BaseModel):
             fields = cls.__header_model__.model_validate_json(header or b"{}").__dict__
             return cls._assemble({**fields, blob: bytes(payload)})
         except (ValidationError, ValueError) as exc:
-            raise DecodeError(_short_reason(exc)) from None
+            raise DecodeError(short_reason(exc)) from None
 
     @classmethod
     def _assemble(cls, values: dict[str, Any]) -> Self:
@@ -116,12 +116,13 @@ class Message(BaseModel):
         return message
 
 
-def _short_reason(exc: Exception) -> str:
+def short_reason(exc: Exception) -> str:
+    """A validation error on one line: at most three of its problems, with their fields."""
     if isinstance(exc, ValidationError):
         parts = []
         for err in exc.errors()[:3]:
             loc = ".".join(str(p) for p in err["loc"]) or "<root>"
-            parts.append(f"{loc}: {err['msg']}")
+            parts.append(f"{loc}: {reason_of(err)}")
         more = exc.error_count() - 3
         return "; ".join(parts) + (f" (+{more} more)" if more > 0 else "")
     return str(exc)

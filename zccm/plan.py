@@ -15,7 +15,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationIn
 
 from . import keys, registry
 from .component import Component
-from .errors import PlanError
+from .errors import PlanError, reason_of
 from .ports import EventSink, EventSource, Facet, Port, Receptacle
 from .yamlsrc import KeyPath, Located, dotted, parse_value
 from .yamlsrc import load as load_yaml
@@ -165,8 +165,16 @@ def apply_overrides(located: Located, overrides: list[str]) -> tuple[list[str], 
             continue
         attributes = instances[instance].setdefault("attributes", {})
         *parents, leaf = attr.split(".")
+        walked: list[str] = []
         for part in parents:
+            walked.append(part)
             attributes = attributes.setdefault(part, {})
+            if not isinstance(attributes, dict):
+                break
+        if not isinstance(attributes, dict):
+            where = ".".join([instance, *walked]) if walked else f"{instance}.attributes"
+            problems.append(f"--set {item}: {where} is a value, not a mapping of attributes")
+            continue
         attributes[leaf] = value
         touched.add(("instances", instance, "attributes", *attr.split(".")))
     return problems, touched
@@ -219,12 +227,9 @@ def _validation_problems(located: Located, prefix: KeyPath, exc: ValidationError
     problems = []
     for err in exc.errors():
         path = (*prefix, *err["loc"])
-        message = err["msg"]
-        if err["type"] == "extra_forbidden":
-            message = "unknown key"
-        elif err["type"] == "missing":
-            message = "required key is missing"
-        elif "input" in err and not isinstance(err["input"], dict):
+        message = reason_of(err)
+        if err["type"] not in ("extra_forbidden", "missing") and "input" in err and not \
+                isinstance(err["input"], dict):
             message += f" (got {err['input']!r})"
         origin = next((t for t in touched if path[: len(t)] == t), None)
         if origin is not None:
@@ -254,6 +259,13 @@ def _check_instances(located: Located, entry: PlanEntry, touched: set[KeyPath],
             attributes = cls.Attributes.model_validate(inst.attributes)
         except ValidationError as exc:
             problems += _validation_problems(located, (*base, "attributes"), exc, touched)
+            continue
+        meaning = cls.attribute_problems(attributes)
+        for attr, message in meaning:
+            path = (*base, "attributes", attr)
+            problems.append(f"--set {name}.{attr}: {message}" if path in touched
+                            else located.problem(path, message))
+        if meaning:
             continue
         specs[name] = InstanceSpec(
             name, inst.type, cls, inst.node, attributes.model_dump(mode="json"), inst.restart,

@@ -15,7 +15,7 @@ from typing import Any, Literal, TypeVar
 import zenoh
 
 from . import keys
-from .errors import AdminError
+from .errors import AdminError, zenoh_reason
 from .message import DecodeError, Message
 
 M = TypeVar("M", bound=Message)
@@ -117,6 +117,7 @@ class InstanceInfo(Message):
     ports: list[PortInfo]
     attributes: dict[str, Any]
     last_error: str = ""
+    last_drop: str = ""  # the key and reason of the last sample it dropped
     result: Any = None
 
 
@@ -144,8 +145,12 @@ class ClockTick(Message):
 
 
 class ClockCommand(Message):
+    """Start or stop the ticks; ``followers``: the containers (``node/pid``) the clock waits
+    for, None to wait for those that answer when it starts."""
+
     __type_name__ = "zccm.ClockCommand"
     action: Literal["start", "stop"]
+    followers: list[str] | None = None
 
 
 class ClockReached(Message):
@@ -190,6 +195,7 @@ CONTROL: list[ControlKey] = [
                ContainerStatus, False),
     ControlKey(keys.node_manager("*", "stop"), "node manager", ContainerHandle, Ack, True),
     ControlKey(keys.node_alive("*"), "node manager", None, None, False),
+    ControlKey(keys.launch_claims("*"), "launcher", None, None, True),
 ]
 
 
@@ -220,7 +226,7 @@ def ask(session: zenoh.Session, key: str, reply_type: type[M], request: Message 
         raw = reply.err.payload.to_bytes()
         error = error_of(raw)
         if error is None:
-            raise AdminError(f"{key}: {raw.decode('utf-8', 'replace')}")
+            raise AdminError(f"{key}: {zenoh_reason(raw.decode('utf-8', 'replace'))}")
         raise AdminError(f"{error.type}: {error.message}")
     raise AdminError(f"no answer on {key}")
 

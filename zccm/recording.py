@@ -7,7 +7,8 @@ Foxglove's panels show them, and raw blobs of types this host cannot import, kep
 header and base64 bytes. logTime is the receive time, publishTime the sender's (from the
 envelope), sequence the sender's sequence number. The writer closes a chunk at least every
 half second, so a recorder killed outright loses at most that; ``recover`` finishes such a
-file. Liveliness and admin requests are not samples and are never recorded.
+file (zccm/mcapfile.py). Liveliness and admin requests are not samples and are never
+recorded.
 """
 
 from __future__ import annotations
@@ -16,19 +17,15 @@ import fnmatch
 import json
 import threading
 import time
-from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
 import zenoh
-from mcap.exceptions import McapError
-from mcap.records import Channel, Footer, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
 from . import foxglove, keys
-from .errors import ZccmError
+from .mcapfile import RecordingError
 from .message import Envelope, message_type, split_encoding
 from .message import Message as ZccmMessage
 
@@ -39,10 +36,6 @@ QUEUE_DEPTH = 200_000
 BLOB_SCHEMA = {"type": "object", "properties": {"header": {"type": "object"},
                                                 "data": foxglove.BYTES},
                "required": ["header", "data"]}
-
-
-class RecordingError(ZccmError):
-    """A recording that cannot be written, read or replayed as asked."""
 
 
 def key_matches(key: str, patterns: list[str]) -> bool:
@@ -104,7 +97,6 @@ class Recorder:
 
     def _open(self) -> None:
         path = self._file_path()
-        path.parent.mkdir(parents=True, exist_ok=True)
         self._stream: IO[bytes] = path.open("wb")
         self._writer = Writer(self._stream, compression=self.compression)
         self._writer.start(profile="", library="zccm")
@@ -244,113 +236,3 @@ def _decode(cls: type[ZccmMessage], payload: bytes,
         return cls.decode(payload, envelope.header if envelope is not None else b"")
     except Exception:  # a payload that does not match its type is counted, not raised
         return None
-
-
-# -- reading -----------------------------------------------------------------------------
-@dataclass
-class ChannelSummary:
-    topic: str
-    schema_id: int
-    encoding: str
-    schema: str = ""  # its name, once the file has been read
-    count: int = 0
-    first_ns: int = 0
-    last_ns: int = 0
-
-
-@dataclass
-class Contents:
-    channels: dict[int, ChannelSummary]
-    metadata: dict[str, dict[str, str]]
-    start_ns: int
-    end_ns: int
-    messages: int
-    complete: bool  # False: the file ends without its footer (a killed recorder)
-    problem: str = ""
-
-
-def read_records(path: Path) -> Iterator[tuple[Schema | None, Channel, Message]]:
-    """Messages in file order, from the data section alone: works on unfinished files."""
-    schemas: dict[int, Schema] = {}
-    channels: dict[int, Channel] = {}
-    with Path(path).open("rb") as stream:
-        for record in StreamReader(stream, skip_magic=False).records:
-            if isinstance(record, Schema):
-                schemas[record.id] = record
-            elif isinstance(record, Channel):
-                channels[record.id] = record
-            elif isinstance(record, Message):
-                channel = channels[record.channel_id]
-                yield schemas.get(channel.schema_id), channel, record
-
-
-def contents(path: Path) -> Contents:
-    """What a recording holds; an unfinished or damaged file is read up to where it breaks."""
-    path = Path(path)
-    if not path.exists():
-        raise RecordingError(f"{path}: no such file")
-    channels: dict[int, ChannelSummary] = {}
-    metadata: dict[str, dict[str, str]] = {}
-    schema_names: dict[int, str] = {}
-    count, start, end, problem, complete = 0, 0, 0, "", True
-    try:
-        with path.open("rb") as stream:
-            for record in StreamReader(stream, skip_magic=False).records:
-                if isinstance(record, Metadata):
-                    metadata[record.name] = dict(record.metadata)
-                elif isinstance(record, Schema):
-                    schema_names[record.id] = record.name
-                elif isinstance(record, Channel):
-                    channels.setdefault(record.id, ChannelSummary(
-                        record.topic, record.schema_id, record.message_encoding))
-                elif isinstance(record, Message):
-                    summary = channels[record.channel_id]
-                    summary.count += 1
-                    summary.first_ns = summary.first_ns or record.log_time
-                    summary.last_ns = record.log_time
-                    count += 1
-                    start = min(start or record.log_time, record.log_time)
-                    end = max(end, record.log_time)
-                elif isinstance(record, Footer):
-                    break
-            else:
-                complete = False
-    except (McapError, EOFError, ValueError, KeyError, OSError) as exc:
-        complete, problem = False, f"{type(exc).__name__}: {exc}"
-    if count == 0 and not channels and problem:
-        raise RecordingError(f"{path}: not an MCAP recording ({problem})")
-    for summary in channels.values():
-        summary.schema = schema_names.get(summary.schema_id, "(no schema)")
-    return Contents(channels, metadata, start, end, count, complete and not problem, problem)
-
-
-def recover(source: Path, target: Path) -> tuple[int, str]:
-    """Copy every complete message of a damaged or unfinished file into a finished one."""
-    written, problem = 0, ""
-    with Path(target).open("wb") as stream:
-        writer = Writer(stream)
-        writer.start(profile="", library="zccm recover")
-        schema_ids: dict[int, int] = {}
-        channel_ids: dict[int, int] = {}
-        try:
-            with Path(source).open("rb") as raw:
-                for record in StreamReader(raw, skip_magic=False).records:
-                    if isinstance(record, Schema):
-                        schema_ids[record.id] = writer.register_schema(
-                            record.name, record.encoding, record.data)
-                    elif isinstance(record, Channel):
-                        channel_ids[record.id] = writer.register_channel(
-                            record.topic, record.message_encoding,
-                            schema_ids.get(record.schema_id, 0), dict(record.metadata))
-                    elif isinstance(record, Message):
-                        writer.add_message(channel_ids[record.channel_id], record.log_time,
-                                           record.data, record.publish_time, record.sequence)
-                        written += 1
-                    elif isinstance(record, Metadata):
-                        writer.add_metadata(record.name, dict(record.metadata))
-                    elif isinstance(record, Footer):
-                        break
-        except (McapError, EOFError, ValueError, KeyError, OSError) as exc:
-            problem = f"{type(exc).__name__}: {exc}"
-        writer.finish()
-    return written, problem

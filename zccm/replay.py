@@ -12,15 +12,16 @@ from __future__ import annotations
 import json
 import threading
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import zenoh
-from mcap.exceptions import McapError
 
 from . import foxglove, keys
+from .mcapfile import RecordingError, Records, messages
 from .message import Envelope, message_type
-from .recording import RecordingError, key_matches, read_records, selected
+from .recording import key_matches, selected
 
 SPIN = 0.002  # s before a sample's time at which the player stops sleeping and spins
 
@@ -53,8 +54,10 @@ class Player:
                  remap: dict[str, str] | None = None, clock: bool = False,
                  stop: threading.Event | None = None, within: list[str] | None = None) -> None:
         """``within``: keys must also match one of these (the outputs of replaced instances)."""
-        if rate < 0:
+        if not rate >= 0 or rate == float("inf"):
             raise RecordingError(f"--rate {rate}: must be 0 (as fast as possible) or more")
+        if start is not None and end is not None and end <= start:
+            raise RecordingError(f"--end {end:g} must come after --start {start:g}")
         self.session, self.path, self.rate = session, Path(path), rate
         self.topics, self.exclude = list(topics or []), [*(exclude or []), keys.ADMIN_GLOB]
         if not clock:
@@ -68,34 +71,29 @@ class Player:
         self.stats = ReplayStats()
         self._publishers: dict[tuple[str, str], zenoh.Publisher] = {}
 
-    def samples(self) -> list[Sample]:
-        """The selected samples of the file, in recorded order, ready for the wire."""
-        if not self.path.exists():
-            raise RecordingError(f"{self.path}: no such file")
-        chosen: list[Sample] = []
+    def samples(self) -> Iterator[Sample]:
+        """The selected samples of the file, in recorded order, ready for the wire: read as
+        they are played, so a recording of any size replays in the memory of one sample."""
+        records = Records(self.path)
         first: int | None = None
-        try:
-            for schema, channel, record in read_records(self.path):
-                first = record.log_time if first is None else first
-                offset = (record.log_time - first) / 1e9
-                if self.start is not None and offset < self.start:
-                    continue
-                if self.end is not None and offset > self.end:
-                    break
-                if not selected(channel.topic, self.topics, self.exclude):
-                    continue
-                if self.within is not None and not key_matches(channel.topic, self.within):
-                    continue
-                sample = self._to_wire(schema.name if schema else "", channel.topic,
-                                       channel.message_encoding, dict(channel.metadata), record)
-                if sample is not None:
-                    chosen.append(sample)
-        except (McapError, EOFError, ValueError, KeyError, OSError) as exc:
-            if not chosen:
-                raise RecordingError(f"{self.path}: cannot be read: {type(exc).__name__}: "
-                                     f"{exc}") from None
-            self.stats.skip(f"file ends early ({type(exc).__name__}); replaying what precedes")
-        return chosen
+        self.span = 0.0
+        for schema, channel, record in messages(records):
+            first = record.log_time if first is None else first
+            offset = self.span = (record.log_time - first) / 1e9
+            if self.start is not None and offset < self.start:
+                continue
+            if self.end is not None and offset > self.end:
+                break
+            if not selected(channel.topic, self.topics, self.exclude):
+                continue
+            if self.within is not None and not key_matches(channel.topic, self.within):
+                continue
+            sample = self._to_wire(schema.name if schema else "", channel.topic,
+                                   channel.message_encoding, dict(channel.metadata), record)
+            if sample is not None:
+                yield sample
+        if records.problem:
+            self.stats.skip(f"the file {records.problem}; replayed what precedes")
 
     def _to_wire(self, schema_name: str, topic: str, message_encoding: str,
                  metadata: dict[str, str], record: object) -> Sample | None:
@@ -148,23 +146,26 @@ class Player:
         return found
 
     def run(self) -> ReplayStats:
-        samples = self.samples()
-        while True:
-            self._play(samples)
-            if not self.loop or self.stop.is_set() or not samples:
-                break
-        for publisher in self._publishers.values():
-            publisher.undeclare()
+        try:
+            while self._play(self.samples()) and self.loop and not self.stop.is_set():
+                pass
+        finally:
+            for publisher in self._publishers.values():
+                publisher.undeclare()
+        if self.stats.published == 0 and self.start is not None and self.start > self.span:
+            raise RecordingError(f"--start {self.start:g} is past the end of {self.path}"
+                                 f" ({self.span:.3f} s long)")
         return self.stats
 
-    def _play(self, samples: list[Sample]) -> None:
-        if not samples:
-            return
-        origin_log = samples[0].log_ns
+    def _play(self, samples: Iterator[Sample]) -> bool:
+        """Publish at the recorded pace; False if there was nothing to publish."""
+        origin_log: int | None = None
         origin_wall = time.perf_counter() + 0.05
         for sample in samples:
             if self.stop.is_set():
-                return
+                return True
+            if origin_log is None:
+                origin_log = sample.log_ns
             if self.rate > 0:
                 target = origin_wall + (sample.log_ns - origin_log) / 1e9 / self.rate
                 while (ahead := target - time.perf_counter()) > SPIN:
@@ -178,3 +179,4 @@ class Player:
             if self.rate > 0:
                 self.stats.errors_ms.append((time.perf_counter() - target) * 1e3)
             self.stats.published += 1
+        return origin_log is not None

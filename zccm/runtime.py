@@ -75,7 +75,7 @@ class InstanceRuntime:
         for subscription in self._inputs:
             if isinstance(subscription, Subscription):
                 handler = getattr(self.component, subscription.port.handler_name)
-                subscription.start(handler, self.context.lock, lambda: self.state, self.fail)
+                subscription.start(handler, self.context.lock, self, self.fail)
         self.servant = Servant(session, self)
         self._token: Any = session.liveliness().declare_token(
             keys.alive(plan.name, spec.node, spec.name))
@@ -101,7 +101,7 @@ class InstanceRuntime:
 
     def _bind_inputs(self) -> list[Subscription | FacetServer]:
         plan, name = self.plan, self.spec.name
-        drops = DropLog(name, self.counters)
+        drops = self.drops = DropLog(name, self.counters)
         inputs: list[Subscription | FacetServer] = []
         for port in self.spec.cls.ports().values():
             if isinstance(port, EventSink):
@@ -119,6 +119,10 @@ class InstanceRuntime:
     def _server_of(self, facet: Facet[Any]) -> Callable[[Operation, zenoh.Query], None]:
         def serve(operation: Operation, query: zenoh.Query) -> None:
             self.counters.calls += 1
+            if not keys.is_concrete(str(query.key_expr)):
+                protocol.refuse(query, "NotOneOperation", "a call names one operation of one "
+                                f"instance, not a pattern: {query.key_expr}")
+                return
             if self.state not in LIVE_STATES:
                 protocol.refuse(query, "NotActive", f"{self.spec.name} is {self.state.value}")
                 return

@@ -17,14 +17,24 @@ import zenoh
 from . import keys, protocol
 from .errors import DecodeError, LifecycleError
 from .lifecycle import Transition
+from .message import short_reason
 from .plan import Endpoint
 from .ports import EventSink, EventSource, Facet, Receptacle
-from .protocol import AttributeValues, CountersReply, InstanceInfo, PortInfo, StateReply
+from .protocol import (
+    ADMIN_READS,
+    ADMIN_WRITES,
+    AttributeValues,
+    CountersReply,
+    InstanceInfo,
+    PortInfo,
+    StateReply,
+)
 
 if TYPE_CHECKING:
     from .runtime import InstanceRuntime
 
 TRANSITIONS = {t.value: t for t in Transition}
+WRITES = {"set", *TRANSITIONS}
 
 
 class Servant:
@@ -35,24 +45,32 @@ class Servant:
             keys.admin(runtime.plan.name, runtime.spec.name, "*"), self._on_query)
 
     def _on_query(self, query: zenoh.Query) -> None:
+        """A read may name many instances (each answers on its own key); a write one."""
         _, op = keys.admin_op(str(query.key_expr))
         runtime = self.runtime
+        own = keys.admin(runtime.plan.name, runtime.spec.name, op)
         if op == "state":
             protocol.answer(query, StateReply(state=runtime.state.value,
-                                              restarts=runtime.restarts))
+                                              restarts=runtime.restarts), own)
         elif op == "counters":
             protocol.answer(query, CountersReply(
-                counters=dataclasses.asdict(runtime.counters)))
+                counters=dataclasses.asdict(runtime.counters)), own)
         elif op == "get":
-            protocol.answer(query, AttributeValues(values=self._attributes()))
+            protocol.answer(query, AttributeValues(values=self._attributes()), own)
         elif op == "info":
-            protocol.answer(query, self.info())
+            protocol.answer(query, self.info(), own)
+        elif op == "restart":
+            return  # the container's, which answers it
+        elif op not in WRITES:
+            protocol.refuse(query, "UnknownOperation", f"no admin operation '{op}' (reads: "
+                            f"{', '.join(ADMIN_READS)}; writes: {', '.join(ADMIN_WRITES)})")
+        elif not keys.is_concrete(str(query.key_expr)):
+            protocol.refuse(query, "NotOneInstance", f"'{op}' changes an instance: name it "
+                            f"({own}), not a pattern")
         elif op == "set":
             runtime.executor.submit(self._set, query)
-        elif op in TRANSITIONS:
+        else:
             runtime.executor.submit(self._transition, query, TRANSITIONS[op])
-        elif op != "restart":
-            protocol.refuse(query, "UnknownOperation", f"no admin operation '{op}'")
 
     def _attributes(self) -> dict[str, Any]:
         return self.runtime.component.attributes.model_dump(mode="json")
@@ -66,7 +84,7 @@ class Servant:
             cls=spec.cls.type_name(), state=runtime.state.value, restarts=runtime.restarts,
             counters=dataclasses.asdict(runtime.counters), ports=self._ports,
             attributes=self._attributes(), last_error=runtime.last_error,
-            result=runtime.result)
+            last_drop=runtime.drops.last, result=runtime.result)
 
     def _describe_ports(self) -> list[PortInfo]:
         plan, name = self.runtime.plan, self.runtime.spec.name
@@ -100,8 +118,11 @@ class Servant:
                 raise ValueError(f"unknown attributes: {', '.join(sorted(unknown))}"
                                  f" (have: {', '.join(current)})")
             updated = type(component.attributes).model_validate(current | changes)
+            meaning = type(component).attribute_problems(updated)
+            if meaning:
+                raise ValueError("; ".join(f"{attr}: {text}" for attr, text in meaning))
         except (ValueError, DecodeError) as exc:
-            protocol.refuse(query, "InvalidAttributes", str(exc))
+            protocol.refuse(query, "InvalidAttributes", short_reason(exc))
             return
         component.attributes = updated
         try:

@@ -5,6 +5,11 @@ The launcher (zccm/launch.py) brings the plan up and down; between the two it ha
 ``Supervisor.run``, which reads the instances' admin events and acts on them:
 ``restart: never | on-failure | always`` with ``max_restarts`` and a doubling ``backoff``;
 a container that ended is started again with the instances whose policy allows it.
+
+A launch with finite instances ends as soon as it can no longer finish (``blocked``): a
+finite instance in error for good, an instance it depends on (through its sinks' sources
+or its receptacles' providers, transitively) in error for good or lost with its container,
+or the clock's source lost. A launch without finite instances says what it lost and goes on.
 """
 
 from __future__ import annotations
@@ -59,6 +64,8 @@ class Supervisor:
         self.display = display
         self.tracked = {name: Tracked(name) for name in names}
         self.events: queue.SimpleQueue[AdminEvent] = queue.SimpleQueue()
+        self.reason = ""  # why the launch ended before its finite instances finished
+        self.needs = _upstream(plan)
 
     def run(self, duration: float | None, stop: threading.Event) -> None:
         """Until ``duration`` has passed, ``stop`` is set, or every finite instance settled."""
@@ -76,14 +83,35 @@ class Supervisor:
             if deadline is not None and now >= deadline:
                 self.display.line(f"{self.plan.name}: duration of {duration:g} s reached")
                 return
-            if finite and all(self._settled(n) for n in finite):
+            if finite and all(self.tracked[n].state == State.FINISHED.value for n in finite):
+                return
+            if finite and (reason := self.blocked(finite)):
+                self.reason = reason
+                self.display.line(f"{self.plan.name}: cannot finish: {reason}")
                 return
 
-    def _settled(self, name: str) -> bool:
-        tracked = self.tracked[name]
-        if tracked.state == State.FINISHED.value:
-            return True
-        return tracked.state == State.ERROR.value and tracked.next_restart is None
+    def _gone(self, name: str) -> bool:
+        """In error, or lost with its container, with no restart to come."""
+        tracked = self.tracked.get(name)
+        return (tracked is not None and tracked.state == State.ERROR.value
+                and tracked.next_restart is None)
+
+    def blocked(self, finite: list[str]) -> str:
+        """Why the finite instances can no longer all finish; empty while they can."""
+        clock = self.plan.clock
+        if clock is not None and self._gone(clock.source):
+            return (f"{clock.source}, the clock's source, is gone "
+                    f"({self.tracked[clock.source].text}): simulated time has stopped")
+        for name in finite:
+            if self.tracked[name].state == State.FINISHED.value:
+                continue
+            if self._gone(name):
+                return f"{name} is in error ({self.tracked[name].text})"
+            gone = sorted(n for n in self.needs[name] if self._gone(n))
+            if gone:
+                return (f"{name} depends on {', '.join(gone)}, in error for good "
+                        f"({self.tracked[gone[0]].text})")
+        return ""
 
     def handle(self, event: AdminEvent) -> None:
         tracked = self.tracked.get(event.instance)
@@ -143,6 +171,7 @@ class Supervisor:
                      and self.tracked[n].restarts < self.plan.instances[n].max_restarts]
             for name in lost:
                 self.tracked[name].state = State.ERROR.value
+                self.tracked[name].text = f"its container on {node} ended"
                 self.tracked[name].next_restart = None
             del hosts[node]
             if again:
@@ -158,3 +187,24 @@ class Supervisor:
             self.display.line(f"{node}: container restarted with {', '.join(names)}")
         except LaunchError as exc:
             self.display.line(f"{node}: restart failed: {exc}")
+
+
+def _upstream(plan: Plan) -> dict[str, set[str]]:
+    """For each instance, every instance it takes events or calls from, transitively."""
+    direct: dict[str, set[str]] = {name: set() for name in plan.instances}
+    for source, sinks in plan.events.items():
+        for sink in sinks:
+            direct[sink.instance].add(source.instance)
+    for user, provider in plan.facets.items():
+        direct[user.instance].add(provider.instance)
+    closed: dict[str, set[str]] = {}
+    for name in plan.instances:
+        seen: set[str] = set()
+        pending = list(direct[name])
+        while pending:
+            other = pending.pop()
+            if other not in seen and other != name:
+                seen.add(other)
+                pending.extend(direct[other])
+        closed[name] = seen
+    return closed

@@ -95,7 +95,7 @@ def main() -> None:
     recorder.send_signal(signal.SIGINT)
     recorder.wait(60)
     sys.path.insert(0, str(ROOT))
-    from zccm.recording import contents
+    from zccm.mcapfile import summarise as contents
 
     found = contents(out)
     recorded = {c.topic.rsplit("/", 2)[-2]: c.count for c in found.channels.values()}

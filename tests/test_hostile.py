@@ -1,0 +1,327 @@
+"""Hostile and mistaken inputs: every one gets one clear line and exit 1 or 2, no traceback,
+no hang, nothing destroyed. Table-driven where the case is one command; the faults of live
+launches are their own tests below."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import time
+from pathlib import Path
+
+import pytest
+from mcap.writer import CompressionType, Writer
+
+from zccm.cli import main
+from zccm.mcapfile import summarise
+
+from .conftest import PLANS, ROOT, Processes, read_launch, wait_for
+
+GOOD_PLAN = """name: hostile
+instances:
+  talker: {type: "demo_components:Talker", attributes: {rate: 50}}
+  listener: {type: "demo_components:Listener"}
+connections:
+  - {from: talker.count, to: listener.count}
+"""
+LAUGHS = "".join(
+    f"{chr(97 + k)}: &{chr(97 + k)} [{', '.join([f'*{chr(96 + k)}'] * 9) if k else '1'}]\n"
+    for k in range(9))
+
+
+# (id, files to write, arguments with {file} and {tmp} for paths, exit code, error text)
+CASES: list[tuple[str, dict[str, str | bytes], list[str], int, str]] = [
+    ("billion laughs", {"p": LAUGHS}, ["validate", "{p}"], 2,
+     "the document expands to more than 100000 values (aliases of aliases?)"),
+    ("random bytes", {"p": bytes(range(128, 256))}, ["validate", "{p}"], 2,
+     "p:1: not UTF-8 text"),
+    ("a NUL byte", {"p": "name: x\x00\n"}, ["validate", "{p}"], 2,
+     "p:1: invalid YAML: character"),
+    ("a list as a key", {"p": "name: x\n? [1, 2]\n: 3\n"}, ["validate", "{p}"], 2,
+     "p:2:3: key: a mapping key must be a plain value"),
+    ("nesting 5000 deep", {"p": "a: " + "[" * 5000 + "]" * 5000}, ["validate", "{p}"], 2,
+     "nested deeper than 64 levels"),
+    ("a folder as plan", {}, ["validate", "{tmp}"], 2, "is a folder"),
+    ("an attribute below a value", {"p": GOOD_PLAN},
+     ["validate", "{p}", "--set", "talker.rate.x=1"], 2,
+     "--set talker.rate.x=1: talker.rate is a value, not a mapping"),
+    ("a rate of 0", {"p": GOOD_PLAN.replace("rate: 50", "rate: 0")}, ["validate", "{p}"], 2,
+     "p:3:57: instances.talker.attributes.rate: the rate of a timer, in Hz, must be more"),
+    ("a negative rate", {"p": GOOD_PLAN}, ["validate", "{p}", "--set", "talker.rate=-5"], 2,
+     "--set talker.rate: the rate of a timer, in Hz, must be more than 0 (got -5.0)"),
+    ("a rate of nan", {"p": GOOD_PLAN}, ["validate", "{p}", "--set", "talker.rate=.nan"], 2,
+     "--set talker.rate: Input should be a finite number"),
+    ("an endpoint without a port", {"p": GOOD_PLAN, "d": "nodes:\n  main: {listen: "
+                                                          "[tcp/not-an-address]}\n"},
+     ["validate", "{p}", "--domain", "{d}"], 2,
+     "d:2:19: nodes.main.listen[0]: 'tcp/not-an-address': 'not-an-address' needs a port"),
+    ("an endpoint that is garbage", {"p": GOOD_PLAN, "d": "nodes:\n  main: {connect: "
+                                                          "[garbage]}\n"},
+     ["validate", "{p}", "--domain", "{d}"], 2, "'garbage': expected PROTOCOL/HOST:PORT"),
+    ("a domain of random bytes", {"p": GOOD_PLAN, "d": bytes(range(200, 256))},
+     ["validate", "{p}", "--domain", "{d}"], 2, "d:1: not UTF-8 text"),
+    ("--out an existing file", {"p": GOOD_PLAN, "f": "x"}, ["launch", "{p}", "--out", "{f}"],
+     2, "exists and is not a folder"),
+    ("--record into a missing folder", {"p": GOOD_PLAN},
+     ["launch", "{p}", "--record", "{tmp}/nowhere/x.mcap"], 2,
+     "the folder {tmp}/nowhere does not exist"),
+    ("recover onto its input", {"r": b""}, ["mcap", "recover", "{r}", "{r}"], 1,
+     "is the input itself"),
+    ("recover an empty file", {"r": b""}, ["mcap", "recover", "{r}", "{tmp}/o.mcap"], 1,
+     "an empty file"),
+    ("recover random bytes", {"r": bytes(range(256))}, ["mcap", "recover", "{r}",
+                                                         "{tmp}/o.mcap"], 1,
+     "not an MCAP recording"),
+    ("recover a folder", {}, ["mcap", "recover", "{tmp}", "{tmp}/o.mcap"], 1, "is a folder"),
+    ("recover into a missing folder", {"r": b""},
+     ["mcap", "recover", "{r}", "{tmp}/nowhere/o.mcap"], 2, "does not exist"),
+    ("info of random bytes", {"r": bytes(range(256))}, ["info", "{r}"], 1,
+     "not an MCAP recording"),
+    ("replay ending before it starts", {},
+     ["replay", str(ROOT / "tests/data/recorded_v0_1.mcap"), "--start", "3", "--end", "1"], 1,
+     "--end 1 must come after --start 3"),
+    ("pub of a wrong-shaped message", {},
+     ["pub", "zccm/nobody/sensor/observation", '{"stamp": "soon"}', "--type",
+      "thesis.SensorObservation"], 1, "not a valid thesis.SensorObservation: stamp: "),
+    ("pub of a 300-character type", {}, ["pub", "zccm/a/b/c", "{}", "--type", "x" * 300], 1,
+     "a type name is letters, digits"),
+]
+USAGE = [  # argparse's own refusals: exit 2, a usage line, no traceback
+    ["launch", "deployments/hello.yaml", "--duration", "-1"],
+    ["replay", "x.mcap", "--rate", "nan"],
+    ["pub", "a/b/c", "{}", "--count", "2", "--rate", "0"],
+    ["hz", "a/b/c", "--window", "-1"],
+    ["hz", "a/b/c", "--window", "0"],
+    ["echo", "a/b/c", "--count", "0"],
+]
+
+
+@pytest.mark.parametrize(("files", "argv", "code", "expected"),
+                         [case[1:] for case in CASES], ids=[case[0] for case in CASES])
+def test_a_bad_input_is_one_clear_line(files: dict[str, str | bytes], argv: list[str],
+                                       code: int, expected: str, tmp_path: Path,
+                                       domain_port: int, capsys: pytest.CaptureFixture[str],
+                                       monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("ZCCM_PORT", str(domain_port))
+    monkeypatch.chdir(tmp_path)  # error messages name the files as given: p, d, r
+    for name, content in files.items():
+        (tmp_path / name).write_bytes(content if isinstance(content, bytes)
+                                      else content.encode())
+    given = {name: (tmp_path / name).read_bytes() for name in files}
+    args = [arg.replace("{tmp}", str(tmp_path)) for arg in argv]
+    assert main([a if a not in ("{p}", "{d}", "{r}", "{f}") else a[1] for a in args]) == code
+    err = capsys.readouterr().err
+    assert expected.format(tmp=tmp_path) in err, err
+    assert err.startswith("error: ") and "Traceback" not in err
+    for name, content in given.items():  # nothing given is changed
+        assert (tmp_path / name).read_bytes() == content
+    assert not (tmp_path / "nowhere").exists()
+
+
+@pytest.mark.parametrize("argv", USAGE, ids=[" ".join(a[:1] + a[2:]) for a in USAGE])
+def test_a_bad_option_is_a_usage_error(argv: list[str],
+                                       capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exit_:
+        main(argv)
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err
+    assert "must be a finite number" in err and "Traceback" not in err
+
+
+# -- recordings cut short ----------------------------------------------------------------
+def synthetic_recording(path: Path, messages: int, compression: CompressionType) -> None:
+    """One channel, every message in one chunk: a cut in it is a cut mid-chunk."""
+    with path.open("wb") as stream:
+        writer = Writer(stream, compression=compression, chunk_size=1 << 30)
+        writer.start()
+        schema = writer.register_schema("n", "jsonschema", b'{"type": "object"}')
+        channel = writer.register_channel("zccm/x/a/n", "json", schema)
+        for n in range(messages):
+            writer.add_message(channel, n * 1000, json.dumps({"n": n, "pad": "x" * 200}).encode(),
+                               n * 1000)
+        writer.finish()
+
+
+@pytest.mark.parametrize("compression", [CompressionType.NONE, CompressionType.LZ4])
+def test_a_chunk_cut_in_the_middle_gives_back_its_complete_messages(
+        tmp_path: Path, compression: CompressionType, capsys: pytest.CaptureFixture[str]) -> None:
+    whole = tmp_path / "whole.mcap"
+    synthetic_recording(whole, 2000, compression)
+    data = whole.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) // 2])
+    assert main(["info", str(cut)]) == 0
+    found = summarise(cut)
+    assert not found.complete and "cut or damaged" in found.problem
+    if compression is CompressionType.NONE:  # lz4 blocks decode whole, or not at all
+        assert 500 < found.messages < 2000
+    assert main(["mcap", "recover", str(cut), str(tmp_path / "fixed.mcap")]) == 0
+    fixed = summarise(tmp_path / "fixed.mcap")
+    assert fixed.complete and fixed.messages == found.messages
+    assert "Traceback" not in capsys.readouterr().err
+
+
+def test_every_cut_of_a_real_recording_reads_and_recovers(tmp_path: Path) -> None:
+    from zccm.mcapfile import RecordingError, recover
+
+    data = (ROOT / "tests/data/recorded_v0_1.mcap").read_bytes()
+    previous = 0
+    for end in range(9, len(data), len(data) // 40):
+        cut = tmp_path / "cut.mcap"
+        cut.write_bytes(data[:end])
+        try:
+            written, _ = recover(cut, tmp_path / "fixed.mcap")
+        except RecordingError:
+            continue
+        assert written == summarise(cut).messages >= previous
+        previous = written
+
+
+# -- faults of live launches -------------------------------------------------------------
+def children_of(pid: int) -> list[int]:
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                if int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1]) == pid:
+                    found.append(int(entry.name))
+            except (OSError, IndexError, ValueError):
+                continue
+    return sorted(found)
+
+
+def test_a_finite_launch_ends_when_a_lost_container_held_what_it_needs(
+        procs: Processes, tmp_path: Path) -> None:
+    launch = procs.start("launch", str(PLANS / "fault.yaml"), "--out", str(tmp_path))
+    wait_for(lambda: procs.run("list").stdout.count("active") == 2, timeout=20)
+    source_node, _ = children_of(launch.pid)  # containers start in node order: a, b
+    os.kill(source_node, signal.SIGKILL)
+    _, err = launch.communicate(timeout=30)
+    assert launch.returncode == 1
+    assert "cannot finish: listener depends on talker" in err
+    report = read_launch(tmp_path)
+    assert "listener depends on talker" in report["reason"] and report["exit_code"] == 1
+
+
+def test_a_second_launch_of_a_live_deployment_is_refused(procs: Processes,
+                                                         tmp_path: Path) -> None:
+    first = procs.start("launch", str(PLANS / "services.yaml"), "--out", str(tmp_path / "1"))
+    wait_for(lambda: procs.run("list").stdout.count("active") == 3, timeout=20)
+    second = procs.run("launch", str(PLANS / "services.yaml"), "--out", str(tmp_path / "2"))
+    assert second.returncode == 1 and "Traceback" not in second.stderr
+    assert "deployment services is already live" in second.stderr
+    assert procs.run("list").stdout.count("active") == 3  # the first is untouched
+    first.send_signal(signal.SIGINT)
+    first.communicate(timeout=30)
+    assert first.returncode == 130
+
+
+def test_the_clock_ignores_strangers_and_garbage(procs: Processes, tmp_path: Path,
+                                                 domain_port: int,
+                                                 monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("ZCCM_PORT", str(domain_port))
+    from zccm.domain import Domain, open_session
+    from zccm.errors import AdminError
+    from zccm.protocol import Ack, ClockCommand, ClockReached, ask
+
+    launch = procs.start("launch", str(PLANS / "lockstep.yaml"), "--out", str(tmp_path),
+                         "--duration", "4", "--set", "straggler.work=0")
+    session = open_session(Domain())
+    try:
+        wait_for(lambda: procs.run("list").stdout.count("active") == 2, timeout=20)
+        evil = session.declare_publisher("zccm/lockstep/@clock/reached/evil/1")
+        garbage = session.declare_publisher("zccm/lockstep/@clock")
+        with pytest.raises(AdminError, match="ClockRunning"):
+            ask(session, "zccm/lockstep/@clock/control", Ack, ClockCommand(action="start"))
+        deadline = time.monotonic() + 3
+        while time.monotonic() < deadline:
+            evil.put(ClockReached(t=0.0).encode()[0])
+            garbage.put(b"\xff garbage")
+            time.sleep(0.01)
+    finally:
+        session.close()
+    _, err = launch.communicate(timeout=30)
+    assert launch.returncode == 0, err[-2000:]
+    ages = json.loads((tmp_path / "straggler.json").read_text())
+    assert len(ages) > 500  # 4 s at 20x is 80 s of sim time: the stranger froze nothing
+    assert "ignoring reports from evil/1" in err and "Traceback" not in err
+    assert "dropped a tick that does not decode" in err
+
+
+def test_wildcard_admin_queries_never_act(procs: Processes, tmp_path: Path, domain_port: int,
+                                          monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("ZCCM_PORT", str(domain_port))
+    from zccm.domain import Domain, open_session, settle
+    from zccm.errors import AdminError
+    from zccm.protocol import StateReply, ask
+
+    launch = procs.start("launch", str(PLANS / "services.yaml"), "--out", str(tmp_path))
+    session = open_session(Domain())
+    try:
+        wait_for(lambda: procs.run("list").stdout.count("active") == 3, timeout=20)
+        settle(session)
+        either = "UnknownOperation|NotOneInstance"  # the servant and the restart both refuse
+        for pattern, refusal in (("zccm/services/calculator/@admin/*", either),
+                                 ("zccm/services/*/@admin/restart", "NotOneInstance"),
+                                 ("zccm/services/*/@admin/passivate", "NotOneInstance")):
+            with pytest.raises(AdminError, match=refusal):
+                ask(session, pattern, StateReply, timeout=3.0)
+        replies = [r for r in session.get("zccm/services/*/@admin/state", timeout=3.0)
+                   if r.ok is not None]
+        assert sorted(str(r.ok.key_expr) for r in replies) == [
+            f"zccm/services/{name}/@admin/state" for name in ("calculator", "listener",
+                                                              "talker")]
+        assert all(StateReply.decode(r.ok.payload.to_bytes()) == StateReply(state="active")
+                   for r in replies)
+    finally:
+        session.close()
+    launch.send_signal(signal.SIGINT)
+    launch.communicate(timeout=30)
+    report = read_launch(tmp_path)
+    assert all(i["restarts"] == 0 and i["state"] == "active"
+               for i in report["instances"].values())
+
+
+def test_pub_says_when_the_sink_dropped_the_message(procs: Processes, tmp_path: Path) -> None:
+    launch = procs.start("launch", str(PLANS / "services.yaml"), "--out", str(tmp_path))
+    wait_for(lambda: procs.run("list").stdout.count("active") == 3, timeout=20)
+    dropped = procs.run("pub", "listener.count", '{"n": "many"}')
+    assert dropped.returncode == 1 and "Traceback" not in dropped.stderr
+    assert "listener dropped 1 of 1" in dropped.stderr and "invalid demo_components.Count" in \
+        dropped.stderr
+    accepted = procs.run("pub", "listener.count", '{"n": 7}')
+    assert accepted.returncode == 0, accepted.stderr
+    launch.send_signal(signal.SIGINT)
+    launch.communicate(timeout=30)
+
+
+
+def test_the_supervisor_knows_when_a_launch_cannot_finish() -> None:
+    import io
+
+    from zccm.display import Display
+    from zccm.plan import load_plan
+    from zccm.protocol import AdminEvent
+    from zccm.supervisor import Supervisor
+
+    plan = load_plan(PLANS / "lockstep.yaml")
+    names = plan.start_order()
+
+    def state(name: str, value: str, text: str = "") -> AdminEvent:
+        return AdminEvent(instance=name, node="n", kind="state", state=value, text=text)
+
+    quiet = Display(io.StringIO())
+    supervisor = Supervisor(plan, names, None, quiet)  # type: ignore[arg-type]
+    for name in names:
+        supervisor.handle(state(name, "active"))
+    assert supervisor.blocked(["straggler"]) == ""
+    supervisor.handle(state("ticker", "error", "tick(): boom"))  # the clock's source, too
+    assert "ticker, the clock's source, is gone (tick(): boom)" in supervisor.blocked(
+        ["straggler"])
+    plan = load_plan(PLANS / "fault.yaml")
+    supervisor = Supervisor(plan, plan.start_order(), None, quiet)  # type: ignore[arg-type]
+    supervisor.handle(state("talker", "error", "tick(): boom"))
+    assert supervisor.blocked(["listener"]).startswith("listener depends on talker")
+    supervisor.handle(state("listener", "finished"))
+    assert supervisor.blocked(["listener"]) == ""  # what finished is not undone
