@@ -9,6 +9,7 @@ gives no capture time for devices and streams.
 from __future__ import annotations
 
 import cv2
+from pydantic import Field
 
 from zccm import Component, EventSource
 from zccm.interfaces.vision import Image
@@ -21,7 +22,7 @@ class Camera(Component):
         source: str = "0"
         realtime: bool = True  # files: at their frame rate
         loop: bool = False  # files: from the start again at the end
-        jpeg_quality: int = 90
+        jpeg_quality: int = Field(90, ge=1, le=100)
         raw: bool = False
 
     image = EventSource(Image)  # a plan reading a file sets `finite: true` to end with it

@@ -16,6 +16,7 @@ from __future__ import annotations
 from collections import deque
 
 import numpy as np
+from pydantic import Field
 
 from zccm import Component, EventSink, EventSource, Facet, Receptacle
 from zccm.algorithms.time_axis import Approach, TimeAxisLaw, advance_along
@@ -38,11 +39,11 @@ FINAL_INTERVALS = 2.5  # or this many observation intervals, for a slow sensor
 class Controller(Component):
     class Attributes(Component.Attributes):
         poles: tuple[float, float] = (-5.0, -5.0)
-        speed: float = 1.0
+        speed: float = Field(1.0, gt=0)
         heading_limit: float = 1.2  # |zeta2| the law may ask for: the explored headings
         align_above: float = 1.2  # |zeta2| beyond which a run first turns in place
         use_capture_stamp: bool = True  # bring observations to now with odometry
-        timeout: float = 30.0  # s of sim time, when start() gives none
+        timeout: float = Field(30.0, gt=0)  # s of sim time, when start() gives none
 
     observation = EventSink(SensorObservation, latest_only=True)  # act on the newest
     motion_done = EventSink(MotionDone)

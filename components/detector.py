@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import json
 
+from pydantic import Field
+
 from zccm import Component, EventSink, EventSource
 from zccm.algorithms.beacon import BeaconFinder, DetectorConfig
 from zccm.interfaces.thesis import SensorObservation
@@ -22,7 +24,8 @@ from .images import decode, to_full_size
 
 class BeaconDetector(Component):
     class Attributes(Component.Attributes):
-        max_decode_width: int = 2560  # wider JPEGs decode at 1/2, 1/4 or 1/8 of their size
+        # wider JPEGs decode at 1/2, 1/4 or 1/8 of their size
+        max_decode_width: int = Field(2560, gt=0)
         min_confidence: float = DetectorConfig.min_confidence
 
     image = EventSink(Image)

@@ -8,6 +8,7 @@ from __future__ import annotations
 import threading
 
 import numpy as np
+from pydantic import Field
 
 from zccm import Component, EventSink, Receptacle
 from zccm.interfaces.thesis import (
@@ -29,9 +30,9 @@ from .report import plot_camera_view, plot_sensor_space, plot_trajectories, writ
 class Experiment(Component):
     class Attributes(Component.Attributes):
         starts: list[tuple[float, float, float]] = [(-2.0, 0.5, 0.785398)]
-        run_timeout: float = 30.0  # s of sim time per run
-        success_distance: float = 0.05  # m from the exploration origin
-        explore_timeout: float = 3000.0  # s of sim time
+        run_timeout: float = Field(30.0, gt=0)  # s of sim time per run
+        success_distance: float = Field(0.05, gt=0)  # m from the exploration origin
+        explore_timeout: float = Field(3000.0, gt=0)  # s of sim time
         explore: bool = True  # false: use the map the mapper loaded (mapper.load)
 
     observation = EventSink(SensorObservation)

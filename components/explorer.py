@@ -23,7 +23,7 @@ class Explorer(Component):
     class Attributes(Component.Attributes, ExplorationConfig):
         """Every setting of the exploration (ExplorationConfig), and the probe's own."""
 
-        move_timeout: float = 5.0  # s of sim time beyond a move's own duration
+        move_timeout: float = Field(5.0, gt=0)  # s of sim time beyond a move's own duration
         average: int = Field(1, ge=1)  # observations averaged at each stop: noisy sensors
 
     observation = EventSink(SensorObservation)

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from pydantic import field_validator
+from pydantic import Field, field_validator
 from scipy.optimize import least_squares
 
 from zccm import Component, EventSink, EventSource, Facet
@@ -28,10 +28,11 @@ def time_axis(model: RbfMap, observations: np.ndarray, chained: np.ndarray,
 
 class Mapper(Component):
     class Attributes(Component.Attributes):
-        kernels_per_axis: int = 6
-        sigma_scale: float = 1.4  # sigma = grid spacing x this, in scaled sensor units
-        regularisation: float = 1e-6
-        origin_weight: float = 100.0  # weight of the observations at the exploration origin
+        kernels_per_axis: int = Field(6, ge=2)
+        sigma_scale: float = Field(1.4, gt=0)  # sigma = grid spacing x this, in scaled sensor units
+        regularisation: float = Field(1e-6, ge=0)
+        # weight of the observations at the exploration origin
+        origin_weight: float = Field(100.0, gt=0)
         load: str | None = None  # a saved map to serve without exploring
         save: str = "map.json"  # in the results folder; "" to not save
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+from pydantic import Field
 
 from zccm import Component, EventSink, EventSource
 from zccm.interfaces.thesis import OdometryEstimate, WheelTicks
@@ -35,9 +36,9 @@ def grow_covariance(covariance: np.ndarray, pose: np.ndarray, left: float, right
 
 class Odometry(Component):
     class Attributes(Component.Attributes):
-        ticks_per_mm: float = 128.0
-        axle: float = PIONEER_AXLE
-        error_per_metre: float = 0.0075  # std. dev. of wheel travel per metre
+        ticks_per_mm: float = Field(128.0, gt=0)
+        axle: float = Field(PIONEER_AXLE, gt=0)
+        error_per_metre: float = Field(0.0075, ge=0)  # std. dev. of wheel travel per metre
 
     ticks = EventSink(WheelTicks)
     estimate = EventSource(OdometryEstimate)

@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections import deque
 
 import numpy as np
+from pydantic import Field
 
 from zccm import Component, EventSink, EventSource, Facet, periodic
 from zccm.interfaces.thesis import MotionDone, Pose2D, Simulator, VelocityCommand, WheelTicks
@@ -48,13 +49,13 @@ class PioneerSim(Component):
     class Attributes(Component.Attributes):
         start: tuple[float, float, float] = (0.0, 0.0, 0.0)
         rate: float = 100.0  # Hz of simulated time: physics step and pose publication
-        axle: float = PIONEER_AXLE
-        wheel_radius_ratio: float = 1.0
-        max_speed: float | None = None
-        max_turn_rate: float | None = None
-        max_acceleration: float | None = None
-        odometry_noise: float = 0.0  # per-step multiplicative error; MobileSim: 0.0075
-        ticks_per_mm: float = 128.0
+        axle: float = Field(PIONEER_AXLE, gt=0)
+        wheel_radius_ratio: float = Field(1.0, gt=0)
+        max_speed: float | None = Field(None, gt=0)
+        max_turn_rate: float | None = Field(None, gt=0)
+        max_acceleration: float | None = Field(None, gt=0)
+        odometry_noise: float = Field(0.0, ge=0)  # per-step multiplicative error; MobileSim: 0.0075
+        ticks_per_mm: float = Field(128.0, gt=0)
         seed: int = 0
 
     command = EventSink(VelocityCommand)

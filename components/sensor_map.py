@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from pydantic import field_validator
+from pydantic import Field, field_validator
 
 from zccm import Component, EventSink, EventSource
 from zccm.interfaces.thesis import Pose2D, SensorObservation
@@ -13,8 +13,8 @@ from zccm.sim.sensors import SensorMapError, SensorModel
 class SensorMap(Component):
     class Attributes(Component.Attributes):
         map: str = "H1"  # H1, H2, H3 or "[expr, expr, expr]" in x, y, theta
-        noise: float = 0.0  # std. dev., relative to max(|s_i|, noise_floor)
-        noise_floor: float = 1.0
+        noise: float = Field(0.0, ge=0)  # std. dev., relative to max(|s_i|, noise_floor)
+        noise_floor: float = Field(1.0, gt=0)
         seed: int = 0
 
         @field_validator("map", mode="before")

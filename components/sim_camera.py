@@ -11,6 +11,7 @@ import threading
 from collections import deque
 
 import numpy as np
+from pydantic import Field
 
 from zccm import Component, EventSink, EventSource
 from zccm.interfaces.thesis import Pose2D
@@ -25,11 +26,11 @@ POINTING = {"pan", "tilt", "zoom", "position", "hfov", "distortion"}
 
 class SimCamera(Component):
     class Attributes(Component.Attributes):
-        width: int = 1920
-        height: int = 1080
-        fps: float = 15.0
-        latency: float = 0.1  # s from capture to publication
-        jpeg_quality: int = 90
+        width: int = Field(1920, gt=0)
+        height: int = Field(1080, gt=0)
+        fps: float = Field(15.0, gt=0)
+        latency: float = Field(0.1, ge=0)  # s from capture to publication
+        jpeg_quality: int = Field(90, ge=1, le=100)
         raw: bool = False  # bgr8 instead of JPEG
         position: tuple[float, float, float] = PinholeCamera.position
         pan: float = PinholeCamera.pan

@@ -81,6 +81,12 @@ CASES: list[tuple[str, dict[str, str | bytes], list[str], int, str]] = [
     ("replay ending before it starts", {},
      ["replay", str(ROOT / "tests/data/recorded_v0_1.mcap"), "--start", "3", "--end", "1"], 1,
      "--end 1 must come after --start 3"),
+    ("replay starting past its end", {},
+     ["replay", str(ROOT / "tests/data/recorded_v0_1.mcap"), "--start", "100", "--rate", "0"],
+     1, "--start 100 is past the end of"),
+    ("a camera at 0 fps", {"p": GOOD_PLAN.replace('"demo_components:Listener"}',
+                                                  '"SimCamera", attributes: {fps: 0}}')},
+     ["validate", "{p}"], 2, "instances.listener.attributes.fps: Input should be greater than 0"),
     ("pub of a wrong-shaped message", {},
      ["pub", "zccm/nobody/sensor/observation", '{"stamp": "soon"}', "--type",
       "thesis.SensorObservation"], 1, "not a valid thesis.SensorObservation: stamp: "),
@@ -117,6 +123,15 @@ def test_a_bad_input_is_one_clear_line(files: dict[str, str | bytes], argv: list
     for name, content in given.items():  # nothing given is changed
         assert (tmp_path / name).read_bytes() == content
     assert not (tmp_path / "nowhere").exists()
+
+
+def test_zenoh_messages_lose_the_paths_of_its_build() -> None:
+    from zccm.errors import zenoh_reason
+
+    raw = ("failed to lookup address information: Name or service not known at "
+           "/root/.cargo/git/checkouts/zenoh-9c599d5ef3e0480e/cc83980/io/zenoh-link-commons/src/"
+           "lib.rs:62.")
+    assert zenoh_reason(raw) == "failed to lookup address information: Name or service not known"
 
 
 @pytest.mark.parametrize("argv", USAGE, ids=[" ".join(a[:1] + a[2:]) for a in USAGE])

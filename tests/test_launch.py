@@ -86,10 +86,11 @@ def test_bad_payloads_are_dropped_counted_and_logged(procs: Processes, tmp_path:
     wait_for(lambda: "listener" in procs.run("list").stdout)
     bad_value = procs.run("pub", "listener.count", '{"n": "three"}',
                           "--type", "demo_components.Count")
-    assert bad_value.returncode == 0, bad_value.stderr
+    assert bad_value.returncode == 1 and "listener dropped 1 of 1" in bad_value.stderr
     wrong_type = procs.run("pub", "listener.count", '{"value": 1}',
                            "--type", "demo_components.Other")
-    assert wrong_type.returncode == 0, wrong_type.stderr
+    assert wrong_type.returncode == 1 and "message type 'demo_components.Other'" in \
+        wrong_type.stderr
     def dropped_twice() -> str | None:
         text = procs.run("ports", "listener").stdout
         return text if "dropped=2" in text else None

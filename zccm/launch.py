@@ -81,7 +81,7 @@ class Launcher:
         self.out_dir.mkdir(parents=True, exist_ok=True)
         self.session = open_session(self.domain)
         try:
-            self._claims = self._claim()
+            self._claims = claim(self.session, self.plan, self.nodes)
         except LaunchError:
             self.session.close()
             raise
@@ -113,33 +113,6 @@ class Launcher:
         code = 130 if self.interrupted else (1 if failed else 0)
         self._write_report(code, time.monotonic() - started)
         return code
-
-    def _claim(self) -> list[Any]:
-        """Refuse to bring up a node of a deployment that is live, or that another launcher
-        is bringing up: of two launchers, the one that started first goes on."""
-        assert self.session is not None
-        mine = f"{time.time_ns():020d}_{self.session.info.zid()}"
-        tokens = [self.session.liveliness().declare_token(
-            keys.launch_claim(self.plan.name, node, mine)) for node in self.nodes]
-        if list(self.session.info.peers_zid()):  # alone, there is nobody to ask
-            settle(self.session, timeout=1.0, quiet=0.1)
-        running = [i for i in live_instances(self.session, self.plan.name, 0.5)
-                   if i.node in self.nodes]
-        earlier = []
-        for reply in self.session.liveliness().get(keys.launch_claims(self.plan.name),
-                                                   timeout=0.5):
-            if reply.ok is not None:
-                node, claim = keys.parse_launch_claim(str(reply.ok.key_expr))
-                if node in self.nodes and claim < mine:
-                    earlier.append(node)
-        if running or earlier:
-            for token in tokens:
-                token.undeclare()
-            what = (", ".join(sorted(f"{i.instance} on {i.node}" for i in running))
-                    or f"being launched on {', '.join(sorted(set(earlier)))}")
-            raise LaunchError(f"deployment {self.plan.name} is already live ({what}); stop "
-                              "that launch first, or rename this plan")
-        return tokens
 
     def _end_session(self, subscriber: zenoh.Subscriber[Any]) -> None:
         subscriber.undeclare()
@@ -304,3 +277,29 @@ class Launcher:
             if t.text:
                 line += f" ({t.text})"
             self.display.line(line)
+
+
+def claim(session: zenoh.Session, plan: Plan, nodes: list[str]) -> list[Any]:
+    """Refuse to bring up a node of a deployment that is live, or that another launcher
+    is bringing up: of two launchers, the one that started first goes on. Returns the
+    liveliness tokens that hold the claim while the launch runs."""
+    mine = f"{time.time_ns():020d}_{session.info.zid()}"
+    tokens = [session.liveliness().declare_token(keys.launch_claim(plan.name, node, mine))
+              for node in nodes]
+    if list(session.info.peers_zid()):  # alone, there is nobody to ask
+        settle(session, timeout=1.0, quiet=0.1)
+    running = [i for i in live_instances(session, plan.name, 0.5) if i.node in nodes]
+    earlier = []
+    for reply in session.liveliness().get(keys.launch_claims(plan.name), timeout=0.5):
+        if reply.ok is not None:
+            node, other = keys.parse_launch_claim(str(reply.ok.key_expr))
+            if node in nodes and other < mine:
+                earlier.append(node)
+    if running or earlier:
+        for token in tokens:
+            token.undeclare()
+        what = (", ".join(sorted(f"{i.instance} on {i.node}" for i in running))
+                or f"being launched on {', '.join(sorted(set(earlier)))}")
+        raise LaunchError(f"deployment {plan.name} is already live ({what}); stop that "
+                          "launch first, or rename this plan")
+    return tokens
