@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from pydantic import ConfigDict
+
 from zccm import Interface, Message, foxglove
 
 
@@ -43,6 +45,8 @@ class VelocityCommand(Message):
 
     __type_name__ = "thesis.VelocityCommand"
     __wire_aliases__ = ("zccm.interfaces.thesis.VelocityCommand",)  # release 0.1
+    # a robot is never sent nan or infinity: such a command is dropped at the sink, counted
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
     stamp: float
     u1: float

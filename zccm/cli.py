@@ -6,6 +6,7 @@ import argparse
 import json
 import math
 import os
+import subprocess
 import sys
 from collections.abc import Callable, Sequence
 from functools import partial
@@ -298,8 +299,8 @@ def cmd_graph(args: argparse.Namespace) -> int:
         sys.stdout.write(dot)
         return 0
     try:
-        print(f"wrote {render(dot, Path(args.output))}")
-    except (ValueError, FileNotFoundError) as exc:
+        print(f"wrote {render(dot, output_file(args.output, '-o'))}")
+    except (ValueError, FileNotFoundError, subprocess.CalledProcessError) as exc:
         raise ZccmError(str(exc)) from None
     return 0
 
@@ -463,6 +464,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 1
     except zenoh.ZError as exc:
         print(f"error: zenoh: {zenoh_reason(exc)}", file=sys.stderr)
+        return 1
+    except OSError as exc:  # a file or folder the system refused: named, never a traceback
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"error: {where}{exc.strerror or exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         return 130

@@ -22,7 +22,7 @@ import zenoh
 from . import keys, protocol
 from .clock import Clock, SimClock, WallClock
 from .domain import Domain, open_session
-from .errors import DecodeError, ZccmError
+from .errors import DecodeError, PlanError, ZccmError
 from .lifecycle import LIVE_STATES, State, Transition
 from .lockstep import ClockDriver, ClockFollower
 from .plan import Plan, plan_from_document
@@ -158,9 +158,15 @@ def main() -> int:
     _die_with_parent()
     logging.basicConfig(level=logging.INFO, stream=sys.stderr,
                         format="%(levelname)s %(name)s: %(message)s")
-    assignment = Assignment.decode(sys.stdin.read().encode())
-    domain = Domain.model_validate(assignment.domain)
-    plan = plan_from_document(assignment.plan, assignment.source, Path(assignment.search_path))
+    try:
+        assignment = Assignment.decode(sys.stdin.read().encode())
+        domain = Domain.model_validate(assignment.domain)
+        plan = plan_from_document(assignment.plan, assignment.source,
+                                  Path(assignment.search_path))
+    except (DecodeError, ValueError, PlanError) as exc:  # started by hand, with a bad stdin
+        print(f"error: `zccm container` reads the assignment its launcher sends: {exc}",
+              file=sys.stderr, flush=True)
+        return 2
     stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())

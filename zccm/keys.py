@@ -102,11 +102,6 @@ def admin_events(deployment: str, instance: str = "*", event: str = "*") -> str:
     return f"{ROOT}/{deployment}/{instance}/@admin/event/{event}"
 
 
-def admin_pattern(deployment: str = "*") -> str:
-    """Admin requests and events of every instance: what replay never publishes."""
-    return f"{ROOT}/{deployment}/*/@admin/**"
-
-
 # -- node managers and containers --------------------------------------------------------
 def node_manager(node: str, op: str) -> str:
     return f"{ROOT}/@node/{node}/{op}"

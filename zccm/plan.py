@@ -25,7 +25,7 @@ DEFAULT_NODE = "main"
 
 
 class InstanceEntry(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
     type: str
     node: str = DEFAULT_NODE
     attributes: dict[str, Any] = Field(default_factory=dict)
@@ -36,7 +36,7 @@ class InstanceEntry(BaseModel):
 
 
 class ClockEntry(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
     source: str
     rate: float = Field(1.0, gt=0)
     step: float = Field(0.01, gt=0)
@@ -54,11 +54,11 @@ class ClockEntry(BaseModel):
 
 
 class PlanEntry(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
     name: str
     description: str = ""
     clock: ClockEntry | None = None
-    instances: dict[str, InstanceEntry]
+    instances: dict[str, InstanceEntry] = Field(min_length=1)
     connections: list[dict[str, Any]] = Field(default_factory=list)
 
 

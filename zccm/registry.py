@@ -38,7 +38,7 @@ def resolve(name: str) -> type[Component]:
     except ImportError as exc:
         raise UnknownType(
             f"component type '{name}': cannot import module '{module_name}': {exc}") from None
-    except Exception as exc:  # a module that fails while importing is still a plan problem
+    except (Exception, SystemExit) as exc:  # a module that fails to import: a plan problem
         raise UnknownType(
             f"component type '{name}': module '{module_name}' failed to import:"
             f" {type(exc).__name__}: {exc}"

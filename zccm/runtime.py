@@ -19,7 +19,7 @@ from typing import Any
 import zenoh
 
 from . import keys, protocol
-from .bindings import DropLog, FacetServer, Publisher, Querier, Subscription
+from .bindings import JSON, DropLog, FacetServer, Publisher, Querier, Subscription
 from .clock import Clock, SimClock
 from .component import Component, Context
 from .errors import LifecycleError
@@ -139,7 +139,7 @@ class InstanceRuntime:
                 self.counters.errors += 1
                 protocol.refuse(query, type(exc).__name__, str(exc))
                 return
-            query.reply(query.key_expr, payload, encoding=zenoh.Encoding("application/json"))
+            query.reply(query.key_expr, payload, encoding=JSON)
 
         return serve
 
