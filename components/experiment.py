@@ -29,7 +29,7 @@ from .report import plot_camera_view, plot_sensor_space, plot_trajectories, writ
 
 class Experiment(Component):
     class Attributes(Component.Attributes):
-        starts: list[tuple[float, float, float]] = [(-2.0, 0.5, 0.785398)]
+        starts: list[tuple[float, float, float]] = Field([(-2.0, 0.5, 0.785398)], min_length=1)
         run_timeout: float = Field(30.0, gt=0)  # s of sim time per run
         success_distance: float = Field(0.05, gt=0)  # m from the exploration origin
         explore_timeout: float = Field(3000.0, gt=0)  # s of sim time

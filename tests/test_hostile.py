@@ -95,6 +95,13 @@ CASES: list[tuple[str, dict[str, str | bytes], list[str], int, str]] = [
     ("an infinite clock", {"p": GOOD_PLAN.replace("instances:", "clock: {source: talker, "
                                                   "rate: .inf}\ninstances:")},
      ["validate", "{p}"], 2, "p:2:25: clock.rate: Input should be a finite number"),
+    ("a clock step that floods", {"p": GOOD_PLAN.replace("instances:", "clock: {source: "
+                                                          "talker}\ninstances:")},
+     ["validate", "{p}", "--set", "clock.step=1e-9"], 2,
+     "--set clock.step: step 1e-09 s at rate 1 is 1000000000 ticks per wall second"),
+    ("a pose one item short", {"p": "name: t\ninstances:\n  robot: {type: PioneerSim}\n"},
+     ["validate", "{p}", "--set", "robot.start=[1, 2]"], 2,
+     "--set robot.start: too few items: item 2 is missing"),
     ("a camera at 0 fps", {"p": GOOD_PLAN.replace('"demo_components:Listener"}',
                                                   '"SimCamera", attributes: {fps: 0}}')},
      ["validate", "{p}"], 2, "instances.listener.attributes.fps: Input should be greater than 0"),
@@ -351,3 +358,22 @@ def test_the_supervisor_knows_when_a_launch_cannot_finish() -> None:
     assert supervisor.blocked(["listener"]).startswith("listener depends on talker")
     supervisor.handle(state("listener", "finished"))
     assert supervisor.blocked(["listener"]) == ""  # what finished is not undone
+
+
+def test_replay_skips_channels_whose_topic_is_not_a_key(tmp_path: Path, domain_port: int,
+                                                        capsys: pytest.CaptureFixture[str],
+                                                        monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("ZCCM_PORT", str(domain_port))
+    path = tmp_path / "topics.mcap"
+    with path.open("wb") as stream:
+        writer = Writer(stream)
+        writer.start()
+        schema = writer.register_schema("n", "jsonschema", b'{"type": "object"}')
+        for topic in ("bad//key", "zccm/x/a/ok", "zccm/x/$*/y", "**"):
+            channel = writer.register_channel(topic, "json", schema)
+            writer.add_message(channel, 1000, b'{"n": 1}', 1000)
+        writer.finish()
+    assert main(["replay", str(path), "--rate", "0"]) == 0
+    err = capsys.readouterr().err
+    assert "published 1 messages" in err and "Traceback" not in err
+    assert err.count("not a key that can be published on") == 3

@@ -224,6 +224,10 @@ def test_wire_names_are_declared_and_former_ones_still_resolve() -> None:
     assert message_type("zccm.interfaces.thesis.SensorObservation") is SensorObservation
     assert message_type("thesis.SensorObservation") is SensorObservation
     assert message_type("no.such.Type") is None
+    import sys
+
+    assert message_type("antigravity.Page") is None  # a recording's names import no stdlib
+    assert "antigravity" not in sys.modules
 
     class Local(Message):
         value: int

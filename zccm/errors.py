@@ -74,6 +74,8 @@ def reason_of(err: dict[str, Any]) -> str:
     if err["type"] == "extra_forbidden":
         return "unknown key"
     if err["type"] == "missing":
+        if err.get("loc") and isinstance(err["loc"][-1], int):
+            return f"too few items: item {err['loc'][-1]} is missing"
         return "required key is missing"
     return str(err["msg"]).removeprefix("Value error, ")
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 import importlib
 import json
 import struct
+import sys
 from dataclasses import dataclass
 from importlib.metadata import entry_points
 from typing import Any, ClassVar, Self
@@ -160,11 +161,13 @@ def message_type(name: str) -> type[Message] | None:
                 entry.load()
             except Exception:  # a broken plug-in must not hide the others' types
                 continue
-    if name not in _BY_WIRE_NAME:
-        module, _, _ = name.rpartition(".")
+    module, _, _ = name.rpartition(".")
+    # a name read from a file may be hostile: never import the standard library by it
+    # (``antigravity`` opens a browser), only modules that can define message types
+    if name not in _BY_WIRE_NAME and module and module.split(".")[0] not in \
+            sys.stdlib_module_names:
         try:
-            if module:
-                importlib.import_module(module)
+            importlib.import_module(module)
         except Exception:  # not a module here: an unknown type, not a failure
             return None
     return _BY_WIRE_NAME.get(name)

@@ -35,6 +35,9 @@ class InstanceEntry(BaseModel):
     finite: bool | None = None
 
 
+MAX_TICKS_PER_SECOND = 20_000
+
+
 class ClockEntry(BaseModel):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
     source: str
@@ -51,6 +54,16 @@ class ClockEntry(BaseModel):
             raise ValueError(f"lead {lead:g} s must be at least two steps ({2 * step:g} s),"
                              " or null for a free-running clock")
         return lead
+
+    @field_validator("step")
+    @classmethod
+    def ticks_a_machine_can_send(cls, step: float, info: ValidationInfo) -> float:
+        """rate / step ticks go out per wall second: a bound keeps a typo from flooding."""
+        rate = info.data.get("rate")
+        if rate is not None and rate / step > MAX_TICKS_PER_SECOND:
+            raise ValueError(f"step {step:g} s at rate {rate:g} is {rate / step:.0f} ticks per"
+                             f" wall second; at most {MAX_TICKS_PER_SECOND}")
+        return step
 
 
 class PlanEntry(BaseModel):

@@ -70,6 +70,7 @@ class Player:
         self.stop = stop or threading.Event()
         self.stats = ReplayStats()
         self._publishers: dict[tuple[str, str], zenoh.Publisher] = {}
+        self._keys_checked: dict[str, bool] = {}
 
     def samples(self) -> Iterator[Sample]:
         """The selected samples of the file, in recorded order, ready for the wire: read as
@@ -87,6 +88,8 @@ class Player:
             if not selected(channel.topic, self.topics, self.exclude):
                 continue
             if self.within is not None and not key_matches(channel.topic, self.within):
+                continue
+            if not self._publishable(channel.topic):
                 continue
             sample = self._to_wire(schema.name if schema else "", channel.topic,
                                    channel.message_encoding, dict(channel.metadata), record)
@@ -127,6 +130,21 @@ class Player:
         return Sample(self._remapped(topic), encoding, data, header,
                       record.log_time, record.publish_time,  # type: ignore[attr-defined]
                       record.sequence)  # type: ignore[attr-defined]
+
+    def _publishable(self, topic: str) -> bool:
+        """A channel is published on its (remapped) key only if that is one valid key."""
+        known = self._keys_checked.get(topic)
+        if known is None:
+            key = self._remapped(topic)
+            try:
+                zenoh.KeyExpr(key)
+                known = keys.is_concrete(key)
+            except zenoh.ZError:
+                known = False
+            self._keys_checked[topic] = known
+        if not known:
+            self.stats.skip(f"channel {topic}: not a key that can be published on")
+        return known
 
     def _remapped(self, key: str) -> str:
         """OLD=NEW renames a key, or every key under OLD as a prefix."""
