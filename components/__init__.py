@@ -1,0 +1,1 @@
+"""The thesis components: thin shells over zccm.algorithms and zccm.sim, wired by plans."""

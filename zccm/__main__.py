@@ -1,3 +1,5 @@
+"""`python -m zccm`: the same command as `zccm`."""
+
 import sys
 
 from .cli import main
