@@ -262,7 +262,10 @@ def test_the_clock_ignores_strangers_and_garbage(procs: Processes, tmp_path: Pat
                          "--duration", "4", "--set", "straggler.work=0")
     session = open_session(Domain())
     try:
-        wait_for(lambda: procs.run("list").stdout.count("active") == 2, timeout=20)
+        ticks: list[object] = []
+        listener = session.declare_subscriber("zccm/lockstep/@clock", ticks.append)
+        wait_for(lambda: ticks, timeout=20)  # the launcher's clock runs
+        listener.undeclare()
         evil = session.declare_publisher("zccm/lockstep/@clock/reached/evil/1")
         garbage = session.declare_publisher("zccm/lockstep/@clock")
         with pytest.raises(AdminError, match="ClockRunning"):
@@ -300,8 +303,12 @@ def test_wildcard_admin_queries_never_act(procs: Processes, tmp_path: Path, doma
                                  ("zccm/services/*/@admin/passivate", "NotOneInstance")):
             with pytest.raises(AdminError, match=refusal):
                 ask(session, pattern, StateReply, timeout=3.0)
-        replies = [r for r in session.get("zccm/services/*/@admin/state", timeout=3.0)
-                   if r.ok is not None]
+        def three_replies() -> list:
+            replies = [r for r in session.get("zccm/services/*/@admin/state", timeout=3.0)
+                       if r.ok is not None]
+            return replies if len(replies) == 3 else []
+
+        replies = wait_for(three_replies)
         assert sorted(str(r.ok.key_expr) for r in replies) == [
             f"zccm/services/{name}/@admin/state" for name in ("calculator", "listener",
                                                               "talker")]

@@ -137,6 +137,7 @@ def hz(session: zenoh.Session, target: str, duration: float | None, out: TextIO,
     return 0
 
 
+DROP_PATIENCE = 1.0  # s pub watches the receiving instance for a drop of what it sent
 TYPE_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_.:-]{0,199}$")
 
 
@@ -175,11 +176,13 @@ def pub(session: zenoh.Session, target: str, text: str, type_name: str | None, c
     time.sleep(0.1)
     publisher.undeclare()
     if before is not None and receiver is not None:
-        time.sleep(0.2)
-        after = _dropped(session, receiver)
-        if after is not None and after[0] > before[0]:
-            raise AdminError(f"{receiver[1]} dropped {after[0] - before[0]} of {count}: "
-                             f"{after[1]}")
+        deadline = time.monotonic() + DROP_PATIENCE  # a busy sink handles it a little later
+        while time.monotonic() < deadline:
+            time.sleep(0.1)
+            after = _dropped(session, receiver)
+            if after is not None and after[0] > before[0]:
+                raise AdminError(f"{receiver[1]} dropped {after[0] - before[0]} of {count}: "
+                                 f"{after[1]}")
     print(f"published {count} x {type_name} on {key}", file=out)
     return 0
 

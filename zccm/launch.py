@@ -210,7 +210,10 @@ class Launcher:
         # of the plan, for those that answer when it starts
         followers = None if others else [f"{node}/{host.pid}"
                                          for node, host in self.hosts.items()]
-        self._clock("start", timeout=10.0, followers=followers)
+        try:
+            self._clock("start", timeout=10.0, followers=followers)
+        except AdminError as exc:  # started by someone else first, or its source is gone
+            raise LaunchError(f"cannot start the clock of {self.plan.name}: {exc}") from None
 
     def _all_live(self, names: list[str]) -> bool:
         for name in names:
