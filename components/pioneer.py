@@ -13,14 +13,23 @@ from zccm.sim.kinematics import PIONEER_AXLE, DriveModel, Robot
 
 
 class TimedDrive:
-    """Executes timed moves exactly, and continuous commands in between, over any step."""
+    """Executes timed moves exactly, and continuous commands in between, over any step.
 
-    def __init__(self, robot: Robot) -> None:
+    A continuous command is held for at most ``watchdog`` seconds without a newer one, as
+    the Pioneer's firmware does: a robot whose commander went away stops. A timed move
+    counts as a command until it ends.
+    """
+
+    def __init__(self, robot: Robot, watchdog: float = float("inf")) -> None:
         self.robot = robot
+        self.watchdog = watchdog
         self.queue: deque[list[float]] = deque()  # [u1, u2, remaining, seq]
         self.hold = (0.0, 0.0)
+        self.held_for = 0.0  # s the current hold has run without a newer command
+        self.tripped = 0  # how many times the watchdog stopped the robot
 
     def command(self, u1: float, u2: float, duration: float, seq: int) -> None:
+        self.held_for = 0.0
         if duration > 0:
             self.queue.append([u1, u2, duration, seq])
         else:
@@ -41,8 +50,18 @@ class TimedDrive:
                 done.append((int(move[3]), elapsed))
                 self.hold = (0.0, 0.0)
         if elapsed < dt:
-            self.robot.step(*self.hold, dt - elapsed)
+            self._hold(dt - elapsed)
         return done
+
+    def _hold(self, span: float) -> None:
+        moving = self.hold != (0.0, 0.0)
+        allowed = min(span, max(0.0, self.watchdog - self.held_for)) if moving else span
+        self.robot.step(*self.hold, allowed)
+        self.held_for += allowed
+        if moving and allowed < span:
+            self.hold = (0.0, 0.0)
+            self.tripped += 1
+            self.robot.step(0.0, 0.0, span - allowed)
 
 
 class PioneerSim(Component):
@@ -55,6 +74,8 @@ class PioneerSim(Component):
         max_turn_rate: float | None = Field(None, gt=0)
         max_acceleration: float | None = Field(None, gt=0)
         odometry_noise: float = Field(0.0, ge=0)  # per-step multiplicative error; MobileSim: 0.0075
+        # s without a command after which a held command is dropped and the robot stops
+        watchdog: float = Field(1.0, gt=0)
         ticks_per_mm: float = Field(128.0, gt=0)
         seed: int = 0
 
@@ -70,7 +91,7 @@ class PioneerSim(Component):
                            a.max_acceleration)
         self.robot = Robot(model)
         self.robot.teleport(np.array(a.start))
-        self.drive = TimedDrive(self.robot)
+        self.drive = TimedDrive(self.robot, a.watchdog)
         self.rng = np.random.default_rng(a.seed)
         self.measured_travel = np.zeros(2)
         self.last = self.now()
@@ -96,7 +117,7 @@ class PioneerSim(Component):
         self.last = now
         if dt <= 0:
             return
-        before = self.robot.wheel_travel.copy()
+        before, tripped = self.robot.wheel_travel.copy(), self.drive.tripped
         for seq, into in self.drive.advance(dt):
             self.ended.add(seq)
             self.motion_done.push(MotionDone(seq=seq, stamp=started + into))
@@ -107,6 +128,8 @@ class PioneerSim(Component):
         counts = np.round(self.measured_travel * 1000 * self.attributes.ticks_per_mm)
         self.ticks.push(WheelTicks(stamp=now, left=int(counts[0]), right=int(counts[1])))
         self.pose.push(self._truth())
+        if self.drive.tripped > tripped:
+            self.log.warning("no command for %g s: stopped (watchdog)", self.attributes.watchdog)
 
     def _truth(self) -> Pose2D:
         x, y, theta = self.robot.pose

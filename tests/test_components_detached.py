@@ -27,6 +27,20 @@ def test_timed_moves_end_exactly_inside_a_step() -> None:
     assert drive.robot.pose[2] == pytest.approx(0.01)  # stopped after the timed moves
 
 
+def test_a_held_command_runs_out_after_the_watchdog() -> None:
+    drive = TimedDrive(Robot(), watchdog=1.0)
+    drive.command(0.5, 0.0, 0.0, seq=0)  # held until the next command...
+    drive.advance(0.4)
+    drive.command(0.5, 0.0, 0.0, seq=0)  # ...which restarts the watchdog
+    for _ in range(30):
+        drive.advance(0.1)
+    assert drive.robot.pose[0] == pytest.approx(0.5 * (0.4 + 1.0))  # then it stopped
+    assert drive.hold == (0.0, 0.0) and drive.tripped == 1
+    drive.command(0.2, 0.0, 3.0, seq=1)  # a timed move is a command until it ends
+    drive.advance(3.5)
+    assert drive.robot.pose[0] == pytest.approx(0.7 + 0.6) and drive.tripped == 1
+
+
 def test_a_scheduled_stop_can_be_corrected_until_it_has_happened() -> None:
     pioneer = PioneerSim({})
     pioneer.configure()

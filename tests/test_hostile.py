@@ -384,3 +384,31 @@ def test_replay_skips_channels_whose_topic_is_not_a_key(tmp_path: Path, domain_p
     err = capsys.readouterr().err
     assert "published 1 messages" in err and "Traceback" not in err
     assert err.count("not a key that can be published on") == 3
+
+
+def test_the_robot_stops_when_its_commander_host_goes(procs: Processes, tmp_path: Path,
+                                                      domain_port: int,
+                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("ZCCM_PORT", str(domain_port))
+    from zccm.domain import Domain, open_session
+
+    launch = procs.start("launch", str(PLANS / "watchdog.yaml"), "--out", str(tmp_path))
+    session = open_session(Domain())
+    poses: list[float] = []
+    try:
+        subscriber = session.declare_subscriber(
+            "zccm/watchdog/pioneer/pose",
+            lambda sample: poses.append(json.loads(sample.payload.to_bytes())["x"]))
+        wait_for(lambda: len(poses) > 50 and poses[-1] > 0.1, timeout=20)  # it drives
+        _, station = children_of(launch.pid)  # containers start in node order
+        os.kill(station, signal.SIGKILL)
+        at_kill = poses[-1]
+        wait_for(lambda: len(poses) > 20 and poses[-1] == poses[-20] > at_kill, timeout=10)
+        subscriber.undeclare()
+    finally:
+        session.close()
+    # the last command came before the kill; after it the robot may hold it one watchdog
+    assert poses[-1] - at_kill <= 0.3 * (1.0 + 0.2)
+    launch.send_signal(signal.SIGINT)
+    _, err = launch.communicate(timeout=30)
+    assert "no command for 1 s: stopped (watchdog)" in err

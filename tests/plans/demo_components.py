@@ -7,7 +7,7 @@ import time
 
 from zccm import Component, EventSink, EventSource, Facet, Interface, Message, Receptacle, periodic
 from zccm.errors import CallError
-from zccm.interfaces.thesis import Pose2D, SensorObservation
+from zccm.interfaces.thesis import Pose2D, SensorObservation, VelocityCommand
 
 
 class Count(Message):
@@ -224,3 +224,17 @@ class Observer(Component):
 
     def passivate(self) -> None:
         (self.out_dir / f"{self.name}.json").write_text(json.dumps(self.counts))
+
+
+class Commander(Component):
+    """Keeps a robot driving forward with held commands, as a controller does."""
+
+    class Attributes(Component.Attributes):
+        speed: float = 0.3
+        rate: float = 20.0
+
+    command = EventSource(VelocityCommand)
+
+    @periodic("rate")
+    def tick(self) -> None:
+        self.command.push(VelocityCommand(stamp=self.now(), u1=self.attributes.speed, u2=0.0))
