@@ -297,10 +297,10 @@ def test_wildcard_admin_queries_never_act(procs: Processes, tmp_path: Path, doma
     try:
         wait_for(lambda: procs.run("list").stdout.count("active") == 3, timeout=20)
         settle(session)
-        either = "UnknownOperation|NotOneInstance"  # the servant and the restart both refuse
+        either = "UnknownOperation|NotOneKey"  # the servant and the restart both refuse
         for pattern, refusal in (("zccm/services/calculator/@admin/*", either),
-                                 ("zccm/services/*/@admin/restart", "NotOneInstance"),
-                                 ("zccm/services/*/@admin/passivate", "NotOneInstance")):
+                                 ("zccm/services/*/@admin/restart", "NotOneKey"),
+                                 ("zccm/services/*/@admin/passivate", "NotOneKey")):
             with pytest.raises(AdminError, match=refusal):
                 ask(session, pattern, StateReply, timeout=3.0)
         def three_replies() -> list:

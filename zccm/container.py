@@ -71,8 +71,7 @@ class Container:
 
     def _on_clock_control(self, query: zenoh.Query) -> None:
         assert self.driver is not None
-        if not keys.is_concrete(str(query.key_expr)):
-            protocol.refuse(query, "NotOneDeployment", "clock control names one deployment")
+        if not protocol.names_one_key(query):
             return
         try:
             command = protocol.request_of(query, ClockCommand)
@@ -91,11 +90,9 @@ class Container:
 
     # -- restarts and shutdown -----------------------------------------------------------
     def _on_restart(self, query: zenoh.Query) -> None:
-        name, _ = keys.admin_op(str(query.key_expr))
-        if not keys.is_concrete(str(query.key_expr)) or name not in self.runtimes:
-            protocol.refuse(query, "NotOneInstance", "a restart names one instance: "
-                            f"{keys.admin(self.plan.name, 'INSTANCE', 'restart')}")
+        if not protocol.names_one_key(query):
             return
+        name, _ = keys.admin_op(str(query.key_expr))
         threading.Thread(target=self._restart, args=(name, query), daemon=True).start()
 
     def _restart(self, name: str, query: zenoh.Query) -> None:
@@ -113,8 +110,7 @@ class Container:
         protocol.answer(query, StateReply(state=fresh.state.value, restarts=fresh.restarts))
 
     def _on_shutdown(self, query: zenoh.Query) -> None:
-        if not keys.is_concrete(str(query.key_expr)):
-            protocol.refuse(query, "NotOneContainer", "a shutdown names one container")
+        if not protocol.names_one_key(query):
             return
         protocol.answer(query, Ack())
         self.stopped.set()

@@ -11,7 +11,6 @@ import logging
 import signal
 import sys
 import threading
-from collections.abc import Callable
 
 import zenoh
 
@@ -31,23 +30,15 @@ class NodeManager:
         self.containers: dict[str, LocalHost] = {}
         self._lock = threading.Lock()
         self._entities = [
-            session.declare_queryable(keys.node_manager(node, op), self._exact(handler))
+            session.declare_queryable(keys.node_manager(node, op), handler)
             for op, handler in (("start", self._on_start), ("status", self._on_status),
                                 ("stop", self._on_stop))
         ]
         self._token = session.liveliness().declare_token(keys.node_alive(node))
 
-    def _exact(self, handler: Callable[[zenoh.Query], None]) -> Callable[[zenoh.Query], None]:
-        """A request to a node manager names it: a pattern could start containers on all."""
-        def serve(query: zenoh.Query) -> None:
-            if keys.is_concrete(str(query.key_expr)):
-                handler(query)
-            else:
-                protocol.refuse(query, "NotOneNode", f"name one node, not {query.key_expr}")
-
-        return serve
-
     def _on_start(self, query: zenoh.Query) -> None:
+        if not protocol.names_one_key(query):
+            return
         try:
             assignment = protocol.request_of(query, Assignment)
         except DecodeError as exc:
@@ -68,6 +59,8 @@ class NodeManager:
         protocol.answer(query, ContainerHandle(handle=handle))
 
     def _handle_of(self, query: zenoh.Query) -> ContainerHandle | None:
+        if not protocol.names_one_key(query):
+            return None
         try:
             return protocol.request_of(query, ContainerHandle)
         except DecodeError as exc:

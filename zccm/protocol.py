@@ -241,6 +241,16 @@ def refuse(query: zenoh.Query, kind: str, text: str) -> None:
                     encoding=encoding_of(ErrorReply))
 
 
+def names_one_key(query: zenoh.Query) -> bool:
+    """A request that changes something must name one key: a pattern could reach every
+    instance, container or node. Refuses the query and returns False if it does not."""
+    if keys.is_concrete(str(query.key_expr)):
+        return True
+    refuse(query, "NotOneKey", f"{query.key_expr}: this request changes something; name one"
+                               " key, not a pattern")
+    return False
+
+
 def request_of(query: zenoh.Query, cls: type[M]) -> M:
     """The query's payload as ``cls``; DecodeError if it is not one."""
     return cls.decode(query.payload.to_bytes() if query.payload is not None else b"")

@@ -71,13 +71,13 @@ class Player:
         self.stats = ReplayStats()
         self._publishers: dict[tuple[str, str], zenoh.Publisher] = {}
         self._keys_checked: dict[str, bool] = {}
+        self.span = 0.0  # s from the file's first message to the last one read
 
     def samples(self) -> Iterator[Sample]:
         """The selected samples of the file, in recorded order, ready for the wire: read as
         they are played, so a recording of any size replays in the memory of one sample."""
         records = Records(self.path)
         first: int | None = None
-        self.span = 0.0
         for schema, channel, record in messages(records):
             first = record.log_time if first is None else first
             offset = self.span = (record.log_time - first) / 1e9

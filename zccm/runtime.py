@@ -119,9 +119,7 @@ class InstanceRuntime:
     def _server_of(self, facet: Facet[Any]) -> Callable[[Operation, zenoh.Query], None]:
         def serve(operation: Operation, query: zenoh.Query) -> None:
             self.counters.calls += 1
-            if not keys.is_concrete(str(query.key_expr)):
-                protocol.refuse(query, "NotOneOperation", "a call names one operation of one "
-                                f"instance, not a pattern: {query.key_expr}")
+            if not protocol.names_one_key(query):
                 return
             if self.state not in LIVE_STATES:
                 protocol.refuse(query, "NotActive", f"{self.spec.name} is {self.state.value}")

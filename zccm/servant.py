@@ -64,9 +64,8 @@ class Servant:
         elif op not in WRITES:
             protocol.refuse(query, "UnknownOperation", f"no admin operation '{op}' (reads: "
                             f"{', '.join(ADMIN_READS)}; writes: {', '.join(ADMIN_WRITES)})")
-        elif not keys.is_concrete(str(query.key_expr)):
-            protocol.refuse(query, "NotOneInstance", f"'{op}' changes an instance: name it "
-                            f"({own}), not a pattern")
+        elif not protocol.names_one_key(query):
+            return
         elif op == "set":
             runtime.executor.submit(self._set, query)
         else:
