@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import ctypes
 import logging
+import os
 import signal
 import sys
 import threading
@@ -34,7 +35,7 @@ log = logging.getLogger("zccm.container")
 
 class Container:
     def __init__(self, session: zenoh.Session, plan: Plan, node: str, out_dir: Path,
-                 instances: list[str] | None = None) -> None:
+                 instances: list[str] | None = None, patience: float = 12.0) -> None:
         self.session = session
         self.plan = plan
         self.node = node
@@ -55,11 +56,14 @@ class Container:
             self._entities.append(session.declare_queryable(
                 keys.admin(plan.name, name, "restart"), self._on_restart))
         if plan.clock and plan.clock.source in self.runtimes:
-            self.driver = ClockDriver(session, plan.name, plan.clock)
+            self.driver = ClockDriver(session, plan.name, plan.clock, patience)
             self._entities.append(session.declare_queryable(
                 keys.clock_control(plan.name), self._on_clock_control))
         self._entities.append(session.declare_queryable(
             keys.container_control(plan.name, node, "shutdown"), self._on_shutdown))
+        # last, once everything it serves exists: what "this container is alive" means
+        self._entities.append(session.liveliness().declare_token(
+            keys.container_alive(plan.name, node, str(os.getpid()))))
 
     def _instance(self, name: str, restarts: int = 0) -> InstanceRuntime:
         on_reach = self.follower.report if self.follower and self.follower.lockstep else None
@@ -173,7 +177,7 @@ def main() -> int:
         return 1
     try:
         container = Container(session, plan, assignment.node, Path(assignment.out_dir),
-                              assignment.instances)
+                              assignment.instances, patience=domain.patience)
         ready = ContainerReady(ready=assignment.node, instances=list(container.runtimes))
         print(ready.encode()[0].decode(), flush=True)
         while not (stop.is_set() or container.stopped.is_set()):

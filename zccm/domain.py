@@ -87,7 +87,21 @@ class Domain(BaseModel):
     router: list[Endpoint] = Field(default_factory=list)
     nodes: dict[str, NodeEntry] = Field(default_factory=dict)
     tls: TlsEntry | None = None
+    # Zenoh's session lease: a host silent this long is gone (its liveliness tokens with it);
+    # a shorter outage is not seen at all. Zenoh's own default.
+    lease: float = Field(10.0, ge=1.0, le=3600.0)
     embedded: bool = True
+
+    @property
+    def patience(self) -> float:
+        """How long the clock waits for a follower that is alive but does not move."""
+        return self.lease + 2.0
+
+    @property
+    def orphan_grace(self) -> float:
+        """How long a node manager keeps a launch's containers once their launcher is gone
+        (so a launcher cut off for a while can still adopt them back)."""
+        return 2 * self.lease
 
     def endpoints_for(self, node: str | None) -> tuple[list[str], list[str]]:
         """(listen, connect) endpoints of a process hosting ``node`` (None: a domain tool)."""
@@ -100,7 +114,12 @@ class Domain(BaseModel):
         return listen, list(entry.connect) + list(self.router)
 
     def settings(self) -> dict[str, Any]:
-        settings: dict[str, Any] = {"mode": self.mode, "scouting/multicast/enabled": False}
+        settings: dict[str, Any] = {"mode": self.mode, "scouting/multicast/enabled": False,
+                                    "transport/link/tx/lease": round(self.lease * 1000),
+                                    # a blocked sender closes its link after this: not before
+                                    # the lease, or an outage Zenoh would ride out ends it
+                                    "transport/link/tx/queue/congestion_control/block/"
+                                    "wait_before_close": round(self.lease * 1e6)}
         if self.tls is not None:
             for name in TLS_KEYS:
                 value = getattr(self.tls, name)

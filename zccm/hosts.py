@@ -1,4 +1,10 @@
-"""Where a node's container runs: a child process here, or one a node manager started."""
+"""Where a node's container runs: a child process here, or one a node manager started.
+
+A container here is alive while its process runs. One elsewhere is alive while its liveliness
+token is seen (``ContainerWatch``): the token goes when the container ends, or when Zenoh's
+session lease runs out with no word from its host. An outage shorter than the lease is not
+seen at all; a request that times out says nothing about life.
+"""
 
 from __future__ import annotations
 
@@ -8,6 +14,7 @@ import signal
 import subprocess
 import sys
 import threading
+import time
 from collections.abc import Callable
 
 import zenoh
@@ -59,6 +66,10 @@ class LocalHost:
     def exit_code(self) -> int | None:
         return None if self.process is None else self.process.poll()
 
+    def status(self, timeout: float = 1.0) -> ContainerStatus:
+        """A child process always has one: it cannot be out of reach."""
+        return ContainerStatus(alive=self.alive(), exit_code=self.exit_code())
+
     def stop(self, grace: float = 5.0) -> None:
         if self.process is None or self.process.poll() is not None:
             return
@@ -70,13 +81,43 @@ class LocalHost:
             self.process.wait()
 
 
+class ContainerWatch:
+    """The containers of one deployment that are alive, from their liveliness tokens."""
+
+    def __init__(self, session: zenoh.Session, deployment: str) -> None:
+        self._present: set[tuple[str, str]] = set()
+        self._lock = threading.Lock()
+        self._subscriber = session.liveliness().declare_subscriber(
+            keys.container_alive(deployment), self._on_sample, history=True)
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        container = keys.parse_container_alive(str(sample.key_expr))
+        with self._lock:
+            if sample.kind == zenoh.SampleKind.PUT:
+                self._present.add(container)
+            else:
+                self._present.discard(container)
+
+    def present(self, node: str, handle: str) -> bool:
+        with self._lock:
+            return (node, handle) in self._present
+
+    def close(self) -> None:
+        self._subscriber.undeclare()
+
+
 class RemoteHost:
     """A container started by the node manager of ``node``, reached over Zenoh."""
 
-    def __init__(self, session: zenoh.Session, node: str) -> None:
+    START_GRACE = 30.0  # s a started container has to declare itself
+
+    def __init__(self, session: zenoh.Session, node: str, watch: ContainerWatch) -> None:
         self.session = session
         self.node = node
+        self.watch = watch
         self.handle: str | None = None
+        self._seen = False
+        self._started = 0.0
 
     @staticmethod
     def available(session: zenoh.Session, node: str) -> bool:
@@ -86,6 +127,7 @@ class RemoteHost:
     def start(self, assignment: Assignment) -> None:
         self.handle = protocol.ask(self.session, keys.node_manager(self.node, "start"),
                                    ContainerHandle, assignment, timeout=10.0).handle
+        self._started = time.monotonic()
 
     @property
     def pid(self) -> str:
@@ -93,18 +135,26 @@ class RemoteHost:
         return self.handle or ""
 
     def alive(self) -> bool:
+        """Its token is seen, or it was started a moment ago and has not declared it yet."""
         if self.handle is None:
             return False
+        if self.watch.present(self.node, self.handle):
+            self._seen = True
+            return True
+        return not self._seen and time.monotonic() - self._started < self.START_GRACE
+
+    def status(self, timeout: float = 1.0) -> ContainerStatus | None:
+        """What its node manager says of it; None when the node manager does not answer."""
         try:
-            status = protocol.ask(self.session, keys.node_manager(self.node, "status"),
-                                  ContainerStatus, ContainerHandle(handle=self.handle),
-                                  timeout=2.0)
+            return protocol.ask(self.session, keys.node_manager(self.node, "status"),
+                                ContainerStatus, ContainerHandle(handle=self.handle or ""),
+                                timeout=timeout)
         except AdminError:
-            return False
-        return status.alive
+            return None
 
     def exit_code(self) -> int | None:
-        return None
+        status = self.status()
+        return None if status is None else status.exit_code
 
     def stop(self, grace: float = 5.0) -> None:
         if self.handle is None:

@@ -135,6 +135,17 @@ def container_control(deployment: str, node: str, op: str) -> str:
     return f"{ROOT}/{deployment}/@container/{node}/{op}"
 
 
+def container_alive(deployment: str, node: str = "*", handle: str = "*") -> str:
+    """The liveliness token of one container (``handle``: its process id on its host)."""
+    return f"{ROOT}/{deployment}/@container/{node}/@alive/{handle}"
+
+
+def parse_container_alive(key: str) -> tuple[str, str]:
+    """Return (node, handle) of a container's liveliness key."""
+    parts = key.split("/")
+    return parts[3], parts[5]
+
+
 # -- the deployment clock ----------------------------------------------------------------
 def clock(deployment: str) -> str:
     return f"{ROOT}/{deployment}/@clock"

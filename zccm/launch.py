@@ -26,7 +26,7 @@ from .admin import live_instances
 from .display import Display
 from .domain import Domain, open_session, settle
 from .errors import AdminError, DecodeError, LaunchError
-from .hosts import LocalHost, RemoteHost
+from .hosts import ContainerWatch, LocalHost, RemoteHost
 from .lifecycle import LIVE_STATES, State
 from .message import Message
 from .plan import Plan
@@ -51,6 +51,7 @@ class Launcher:
         ``on_active`` is called once the rest is active and the clock started."""
         self.plan = plan
         self.domain = domain
+        self.lease = domain.lease
         self.out_dir = out_dir
         self.nodes = nodes or plan.nodes
         unknown = set(self.nodes) - set(plan.nodes)
@@ -70,6 +71,9 @@ class Launcher:
         self.supervisor = Supervisor(plan, self.names, self, self.display)
         self.tracked = self.supervisor.tracked
         self.hosts: dict[str, LocalHost | RemoteHost] = {}
+        self.remote_nodes: set[str] = set()  # started by a node manager: never here instead
+        self.claim_id = ""
+        self.watch: ContainerWatch | None = None
         self.stop = threading.Event()
         self.interrupted = False
         self.session: zenoh.Session | None = None
@@ -81,10 +85,11 @@ class Launcher:
         self.out_dir.mkdir(parents=True, exist_ok=True)
         self.session = open_session(self.domain)
         try:
-            self._claims = claim(self.session, self.plan, self.nodes)
+            self.claim_id, self._claims = claim(self.session, self.plan, self.nodes)
         except LaunchError:
             self.session.close()
             raise
+        self.watch = ContainerWatch(self.session, self.plan.name)
         if self.record is not None:
             self.recorder = self.record(self.session)
             self.recorder.start()
@@ -116,6 +121,8 @@ class Launcher:
 
     def _end_session(self, subscriber: zenoh.Subscriber[Any]) -> None:
         subscriber.undeclare()
+        if self.watch is not None:
+            self.watch.close()
         if self.recorder is not None:
             stats = self.recorder.stop()
             files = ", ".join(str(f) for f in stats.files)
@@ -139,7 +146,8 @@ class Launcher:
         return Assignment(node=node, plan=self.plan.document, source=str(self.plan.source),
                           search_path=str(self.plan.source.parent.resolve()),
                           domain=self.domain.model_dump(), out_dir=str(self.out_dir.resolve()),
-                          instances=instances)
+                          instances=instances,
+                          launcher=keys.launch_claim(self.plan.name, node, self.claim_id))
 
     def _start_hosts(self) -> None:
         assert self.session is not None
@@ -149,10 +157,13 @@ class Launcher:
                 self.start_host(node, hosted if self.replaced else None)
 
     def start_host(self, node: str, instances: list[str] | None = None) -> None:
-        assert self.session is not None
+        assert self.session is not None and self.watch is not None
         if RemoteHost.available(self.session, node):
-            host: LocalHost | RemoteHost = RemoteHost(self.session, node)
+            host: LocalHost | RemoteHost = RemoteHost(self.session, node, self.watch)
+            self.remote_nodes.add(node)
             self.display.line(f"{node}: started by its node manager")
+        elif node in self.remote_nodes:
+            raise LaunchError(f"the node manager of {node} does not answer")
         else:
             host = LocalHost(node, self.display.line)
         try:
@@ -190,6 +201,9 @@ class Launcher:
 
     def restart_instance(self, name: str) -> StateReply:
         return self._admin(name, "restart", StateReply)
+
+    def state_of(self, name: str) -> StateReply:
+        return self._admin(name, "state", StateReply, timeout=5.0)
 
     def _clock(self, action: str, timeout: float, followers: list[str] | None = None) -> None:
         assert self.session is not None
@@ -234,11 +248,13 @@ class Launcher:
         if self.plan.clock is not None and self.plan.clock.source in self.tracked:
             with contextlib.suppress(AdminError):
                 self._clock("stop", timeout=2.0)
-        for name in reversed(self.names):
+        reachable = [n for n in self.names
+                     if self.plan.instances[n].node not in self.supervisor.unreachable]
+        for name in reversed(reachable):
             if self.tracked[name].state in LIVE_STATES:
                 with contextlib.suppress(AdminError):
                     self._admin(name, "passivate", StateReply, timeout=10.0)
-        for name in self.names:
+        for name in reachable:
             try:
                 self.tracked[name].counters = self._admin(name, "counters", CountersReply,
                                                           timeout=2.0).counters
@@ -282,10 +298,11 @@ class Launcher:
             self.display.line(line)
 
 
-def claim(session: zenoh.Session, plan: Plan, nodes: list[str]) -> list[Any]:
+def claim(session: zenoh.Session, plan: Plan, nodes: list[str]) -> tuple[str, list[Any]]:
     """Refuse to bring up a node of a deployment that is live, or that another launcher
     is bringing up: of two launchers, the one that started first goes on. Returns the
-    liveliness tokens that hold the claim while the launch runs."""
+    claim's name and the liveliness tokens that hold it while the launch runs (node
+    managers stop the containers of a launcher whose tokens are gone)."""
     mine = f"{time.time_ns():020d}_{session.info.zid()}"
     tokens = [session.liveliness().declare_token(keys.launch_claim(plan.name, node, mine))
               for node in nodes]
@@ -305,4 +322,4 @@ def claim(session: zenoh.Session, plan: Plan, nodes: list[str]) -> list[Any]:
                 or f"being launched on {', '.join(sorted(set(earlier)))}")
         raise LaunchError(f"deployment {plan.name} is already live ({what}); stop that "
                           "launch first, or rename this plan")
-    return tokens
+    return mine, tokens

@@ -150,10 +150,12 @@ class ClockFollower:
 class ClockDriver:
     """The clock source's side: publish the ticks, in lockstep with the followers if led."""
 
-    def __init__(self, session: zenoh.Session, deployment: str, spec: ClockEntry) -> None:
+    def __init__(self, session: zenoh.Session, deployment: str, spec: ClockEntry,
+                 patience: float = 12.0) -> None:
         self.session = session
         self.deployment = deployment
         self.spec = spec
+        self.patience = patience
         self.stop = threading.Event()
         self._entities: list[Any] = []
         self._thread: threading.Thread | None = None
@@ -171,10 +173,18 @@ class ClockDriver:
     def _drive(self, expected: list[str] | None) -> None:
         followers = None
         if self.spec.lead is not None:
-            followers = Followers(self.spec.lead)
+            followers = Followers(self.spec.lead, self.patience)
             for name in expected or []:
                 followers.expect(name)
             strangers: set[str] = set()
+
+            def container_gone(sample: zenoh.Sample) -> None:
+                if sample.kind == zenoh.SampleKind.DELETE:
+                    node, handle = keys.parse_container_alive(str(sample.key_expr))
+                    followers.lost(f"{node}/{handle}")
+
+            self._entities.append(self.session.liveliness().declare_subscriber(
+                keys.container_alive(self.deployment), container_gone))
 
             def heard(sample: zenoh.Sample, answer: bool = False) -> None:
                 name = keys.follower_of(str(sample.key_expr))
@@ -217,12 +227,14 @@ class ClockDriver:
 class Followers:
     """The sim time each following container has reached, and a wait for the slowest.
 
-    A follower that does not move for ``patience`` wall seconds (a container that died, a
-    handler stuck for long) is no longer waited for, with a warning, until it reports again:
-    the clock slows for the slowest, it never stops for good.
+    A follower is waited for while it lives: through a link outage shorter than the domain's
+    lease, simulated time stands still. One whose container is gone (its liveliness ended: it
+    exited, or its host was silent for the lease) or that does not move for ``patience`` wall
+    seconds (a handler stuck for long) is no longer waited for, with a warning, until it
+    reports again: the clock slows for the slowest, it never stops for good.
     """
 
-    def __init__(self, lead: float, patience: float = 5.0) -> None:
+    def __init__(self, lead: float, patience: float = 12.0) -> None:
         self.lead = lead
         self.patience = patience
         # follower -> (sim time reached, wall time it last moved on)
@@ -247,6 +259,13 @@ class Followers:
             if follower in self._ignored and t > before:
                 self._ignored.discard(follower)
                 log.info("clock: %s reports again (at %.3f s)", follower, t)
+            self._changed.notify_all()
+
+    def lost(self, follower: str) -> None:
+        with self._changed:
+            if follower in self._reached and follower not in self._ignored:
+                self._ignored.add(follower)
+                log.warning("clock: going on without %s: its container is gone", follower)
             self._changed.notify_all()
 
     def wait_for(self, t: float, stop: threading.Event) -> bool:

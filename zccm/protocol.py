@@ -49,6 +49,7 @@ class Assignment(Message):
     domain: dict[str, Any]
     out_dir: str
     instances: list[str] | None = None  # None: every instance of the node
+    launcher: str | None = None  # the liveliness key of the launcher's claim on this node
 
 
 class ContainerReady(Message):

@@ -10,6 +10,13 @@ A launch with finite instances ends as soon as it can no longer finish (``blocke
 finite instance in error for good, an instance it depends on (through its sinks' sources
 or its receptacles' providers, transitively) in error for good or lost with its container,
 or the clock's source lost. A launch without finite instances says what it lost and goes on.
+
+A container elsewhere that is no longer alive (hosts.py) has either ended (its node manager
+says so) or its host is unreachable. An unreachable node's instances wait for it, for the
+adoption window, if their restart policy allows: when its container is seen again it is
+adopted back into the run; when only its node manager is, a new container is started. With
+``restart: never``, or after the window, they are in error for good, and a container that
+comes back is stopped.
 """
 
 from __future__ import annotations
@@ -26,6 +33,18 @@ from .errors import AdminError, LaunchError
 from .lifecycle import State
 from .plan import Plan
 from .protocol import AdminEvent, StateReply
+
+UNREACHABLE = "unreachable"  # a tracked state of its own: not an error until given up on
+
+
+@dataclass
+class Unreachable:
+    """A node whose container's host went silent for the lease, since ``since``."""
+
+    host: Any
+    since: float
+    names: list[str]
+    adopt: bool  # every instance on it may restart: wait for it and take it back
 
 
 @dataclass
@@ -45,8 +64,11 @@ class BringUp(Protocol):
     """What the supervisor needs of the launcher to put a lost container back."""
 
     hosts: dict[str, Any]
+    lease: float
 
     def restart_instance(self, name: str) -> StateReply: ...
+
+    def state_of(self, name: str) -> StateReply: ...
 
     def start_host(self, node: str, instances: list[str] | None = None) -> None: ...
 
@@ -66,6 +88,7 @@ class Supervisor:
         self.events: queue.SimpleQueue[AdminEvent] = queue.SimpleQueue()
         self.reason = ""  # why the launch ended before its finite instances finished
         self.needs = _upstream(plan)
+        self.unreachable: dict[str, Unreachable] = {}
 
     def run(self, duration: float | None, stop: threading.Event) -> None:
         """Until ``duration`` has passed, ``stop`` is set, or every finite instance settled."""
@@ -164,18 +187,85 @@ class Supervisor:
         for node, host in list(hosts.items()):
             if host.alive():
                 continue
+            del hosts[node]
             lost = [n for n in self.names if self.plan.instances[n].node == node]
+            if host.status() is None:
+                self._unreachable(node, host, lost)
+                continue
             self.display.line(f"{node}: container ended (exit code {host.exit_code()});"
                               f" lost {', '.join(lost)}")
-            again = [n for n in lost if self.plan.instances[n].restart != "never"
-                     and self.tracked[n].restarts < self.plan.instances[n].max_restarts]
             for name in lost:
-                self.tracked[name].state = State.ERROR.value
-                self.tracked[name].text = f"its container on {node} ended"
-                self.tracked[name].next_restart = None
-            del hosts[node]
+                self._lose(name, f"its container on {node} ended")
+            again = [n for n in lost if self._may_restart(n)]
             if again:
                 self._restart_container(node, again)
+        for node, gone in list(self.unreachable.items()):
+            self._follow_unreachable(node, gone)
+
+    def _may_restart(self, name: str) -> bool:
+        spec = self.plan.instances[name]
+        return spec.restart != "never" and self.tracked[name].restarts < spec.max_restarts
+
+    def _lose(self, name: str, why: str, state: str = State.ERROR.value) -> None:
+        self.tracked[name].state = state
+        self.tracked[name].text = why
+        self.tracked[name].next_restart = None
+
+    def adoption_window(self) -> float:
+        """How long an unreachable node is waited for: its node manager keeps the container
+        for the orphan grace (two leases) after losing the launcher; then a new one starts."""
+        return 3 * self.launcher.lease
+
+    def _unreachable(self, node: str, host: Any, lost: list[str]) -> None:
+        adopt = all(self._may_restart(n) for n in lost)
+        then = (f"waiting up to {self.adoption_window():g} s for it to come back" if adopt
+                else "restart: never, so they are in error for good")
+        self.display.line(f"{node}: unreachable: no word from its host for the domain's lease"
+                          f" ({self.launcher.lease:g} s); lost {', '.join(lost)}; {then}")
+        for name in lost:
+            self._lose(name, f"{node} unreachable", UNREACHABLE if adopt else State.ERROR.value)
+        self.unreachable[node] = Unreachable(host, time.monotonic(), lost, adopt)
+
+    def _follow_unreachable(self, node: str, gone: Unreachable) -> None:
+        waited = time.monotonic() - gone.since
+        if gone.host.alive():  # its container is seen again
+            del self.unreachable[node]
+            if gone.adopt:
+                self._adopt(node, gone, waited)
+            else:
+                gone.host.stop()
+                self.display.line(f"{node}: reachable again after {waited:.1f} s; its container"
+                                  " stopped (its instances are not restarted)")
+            return
+        if not gone.adopt:
+            return
+        if gone.host.status(timeout=0.5) is not None:  # the manager is back, the container not
+            del self.unreachable[node]
+            self.display.line(f"{node}: reachable again after {waited:.1f} s without its "
+                              "container; starting a new one")
+            self._restart_container(node, gone.names)
+        elif waited > self.adoption_window():
+            del self.unreachable[node]
+            gone.adopt = False
+            self.unreachable[node] = gone  # a container that comes back later is stopped
+            self.display.line(f"{node}: still unreachable after {waited:.0f} s; its instances "
+                              "are in error for good")
+            for name in gone.names:
+                self._lose(name, f"{node} unreachable for {waited:.0f} s")
+
+    def _adopt(self, node: str, gone: Unreachable, waited: float) -> None:
+        states = []
+        for name in gone.names:
+            self.tracked[name].restarts += 1
+            try:
+                self.tracked[name].state = self.launcher.state_of(name).state
+                self.tracked[name].text = ""
+            except AdminError as exc:
+                self._lose(name, f"adopted back from {node}, but it does not answer: {exc}")
+            states.append(f"{name} {self.tracked[name].state}")
+        self.launcher.hosts[node] = gone.host
+        self.display.line(f"{node}: reachable again after {waited:.1f} s; its container is "
+                          f"adopted back ({', '.join(states)})")
 
     def _restart_container(self, node: str, names: list[str]) -> None:
         for name in names:

@@ -1,0 +1,204 @@
+"""Faults across real hosts: test hosts in network namespaces on a lab bridge (tools/netlab.py),
+node managers on robot and station, the launcher on an operator host."""
+
+from __future__ import annotations
+
+import json
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import IO
+
+import pytest
+
+from .conftest import PLANS, ROOT, ZCCM
+
+sys.path.insert(0, str(ROOT / "tools"))
+from netlab import Lab, can_make_namespaces
+
+WHY_NOT = can_make_namespaces()
+pytestmark = pytest.mark.skipif(bool(WHY_NOT), reason=f"needs network namespaces: {WHY_NOT}")
+DEPLOYMENTS = ROOT / "deployments"
+
+
+class Lines:
+    """The lines a process writes, with the time each arrived, read as they come."""
+
+    def __init__(self, stream: IO[str] | None) -> None:
+        self.lines: list[tuple[float, str]] = []
+        self._changed = threading.Condition()
+        if stream is not None:
+            threading.Thread(target=self._read, args=(stream,), daemon=True).start()
+
+    def _read(self, stream: IO[str]) -> None:
+        for line in stream:
+            with self._changed:
+                self.lines.append((time.monotonic(), line.rstrip()))
+                self._changed.notify_all()
+
+    def wait(self, text: str, timeout: float) -> float:
+        """When the first line with ``text`` arrived, waiting for it up to ``timeout``."""
+        deadline = time.monotonic() + timeout
+        with self._changed:
+            while True:
+                for when, line in self.lines:
+                    if text in line:
+                        return when
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    raise AssertionError(f"no line with {text!r} in {timeout} s:\n{self.text}")
+                self._changed.wait(left)
+
+    @property
+    def text(self) -> str:
+        return "\n".join(line for _, line in self.lines)
+
+
+class Hosts:
+    """Robot and station with their node managers, an operator host for the launcher."""
+
+    def __init__(self, lab: Lab, folder: Path, lease: float = 10.0,
+                 emulated: tuple[str, ...] = ()) -> None:
+        self.lab = lab
+        self.folder = folder
+        for host in ("robot", "station", "operator"):
+            lab.host(host, emulated=host in emulated)
+        robot, station = lab.hosts["robot"], lab.hosts["station"]
+        self.domain = folder / "domain.yaml"
+        self.domain.write_text(f"""
+lease: {lease}
+nodes:
+  robot: {{listen: [tcp/{robot}:7447]}}
+  station: {{listen: [tcp/{station}:7447], connect: [tcp/{robot}:7447]}}
+""")
+        lab.wait_reachable("station", "robot")
+        lab.wait_reachable("operator", "robot")
+        self.managers = {node: self.start(node, "node", node, "--domain", str(self.domain))
+                         for node in ("robot", "station")}
+        for node, lines in self.managers.items():
+            lines.wait(f"node manager '{node}' ready", timeout=20)
+
+    def start(self, host: str, *args: str) -> Lines:
+        process = self.lab.start(host, [*ZCCM, *args], cwd=ROOT)
+        lines = Lines(process.stderr)
+        lines.process = process  # type: ignore[attr-defined]
+        return lines
+
+    def launch(self, plan: Path, *args: str) -> tuple[Lines, Path]:
+        out = self.folder / "out"
+        return self.start("operator", "launch", str(plan), "--domain", str(self.domain),
+                          "--out", str(out), *args), out
+
+    def containers(self, host: str) -> list[int]:
+        """Processes of ``host`` that are zccm containers."""
+        found = []
+        for pid in self.lab.pids(host):
+            try:
+                command = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+            except OSError:
+                continue
+            if b"container" in command and b"zccm" in command:
+                found.append(pid)
+        return found
+
+
+@pytest.fixture
+def lab() -> Iterator[Lab]:
+    with Lab() as made:
+        yield made
+
+
+def finished(lines: Lines, timeout: float) -> int:
+    process = lines.process  # type: ignore[attr-defined]
+    return process.wait(timeout)
+
+
+def test_an_outage_shorter_than_the_lease_is_invisible(lab: Lab, tmp_path: Path) -> None:
+    hosts = Hosts(lab, tmp_path)
+    launcher, out = hosts.launch(DEPLOYMENTS / "thesis_h1.yaml")
+    launcher.wait("instances active", timeout=60)
+    time.sleep(3.0)  # into the exploration
+    lab.cut("robot")
+    time.sleep(4.0)
+    lab.restore("robot")
+    assert finished(launcher, timeout=180) == 0, launcher.text
+    report = json.loads((out / "launch.json").read_text())
+    assert "unreachable" not in launcher.text and "ended" not in launcher.text
+    assert all(i["restarts"] == 0 and not i["error"] for i in report["instances"].values())
+    result = report["instances"]["experiment"]["result"]
+    assert result["success"] and result["final_distances"][0] < 0.05, result
+
+
+def test_a_lost_host_is_named_the_run_fails_fast_and_nothing_is_left(lab: Lab,
+                                                                      tmp_path: Path) -> None:
+    lease = 3.0
+    hosts = Hosts(lab, tmp_path, lease=lease)
+    launcher, out = hosts.launch(DEPLOYMENTS / "thesis_h1.yaml")
+    launcher.wait("instances active", timeout=60)
+    time.sleep(2.0)
+    cut = time.monotonic()
+    lab.cut("robot")
+    named = launcher.wait("robot: unreachable", timeout=30)
+    assert named - cut <= lease + 2.0 + 1.0  # lease, the 2 s goal, one check period and slack
+    assert finished(launcher, timeout=60) == 1, launcher.text
+    report = json.loads((out / "launch.json").read_text())
+    assert report["exit_code"] == 1 and "robot unreachable" in report["reason"], report
+    # the robot host, alone: its node manager stops the orphaned container
+    hosts.managers["robot"].wait("its launcher has been gone", timeout=3 * lease + 5)
+    deadline = time.monotonic() + 10
+    while hosts.containers("robot") and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert hosts.containers("robot") == []
+    lab.restore("robot")
+    assert hosts.containers("station") == []
+
+
+def test_a_host_back_after_the_lease_has_its_container_adopted(lab: Lab,
+                                                               tmp_path: Path) -> None:
+    hosts = Hosts(lab, tmp_path, lease=3.0)
+    launcher, out = hosts.launch(PLANS / "adopt.yaml", "--duration", "25")
+    launcher.wait("instances active", timeout=60)
+    time.sleep(1.0)
+    lab.cut("robot")
+    launcher.wait("robot: unreachable", timeout=15)
+    lab.restore("robot")
+    launcher.wait("its container is adopted back (talker active)", timeout=20)
+    assert finished(launcher, timeout=60) == 0, launcher.text
+    report = json.loads((out / "launch.json").read_text())
+    talker, listener = report["instances"]["talker"], report["instances"]["listener"]
+    assert talker["state"] == "active" and talker["restarts"] == 1
+    assert talker["counters"]["sent"] > 20 * 15  # it went on talking after the outage
+    assert listener["counters"]["received"] > 20 * 10
+    assert hosts.containers("robot") == [] and hosts.containers("station") == []
+
+
+def test_the_containers_of_a_launcher_that_died_are_stopped(lab: Lab, tmp_path: Path) -> None:
+    hosts = Hosts(lab, tmp_path, lease=3.0)
+    launcher, _ = hosts.launch(PLANS / "adopt.yaml")
+    launcher.wait("instances active", timeout=60)
+    assert hosts.containers("robot") and hosts.containers("station")
+    killed = time.monotonic()
+    lab.kill(launcher.process)  # type: ignore[attr-defined]
+    for node in ("robot", "station"):
+        hosts.managers[node].wait("its launcher has been gone", timeout=20)
+    deadline = time.monotonic() + 10
+    while (hosts.containers("robot") or hosts.containers("station")) and \
+            time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert hosts.containers("robot") == [] and hosts.containers("station") == []
+    assert time.monotonic() - killed < 2 * 3.0 + 10
+
+
+def test_the_robot_stops_within_its_watchdog_when_the_commander_host_is_cut(
+        lab: Lab, tmp_path: Path) -> None:
+    hosts = Hosts(lab, tmp_path)
+    launcher, _ = hosts.launch(PLANS / "watchdog.yaml", "--duration", "30")
+    launcher.wait("instances active", timeout=60)
+    time.sleep(1.0)
+    cut = time.monotonic()
+    lab.cut("station")
+    stopped = hosts.managers["robot"].wait("stopped (watchdog)", timeout=10)
+    assert stopped - cut <= 1.0 + 0.5  # the watchdog, and the pioneer's step
+    lab.restore("station")
