@@ -70,9 +70,16 @@ def output_folder(text: str, option: str) -> Path:
 
 def _session_tool(fn: Callable[[zenoh.Session, argparse.Namespace], int]) -> Callable[..., int]:
     def run(args: argparse.Namespace) -> int:
-        session = open_session(load_domain(args.domain))
+        domain = load_domain(args.domain)
+        session = open_session(domain)
         try:
             settle(session)
+            if not domain.embedded and not list(session.info.peers_zid()) \
+                    and not list(session.info.routers_zid()):
+                _, connect = domain.endpoints_for(None)
+                raise ZccmError(f"cannot reach the domain of {args.domain}: nothing answered at"
+                                f" {', '.join(connect) or 'no endpoint'} (are its hosts up, and"
+                                " is this host allowed in?)")
             return fn(session, args)
         finally:
             session.close()
@@ -96,6 +103,28 @@ def cmd_validate(args: argparse.Namespace) -> int:
           f" {sum(len(s) for s in plan.events.values())} event and {len(plan.facets)}"
           " facet connections)")
     return 0
+
+
+def cmd_certs(args: argparse.Namespace) -> int:
+    from .certs import make
+    from .plan import load_plan
+
+    if not args.domain:
+        raise UsageError("zccm certs needs --domain FILE: the hosts' addresses go into the "
+                         "certificates")
+    plan = load_plan(args.plan, args.set)
+    out = output_folder(args.out, "--out")
+    written = make(plan, load_domain(args.domain), out, days=args.days)
+    print(f"wrote {len(written)} files to {out}: {', '.join(written)}", file=sys.stderr)
+    print(f"give each host {out}/domain.yaml, ca.pem and its own NAME.pem and NAME.key; "
+          "keep ca.key to yourself", file=sys.stderr)
+    return 0
+
+
+def cmd_router(args: argparse.Namespace) -> int:
+    from .router import serve
+
+    return serve(load_domain(args.domain), args.listen)
 
 
 def cmd_launch(args: argparse.Namespace) -> int:
@@ -416,6 +445,13 @@ def parser() -> argparse.ArgumentParser:
     p = command("node", cmd_node, "run the node manager of a host")
     p.add_argument("name", help="logical node name")
     command("container", cmd_container, "host instances (started by launch or node)", False)
+    p = command("certs", cmd_certs, "make a CA, certificates and a locked-down domain file")
+    plan_args(p)
+    p.add_argument("--out", required=True, metavar="DIR", help="where the files go")
+    p.add_argument("--days", type=count, default=365, help="validity (default: 365)")
+    p = command("router", cmd_router, "run a Zenoh router for the domain")
+    p.add_argument("--listen", action="append", default=[], metavar="ENDPOINT",
+                   help="listen here instead (repeatable); default: the domain's entry")
     p = command("graph", cmd_graph, "draw a plan's component graph (DOT, PNG, SVG)", False)
     plan_args(p)
     p.add_argument("-o", "--output", help="write to FILE (.dot, .png, .svg, .pdf)")

@@ -24,6 +24,8 @@ from .yamlsrc import Located
 from .yamlsrc import load as load_yaml
 
 DEFAULT_PORT = 7447
+OPERATOR = "operator"  # the identity of launchers and CLI tools
+ROUTER = "router"  # the identity of `zccm router`
 TLS_KEYS = (
     "root_ca_certificate",
     "listen_certificate",
@@ -79,6 +81,18 @@ class TlsEntry(BaseModel):
     connect_certificate: str | None = None
     connect_private_key: str | None = None
     enable_mtls: bool = False
+    # a folder of IDENTITY.pem and IDENTITY.key: each process takes its own (a node's name,
+    # or "operator" for launch and the CLI tools), so one domain file serves every host
+    certificates: str | None = None
+
+
+class UsrPwdEntry(BaseModel):
+    """Zenoh's user/password authentication, for a domain without TLS."""
+
+    model_config = ConfigDict(extra="forbid")
+    user: str
+    password: str
+    dictionary_file: str | None = None  # user:password lines this process accepts
 
 
 class Domain(BaseModel):
@@ -90,6 +104,9 @@ class Domain(BaseModel):
     # Zenoh's session lease: a host silent this long is gone (its liveliness tokens with it);
     # a shorter outage is not seen at all. Zenoh's own default.
     lease: float = Field(10.0, ge=1.0, le=3600.0)
+    usrpwd: UsrPwdEntry | None = None
+    # Zenoh's own access_control section, as `zccm certs` derives it from a plan
+    access_control: dict[str, Any] | None = None
     embedded: bool = True
 
     @property
@@ -113,7 +130,7 @@ class Domain(BaseModel):
         listen = [] if self.mode == "client" else list(entry.listen)
         return listen, list(entry.connect) + list(self.router)
 
-    def settings(self) -> dict[str, Any]:
+    def settings(self, identity: str = OPERATOR) -> dict[str, Any]:
         settings: dict[str, Any] = {"mode": self.mode, "scouting/multicast/enabled": False,
                                     "transport/link/tx/lease": round(self.lease * 1000),
                                     # a blocked sender closes its link after this: not before
@@ -125,8 +142,29 @@ class Domain(BaseModel):
                 value = getattr(self.tls, name)
                 if value:
                     settings[f"transport/link/tls/{name}"] = value
+            if self.tls.certificates:
+                for name, path in identity_files(self.tls.certificates, identity).items():
+                    settings[f"transport/link/tls/{name}"] = path
             settings["transport/link/tls/enable_mtls"] = self.tls.enable_mtls
+        if self.usrpwd is not None:
+            settings["transport/auth/usrpwd"] = self.usrpwd.model_dump(exclude_none=True)
+        if self.access_control is not None:
+            settings["access_control"] = self.access_control
         return settings
+
+
+def identity(node: str | None) -> str:
+    """Who a process is to the domain: its node, or the operator (``$ZCCM_IDENTITY``)."""
+    return node or os.environ.get("ZCCM_IDENTITY", OPERATOR)
+
+
+def identity_files(folder: str, name: str) -> dict[str, str]:
+    certificate, key = Path(folder) / f"{name}.pem", Path(folder) / f"{name}.key"
+    if not (certificate.exists() and key.exists()):
+        raise ZccmError(f"no certificate for '{name}' in {folder} (expected {certificate.name}"
+                        f" and {key.name}; `zccm certs` makes them)")
+    return {"listen_certificate": str(certificate), "listen_private_key": str(key),
+            "connect_certificate": str(certificate), "connect_private_key": str(key)}
 
 
 def embedded_port() -> int:
@@ -144,12 +182,19 @@ def load_domain(path: Path | str | None) -> Domain:
     base = Path(path).parent
     problems = []
     if domain.tls is not None:
-        for name in TLS_KEYS:
+        for name in (*TLS_KEYS, "certificates"):
             value = getattr(domain.tls, name)
             if value and not (base / value).exists():
                 problems.append(located.problem(("tls", name), f"file not found: {value}"))
             elif value:
                 setattr(domain.tls, name, str((base / value).resolve()))
+    if domain.usrpwd is not None and domain.usrpwd.dictionary_file:
+        value = domain.usrpwd.dictionary_file
+        if not (base / value).exists():
+            problems.append(located.problem(("usrpwd", "dictionary_file"),
+                                            f"file not found: {value}"))
+        else:
+            domain.usrpwd.dictionary_file = str((base / value).resolve())
     if domain.mode == "client" and not domain.router:
         problems.append(located.problem(("mode",), "client mode needs a 'router' endpoint"))
     if problems:
@@ -161,7 +206,7 @@ def _problem(located: Located, err: Any) -> str:
     return located.problem(tuple(err["loc"]), reason_of(err))
 
 
-def _config(settings: dict[str, Any]) -> zenoh.Config:
+def config_of(settings: dict[str, Any]) -> zenoh.Config:
     config = zenoh.Config()
     for key, value in settings.items():
         config.insert_json5(key, json.dumps(value))
@@ -176,11 +221,11 @@ def open_session(domain: Domain, node: str | None = None) -> zenoh.Session:
     and connect to the first one.
     """
     listen, connect = domain.endpoints_for(node)
-    base = domain.settings()
+    base = domain.settings(identity(node))
     who = f"node {node}" if node else "this tool"
     if listen:
         try:
-            return zenoh.open(_config(base | {"listen/endpoints": listen,
+            return zenoh.open(config_of(base | {"listen/endpoints": listen,
                                               "connect/endpoints": connect}))
         except zenoh.ZError as exc:
             if "in use" not in str(exc):
@@ -189,7 +234,7 @@ def open_session(domain: Domain, node: str | None = None) -> zenoh.Session:
         connect = connect + listen
         listen = [_any_port(ep) for ep in listen]
     try:
-        return zenoh.open(_config(base | {"listen/endpoints": listen,
+        return zenoh.open(config_of(base | {"listen/endpoints": listen,
                                           "connect/endpoints": connect}))
     except zenoh.ZError as exc:
         raise ZccmError(f"{who}: cannot open a Zenoh session (listen {listen or 'none'}, "

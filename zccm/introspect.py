@@ -141,6 +141,9 @@ DROP_PATIENCE = 1.0  # s pub watches the receiving instance for a drop of what i
 TYPE_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_.:-]{0,199}$")
 
 
+MATCH_PATIENCE = 2.0  # s a publication waits to see a subscriber
+
+
 def pub(session: zenoh.Session, target: str, text: str, type_name: str | None, count: int,
         rate: float, out: TextIO) -> int:
     """Publish a JSON message, checked: against its class where this host can import it,
@@ -163,11 +166,17 @@ def pub(session: zenoh.Session, target: str, text: str, type_name: str | None, c
         except ValidationError as exc:
             raise AdminError(f"not a valid {type_name}: {short_reason(exc)}") from None
     receiver = keys.split_data_key(key)
-    before = _dropped(session, receiver)
+    before = _receipt(session, receiver)
     encoding = zenoh.Encoding(f"application/json;{type_name}")
     publisher = session.declare_publisher(key, encoding=encoding,
                                           congestion_control=zenoh.CongestionControl.BLOCK)
-    time.sleep(0.3)  # give subscribers of the domain time to match the new publisher
+    deadline = time.monotonic() + MATCH_PATIENCE  # subscribers' declarations, on their way
+    while not publisher.matching_status.matching and time.monotonic() < deadline:
+        time.sleep(0.05)
+    if not publisher.matching_status.matching:
+        publisher.undeclare()
+        raise AdminError(f"nobody may receive on {key}: no subscriber in reach declares it"
+                         " (nothing reads it, or this identity may not publish there)")
     payload = json.dumps(data).encode()
     for seq in range(1, count + 1):
         publisher.put(payload, attachment=Envelope(time.time_ns(), time.time_ns(), seq).pack())
@@ -175,21 +184,38 @@ def pub(session: zenoh.Session, target: str, text: str, type_name: str | None, c
             time.sleep(1.0 / rate)
     time.sleep(0.1)
     publisher.undeclare()
-    if before is not None and receiver is not None:
-        deadline = time.monotonic() + DROP_PATIENCE  # a busy sink handles it a little later
-        while time.monotonic() < deadline:
-            time.sleep(0.1)
-            after = _dropped(session, receiver)
-            if after is not None and after[0] > before[0]:
-                raise AdminError(f"{receiver[1]} dropped {after[0] - before[0]} of {count}: "
-                                 f"{after[1]}")
+    if receiver is not None:
+        _confirm(session, receiver, before, count, key)
     print(f"published {count} x {type_name} on {key}", file=out)
     return 0
 
 
-def _dropped(session: zenoh.Session,
-             receiver: tuple[str, str, str] | None) -> tuple[int, str] | None:
-    """(dropped count, last reason) of the instance a port key belongs to, if it is live."""
+def _confirm(session: zenoh.Session, receiver: tuple[str, str, str],
+             before: tuple[int, int, str] | None, count: int, key: str) -> None:
+    """That the instance whose port ``key`` is took what was sent, or why it did not."""
+    instance = receiver[1]
+    if before is None:
+        raise AdminError(f"sent {count} on {key}, but {instance} does not answer (not live, or this"
+                         " identity may not ask it), so nothing confirms they arrived (in a"
+                         " locked-down domain only the operator may ask)")
+    after = before
+    deadline = time.monotonic() + DROP_PATIENCE  # a busy sink handles it a little later
+    while time.monotonic() < deadline:
+        time.sleep(0.1)
+        after = _receipt(session, receiver) or after
+        if after[1] > before[1]:
+            raise AdminError(f"{instance} dropped {after[1] - before[1]} of {count}: {after[2]}")
+        if after[0] - before[0] >= count:
+            return
+    if after[0] == before[0]:
+        raise AdminError(f"{instance} received none of the {count} sent on {key}: the domain's "
+                         "access rules keep this identity from publishing there")
+
+
+def _receipt(session: zenoh.Session,
+             receiver: tuple[str, str, str] | None) -> tuple[int, int, str] | None:
+    """(received, dropped, last drop's reason) of the instance a port key belongs to, if it
+    answers."""
     if receiver is None:
         return None
     try:
@@ -197,7 +223,8 @@ def _dropped(session: zenoh.Session,
                                InstanceInfo, timeout=2.0)
     except AdminError:
         return None
-    return details.counters.get("dropped", 0), details.last_drop
+    counters = details.counters
+    return counters.get("received", 0), counters.get("dropped", 0), details.last_drop
 
 
 def _port_type(session: zenoh.Session, key: str) -> str:
