@@ -4,6 +4,8 @@ node managers on robot and station, the launcher on an operator host."""
 from __future__ import annotations
 
 import json
+import os
+import subprocess
 import sys
 import threading
 import time
@@ -202,3 +204,68 @@ def test_the_robot_stops_within_its_watchdog_when_the_commander_host_is_cut(
     stopped = hosts.managers["robot"].wait("stopped (watchdog)", timeout=10)
     assert stopped - cut <= 1.0 + 0.5  # the watchdog, and the pioneer's step
     lab.restore("station")
+
+
+def test_strangers_are_kept_out_and_the_run_next_to_them_succeeds(lab: Lab,
+                                                                  tmp_path: Path) -> None:
+    from zccm.certs import issue
+
+    lab.host("stranger")
+    (tmp_path / "plain").mkdir()
+    hosts = Hosts(lab, tmp_path / "plain")  # robot, station, operator, and their domain
+    for lines in hosts.managers.values():
+        lines.process.terminate()  # type: ignore[attr-defined]
+        lines.process.wait(10)  # type: ignore[attr-defined]
+    certs = tmp_path / "certs"
+    done = subprocess.run([*ZCCM, "certs", str(DEPLOYMENTS / "thesis_h1.yaml"), "--domain",
+                           str(hosts.domain), "--out", str(certs)], capture_output=True,
+                          text=True, cwd=ROOT)
+    assert done.returncode == 0, done.stderr
+    issue(certs, "intruder")  # the right authority, but not in the plan
+    hosts.domain = certs / "domain.yaml"
+    hosts.managers = {node: hosts.start(node, "node", node, "--domain", str(hosts.domain))
+                      for node in ("robot", "station")}
+    for node, lines in hosts.managers.items():
+        lines.wait(f"node manager '{node}' ready", timeout=20)
+    launcher, out = hosts.launch(DEPLOYMENTS / "thesis_h1.yaml")
+    launcher.wait("instances active", timeout=60)
+    no_certificate = certs / "no_certificate.yaml"
+    no_certificate.write_text(hosts.domain.read_text().replace("certificates: .", "")
+                              .replace("enable_mtls: true", "enable_mtls: false"))
+
+    def stranger(identity: str, domain: Path, *args: str) -> subprocess.CompletedProcess[str]:
+        env = dict(os.environ, ZCCM_IDENTITY=identity)
+        return lab.run("stranger", [*ZCCM, *args, "--domain", str(domain)], env=env,
+                       timeout=60)
+
+    drive = ("pub", "zccm/thesis-h1/pioneer/command", '{"stamp": 0, "u1": 1.0, "u2": 0.0}',
+             "--type", "thesis.VelocityCommand")
+    refusals = {
+        "no certificate: list": stranger("operator", no_certificate, "list"),
+        "intruder: drive": stranger("intruder", hosts.domain, *drive),
+        "intruder: reconfigure": stranger("intruder", hosts.domain, "config", "set",
+                                          "thesis-h1/sensor", "noise", "0.3"),
+        "station: drive": stranger("station", hosts.domain, *drive),
+        "station: reconfigure": stranger("station", hosts.domain, "config", "set",
+                                         "thesis-h1/sensor", "noise", "0.3"),
+        "station: read the wheel ticks": stranger("station", hosts.domain, "echo",
+                                                  "zccm/thesis-h1/pioneer/ticks", "--count",
+                                                  "1", "--timeout", "3"),
+    }
+    for what, result in refusals.items():
+        print(f"{what}: exit {result.returncode}: {result.stderr.strip()[-300:]}")
+        assert result.returncode == 1, (what, result.stdout, result.stderr)
+        assert "Traceback" not in result.stderr and "published" not in result.stderr
+    assert "cannot reach the domain" in refusals["no certificate: list"].stderr
+    # a node manager assignment from the station's identity gets no answer
+    start = ("import sys; from zccm.domain import load_domain, open_session\n"
+             "s = open_session(load_domain(sys.argv[1]))\n"
+             "r = list(s.get('zccm/@node/robot/start', payload=b'{}', timeout=3))\n"
+             "print(len(r)); s.close()")
+    answered = lab.run("stranger", [sys.executable, "-c", start, str(hosts.domain)],
+                       env=dict(os.environ, ZCCM_IDENTITY="station"))
+    assert answered.stdout.strip() == "0", answered.stderr
+    assert finished(launcher, timeout=180) == 0, launcher.text
+    report = json.loads((out / "launch.json").read_text())
+    result = report["instances"]["experiment"]["result"]
+    assert result["success"] and result["final_distances"][0] < 0.05, result

@@ -42,3 +42,23 @@ tls: {{root_ca_certificate: ca.pem, listen_certificate: node.pem, listen_private
     report = read_launch(tmp_path / "out")
     assert report["instances"]["listener"]["result"] == {"heard": 40}
     assert report["instances"]["caller"]["result"]["add"] == 5.0
+
+
+def test_a_plan_runs_through_a_router_with_client_nodes(procs: Processes,
+                                                        tmp_path: Path) -> None:
+    port = free_port()
+    domain = tmp_path / "domain.yaml"
+    domain.write_text(f"""
+mode: client
+router: [tcp/127.0.0.1:{port}]
+nodes: {{robot: {{}}, station: {{}}}}
+""")
+    router = procs.start("router", "--domain", str(domain))
+    assert router.stderr is not None and "router ready" in router.stderr.readline()
+    result = procs.run("launch", str(PLANS / "two_nodes.yaml"), "--domain", str(domain),
+                       "--out", str(tmp_path / "out"), "--duration", "30")
+    assert result.returncode == 0, result.stderr
+    report = read_launch(tmp_path / "out")
+    assert report["instances"]["listener"]["result"] == {"heard": 40}
+    router.terminate()
+    assert router.wait(10) == 0

@@ -84,6 +84,16 @@ def _issue(name: str, hosts: set[str], ca_key: PrivateKey, ca: x509.Certificate 
     return builder.sign(ca_key, hashes.SHA256()), key
 
 
+def issue(folder: Path, name: str, hosts: set[str] | None = None, days: int = 365) -> None:
+    """One more identity from the authority in ``folder`` (an operator's second laptop)."""
+    ca = x509.load_pem_x509_certificate((folder / "ca.pem").read_bytes())
+    ca_key = serialization.load_pem_private_key((folder / "ca.key").read_bytes(), None)
+    assert isinstance(ca_key, ec.EllipticCurvePrivateKey)
+    certificate, key = _issue(name, hosts or {"localhost"}, ca_key, ca, days)
+    _write_certificate(folder / f"{name}.pem", certificate)
+    _write_key(folder / f"{name}.key", key)
+
+
 def _host_of(endpoint: str) -> str:
     address = endpoint.split("/", 1)[1].split("?")[0].split("#")[0]
     return address.rpartition(":")[0]

@@ -6,6 +6,7 @@ import itertools
 import json
 import queue
 import re
+import sys
 import threading
 import time
 from typing import Any, TextIO
@@ -84,6 +85,7 @@ def echo(session: zenoh.Session, target: str, count: int | None, out: TextIO,
                 sample = samples.get(timeout=0.2)
             except queue.Empty:
                 if deadline is not None and time.monotonic() > deadline:
+                    print(f"nothing on {key} within {timeout:g} s", file=sys.stderr)
                     return 1
                 continue
             print(json.dumps(_describe(sample)), file=out, flush=True)
