@@ -62,3 +62,33 @@ nodes: {{robot: {{}}, station: {{}}}}
     assert report["instances"]["listener"]["result"] == {"heard": 40}
     router.terminate()
     assert router.wait(10) == 0
+
+
+def test_user_password_authentication_keeps_a_wrong_password_out(procs: Processes,
+                                                                 tmp_path: Path) -> None:
+    robot, station = free_port(), free_port()
+    (tmp_path / "users.txt").write_text("lab:secret\n")
+
+    def domain(name: str, password: str) -> Path:
+        path = tmp_path / name
+        path.write_text(f"""
+usrpwd: {{user: lab, password: {password}, dictionary_file: users.txt}}
+nodes:
+  robot: {{listen: [tcp/127.0.0.1:{robot}]}}
+  station: {{listen: [tcp/127.0.0.1:{station}], connect: [tcp/127.0.0.1:{robot}]}}
+""")
+        return path
+
+    right = domain("domain.yaml", "secret")
+    launch = procs.start("launch", str(PLANS / "adopt.yaml"), "--domain", str(right),
+                         "--out", str(tmp_path / "out"), "--duration", "20")
+    listed = ""
+    for _ in range(20):
+        listed = procs.run("list", "--domain", str(right)).stdout
+        if "talker" in listed:
+            break
+    assert "talker" in listed
+    wrong = procs.run("list", "--domain", str(domain("wrong.yaml", "guess")))
+    assert wrong.returncode == 1 and "cannot reach the domain" in wrong.stderr
+    launch.terminate()
+    launch.communicate(timeout=30)
