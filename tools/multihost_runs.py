@@ -110,9 +110,9 @@ def outage_rows(out: Path) -> list[str]:
             steps = [(3.0, "cut"), (3.0 + seconds, "restore")] if seconds else None
             code, lines, _ = launch(lab, domain, ROOT / "deployments" / "thesis_h1.yaml",
                                     folder / "run", steps)
-            said = [f"{t - 3.0:.1f}: {text}" for t, text in lines
-                    if any(w in text for w in ("unreachable", "ended", "cannot finish",
-                                               "adopted", "error"))]
+            said = [f"{t - 3.0:.1f}: {text}" for t, text in lines if "errors=" not in text
+                    and any(w in text for w in ("unreachable", "ended", "cannot finish",
+                                                "adopted", "error"))]
             report_file = folder / "run" / "report.json"
             distance = "-"
             if report_file.exists():

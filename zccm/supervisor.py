@@ -239,7 +239,8 @@ class Supervisor:
             return
         if not gone.adopt:
             return
-        if gone.host.status(timeout=0.5) is not None:  # the manager is back, the container not
+        status = gone.host.status(timeout=0.5)
+        if status is not None and not status.alive:  # the manager is back, the container not
             del self.unreachable[node]
             self.display.line(f"{node}: reachable again after {waited:.1f} s without its "
                               "container; starting a new one")
