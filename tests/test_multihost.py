@@ -26,15 +26,16 @@ DEPLOYMENTS = ROOT / "deployments"
 
 
 class Lines:
-    """The lines a process writes, with the time each arrived, read as they come."""
+    """What a process writes on stderr, with the time each line arrived, read as it comes."""
 
-    def __init__(self, stream: IO[str] | None) -> None:
+    def __init__(self, process: subprocess.Popen[str]) -> None:
+        self.process = process
         self.lines: list[tuple[float, str]] = []
         self._changed = threading.Condition()
-        if stream is not None:
-            threading.Thread(target=self._read, args=(stream,), daemon=True).start()
+        threading.Thread(target=self._read, args=(process.stderr,), daemon=True).start()
 
-    def _read(self, stream: IO[str]) -> None:
+    def _read(self, stream: IO[str] | None) -> None:
+        assert stream is not None
         for line in stream:
             with self._changed:
                 self.lines.append((time.monotonic(), line.rstrip()))
@@ -83,10 +84,7 @@ nodes:
             lines.wait(f"node manager '{node}' ready", timeout=20)
 
     def start(self, host: str, *args: str) -> Lines:
-        process = self.lab.start(host, [*ZCCM, *args], cwd=ROOT)
-        lines = Lines(process.stderr)
-        lines.process = process  # type: ignore[attr-defined]
-        return lines
+        return Lines(self.lab.start(host, [*ZCCM, *args], cwd=ROOT))
 
     def launch(self, plan: Path, *args: str) -> tuple[Lines, Path]:
         out = self.folder / "out"
@@ -113,8 +111,7 @@ def lab() -> Iterator[Lab]:
 
 
 def finished(lines: Lines, timeout: float) -> int:
-    process = lines.process  # type: ignore[attr-defined]
-    return process.wait(timeout)
+    return lines.process.wait(timeout)
 
 
 def test_an_outage_shorter_than_the_lease_is_invisible(lab: Lab, tmp_path: Path) -> None:
@@ -182,7 +179,7 @@ def test_the_containers_of_a_launcher_that_died_are_stopped(lab: Lab, tmp_path: 
     launcher.wait("instances active", timeout=60)
     assert hosts.containers("robot") and hosts.containers("station")
     killed = time.monotonic()
-    lab.kill(launcher.process)  # type: ignore[attr-defined]
+    lab.kill(launcher.process)
     for node in ("robot", "station"):
         hosts.managers[node].wait("its launcher has been gone", timeout=20)
     deadline = time.monotonic() + 10
@@ -214,8 +211,8 @@ def test_strangers_are_kept_out_and_the_run_next_to_them_succeeds(lab: Lab,
     (tmp_path / "plain").mkdir()
     hosts = Hosts(lab, tmp_path / "plain")  # robot, station, operator, and their domain
     for lines in hosts.managers.values():
-        lines.process.terminate()  # type: ignore[attr-defined]
-        lines.process.wait(10)  # type: ignore[attr-defined]
+        lines.process.terminate()
+        lines.process.wait(10)
     certs = tmp_path / "certs"
     done = subprocess.run([*ZCCM, "certs", str(DEPLOYMENTS / "thesis_h1.yaml"), "--domain",
                            str(hosts.domain), "--out", str(certs)], capture_output=True,
@@ -252,6 +249,10 @@ def test_strangers_are_kept_out_and_the_run_next_to_them_succeeds(lab: Lab,
                                                   "zccm/thesis-h1/pioneer/ticks", "--count",
                                                   "1", "--timeout", "3"),
     }
+    # the same reading as the operator works: the refusals are the rules, not a broken domain
+    allowed = stranger("operator", hosts.domain, "echo", "zccm/thesis-h1/pioneer/ticks",
+                       "--count", "1", "--timeout", "3")
+    assert allowed.returncode == 0 and '"key"' in allowed.stdout, allowed.stderr
     for what, result in refusals.items():
         print(f"{what}: exit {result.returncode}: {result.stderr.strip()[-300:]}")
         assert result.returncode == 1, (what, result.stdout, result.stderr)

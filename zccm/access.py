@@ -10,8 +10,8 @@ What goes *to* a node is what it asked for: the data it reads and the answers to
 container control, clock control and event injection (a put on a sink's own key, which
 ``zccm pub`` uses) are the operator's alone. Anyone else is denied everything.
 
-Zenoh's ``*`` and ``**`` never match a chunk that starts with ``@``, so the control keys are
-listed one shape at a time.
+Zenoh's ``*`` and ``**`` never match a chunk that starts with ``@``, so the operator's keys
+are the data keys and every pattern of ``protocol.CONTROL``, one shape at a time.
 """
 
 from __future__ import annotations
@@ -23,10 +23,10 @@ from . import keys
 from .domain import OPERATOR, ROUTER
 from .plan import Endpoint, Plan
 from .ports import EventSink, EventSource, Facet, Receptacle
+from .protocol import CONTROL
 
 ALL_MESSAGES = ["put", "delete", "declare_subscriber", "query", "declare_queryable", "reply",
                 "liveliness_token", "declare_liveliness_subscriber", "liveliness_query"]
-ROOT = keys.ROOT
 DECLARATIONS = ["declare_subscriber", "declare_queryable", "declare_liveliness_subscriber",
                 "liveliness_query"]
 
@@ -86,11 +86,10 @@ def _rule(rule_id: str, flow: str, messages: list[str], key_exprs: set[str]) -> 
 
 
 def operator_keys() -> list[str]:
-    """Every key shape of every deployment, control chunks included."""
-    return [f"{ROOT}/**", f"{ROOT}/*/@alive/**", f"{ROOT}/*/*/@admin/**", f"{ROOT}/@node/**",
-            f"{ROOT}/@node/*/@alive", f"{ROOT}/*/@launch/**", f"{ROOT}/*/@container/**",
-            f"{ROOT}/*/@container/*/@alive/*", f"{ROOT}/*/@clock", f"{ROOT}/*/@clock/**",
-            f"{ROOT}/*/@clock/reached/**"]
+    """Every key shape of every deployment: the data, every control key, and the one
+    queryable an instance's admin servant declares for all its operations."""
+    return sorted({keys.deployment_data(), keys.admin("*", "*", "*"),
+                   *(control.pattern for control in CONTROL)})
 
 
 def access_rules(plan: Plan, router: bool = False) -> dict[str, Any]:

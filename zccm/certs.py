@@ -23,7 +23,7 @@ from cryptography.hazmat.primitives.asymmetric import ec
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
 from .access import access_rules
-from .domain import OPERATOR, ROUTER, Domain
+from .domain import OPERATOR, ROUTER, Domain, endpoint_host
 from .errors import UsageError
 from .plan import Plan
 
@@ -94,11 +94,6 @@ def issue(folder: Path, name: str, hosts: set[str] | None = None, days: int = 36
     _write_key(folder / f"{name}.key", key)
 
 
-def _host_of(endpoint: str) -> str:
-    address = endpoint.split("/", 1)[1].split("?")[0].split("#")[0]
-    return address.rpartition(":")[0]
-
-
 def _as_tls(endpoint: str) -> str:
     proto, _, rest = endpoint.partition("/")
     return f"tls/{rest}" if proto == "tcp" else endpoint
@@ -121,11 +116,11 @@ def make(plan: Plan, domain: Domain, out: Path, days: int = 365,
     _write_certificate(out / "ca.pem", ca)
     _write_key(out / "ca.key", ca_key)
     written = ["ca.pem", "ca.key"]
-    identities = {node: {_host_of(ep) for ep in domain.nodes[node].listen}
+    identities = {node: {endpoint_host(ep) for ep in domain.nodes[node].listen}
                   for node in plan.nodes}
     identities[OPERATOR] = set()
     if domain.router:
-        identities[ROUTER] = {_host_of(ep) for ep in domain.router}
+        identities[ROUTER] = {endpoint_host(ep) for ep in domain.router}
     for name, hosts in identities.items():
         certificate, key = _issue(name, hosts or {"localhost"}, ca_key, ca, days)
         _write_certificate(out / f"{name}.pem", certificate)

@@ -25,7 +25,7 @@ from .clock import Clock, SimClock, WallClock
 from .domain import Domain, open_session
 from .errors import DecodeError, PlanError, ZccmError
 from .lifecycle import LIVE_STATES, State, Transition
-from .lockstep import ClockDriver, ClockFollower
+from .lockstep import PATIENCE, ClockDriver, ClockFollower
 from .plan import Plan, plan_from_document
 from .protocol import Ack, Assignment, ClockCommand, ContainerReady, StateReply
 from .runtime import InstanceRuntime
@@ -35,7 +35,7 @@ log = logging.getLogger("zccm.container")
 
 class Container:
     def __init__(self, session: zenoh.Session, plan: Plan, node: str, out_dir: Path,
-                 instances: list[str] | None = None, patience: float = 12.0) -> None:
+                 instances: list[str] | None = None, patience: float = PATIENCE) -> None:
         self.session = session
         self.plan = plan
         self.node = node

@@ -43,7 +43,7 @@ def checked_endpoint(text: str) -> str:
     """A Zenoh endpoint ``proto/host:port`` (or ``unixsock-stream/PATH``), checked here so a
     wrong one is a plan error with its line, not Zenoh's message at launch."""
     proto, slash, rest = text.partition("/")
-    address = re.split(r"[?#]", rest, maxsplit=1)[0]
+    address = _address(rest)
     if not slash or not address:
         raise ValueError(f"'{text}': expected PROTOCOL/HOST:PORT, e.g. tcp/192.0.2.7:7447")
     if proto == "unixsock-stream":
@@ -62,6 +62,15 @@ def checked_endpoint(text: str) -> str:
             raise ValueError(f"'{text}': '{host}' is neither an IP address nor a host name"
                              ) from None
     return text
+
+
+def endpoint_host(endpoint: str) -> str:
+    """The host part of a checked ``proto/host:port`` endpoint."""
+    return _address(endpoint.partition("/")[2]).rpartition(":")[0]
+
+
+def _address(rest: str) -> str:
+    return re.split(r"[?#]", rest, maxsplit=1)[0]
 
 
 Endpoint = Annotated[str, AfterValidator(checked_endpoint)]

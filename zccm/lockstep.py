@@ -34,6 +34,7 @@ from .protocol import ClockReached, ClockTick
 
 log = logging.getLogger("zccm.lockstep")
 HEARTBEAT = 0.2  # s of wall time between reports of a follower, at the most
+PATIENCE = 12.0  # s a live follower that does not move is waited for: the default lease + 2
 
 
 class Reach:
@@ -151,7 +152,7 @@ class ClockDriver:
     """The clock source's side: publish the ticks, in lockstep with the followers if led."""
 
     def __init__(self, session: zenoh.Session, deployment: str, spec: ClockEntry,
-                 patience: float = 12.0) -> None:
+                 patience: float = PATIENCE) -> None:
         self.session = session
         self.deployment = deployment
         self.spec = spec
@@ -234,7 +235,7 @@ class Followers:
     reports again: the clock slows for the slowest, it never stops for good.
     """
 
-    def __init__(self, lead: float, patience: float = 12.0) -> None:
+    def __init__(self, lead: float, patience: float = PATIENCE) -> None:
         self.lead = lead
         self.patience = patience
         # follower -> (sim time reached, wall time it last moved on)

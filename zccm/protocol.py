@@ -187,6 +187,7 @@ CONTROL: list[ControlKey] = [
     ControlKey(keys.admin_events("*"), "instance", None, None, False),
     ControlKey(keys.alive_pattern(), "instance", None, None, False),
     ControlKey(keys.container_control("*", "*", "shutdown"), "container", None, Ack, True),
+    ControlKey(keys.container_alive("*"), "container", None, None, False),
     ControlKey(keys.clock("*"), "clock source", None, None, False),
     ControlKey(keys.clock_control("*"), "clock source", ClockCommand, Ack, True),
     ControlKey(keys.clock_reached("*", "**"), "container", None, ClockReached, False),

@@ -189,10 +189,11 @@ class Supervisor:
                 continue
             del hosts[node]
             lost = [n for n in self.names if self.plan.instances[n].node == node]
-            if host.status() is None:
+            status = host.status()
+            if status is None:
                 self._unreachable(node, host, lost)
                 continue
-            self.display.line(f"{node}: container ended (exit code {host.exit_code()});"
+            self.display.line(f"{node}: container ended (exit code {status.exit_code});"
                               f" lost {', '.join(lost)}")
             for name in lost:
                 self._lose(name, f"its container on {node} ended")
@@ -246,9 +247,7 @@ class Supervisor:
                               "container; starting a new one")
             self._restart_container(node, gone.names)
         elif waited > self.adoption_window():
-            del self.unreachable[node]
-            gone.adopt = False
-            self.unreachable[node] = gone  # a container that comes back later is stopped
+            gone.adopt = False  # kept: a container that comes back later is stopped
             self.display.line(f"{node}: still unreachable after {waited:.0f} s; its instances "
                               "are in error for good")
             for name in gone.names:
