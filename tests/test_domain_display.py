@@ -21,6 +21,8 @@ def test_the_shipped_domain_file_loads() -> None:
     assert domain.endpoints_for("station") == (["tcp/127.0.0.1:7452"], ["tcp/127.0.0.1:7451"])
     listen, connect = domain.endpoints_for(None)  # a tool of the domain reaches every node
     assert listen == [] and set(connect) == {"tcp/127.0.0.1:7451", "tcp/127.0.0.1:7452"}
+    # both listen on this machine's loopback; a node the file does not place runs anywhere
+    assert domain.is_here("robot") and domain.is_here("station") and domain.is_here("arm")
 
 
 def test_domain_errors_name_file_line_and_key(tmp_path: Path) -> None:

@@ -114,15 +114,44 @@ def finished(lines: Lines, timeout: float) -> int:
     return lines.process.wait(timeout)
 
 
+# on the robot's host, beside the clock's source: the newest tick, every 0.1 s of wall time
+CLOCK_PROBE = """
+import sys, threading, time
+from zccm.domain import load_domain, open_session
+from zccm.protocol import ClockTick
+session, latest = open_session(load_domain(sys.argv[1])), [0.0]
+def tick(sample):
+    latest[0] = ClockTick.decode(sample.payload.to_bytes()).t
+session.declare_subscriber("zccm/thesis-h1/@clock", tick)
+while True:
+    print(f"clock {latest[0]:.3f}", file=sys.stderr, flush=True)
+    time.sleep(0.1)
+"""
+
+
 def test_an_outage_shorter_than_the_lease_is_invisible(lab: Lab, tmp_path: Path) -> None:
     hosts = Hosts(lab, tmp_path)
     launcher, out = hosts.launch(DEPLOYMENTS / "thesis_h1.yaml")
     launcher.wait("instances active", timeout=60)
+    probe = Lines(lab.start("robot", [sys.executable, "-c", CLOCK_PROBE, str(hosts.domain)]))
     time.sleep(3.0)  # into the exploration
+    cut = time.monotonic()
     lab.cut("robot")
     time.sleep(4.0)
+    restored = time.monotonic()
     lab.restore("robot")
     assert finished(launcher, timeout=180) == 0, launcher.text
+    clock = [(when, float(line.split()[1])) for when, line in probe.lines
+             if line.startswith("clock ")]
+    during = [t for when, t in clock if cut + 0.5 <= when <= restored]
+    after = [t for when, t in clock if when > restored]
+    # the source waits for the station's containers: sim time stands still (at 10x wall
+    # speed it would have run 35 s on), then goes on once the link is back
+    assert during and max(during) - min(during) <= 0.1, during
+    assert after and max(after) > max(during) + 1.0, (during[-1], after[-1])
+    moved = next(when for when, t in clock if when > restored and t > max(during) + 0.01)
+    print(f"sim time stood at {max(during):.2f} s for the outage and moved on "
+          f"{moved - restored:.1f} s after the link came back")
     report = json.loads((out / "launch.json").read_text())
     assert "unreachable" not in launcher.text and "ended" not in launcher.text
     assert all(i["restarts"] == 0 and not i["error"] for i in report["instances"].values())
@@ -152,6 +181,19 @@ def test_a_lost_host_is_named_the_run_fails_fast_and_nothing_is_left(lab: Lab,
     assert hosts.containers("robot") == []
     lab.restore("robot")
     assert hosts.containers("station") == []
+
+
+def test_a_node_placed_on_a_host_without_its_node_manager_is_never_started_here(
+        lab: Lab, tmp_path: Path) -> None:
+    hosts = Hosts(lab, tmp_path, lease=3.0)
+    hosts.managers["robot"].process.terminate()
+    hosts.managers["robot"].process.wait(10)
+    launcher, _ = hosts.launch(PLANS / "adopt.yaml", "--duration", "10")
+    assert finished(launcher, timeout=60) == 1, launcher.text
+    launcher.wait("node robot: no node manager answered within 3 s, and its address "
+                  f"(tcp/{lab.hosts['robot']}:7447) is not on this machine", timeout=1)
+    assert "Cannot assign requested address" not in launcher.text
+    assert hosts.containers("operator") == [] and hosts.containers("station") == []
 
 
 def test_a_host_back_after_the_lease_has_its_container_adopted(lab: Lab,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import shutil
 import subprocess
 from pathlib import Path
@@ -92,3 +93,63 @@ nodes:
     assert wrong.returncode == 1 and "cannot reach the domain" in wrong.stderr
     launch.terminate()
     launch.communicate(timeout=30)
+
+
+def test_a_router_with_tls_and_the_plans_rules_carries_the_run_and_keeps_strangers_out(
+        procs: Processes, tmp_path: Path) -> None:
+    from zccm.certs import issue
+
+    plain = tmp_path / "plain.yaml"
+    plain.write_text(f"""
+mode: client
+router: [tcp/127.0.0.1:{free_port()}]
+nodes: {{robot: {{}}, station: {{}}}}
+""")
+    certs = tmp_path / "certs"
+    made = procs.run("certs", str(PLANS / "adopt.yaml"), "--domain", str(plain), "--out",
+                     str(certs))
+    assert made.returncode == 0, made.stderr
+    issue(certs, "intruder")  # the right authority, but not in the plan
+    domain = certs / "domain.yaml"
+    assert "tls/127.0.0.1" in domain.read_text()
+    router = procs.start("router", "--domain", str(domain))
+    assert router.stderr is not None and "router ready" in router.stderr.readline()
+    launch = procs.start("launch", str(PLANS / "adopt.yaml"), "--domain", str(domain),
+                         "--out", str(tmp_path / "out"), "--duration", "25")
+
+    def as_(identity: str, *args: str) -> subprocess.CompletedProcess[str]:
+        tool = Processes(dict(procs.env, ZCCM_IDENTITY=identity))
+        try:
+            return tool.run(*args, "--domain", str(domain))
+        finally:
+            tool.close()
+
+    heard = as_("operator", "echo", "zccm/adopt/talker/count", "--count", "1",
+                "--timeout", "15")
+    assert heard.returncode == 0 and '"n"' in heard.stdout, heard.stderr
+    def inject(n: int) -> tuple[str, ...]:
+        return ("pub", "zccm/adopt/listener/count", f'{{"n": {n}}}', "--type",
+                "demo_components.Count")
+
+    refusals = {
+        "intruder: inject": as_("intruder", *inject(-1)),
+        "intruder: read": as_("intruder", "echo", "zccm/adopt/talker/count", "--count", "1",
+                              "--timeout", "3"),
+        "robot: inject into the station": as_("robot", *inject(-2)),
+        "station: reconfigure the talker": as_("station", "config", "set", "adopt/talker",
+                                               "rate", "1"),
+    }
+    for what, result in refusals.items():
+        print(f"{what}: exit {result.returncode}: {result.stderr.strip()}")
+        assert result.returncode == 1, (what, result.stdout, result.stderr)
+        assert "Traceback" not in result.stderr and "published" not in result.stderr, what
+    # the operator's own injection goes through the router to the listener
+    injected = as_("operator", *inject(-3))
+    assert injected.returncode == 0, injected.stderr
+    _, err = launch.communicate(timeout=60)
+    assert launch.returncode == 0, err
+    heard = json.loads((tmp_path / "out" / "listener.json").read_text())
+    assert -3 in heard and -1 not in heard and -2 not in heard
+    assert len(heard) > 100  # the talker's counts went on arriving through the router
+    router.terminate()
+    assert router.wait(10) == 0

@@ -1,12 +1,14 @@
 """The multi-host figures of docs/results.md, on test hosts in network namespaces (needs root).
 
     python tools/multihost_runs.py [--out DIR] [--markdown FILE] [--only delay|outage]
+                                   [--delays MS ...] [--clocks lockstep free-running]
 
 Robot, station and operator hosts on a lab bridge (tools/netlab.py), node managers on robot
 and station, `zccm launch --domain` on the operator host; the robot's link goes through the
 user-space link emulator (tools/linkemu.py).
 1. The camera plan (four starts) with 0, 30 +- 10 and 100 +- 10 ms one-way delay between the
-   robot and everyone else: final distances and the mean observation age.
+   robot and everyone else, with the plan's lockstep clock and free-running: final distances
+   and the mean observation age.
 2. H1 with link outages of the robot host of 2, 4 and 8 s (lease 10 s) and of 15 s: what the
    launcher says and when, the exit code and the final distance.
 """
@@ -15,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import subprocess
 import sys
 import threading
@@ -47,12 +50,13 @@ def hosts(lab: Lab, folder: Path, lease: float) -> Path:
 
 
 def launch(lab: Lab, domain: Path, plan: Path, out: Path,
-           during: list[tuple[float, str]] | None = None) -> tuple[int, list[tuple[float, str]],
-                                                                 float]:
+           during: list[tuple[float, str]] | None = None,
+           extra: tuple[str, ...] = ()) -> tuple[int, list[tuple[float, str]], float]:
     """Exit code, the launcher's lines with their times after activation, and the wall time.
     ``during``: (seconds after activation, 'cut'|'restore') steps."""
     process = lab.start("operator", [*ZCCM, "launch", str(plan), "--domain", str(domain),
-                                     "--out", str(out)], cwd=ROOT, stdout=subprocess.DEVNULL)
+                                     "--out", str(out), *extra], cwd=ROOT,
+                        stdout=subprocess.DEVNULL)
     lines: list[tuple[float, str]] = []
     active = threading.Event()
     started = time.monotonic()
@@ -73,29 +77,34 @@ def launch(lab: Lab, domain: Path, plan: Path, out: Path,
         for at, step in during:
             time.sleep(max(0.0, origin[0] + at - time.monotonic()))
             (lab.cut if step == "cut" else lab.restore)("robot")
-    code = process.wait(900)
+    code = process.wait(3600)
     reader.join(5)
     return code, [(t - origin[0], text) for t, text in lines], time.monotonic() - started
 
 
-def delay_rows(out: Path) -> list[str]:
-    rows = ["| one-way delay robot <-> station | final distances (m) | success |"
-            " mean observation age (s) | wall (s) |", "|---|---|---|---|---|"]
-    for delay, jitter in ((0, 0), (30, 10), (100, 10)):
-        with Lab(f"d{delay}") as lab:
-            folder = out / f"delay{delay}"
-            folder.mkdir(parents=True, exist_ok=True)
-            domain = hosts(lab, folder, lease=10.0)
-            lab.link("robot").command(f"delay {delay} {jitter}")
-            code, _, wall = launch(lab, domain, ROOT / "deployments" / "thesis_camera.yaml",
-                                       folder / "run")
-            report = json.loads((folder / "run" / "report.json").read_text())
-            ages = [r["observation_age_s"] for r in report["runs"] if r["observation_age_s"]]
-            distances = ", ".join(f"{r['final_distance']:.4f}" for r in report["runs"])
-            rows.append(f"| {delay} +- {jitter} ms | {distances} | "
-                        f"{'yes' if report['success'] and code == 0 else 'no'} | "
-                        f"{sum(ages) / len(ages):.3f} | {wall:.0f} |")
-            print(rows[-1], flush=True)
+CLOCKS = {"lockstep": (), "free-running": ("--set", "clock.lead=null")}
+
+
+def delay_rows(out: Path, delays: list[int], clocks: list[str]) -> list[str]:
+    rows = ["| one-way delay robot <-> station | clock | final distances (m) | success |"
+            " mean observation age (s) | wall (s) |", "|---|---|---|---|---|---|"]
+    for delay in delays:
+        jitter = 10 if delay else 0
+        for clock in clocks:
+            with Lab(f"d{delay}{clock[0]}") as lab:
+                folder = out / f"delay{delay}-{clock}"
+                folder.mkdir(parents=True, exist_ok=True)
+                domain = hosts(lab, folder, lease=10.0)
+                lab.link("robot").command(f"delay {delay} {jitter}")
+                code, _, wall = launch(lab, domain, ROOT / "deployments" / "thesis_camera.yaml",
+                                       folder / "run", extra=CLOCKS[clock])
+                report = json.loads((folder / "run" / "report.json").read_text())
+                ages = [r["observation_age_s"] for r in report["runs"] if r["observation_age_s"]]
+                distances = ", ".join(f"{r['final_distance']:.4f}" for r in report["runs"])
+                rows.append(f"| {delay} +- {jitter} ms | {clock} | {distances} | "
+                            f"{'yes' if report['success'] and code == 0 else 'no'} | "
+                            f"{sum(ages) / len(ages):.3f} | {wall:.0f} |")
+                print(rows[-1], flush=True)
     return rows
 
 
@@ -129,12 +138,16 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=ROOT / "out" / "multihost")
     parser.add_argument("--markdown", type=Path)
     parser.add_argument("--only", choices=("delay", "outage"))
+    parser.add_argument("--delays", type=int, nargs="+", default=[0, 30, 100], metavar="MS")
+    parser.add_argument("--clocks", nargs="+", default=list(CLOCKS), choices=list(CLOCKS))
     args = parser.parse_args()
+    # stopped with SIGTERM, the labs still remove their namespaces and end their processes
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     rows: list[str] = []
     if args.only in (None, "outage"):
         rows += [*outage_rows(args.out), ""]
     if args.only in (None, "delay"):
-        rows += delay_rows(args.out)
+        rows += delay_rows(args.out, args.delays, args.clocks)
     finish_table(rows, args.markdown)
 
 

@@ -12,6 +12,7 @@ import ipaddress
 import json
 import os
 import re
+import socket
 import time
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -67,6 +68,17 @@ def checked_endpoint(text: str) -> str:
 def endpoint_host(endpoint: str) -> str:
     """The host part of a checked ``proto/host:port`` endpoint."""
     return _address(endpoint.partition("/")[2]).rpartition(":")[0]
+
+
+def _bindable(host: str) -> bool:
+    bare = host[1:-1] if host.startswith("[") else host
+    try:
+        family = socket.AF_INET6 if ":" in bare else socket.AF_INET
+        with socket.socket(family, socket.SOCK_STREAM) as probe:
+            probe.bind((bare, 0))
+        return True
+    except OSError:  # not an address of this machine, or a name that does not resolve here
+        return False
 
 
 def _address(rest: str) -> str:
@@ -138,6 +150,15 @@ class Domain(BaseModel):
             return [], [ep for n in self.nodes.values() for ep in n.listen] + list(self.router)
         listen = [] if self.mode == "client" else list(entry.listen)
         return listen, list(entry.connect) + list(self.router)
+
+    def is_here(self, node: str) -> bool:
+        """Whether ``node`` can run on this machine: it listens on an address of this
+        machine, or on none (a client, or a node the domain does not place)."""
+        entry = self.nodes.get(node)
+        if self.embedded or entry is None or not entry.listen:
+            return True
+        return any(ep.startswith("unixsock-stream/") or _bindable(endpoint_host(ep))
+                   for ep in entry.listen)
 
     def settings(self, identity: str = OPERATOR) -> dict[str, Any]:
         settings: dict[str, Any] = {"mode": self.mode, "scouting/multicast/enabled": False,
@@ -238,8 +259,10 @@ def open_session(domain: Domain, node: str | None = None) -> zenoh.Session:
                                               "connect/endpoints": connect}))
         except zenoh.ZError as exc:
             if "in use" not in str(exc):
+                hint = (f" (the domain file places {who} on another machine)"
+                        if node and not domain.is_here(node) else "")
                 raise ZccmError(f"{who}: cannot listen on {', '.join(listen)}: "
-                                f"{zenoh_reason(exc)}") from None
+                                f"{zenoh_reason(exc)}{hint}") from None
         connect = connect + listen
         listen = [_any_port(ep) for ep in listen]
     try:

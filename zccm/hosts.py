@@ -120,9 +120,24 @@ class RemoteHost:
         self._started = 0.0
 
     @staticmethod
-    def available(session: zenoh.Session, node: str) -> bool:
-        replies = session.liveliness().get(keys.node_alive(node), timeout=0.5)
+    def answers(session: zenoh.Session, node: str, timeout: float = 0.5) -> bool:
+        """Whether a node manager of ``node`` answers now (the reply ends early when no one
+        in reach has one)."""
+        replies = session.liveliness().get(keys.node_alive(node), timeout=timeout)
         return any(reply.ok is not None for reply in replies)
+
+    @staticmethod
+    def available(session: zenoh.Session, node: str, timeout: float) -> bool:
+        """Whether the node manager of ``node`` is seen within ``timeout``: its token
+        arrives as soon as the link to its host is up, however slow that link is."""
+        seen = threading.Event()
+        subscriber = session.liveliness().declare_subscriber(
+            keys.node_alive(node), lambda s: seen.set() if s.kind == zenoh.SampleKind.PUT
+            else None, history=True)
+        try:
+            return seen.wait(timeout)
+        finally:
+            subscriber.undeclare()
 
     def start(self, assignment: Assignment) -> None:
         self.handle = protocol.ask(self.session, keys.node_manager(self.node, "start"),

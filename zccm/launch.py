@@ -37,6 +37,7 @@ if TYPE_CHECKING:
     from .recording import Recorder
 
 START_TIMEOUT = 30.0
+NODE_MANAGER_WAIT = 0.5  # s to look for the node manager of a node that may run here
 M = TypeVar("M", bound=Message)
 
 
@@ -158,12 +159,23 @@ class Launcher:
 
     def start_host(self, node: str, instances: list[str] | None = None) -> None:
         assert self.session is not None and self.watch is not None
-        if RemoteHost.available(self.session, node):
+        placed_here = self.domain.is_here(node)
+        # a node placed elsewhere, or once started by a node manager, has only its node
+        # manager: wait for it as long as a slow link may take to come up
+        here = placed_here and node not in self.remote_nodes
+        wait = NODE_MANAGER_WAIT if here else self.domain.lease
+        if (RemoteHost.answers(self.session, node, wait) if here
+                else RemoteHost.available(self.session, node, wait)):
             host: LocalHost | RemoteHost = RemoteHost(self.session, node, self.watch)
             self.remote_nodes.add(node)
             self.display.line(f"{node}: started by its node manager")
         elif node in self.remote_nodes:
-            raise LaunchError(f"the node manager of {node} does not answer")
+            raise LaunchError(f"the node manager of {node} does not answer (waited {wait:g} s)")
+        elif not placed_here:
+            raise LaunchError(f"node {node}: no node manager answered within {wait:g} s, and "
+                              f"its address ({', '.join(self.domain.nodes[node].listen)}) is "
+                              f"not on this machine: run `zccm node {node} --domain FILE` on "
+                              "its host")
         else:
             host = LocalHost(node, self.display.line)
         try:
