@@ -86,6 +86,18 @@ class OdometryEstimate(Message):
     covariance: list[float]  # 3x3, row major, over (x, y, theta)
 
 
+class RobotStatus(Message):
+    """What a real robot says of itself besides its pose: battery, stalls, motors."""
+
+    __type_name__ = "thesis.RobotStatus"
+
+    stamp: float
+    battery: float  # V
+    left_stalled: bool
+    right_stalled: bool
+    motors_enabled: bool
+
+
 class SensorObservation(Message):
     """What the method sees: s, stamped with the instant it was sensed."""
 

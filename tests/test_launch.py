@@ -83,7 +83,9 @@ def test_a_launch_whose_reader_went_away_still_shuts_down(procs: Processes, tmp_
 def test_bad_payloads_are_dropped_counted_and_logged(procs: Processes, tmp_path: Path,
                                                      domain_port: int) -> None:
     launch = procs.start("launch", str(PLANS / "services.yaml"), "--out", str(tmp_path))
-    wait_for(lambda: "listener" in procs.run("list").stdout)
+    # active, not only listed: a payload for a configured instance is dropped for that
+    wait_for(lambda: any("listener" in line and "active" in line
+                         for line in procs.run("list").stdout.splitlines()))
     bad_value = procs.run("pub", "listener.count", '{"n": "three"}',
                           "--type", "demo_components.Count")
     assert bad_value.returncode == 1 and "listener dropped 1 of 1" in bad_value.stderr

@@ -41,6 +41,14 @@ def test_a_good_plan_loads(tmp_path: Path) -> None:
     assert [str(s) for s in plan.events[next(iter(plan.events))]] == ["listener.count"]
 
 
+SHIPPED = sorted(p for p in (ROOT / "deployments").glob("*.yaml") if "domain" not in p.name)
+
+
+@pytest.mark.parametrize("plan", SHIPPED, ids=[p.name for p in SHIPPED])
+def test_every_shipped_plan_validates(plan: Path) -> None:
+    assert load_plan(plan).instances
+
+
 def test_unknown_type(tmp_path: Path) -> None:
     [problem] = problems_of(tmp_path, """
         name: p

@@ -4,6 +4,7 @@ from .component import Component, Context, periodic
 from .errors import (
     CallError,
     CallTimeout,
+    DeviceError,
     LifecycleError,
     NotConnected,
     PlanError,
@@ -22,6 +23,7 @@ __all__ = [
     "CallTimeout",
     "Component",
     "Context",
+    "DeviceError",
     "EventSink",
     "EventSource",
     "Facet",

@@ -36,6 +36,11 @@ class RemoteError(CallError):
         self.remote_message = message
 
 
+class DeviceError(ZccmError):
+    """A component's world failed it, not its code: a device that is not there, a robot that
+    does not answer. Its message says what and where; no traceback is shown for it."""
+
+
 class LifecycleError(ZccmError):
     """A lifecycle transition that the state machine does not allow."""
 

@@ -22,7 +22,7 @@ from . import keys, protocol
 from .bindings import JSON, DropLog, FacetServer, Publisher, Querier, Subscription
 from .clock import Clock, SimClock
 from .component import Component, Context
-from .errors import LifecycleError
+from .errors import DeviceError, LifecycleError
 from .executor import Counters, Executor, format_failure
 from .interface import Operation
 from .lifecycle import LIVE_STATES, State, Transition, target_of
@@ -176,8 +176,11 @@ class InstanceRuntime:
     def fail(self, exc: BaseException, where: str) -> None:
         self.counters.errors += 1
         self.last_error = f"{type(exc).__name__}: {exc}"
-        log.error("%s: %s raised %s\n%s", self.spec.name, where, self.last_error,
-                  format_failure(exc))
+        if isinstance(exc, DeviceError):
+            log.error("%s: %s: %s", self.spec.name, where, exc)
+        else:
+            log.error("%s: %s raised %s\n%s", self.spec.name, where, self.last_error,
+                      format_failure(exc))
         self.executor.stop_activity()
         self._set_state(State.ERROR, text=f"{where}: {self.last_error}")
 

@@ -7,7 +7,7 @@ import time
 
 from zccm import Component, EventSink, EventSource, Facet, Interface, Message, Receptacle, periodic
 from zccm.errors import CallError
-from zccm.interfaces.thesis import Pose2D, SensorObservation, VelocityCommand
+from zccm.interfaces.thesis import MotionDone, Pose2D, SensorObservation, Simulator, VelocityCommand
 
 
 class Count(Message):
@@ -238,3 +238,58 @@ class Commander(Component):
     @periodic("rate")
     def tick(self) -> None:
         self.command.push(VelocityCommand(stamp=self.now(), u1=self.attributes.speed, u2=0.0))
+
+
+class Mover(Component):
+    """Drives a list of timed moves one after the other; reports where the robot ended."""
+
+    finite = True
+
+    class Attributes(Component.Attributes):
+        moves: list[tuple[float, float, float]] = []  # (u1, u2, duration)
+        start: tuple[float, float, float] | None = None  # teleported there first
+        hold_for: float = 0.0  # then holds a command this long, for the watchdog
+
+    command = EventSource(VelocityCommand)
+    motion_done = EventSink(MotionDone)
+    pose = EventSink(Pose2D)
+    world = EventSink(Pose2D)  # the simulator's true pose, where there is one
+    simulator = Receptacle(Simulator, timeout=5.0)
+
+    def configure(self) -> None:
+        self.done: dict[int, float] = {}
+        self.odometry: Pose2D | None = None
+        self.truth: Pose2D | None = None
+
+    def on_world(self, message: Pose2D) -> None:
+        self.truth = message
+
+    def on_motion_done(self, message: MotionDone) -> None:
+        self.done[message.seq] = message.stamp
+
+    def on_pose(self, message: Pose2D) -> None:
+        self.odometry = message
+
+    def run(self) -> None:
+        self.wait_for(lambda: self.odometry is not None, timeout=30)
+        if self.attributes.start is not None:
+            self.simulator.teleport(*self.attributes.start)
+            self.sleep(0.3)
+        sent = []
+        for seq, (u1, u2, duration) in enumerate(self.attributes.moves, start=1):
+            sent.append(self.now())
+            self.command.push(VelocityCommand(stamp=self.now(), u1=u1, u2=u2,
+                                              duration=duration, seq=seq))
+            if not self.wait_for(lambda s=seq: s in self.done, timeout=duration + 10):
+                raise TimeoutError(f"move {seq} was never reported done")
+        self.sleep(0.5)  # two SIPs after the last move: the odometry has it
+        if self.attributes.hold_for:
+            self.command.push(VelocityCommand(stamp=self.now(), u1=0.2, u2=0.0))
+            self.sleep(self.attributes.hold_for)
+        truth = self.simulator.truth()
+        odometry, world = self.odometry, self.truth
+        assert odometry is not None
+        self.finish({"took": [self.done[s] - sent[s - 1] for s in sorted(self.done)],
+                     "truth": [truth.x, truth.y, truth.theta],
+                     "odometry": [odometry.x, odometry.y, odometry.theta],
+                     "world": None if world is None else [world.x, world.y, world.theta]})

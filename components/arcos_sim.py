@@ -1,0 +1,171 @@
+"""ArcosSim: the simulated Pioneer 3-DX behind the ARCOS protocol, as MobileSim serves it.
+
+ARIA programs, p2os and our own `Pioneer` driver connect to it on TCP (127.0.0.1:8101 by
+default, MobileSim's port) or on a pseudo-terminal that stands in for the robot's serial port
+(``serial``: a path where the terminal's name is linked, e.g. /tmp/pioneer). One session at a
+time: a client that starts a handshake takes the robot over, as a new cable would. Time is the
+deployment's clock, so a SIP comes every 100 ms of simulated time; at `rate: 1` that is the
+real robot's wall-clock pace, which is what ARIA clients expect.
+"""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+from pydantic import Field, field_validator
+
+from zccm import Component, EventSource, Facet, periodic
+from zccm.interfaces.thesis import Pose2D, Simulator
+from zccm.sim.arcos import Packet, PacketReader
+from zccm.sim.arcos_robot import Firmware, Limits
+from zccm.sim.kinematics import PIONEER_AXLE, DriveModel, Robot
+
+from .links import Link, LinkError, PseudoTerminal, TcpServer, parse_address
+
+POLL = 0.005  # s of wall time between looks at the links
+
+
+class ArcosSim(Component):
+    class Attributes(Component.Attributes):
+        listen: str = "tcp/127.0.0.1:8101"
+        serial: str | None = None  # also serve a pseudo-terminal, linked at this path
+        start: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        rate: float = Field(100.0, gt=0)  # Hz of simulated time: physics and true pose
+        axle: float = Field(PIONEER_AXLE, gt=0)
+        wheel_radius_ratio: float = Field(1.0, gt=0)
+        odometry_noise: float = Field(0.0, ge=0, le=0.5)  # per-step multiplicative error
+        watchdog: float = Field(2.0, gt=0)  # s without a packet before the robot stops
+        sip_period: float = Field(0.1, gt=0, le=1.0)
+        max_velocity: float = Field(1500.0, gt=0)  # mm/s
+        max_rotational_velocity: float = Field(300.0, gt=0)  # deg/s
+        acceleration: float = Field(300.0, gt=0)  # mm/s^2
+        rotational_acceleration: float = Field(100.0, gt=0)  # deg/s^2
+        name: str = Field("zccm", min_length=1, max_length=40)
+        subclass: str = Field("p3dx-sh", min_length=1, max_length=40)
+        seed: int = 0
+
+        @field_validator("listen")
+        @classmethod
+        def tcp_address(cls, text: str) -> str:
+            if parse_address(text).kind != "tcp":
+                raise ValueError(f"'{text}': ArcosSim listens on tcp/HOST:PORT")
+            return text
+
+    pose = EventSource(Pose2D)  # the true pose, as PioneerSim's
+    simulator = Facet(Simulator)
+
+    def configure(self) -> None:
+        a = self.attributes
+        self.robot = Robot(DriveModel(a.axle, a.wheel_radius_ratio))
+        limits = Limits(a.max_velocity, a.max_rotational_velocity, a.acceleration,
+                        a.rotational_acceleration)
+        self.firmware = Firmware(self.robot, name=a.name, subclass=a.subclass,
+                                 watchdog=a.watchdog, sip_period=a.sip_period, limits=limits,
+                                 odometry_noise=a.odometry_noise, seed=a.seed,
+                                 home=np.array(a.start, dtype=float))
+        self.firmware.place(self.firmware.home)
+        address = parse_address(a.listen)
+        self.server = TcpServer(address.target, address.port)
+        self.terminal = PseudoTerminal(a.serial) if a.serial else None
+        self.log.info("serving ARCOS on tcp/%s:%d%s", address.target, self.server.port,
+                      f" and {self.terminal.path} ({a.serial})" if self.terminal else "")
+        self.sessions = 0
+        self._lock = threading.Lock()
+
+    def activate(self) -> None:
+        with self._lock:
+            self.firmware.start(self.now())
+
+    def run(self) -> None:
+        readers: dict[Link, PacketReader] = {}
+        if self.terminal is not None:
+            readers[self.terminal.link] = PacketReader()
+        active: Link | None = None
+        client: Link | None = None
+        try:
+            while not self.stopping:
+                accepted = self.server.accept(0.0 if readers else POLL)
+                if accepted is not None:
+                    if client is not None:  # the newest client has the port, as on a robot
+                        self._drop(client, readers, active is client)
+                    client, readers[accepted] = accepted, PacketReader()
+                    self.log.info("%s connected", accepted.what)
+                for link in list(readers):
+                    try:
+                        packets = readers[link].feed(link.read(POLL / len(readers)))
+                    except LinkError as exc:
+                        self.log.info("%s", exc)
+                        self._drop(link, readers, active is link)
+                        active, client = (None if active is link else active,
+                                          None if client is link else client)
+                        continue
+                    for packet in packets:
+                        if packet.number == 0 and active is not link:
+                            active = link
+                            with self._lock:
+                                self.firmware.close()
+                                self.sessions += 1
+                        if active is link:
+                            self._answer(link, packet)
+                if active is not None:
+                    self._send_sip(active)
+        finally:
+            for link in list(readers):
+                if link is not (self.terminal.link if self.terminal else None):
+                    link.close()
+
+    def _answer(self, link: Link, packet: Packet) -> None:
+        with self._lock:
+            replies = self.firmware.receive(packet, self.now())
+        for reply in replies:
+            link.write(reply)
+
+    def _send_sip(self, link: Link) -> None:
+        with self._lock:
+            sip = self.firmware.sip_due(self.now())
+        if sip is not None:
+            try:
+                link.write(sip)
+            except LinkError as exc:
+                self.log.info("%s", exc)
+
+    def _drop(self, link: Link, readers: dict[Link, PacketReader], was_active: bool) -> None:
+        readers.pop(link, None)
+        if self.terminal is None or link is not self.terminal.link:
+            link.close()
+        if was_active:
+            with self._lock:
+                self.firmware.close()  # the session ends with its link: the robot stops
+            self.log.info("session of %s over: stopped", link.what)
+
+    @periodic("rate")
+    def step(self) -> None:
+        with self._lock:
+            stops = self.firmware.watchdog_stops
+            self.firmware.advance(self.now())
+            tripped = self.firmware.watchdog_stops > stops
+        if tripped:
+            self.log.warning("no packet for %g s: stopped (watchdog)", self.attributes.watchdog)
+        self.pose.push(self.truth())
+
+    def remove(self) -> None:
+        self.server.close()
+        if self.terminal is not None:
+            self.terminal.close()
+
+    # -- the Simulator facet -----------------------------------------------------------
+    def teleport(self, x: float, y: float, theta: float) -> Pose2D:
+        """Pick the robot up and put it down: its odometry, like a real one's, does not
+        notice (SIM_SET_POSE does the same)."""
+        with self._lock:
+            self.robot.teleport(np.array([x, y, theta]))
+            self.firmware.velocity = (0.0, 0.0)
+        return self.truth()
+
+    def reset(self) -> Pose2D:
+        return self.teleport(*self.attributes.start)
+
+    def truth(self) -> Pose2D:
+        x, y, theta = self.robot.pose
+        return Pose2D(stamp=self.now(), x=x, y=y, theta=theta)

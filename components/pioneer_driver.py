@@ -1,0 +1,536 @@
+"""Pioneer: the driver of a real Pioneer (P3-DX, P3-AT, PeopleBot) or of a simulator that speaks
+its protocol (MobileSim, AMRISim, ArcosSim), over TCP or the robot's serial port.
+
+It has PioneerSim's ports, so the thesis components work unchanged: commands in, the robot's
+odometry out as ``pose`` and ``ticks``, ``motion_done`` when a timed move ends. Timed moves run
+on the deployment's clock: the driver sends the speeds when a move starts and the next speeds
+(or zero) when it ends, and stamps the end with that instant. The robot's firmware stops the
+robot when no packet came for its watchdog time; this driver sends a PULSE when it has nothing
+else to say, and stops a held command after ``watchdog`` s without a newer one (the multi-host
+rule: a robot whose commander went away stops). A lost link is reopened every
+``reconnect_delay`` s; the robot stops on its own meanwhile, and a move cut short by the loss
+is not reported done.
+
+``teleport`` (the Simulator facet the experiment uses) re-bases the odometry at the given
+pose: on a simulator (``teleport: simulator``) after moving its robot there with SIM_SET_POSE;
+on a real robot (``teleport: odometry``) after asking, in the log, for the robot to be put
+there by hand and waiting ``place_wait`` s. ``truth`` is the odometry: all a driver knows.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import threading
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Literal
+
+from pydantic import Field, field_validator
+
+from zccm import Component, DeviceError, EventSink, EventSource, Facet
+from zccm.clock import SimClock
+from zccm.interfaces.thesis import (
+    MotionDone,
+    Pose2D,
+    RobotStatus,
+    Simulator,
+    VelocityCommand,
+    WheelTicks,
+)
+from zccm.sim.arcos import (
+    ANGLE_UNIT,
+    SIP_MOVING,
+    SIP_STOPPED,
+    SYNC0,
+    SYNC1,
+    SYNC2,
+    VEL2_DIVISOR,
+    Command,
+    Packet,
+    PacketReader,
+    Sip,
+    command,
+    frame,
+    position_change,
+    sim_set_pose,
+    vel2,
+)
+from zccm.sim.kinematics import PIONEER_AXLE
+
+from .links import BAUDS, Link, LinkError, open_link, parse_address
+
+EPSILON = 1e-9  # s: instants closer than this are the same tick
+TICK = 0.002  # s between looks at the schedule on a wall clock
+HOSTBAUD_CODES = {9600: 0, 19200: 1, 38400: 2, 57600: 3, 115200: 4}
+
+
+class HandshakeError(RuntimeError):
+    """The robot did not answer the handshake as a Pioneer does; ``final`` when trying
+    again cannot help (it is another kind of robot)."""
+
+    def __init__(self, message: str, final: bool = False) -> None:
+        super().__init__(message)
+        self.final = final
+
+
+@dataclass
+class Move:
+    u1: float
+    u2: float
+    seq: int
+    duration: float = 0.0
+    until: float | None = None  # the instant it ends, once known
+
+
+@dataclass
+class MoveSchedule:
+    """Which speeds the robot should have at each instant, from the commands so far.
+
+    A timed move starts when the one before it ends and is reported done at its end; one
+    given with ``until`` replaces what is pending and ends at that instant; a command without
+    a duration is held until the next one, for at most ``watchdog`` s.
+    """
+
+    watchdog: float = 1.0
+    moves: deque[Move] = field(default_factory=deque)
+    hold: tuple[float, float] = (0.0, 0.0)
+    last_command: float = 0.0
+    ended: set[int] = field(default_factory=set)
+    watchdog_stops: int = 0
+
+    def command(self, message: VelocityCommand, now: float) -> None:
+        self.last_command = now
+        if message.until is not None:
+            if message.seq in self.ended:
+                return
+            self.moves.clear()
+            self.moves.append(Move(message.u1, message.u2, message.seq, until=message.until))
+        elif message.duration > 0:
+            self.moves.append(Move(message.u1, message.u2, message.seq, message.duration))
+        else:
+            self.moves.clear()
+            self.hold = (message.u1, message.u2)
+
+    def due(self, now: float) -> tuple[tuple[float, float], list[MotionDone]]:
+        """The speeds for ``now`` and the moves that ended by then (stamped with their end)."""
+        done = []
+        start = now
+        while self.moves:
+            move = self.moves[0]
+            if move.until is None:
+                move.until = start + move.duration
+            if move.until > now + EPSILON:  # ticks are sums of steps: 0.1 may be 0.0999...
+                return (move.u1, move.u2), done
+            self.moves.popleft()
+            self.ended.add(move.seq)
+            done.append(MotionDone(seq=move.seq, stamp=move.until))
+            start = move.until
+            self.hold = (0.0, 0.0)
+        if self.hold != (0.0, 0.0) and now - self.last_command > self.watchdog:
+            self.hold = (0.0, 0.0)
+            self.watchdog_stops += 1
+        return self.hold, done
+
+    def next_change(self) -> float | None:
+        """When the speeds change next by themselves: the end of the current move."""
+        return self.moves[0].until if self.moves else None
+
+    def current(self) -> object:
+        """What the present speeds belong to: a move, or the held command."""
+        return self.moves[0] if self.moves else self.hold
+
+
+@dataclass
+class Dither:
+    """Whole-unit speeds (mm/s, deg/s, or VEL2's 20 mm/s) whose travel follows the wanted
+    one tick by tick: each tick sends the speed that brings the travel since the present
+    move began to what the move wants by the next tick, or by its end within that tick.
+    On a simulated clock the robot's time is the same ticks, so a move's travel is what its
+    duration and speeds say, not rounded to whole units and whole ticks."""
+
+    owner: object = None
+    began: float = 0.0
+    travel: tuple[float, float] = (0.0, 0.0)  # units * s since the move began
+    sent: tuple[int, int] = (0, 0)
+    at: float = 0.0
+
+    def speeds(self, owner: object, wanted: tuple[float, float], now: float,
+               ends: float | None, step: float) -> tuple[int, int]:
+        elapsed = now - self.at
+        self.travel = (self.travel[0] + self.sent[0] * elapsed,
+                       self.travel[1] + self.sent[1] * elapsed)
+        self.at = now
+        if owner is not self.owner:
+            self.owner, self.began, self.travel = owner, now, (0.0, 0.0)
+        until = now + step if ends is None else min(now + step, ends)
+        self.sent = tuple(round((w * (until - self.began) - t) / step)  # type: ignore[assignment]
+                          for w, t in zip(wanted, self.travel, strict=True))
+        return self.sent
+
+
+@dataclass
+class OdometryTrack:
+    """The robot's pose from its SIPs: positions wrap at 15 bits, so changes are summed."""
+
+    axle_mm: float
+    x: float = 0.0  # mm, in the frame the driver reports
+    y: float = 0.0
+    theta: float = 0.0  # rad
+    left: float = 0.0  # mm each wheel has travelled, from the pose changes
+    right: float = 0.0
+    _raw: tuple[int, int, int] | None = None
+    _offset: tuple[float, float, float] = (0.0, 0.0, 0.0)  # the robot's frame in ours
+
+    def update(self, sip: Sip) -> None:
+        raw = (sip.x, sip.y, sip.heading)
+        if self._raw is None:
+            self._raw = raw
+            self._robot = [float(sip.x), float(sip.y), sip.heading * ANGLE_UNIT]
+            self._place()
+            return
+        dx, dy = position_change(self._raw[0], sip.x), position_change(self._raw[1], sip.y)
+        turned = math.remainder((sip.heading - self._raw[2]) * ANGLE_UNIT, 2 * math.pi)
+        self._raw = raw
+        heading = self._robot[2] + turned / 2
+        distance = dx * math.cos(heading) + dy * math.sin(heading)
+        self._robot = [self._robot[0] + dx, self._robot[1] + dy, self._robot[2] + turned]
+        self.left += distance - turned * self.axle_mm / 2
+        self.right += distance + turned * self.axle_mm / 2
+        self._place()
+
+    def rebase(self, x_mm: float, y_mm: float, theta: float) -> None:
+        """From now on, the robot's present pose is (x, y, theta)."""
+        if self._raw is None:
+            self._offset = (x_mm, y_mm, theta)
+            return
+        rx, ry, rt = self._robot
+        turn = theta - rt
+        ox = x_mm - (rx * math.cos(turn) - ry * math.sin(turn))
+        oy = y_mm - (rx * math.sin(turn) + ry * math.cos(turn))
+        self._offset = (ox, oy, turn)
+        self._place()
+
+    def _place(self) -> None:
+        ox, oy, turn = self._offset
+        rx, ry, rt = self._robot
+        self.x = ox + rx * math.cos(turn) - ry * math.sin(turn)
+        self.y = oy + rx * math.sin(turn) + ry * math.cos(turn)
+        self.theta = rt + turn
+
+    @property
+    def known(self) -> bool:
+        return self._raw is not None
+
+
+class Pioneer(Component):
+    class Attributes(Component.Attributes):
+        address: str = "tcp/127.0.0.1:8101"
+        robot_class: str = "Pioneer"  # what SYNC2 must name (P3-DX, P3-AT, PeopleBot)
+        subclass: str | None = None  # e.g. p3dx-sh; None: any
+        baud_after_connect: int | None = None  # serial: switch to this (38400) after connect
+        connect_attempts: int = Field(3, ge=1, le=100)
+        sync_timeout: float = Field(1.0, gt=0, le=30)  # s to wait for each SYNC's echo
+        pulse: float = Field(0.5, gt=0, le=1.5)  # s of silence after which a PULSE is sent
+        watchdog: float = Field(1.0, gt=0)  # s a held command lasts without a newer one
+        reconnect_delay: float = Field(1.0, gt=0, le=60)
+        sip_timeout: float = Field(1.0, gt=0, le=60)  # s without a SIP: the link is gone
+        per_wheel: bool = False  # drive with VEL2 instead of VEL and RVEL
+        # sent at connect (SETA, SETRA) when given; the firmware caps them at its own tops
+        acceleration: int | None = Field(None, gt=0, le=32767)  # mm/s^2
+        rotational_acceleration: int | None = Field(None, gt=0, le=32767)  # deg/s^2
+        teleport: Literal["odometry", "simulator"] = "odometry"
+        place_wait: float = Field(0.0, ge=0, le=600)  # real robot: s to put it at a start
+        axle: float = Field(PIONEER_AXLE, gt=0)
+        ticks_per_mm: float = Field(128.0, gt=0)
+
+        @field_validator("address")
+        @classmethod
+        def known_address(cls, text: str) -> str:
+            parse_address(text)
+            return text
+
+        @field_validator("baud_after_connect")
+        @classmethod
+        def known_baud(cls, baud: int | None) -> int | None:
+            if baud is not None and baud not in BAUDS:
+                raise ValueError(f"baud must be one of {', '.join(map(str, BAUDS))}")
+            return baud
+
+    command = EventSink(VelocityCommand)
+    pose = EventSource(Pose2D)  # the robot's odometry
+    ticks = EventSource(WheelTicks)
+    motion_done = EventSource(MotionDone)
+    status = EventSource(RobotStatus)
+    simulator = Facet(Simulator)
+
+    def configure(self) -> None:
+        a = self.attributes
+        self.address = parse_address(a.address)
+        self.schedule = MoveSchedule(a.watchdog)
+        self.track = OdometryTrack(a.axle * 1000)
+        self._lock = threading.Lock()  # schedule, track and link
+        self.link: Link | None = None
+        self.reader = PacketReader()
+        self.sent_units: tuple[int, int] | None = None
+        self.dither = Dither()
+        self.last_sent = 0.0
+        self.identity: list[str] = []
+        self.reconnects = 0
+        self.last_sip = 0.0
+        self.simulated = isinstance(self.context.clock, SimClock)
+        self.step = TICK  # s between ticks of the clock, as last seen
+
+    # -- connecting ----------------------------------------------------------------------
+    def _connect(self) -> Link:
+        """The link, handshaken; a DeviceError naming what is wrong if it cannot be had."""
+        a = self.attributes
+        last: Exception | None = None
+        for attempt in range(a.connect_attempts):
+            try:
+                link = open_link(self.address)
+            except LinkError as exc:
+                raise DeviceError(str(exc)) from None
+            try:
+                self._handshake(link)
+                return link
+            except (HandshakeError, LinkError) as exc:
+                link.close()
+                last = exc
+                if isinstance(exc, HandshakeError) and exc.final:
+                    break
+                self.log.info("handshake %d of %d failed: %s", attempt + 1,
+                              a.connect_attempts, exc)
+        raise DeviceError(f"{self.address}: {last}")
+
+    def _handshake(self, link: Link) -> None:
+        """SYNC0, SYNC1, SYNC2, then OPEN, PULSE and ENABLE 1 (the motors)."""
+        a = self.attributes
+        self.reader = PacketReader()
+        for sync in (SYNC0, SYNC1, SYNC2):
+            link.write(frame(bytes([sync])))
+            answer = self._await(link, lambda p, s=sync: p.number == s, a.sync_timeout)
+            if answer is None:
+                if sync == SYNC0:  # maybe still open from an earlier client: close it
+                    link.write(command(Command.CLOSE))
+                raise HandshakeError(f"no answer to SYNC{sync} within {a.sync_timeout:g} s "
+                                     "(is it a Pioneer, powered on, at this baud rate?)")
+        self.identity = answer.strings()
+        name, robot_class, subclass = ([*self.identity, "", "", ""])[:3]
+        if robot_class.lower() != a.robot_class.lower() or (
+                a.subclass is not None and subclass.lower() != a.subclass.lower()):
+            link.write(command(Command.CLOSE))
+            expected = a.robot_class + (f" {a.subclass}" if a.subclass else "")
+            raise HandshakeError(f"the robot is a {robot_class} {subclass} ('{name}'), not the "
+                                 f"class {expected} the plan expects", final=True)
+        link.write(command(Command.OPEN))
+        link.write(command(Command.PULSE))
+        if a.baud_after_connect and self.address.kind == "serial":
+            link.write(command(Command.HOSTBAUD, HOSTBAUD_CODES[a.baud_after_connect]))
+            time.sleep(0.05)
+            link.set_baud(a.baud_after_connect)
+        for number, value in ((Command.SETA, a.acceleration),
+                              (Command.SETRA, a.rotational_acceleration)):
+            if value is not None:
+                link.write(command(number, value))
+        link.write(command(Command.ENABLE, 1))
+        if self._await(link, lambda p: p.number in (SIP_STOPPED, SIP_MOVING), 2.0) is None:
+            raise HandshakeError("connected, but no SIP came within 2 s of OPEN")
+        self.last_sent = self.last_sip = self.now()
+        self.sent_units = None
+        self.log.info("connected to %s: %s %s ('%s')", self.address, robot_class, subclass,
+                      name)
+
+    def _await(self, link: Link, wanted, timeout: float) -> Packet | None:
+        deadline = time.monotonic() + timeout
+        while (left := deadline - time.monotonic()) > 0:
+            for packet in self.reader.feed(link.read(min(left, 0.05))):
+                if packet.number in (SIP_STOPPED, SIP_MOVING):
+                    self._on_sip(packet)
+                if wanted(packet):
+                    return packet
+        return None
+
+    # -- running -------------------------------------------------------------------------
+    def on_command(self, message: VelocityCommand) -> None:
+        with self._lock:
+            self.schedule.command(message, self.now())
+        self._apply()
+
+    def run(self) -> None:
+        """Connect (a robot that never answers is this instance's error), then read SIPs
+        while a second thread ends the timed moves on the clock's tick."""
+        self.link = self._connect()
+        scheduler = threading.Thread(target=self._schedule, daemon=True,
+                                     name=f"{self.name}-moves")
+        scheduler.start()
+        try:
+            while not self.stopping:
+                if self.link is None:
+                    self._reconnect()
+                    continue
+                try:
+                    for packet in self.reader.feed(self.link.read(0.05)):
+                        if packet.number in (SIP_STOPPED, SIP_MOVING):
+                            self._on_sip(packet)
+                    if self.now() - self.last_sip > self.attributes.sip_timeout:
+                        raise LinkError(f"no SIP for {self.attributes.sip_timeout:g} s")
+                    self._pulse()
+                except LinkError as exc:
+                    self._lost(exc)
+        finally:
+            scheduler.join(2.0)
+
+    def _schedule(self) -> None:
+        """Look at the schedule on every tick of a simulated clock, so a move ends on the tick
+        it is due, not one later; on a wall clock, at the instant it is due (and every TICK
+        s for new commands)."""
+        clock = self.context.clock
+        before = self.now()
+        while not self.stopping:
+            with self._lock:
+                ends = self.schedule.next_change()
+            wake = before + TICK if ends is None else min(before + TICK, max(ends, before))
+            clock.wait_until(wake, self.context.stop)
+            now = self.now()
+            if self.simulated and now > before:
+                self.step = now - before
+            before = now
+            self._apply()
+
+    def _apply(self) -> None:
+        """Send the speeds the schedule wants now, in the robot's whole units: rounded on a
+        wall clock, dithered (``Dither``) on a simulated one."""
+        with self._lock:
+            now = self.now()
+            speeds, done = self.schedule.due(now)
+            wanted = self._units(speeds)
+            if self.simulated:
+                units = self.dither.speeds(self.schedule.current(), wanted, now,
+                                           self.schedule.next_change(), self.step)
+            else:
+                units = (round(wanted[0]), round(wanted[1]))
+            try:
+                if self.link is not None and units != self.sent_units:
+                    self._send_units(units)
+            except LinkError as exc:  # the reader finds the link gone and reconnects
+                self.log.debug("send: %s", exc)
+        for message in done:
+            self.motion_done.push(message)
+
+    def _units(self, speeds: tuple[float, float]) -> tuple[float, float]:
+        """(u1, u2) in what the robot takes: mm/s and deg/s, or VEL2's wheel units."""
+        u1, u2 = speeds
+        if self.attributes.per_wheel:
+            half = u2 * self.attributes.axle / 2
+            return (u1 - half) * 1000 / VEL2_DIVISOR, (u1 + half) * 1000 / VEL2_DIVISOR
+        return u1 * 1000, math.degrees(u2)
+
+    def _send_units(self, units: tuple[int, int]) -> None:
+        first, second = units
+        if self.attributes.per_wheel:
+            self._send(vel2(_clamp(first, 127), _clamp(second, 127)))
+        else:
+            self._send(command(Command.VEL, _clamp(first, 32767))
+                       + command(Command.RVEL, _clamp(second, 32767)))
+        self.sent_units = units
+
+    def _pulse(self) -> None:
+        """A PULSE when nothing was sent for a while: the firmware's watchdog is fed."""
+        with self._lock:
+            if self.link is not None and self.now() - self.last_sent > self.attributes.pulse:
+                with contextlib.suppress(LinkError):
+                    self._send(command(Command.PULSE))
+
+    def _send(self, data: bytes) -> None:
+        assert self.link is not None
+        self.link.write(data)
+        self.last_sent = self.now()
+
+    def _on_sip(self, packet: Packet) -> None:
+        try:
+            sip = Sip.decode(packet)
+        except ValueError as exc:
+            self.reader.bad += 1
+            self.log.warning("dropped a SIP that does not decode: %s", exc)
+            return
+        self.last_sip = self.now()
+        with self._lock:
+            self.track.update(sip)
+            x, y, theta = self.track.x, self.track.y, self.track.theta
+            left, right = self.track.left, self.track.right
+        now = self.now()
+        self.pose.push(Pose2D(stamp=now, x=x / 1000, y=y / 1000, theta=theta))
+        scale = self.attributes.ticks_per_mm
+        self.ticks.push(WheelTicks(stamp=now, left=round(left * scale),
+                                   right=round(right * scale)))
+        self.status.push(RobotStatus(stamp=now, battery=sip.battery / 10,
+                                     left_stalled=sip.left_stalled,
+                                     right_stalled=sip.right_stalled,
+                                     motors_enabled=sip.motors_enabled))
+
+    def _lost(self, exc: Exception) -> None:
+        with self._lock:
+            cut = [m.seq for m in self.schedule.moves]
+            self.schedule.moves.clear()
+            self.schedule.hold = (0.0, 0.0)
+        if self.link is not None:
+            self.link.close()
+        self.link = None
+        self.log.warning("link to the robot lost (%s); it stops by its own watchdog; "
+                         "reconnecting every %g s%s", exc, self.attributes.reconnect_delay,
+                         f"; move {', '.join(map(str, cut))} cut short" if cut else "")
+
+    def _reconnect(self) -> None:
+        try:
+            link = open_link(self.address, timeout=self.attributes.reconnect_delay)
+            self._handshake(link)
+        except (LinkError, HandshakeError) as exc:
+            self.log.debug("reconnect: %s", exc)
+            time.sleep(self.attributes.reconnect_delay)
+            return
+        self.link = link
+        self.reconnects += 1
+        self.log.info("link to the robot back (reconnect %d)", self.reconnects)
+
+    def passivate(self) -> None:
+        """STOP and CLOSE: the robot is left at rest, ready for the next client."""
+        with self._lock:
+            if self.link is not None:
+                with contextlib.suppress(LinkError):
+                    self.link.write(command(Command.STOP) + command(Command.CLOSE))
+                self.link.close()
+                self.link = None
+
+    # -- the Simulator facet ---------------------------------------------------------------
+    def teleport(self, x: float, y: float, theta: float) -> Pose2D:
+        if self.attributes.teleport == "odometry" and self.attributes.place_wait:
+            with self._lock:
+                self.schedule.moves.clear()
+                self.schedule.hold = (0.0, 0.0)
+            self.log.warning("put the robot at x=%.3f m, y=%.3f m, heading %.1f deg (from "
+                             "where the exploration began); going on in %g s", x, y,
+                             math.degrees(theta), self.attributes.place_wait)
+            self.sleep(self.attributes.place_wait)
+        with self._lock:
+            self.schedule.moves.clear()
+            self.schedule.hold = (0.0, 0.0)
+            if self.attributes.teleport == "simulator" and self.link is not None:
+                self.link.write(command(Command.STOP) + sim_set_pose(
+                    round(x * 1000), round(y * 1000), round(math.degrees(theta))))
+            self.track.rebase(x * 1000, y * 1000, theta)
+        return self.truth()
+
+    def reset(self) -> Pose2D:
+        return self.teleport(0.0, 0.0, 0.0)
+
+    def truth(self) -> Pose2D:
+        """The robot's odometry: all a driver knows of where it is."""
+        with self._lock:
+            return Pose2D(stamp=self.now(), x=self.track.x / 1000, y=self.track.y / 1000,
+                          theta=self.track.theta)
+
+
+def _clamp(value: int, limit: int) -> int:
+    return max(-limit, min(limit, value))

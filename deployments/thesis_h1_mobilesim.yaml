@@ -1,0 +1,41 @@
+# H1 on MobileSim or AMRISim: start the simulator first (it listens on 127.0.0.1:8101), then
+# `zccm launch deployments/thesis_h1_mobilesim.yaml`. The `Pioneer` driver is the only robot in
+# the plan: the sensor map reads the driver's pose (the simulator's odometry: all it reports),
+# the experiment puts the robot at each start with SIM_SET_POSE, and time is the wall clock,
+# as the simulator's. Raise the accelerations (SETA, SETRA at connect) so the exploration's
+# 20 ms excursions move the robot; the simulator may cap them at its model's tops.
+# Without MobileSim, `zccm launch deployments/arcos_sim.yaml` stands in for it.
+name: thesis-h1-mobilesim
+instances:
+  pioneer:
+    type: Pioneer
+    node: robot
+    attributes:
+      address: tcp/127.0.0.1:8101
+      teleport: simulator
+      acceleration: 20000
+      rotational_acceleration: 20000
+  odometry: {type: Odometry, node: robot}
+  sensor: {type: SensorMap, node: robot, attributes: {map: H1}}
+  explorer: {type: Explorer, node: station}
+  mapper: {type: Mapper, node: station}
+  controller: {type: Controller, node: station}
+  experiment:
+    type: Experiment
+    node: station
+    attributes: {starts: [[-2.0, 0.5, 0.785398]]}
+connections:
+  - {from: pioneer.pose, to: [sensor.pose, experiment.pose]}
+  - {from: pioneer.ticks, to: odometry.ticks}
+  - {from: odometry.estimate, to: controller.odometry}
+  - {from: pioneer.motion_done, to: [explorer.motion_done, controller.motion_done]}
+  - {from: sensor.observation, to: [explorer.observation, controller.observation, experiment.observation]}
+  - {from: explorer.command, to: pioneer.command}
+  - {from: controller.command, to: pioneer.command}
+  - {from: explorer.dataset, to: [mapper.dataset, experiment.dataset]}
+  - {from: mapper.fit, to: experiment.fit}
+  - {from: controller.result, to: experiment.result}
+  - {uses: controller.mapping, provides: mapper.mapping}
+  - {uses: experiment.simulator, provides: pioneer.simulator}
+  - {uses: experiment.exploration, provides: explorer.exploration}
+  - {uses: experiment.control, provides: controller.control}

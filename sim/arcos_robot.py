@@ -1,0 +1,344 @@
+"""The robot's side of ARCOS over a simulated Pioneer 3-DX: what its firmware does with the
+packets of one client, in the deployment's time, without any socket.
+
+Like the firmware (and MobileSim): the handshake SYNC0, SYNC1, SYNC2 (each echoed, the last
+with the robot's name, class and subclass), then OPEN starts a SIP every ``sip_period``; the
+motors move only once ENABLEd; VEL/RVEL or VEL2 set velocities reached at the acceleration
+limits, HEAD and DHEAD turn to a heading, MOVE drives a distance; no packet for ``watchdog``
+seconds stops the robot until the next command; CLOSE stops it and ends the session. The pose
+in a SIP is the firmware's dead reckoning from the wheels (it drifts from the true pose when
+the wheels are not what the firmware assumes); the true pose stays with the simulator.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .arcos import (
+    ANGLE_UNIT,
+    CONFIG_PACKET,
+    SYNC0,
+    SYNC1,
+    SYNC2,
+    VEL2_DIVISOR,
+    Command,
+    Packet,
+    Sip,
+    frame,
+    wheel_bytes,
+)
+from .kinematics import Robot, wrap_angle
+
+
+@dataclass
+class Limits:
+    """The firmware's motion limits, in its units (ARIA's p3dx-sh defaults)."""
+
+    max_velocity: float = 1500.0  # mm/s
+    max_rotational_velocity: float = 300.0  # deg/s
+    acceleration: float = 300.0  # mm/s^2, up and down
+    rotational_acceleration: float = 100.0  # deg/s^2
+    heading_gain: float = 3.0  # 1/s: how hard HEAD turns toward its setpoint
+
+
+@dataclass
+class Firmware:
+    """One ARCOS session over ``robot``. Feed it packets and time; it answers with bytes."""
+
+    robot: Robot
+    name: str = "zccm"
+    robot_class: str = "Pioneer"
+    subclass: str = "p3dx-sh"
+    watchdog: float = 2.0  # s without a packet before the robot stops
+    sip_period: float = 0.1
+    limits: Limits = field(default_factory=Limits)
+    odometry_noise: float = 0.0
+    seed: int = 0
+    home: np.ndarray = field(default_factory=lambda: np.zeros(3))  # where SIM_RESET puts it
+
+    def __post_init__(self) -> None:
+        self.state = "sync0"  # sync0, sync1, sync2, connected, open
+        self.motors = False
+        self.mode = "vel"  # vel, vel2, head, move
+        self.target = (0.0, 0.0)  # mm/s and deg/s, or left and right mm/s
+        self.heading_target = 0.0  # rad, odometry heading
+        self.move_left = 0.0  # mm still to go of a MOVE
+        self.velocity = (0.0, 0.0)  # what the wheels do now: mm/s, deg/s
+        self.odometry = np.zeros(3)  # x mm, y mm, heading rad: the firmware's own pose
+        self.last_packet = 0.0
+        self.next_sip = 0.0
+        self.now = 0.0
+        self.watchdog_stops = 0
+        self.ignored = 0  # packets that mean nothing in the session's state
+        self.rng = np.random.default_rng(self.seed)
+
+    def start(self, now: float) -> None:
+        """Take ``now`` as the firmware's time (the deployment's clock may be anywhere)."""
+        self.now = self.last_packet = self.next_sip = now
+
+    @property
+    def is_open(self) -> bool:
+        return self.state == "open"
+
+    # -- packets -----------------------------------------------------------------------
+    def receive(self, packet: Packet, now: float) -> list[bytes]:
+        """Handle one packet from the client; the packets to send back."""
+        self.advance(now)
+        self.last_packet = now
+        number = packet.number
+        if self.state != "open":
+            return self._handshake(number, now)
+        handler = _COMMANDS.get(number)
+        if handler is None:
+            self.ignored += 1
+            return []
+        return handler(self, packet) or []
+
+    def _handshake(self, number: int, now: float) -> list[bytes]:
+        """SYNC0, SYNC1, SYNC2 in order (a SYNC0 starts again at any point), then OPEN."""
+        if number == SYNC0:
+            self.state = "sync1"
+            return [frame(bytes([SYNC0]))]
+        if self.state == "sync1" and number == SYNC1:
+            self.state = "sync2"
+            return [frame(bytes([SYNC1]))]
+        if self.state == "sync2" and number == SYNC2:
+            self.state = "connected"
+            names = b"".join(s.encode() + b"\0" for s in (self.name, self.robot_class,
+                                                          self.subclass))
+            return [frame(bytes([SYNC2]) + names)]
+        if self.state == "connected" and number == Command.OPEN:
+            self.state, self.next_sip = "open", now
+        elif self.state == "connected" and number == Command.CLOSE:
+            self.state = "sync0"
+        else:
+            self.ignored += 1
+            if self.state in ("sync1", "sync2"):  # out of order: from the start
+                self.state = "sync0"
+        return []
+
+    def close(self) -> None:
+        """CLOSE, or the link went away: stop, and wait for a new handshake."""
+        self._stop()
+        self.motors = False
+        self.state = "sync0"
+
+    def _stop(self) -> None:
+        self.mode, self.target, self.move_left = "vel", (0.0, 0.0), 0.0
+
+    def _enable(self, packet: Packet) -> None:
+        self.motors = bool(packet.integer())
+        if not self.motors:
+            self._at_rest()
+
+    def _vel(self, packet: Packet) -> None:
+        rotation = self.target[1] if self.mode == "vel" else 0.0
+        self.mode, self.target = "vel", (float(packet.integer() or 0), rotation)
+
+    def _rvel(self, packet: Packet) -> None:
+        speed = self.target[0] if self.mode == "vel" else 0.0
+        self.mode, self.target = "vel", (speed, float(packet.integer() or 0))
+
+    def _vel2(self, packet: Packet) -> None:
+        left, right = wheel_bytes(packet.raw_integer() or 0)
+        self.mode, self.target = "vel2", (left * VEL2_DIVISOR, right * VEL2_DIVISOR)
+
+    def _head(self, packet: Packet) -> None:
+        self.mode = "head"
+        self.heading_target = math.radians(packet.integer() or 0)
+
+    def _dhead(self, packet: Packet) -> None:
+        self.mode = "head"
+        self.heading_target = self.odometry[2] + math.radians(packet.integer() or 0)
+
+    def _move(self, packet: Packet) -> None:
+        self.mode, self.move_left = "move", float(packet.integer() or 0)
+
+    def _seto(self, packet: Packet) -> None:
+        self.odometry = np.zeros(3)
+
+    def _setv(self, packet: Packet) -> None:
+        self.limits.max_velocity = float(abs(packet.integer() or 0))
+
+    def _setrv(self, packet: Packet) -> None:
+        self.limits.max_rotational_velocity = float(abs(packet.integer() or 0))
+
+    def _seta(self, packet: Packet) -> None:
+        if packet.integer():
+            self.limits.acceleration = float(abs(packet.integer() or 0))
+
+    def _setra(self, packet: Packet) -> None:
+        if packet.integer():
+            self.limits.rotational_acceleration = float(abs(packet.integer() or 0))
+
+    def _halt(self, packet: Packet) -> None:
+        self._stop()
+
+    def _estop(self, packet: Packet) -> None:
+        self._at_rest()
+
+    def _close(self, packet: Packet) -> None:
+        self.close()
+
+    def _config(self, packet: Packet) -> list[bytes]:
+        return [self.config_packet()]
+
+    def _set_pose(self, packet: Packet) -> None:
+        """SIM_SET_POSE moves the robot in the world; its odometry does not notice."""
+        pose = packet.pose()
+        if pose is None:
+            self.ignored += 1
+            return
+        self.robot.teleport(np.array([pose[0] / 1000, pose[1] / 1000, math.radians(pose[2])]))
+        self._at_rest()
+
+    def _reset(self, packet: Packet) -> None:
+        """SIM_RESET: back to where the robot started, odometry at zero."""
+        self.robot.teleport(self.home)
+        self.odometry = np.zeros(3)
+        self._at_rest()
+
+    def place(self, pose: np.ndarray) -> None:
+        """Put the robot at ``pose`` (m, rad) at rest, its odometry starting there: the
+        robot as it is switched on where it stands."""
+        self.robot.teleport(pose)
+        self.odometry = np.array([pose[0] * 1000, pose[1] * 1000, pose[2]])
+        self._at_rest()
+
+    def _at_rest(self) -> None:
+        self._stop()
+        self.velocity = (0.0, 0.0)
+
+    def _nothing(self, packet: Packet) -> None:
+        """Understood and not simulated (sonar power, bumper stall, baud rate, encoder
+        packets): no answer is the firmware's answer."""
+
+    # -- time ---------------------------------------------------------------------------
+    def advance(self, now: float) -> None:
+        """Move the robot up to ``now``, in steps short enough for the acceleration ramps."""
+        while self.now < now - 1e-12:
+            dt = min(0.01, now - self.now)
+            driving = self.mode != "vel" or self.target != (0.0, 0.0)
+            if self.is_open and driving and self.now - self.last_packet > self.watchdog:
+                self._stop()
+                self.watchdog_stops += 1
+            self._step(dt)
+            self.now += dt
+
+    def _step(self, dt: float) -> None:
+        speed, turn = self._wanted() if self.motors else (0.0, 0.0)
+        lim = self.limits
+        v0, w0 = self.velocity
+        v = v0 + float(np.clip(speed - v0, -lim.acceleration * dt, lim.acceleration * dt))
+        w = w0 + float(np.clip(turn - w0, -lim.rotational_acceleration * dt,
+                               lim.rotational_acceleration * dt))
+        self.velocity = (v, w)
+        before = self.robot.wheel_travel.copy()
+        self.robot.step(v / 1000, math.radians(w), dt)
+        left, right = (self.robot.wheel_travel - before) * 1000  # mm the encoders count
+        if self.odometry_noise:
+            left, right = np.array([left, right]) * (1 + self.rng.normal(
+                0, self.odometry_noise, 2))
+        axle = self.robot.model.axle * 1000
+        distance, turned = (left + right) / 2, (right - left) / axle
+        heading = self.odometry[2] + turned / 2
+        self.odometry += [distance * math.cos(heading), distance * math.sin(heading), turned]
+        if self.mode == "move":
+            self.move_left -= distance
+
+    def _wanted(self) -> tuple[float, float]:
+        """(mm/s, deg/s) the wheels are driven toward, within the limits."""
+        lim = self.limits
+        if self.mode == "vel2":
+            left, right = self.target
+            speed = (left + right) / 2
+            turn = math.degrees((right - left) / (self.robot.model.axle * 1000))
+        elif self.mode == "head":
+            error = wrap_angle(self.heading_target - self.odometry[2])
+            speed, turn = 0.0, math.degrees(lim.heading_gain * error)
+        elif self.mode == "move":
+            done = abs(self.move_left) < 1.0
+            speed = 0.0 if done else math.copysign(
+                min(lim.max_velocity, math.sqrt(2 * lim.acceleration * abs(self.move_left))),
+                self.move_left)
+            turn = 0.0
+        else:
+            speed, turn = self.target
+        return (float(np.clip(speed, -lim.max_velocity, lim.max_velocity)),
+                float(np.clip(turn, -lim.max_rotational_velocity,
+                              lim.max_rotational_velocity)))
+
+    # -- what the robot sends ------------------------------------------------------------
+    def sip_due(self, now: float) -> bytes | None:
+        """The next SIP if its time has come (while the session is open)."""
+        if not self.is_open or now < self.next_sip:
+            return None
+        self.advance(now)
+        self.next_sip = max(self.next_sip + self.sip_period, now - self.sip_period)
+        return self.sip().encode()
+
+    def sip(self) -> Sip:
+        x, y, heading = self.odometry
+        v, w = self.velocity
+        half = w * math.pi / 180 * self.robot.model.axle * 1000 / 2
+        control = self.heading_target if self.mode == "head" else heading
+        return Sip(x=round(x), y=round(y), heading=round(wrap_angle(heading) / ANGLE_UNIT),
+                   left_velocity=round(v - half), right_velocity=round(v + half),
+                   control=round(wrap_angle(control) / ANGLE_UNIT),
+                   flags=1 if self.motors else 0, rotational_velocity=round(w * 10),
+                   moving=abs(v) > 0.5 or abs(w) > 0.05)
+
+    def config_packet(self) -> bytes:
+        """The CONFIG answer, in the order ARIA's ArRobotConfigPacketReader reads it."""
+        lim = self.limits
+
+        def text(value: str) -> bytes:
+            return value.encode() + b"\0"
+
+        def words(*values: float) -> bytes:
+            return struct.pack(f"<{len(values)}H", *(int(v) & 0xFFFF for v in values))
+
+        body = bytes([CONFIG_PACKET]) + text(self.robot_class) + text(self.subclass)
+        body += text("SIM") + bytes([4]) + words(lim.max_rotational_velocity, 2200,
+                                                 lim.rotational_acceleration * 3,
+                                                 lim.acceleration * 3, 1000)
+        body += text(self.name) + bytes([round(self.sip_period * 1000), 0, 0])
+        body += words(0, 1) + bytes([0]) + words(0, 16384, round(self.watchdog * 1000))
+        body += bytes([0]) + words(0, 0, 0, 0, lim.max_rotational_velocity, lim.max_velocity,
+                                   lim.rotational_acceleration, lim.rotational_acceleration,
+                                   40, 40, 0, lim.acceleration, lim.acceleration, 40, 30, 0)
+        body += bytes([5, 5, 0, 40, 0, 0]) + struct.pack("<h", 0) + bytes([0, 0])
+        body += words(128, 0)
+        return frame(body)
+
+
+_COMMANDS = {
+    Command.PULSE: Firmware._nothing,
+    Command.OPEN: Firmware._nothing,
+    Command.CLOSE: Firmware._close,
+    Command.ENABLE: Firmware._enable,
+    Command.SETA: Firmware._seta,
+    Command.SETV: Firmware._setv,
+    Command.SETO: Firmware._seto,
+    Command.MOVE: Firmware._move,
+    Command.ROTATE: Firmware._rvel,
+    Command.SETRV: Firmware._setrv,
+    Command.VEL: Firmware._vel,
+    Command.HEAD: Firmware._head,
+    Command.DHEAD: Firmware._dhead,
+    Command.CONFIG: Firmware._config,
+    Command.RVEL: Firmware._rvel,
+    Command.SETRA: Firmware._setra,
+    Command.STOP: Firmware._halt,
+    Command.VEL2: Firmware._vel2,
+    Command.ESTOP: Firmware._estop,
+    Command.SIM_SET_POSE: Firmware._set_pose,
+    Command.SIM_RESET: Firmware._reset,
+    **{number: Firmware._nothing for number in (Command.POLLING, Command.ENCODER,
+                                                Command.SONAR, Command.BUMPSTALL,
+                                                Command.HOSTBAUD)},
+}

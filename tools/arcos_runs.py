@@ -1,0 +1,111 @@
+"""The ARCOS figures of docs/results.md: H1 straight on PioneerSim, through the `Pioneer` driver
+talking ARCOS to `ArcosSim`, and through the driver against a simulator already listening on
+127.0.0.1:8101 as MobileSim would (`ArcosSim` of deployments/arcos_sim.yaml standing in).
+
+    python tools/arcos_runs.py [--repeat N] [--only arcos|stand-in] [--markdown FILE]
+
+Each row is one real `zccm launch`; what it costs to go through the protocol (100 ms SIPs,
+whole mm/s and deg/s, the robot's own time) is the difference to the first row.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+from launching import ROOT, finish_table, launch
+
+DEPLOYMENTS = ROOT / "deployments"
+ROWS = [
+    ("PioneerSim, no protocol", "thesis_h1.yaml", []),
+    ("Pioneer driver -> ArcosSim over TCP", "thesis_h1_arcos.yaml", []),
+    ("the same, SIPs every 20 ms", "thesis_h1_arcos.yaml", ["robot.sip_period=0.02"]),
+    ("the same, controller without odometry", "thesis_h1_arcos.yaml",
+     ["controller.use_capture_stamp=false"]),
+]
+
+
+# (label, the stand-in's settings, the plan's)
+STAND_INS = [
+    ("Pioneer driver -> a simulator on :8101 (wall clock), P3-DX ramps raised by SETA/SETRA",
+     [], []),
+    ("the same, a simulator without ramps (and no SETA/SETRA)",
+     ["robot.acceleration=1000000", "robot.rotational_acceleration=1000000"],
+     ["pioneer.acceleration=null", "pioneer.rotational_acceleration=null"]),
+]
+
+
+def stand_in(port: int, overrides: list[str]) -> subprocess.Popen[str]:
+    """deployments/arcos_sim.yaml on 127.0.0.1:8101, in a domain of its own."""
+    settings = [item for o in ["robot.serial=null", *overrides] for item in ("--set", o)]
+    process = subprocess.Popen([sys.executable, "-m", "zccm", "launch",
+                                str(DEPLOYMENTS / "arcos_sim.yaml"), "--out",
+                                tempfile.mkdtemp(), *settings],
+                               env=dict(os.environ, ZCCM_PORT=str(port)), text=True,
+                               stderr=subprocess.PIPE, start_new_session=True)
+    assert process.stderr is not None
+    said = []
+    for line in process.stderr:
+        said.append(line)
+        if "instances active" in line:
+            threading.Thread(target=process.stderr.read, daemon=True).start()  # drained
+            return process
+    raise RuntimeError(f"deployments/arcos_sim.yaml did not come up:\n{''.join(said)}")
+
+
+def row(label: str, report: dict, wall: float) -> str:
+    run = report["runs"][0]
+    fit = report.get("fit") or {}
+    return (f"| {label} | {run['final_distance'] * 1000:.1f} | "
+            f"{fit.get('max_error', float('nan')):.4f} | "
+            f"{'yes' if report['success'] else 'no'} | {wall:.0f} |")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--repeat", type=int, default=1, help="runs of each row")
+    parser.add_argument("--markdown", type=Path)
+    parser.add_argument("--only", choices=("arcos", "stand-in"), help="one half of the rows")
+    parser.add_argument("--stand-in", type=int, choices=range(len(STAND_INS)),
+                        help="only this stand-in row")
+    args = parser.parse_args()
+    lines = ["| H1 | final distance (mm) | fit max error | success | wall (s) |",
+             "|---|---|---|---|---|"]
+    with tempfile.TemporaryDirectory() as folder:
+        for index, (label, plan, overrides) in enumerate(ROWS if args.only != "stand-in"
+                                                          else []):
+            for attempt in range(args.repeat):
+                out = Path(folder) / f"{index}-{attempt}"
+                report, wall = launch(DEPLOYMENTS / plan, overrides, out,
+                                      17700 + 10 * index + attempt)
+                lines.append(row(label, report, wall))
+                print(lines[-1], flush=True)
+        for index, (label, overrides, settings) in enumerate(STAND_INS if args.only != "arcos"
+                                                             else []):
+            if args.stand_in is not None and index != args.stand_in:
+                continue
+            for attempt in range(args.repeat):
+                port = 17760 + 10 * index + 2 * attempt
+                simulator = stand_in(port, overrides)
+                try:
+                    time.sleep(1.0)
+                    out = Path(folder) / f"mobilesim-{index}-{attempt}"
+                    report, wall = launch(DEPLOYMENTS / "thesis_h1_mobilesim.yaml", settings,
+                                          out, port + 1, timeout=1800)
+                finally:
+                    os.killpg(simulator.pid, signal.SIGTERM)
+                    simulator.wait(30)
+                lines.append(row(label, report, wall))
+                print(lines[-1], flush=True)
+    finish_table(lines, args.markdown)
+
+
+if __name__ == "__main__":
+    main()
