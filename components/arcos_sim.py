@@ -17,7 +17,7 @@ from pydantic import Field, field_validator
 
 from zccm import Component, EventSource, Facet, periodic
 from zccm.interfaces.thesis import Pose2D, Simulator
-from zccm.sim.arcos import Packet, PacketReader
+from zccm.sim.arcos import SYNC0, Packet, PacketReader
 from zccm.sim.arcos_robot import Firmware, Limits
 from zccm.sim.kinematics import PIONEER_AXLE, DriveModel, Robot
 
@@ -70,7 +70,6 @@ class ArcosSim(Component):
         self.terminal = PseudoTerminal(a.serial) if a.serial else None
         self.log.info("serving ARCOS on tcp/%s:%d%s", address.target, self.server.port,
                       f" and {self.terminal.path} ({a.serial})" if self.terminal else "")
-        self.sessions = 0
         self._lock = threading.Lock()
 
     def activate(self) -> None:
@@ -93,21 +92,20 @@ class ArcosSim(Component):
                     self.log.info("%s connected", accepted.what)
                 for link in list(readers):
                     try:
-                        packets = readers[link].feed(link.read(POLL / len(readers)))
-                    except LinkError as exc:
+                        for packet in readers[link].feed(link.read(POLL / len(readers))):
+                            if packet.number == SYNC0 and active is not link:
+                                active = link  # a handshake here takes the robot over
+                                with self._lock:
+                                    self.firmware.close()
+                            if active is link:
+                                self._answer(link, packet)
+                    except LinkError as exc:  # gone while read or answered: its session ends
                         self.log.info("%s", exc)
                         self._drop(link, readers, active is link)
-                        active, client = (None if active is link else active,
-                                          None if client is link else client)
-                        continue
-                    for packet in packets:
-                        if packet.number == 0 and active is not link:
-                            active = link
-                            with self._lock:
-                                self.firmware.close()
-                                self.sessions += 1
                         if active is link:
-                            self._answer(link, packet)
+                            active = None
+                        if client is link:
+                            client = None
                 if active is not None:
                     self._send_sip(active)
         finally:
@@ -156,11 +154,9 @@ class ArcosSim(Component):
 
     # -- the Simulator facet -----------------------------------------------------------
     def teleport(self, x: float, y: float, theta: float) -> Pose2D:
-        """Pick the robot up and put it down: its odometry, like a real one's, does not
-        notice (SIM_SET_POSE does the same)."""
+        """As SIM_SET_POSE: the robot moves, its odometry does not notice."""
         with self._lock:
-            self.robot.teleport(np.array([x, y, theta]))
-            self.firmware.velocity = (0.0, 0.0)
+            self.firmware.relocate(np.array([x, y, theta]))
         return self.truth()
 
     def reset(self) -> Pose2D:

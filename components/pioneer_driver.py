@@ -24,6 +24,7 @@ import math
 import threading
 import time
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -133,6 +134,13 @@ class MoveSchedule:
             self.watchdog_stops += 1
         return self.hold, done
 
+    def stop(self) -> list[int]:
+        """Drop every pending move and the held command; the seqs of the moves dropped."""
+        cut = [move.seq for move in self.moves]
+        self.moves.clear()
+        self.hold = (0.0, 0.0)
+        return cut
+
     def next_change(self) -> float | None:
         """When the speeds change next by themselves: the end of the current move."""
         return self.moves[0].until if self.moves else None
@@ -165,8 +173,8 @@ class Dither:
         if owner is not self.owner:
             self.owner, self.began, self.travel = owner, now, (0.0, 0.0)
         until = now + step if ends is None else min(now + step, ends)
-        self.sent = tuple(round((w * (until - self.began) - t) / step)  # type: ignore[assignment]
-                          for w, t in zip(wanted, self.travel, strict=True))
+        owed = [w * (until - self.began) - t for w, t in zip(wanted, self.travel, strict=True)]
+        self.sent = (round(owed[0] / step), round(owed[1] / step))
         return self.sent
 
 
@@ -180,14 +188,15 @@ class OdometryTrack:
     theta: float = 0.0  # rad
     left: float = 0.0  # mm each wheel has travelled, from the pose changes
     right: float = 0.0
-    _raw: tuple[int, int, int] | None = None
+    _raw: tuple[int, int, int] | None = None  # the last SIP's x, y, heading
+    _robot: tuple[float, float, float] = (0.0, 0.0, 0.0)  # summed: mm, mm, rad
     _offset: tuple[float, float, float] = (0.0, 0.0, 0.0)  # the robot's frame in ours
 
     def update(self, sip: Sip) -> None:
         raw = (sip.x, sip.y, sip.heading)
         if self._raw is None:
             self._raw = raw
-            self._robot = [float(sip.x), float(sip.y), sip.heading * ANGLE_UNIT]
+            self._robot = (float(sip.x), float(sip.y), sip.heading * ANGLE_UNIT)
             self._place()
             return
         dx, dy = position_change(self._raw[0], sip.x), position_change(self._raw[1], sip.y)
@@ -195,7 +204,7 @@ class OdometryTrack:
         self._raw = raw
         heading = self._robot[2] + turned / 2
         distance = dx * math.cos(heading) + dy * math.sin(heading)
-        self._robot = [self._robot[0] + dx, self._robot[1] + dy, self._robot[2] + turned]
+        self._robot = (self._robot[0] + dx, self._robot[1] + dy, self._robot[2] + turned)
         self.left += distance - turned * self.axle_mm / 2
         self.right += distance + turned * self.axle_mm / 2
         self._place()
@@ -218,10 +227,6 @@ class OdometryTrack:
         self.x = ox + rx * math.cos(turn) - ry * math.sin(turn)
         self.y = oy + rx * math.sin(turn) + ry * math.cos(turn)
         self.theta = rt + turn
-
-    @property
-    def known(self) -> bool:
-        return self._raw is not None
 
 
 class Pioneer(Component):
@@ -276,7 +281,6 @@ class Pioneer(Component):
         self.sent_units: tuple[int, int] | None = None
         self.dither = Dither()
         self.last_sent = 0.0
-        self.identity: list[str] = []
         self.reconnects = 0
         self.last_sip = 0.0
         self.simulated = isinstance(self.context.clock, SimClock)
@@ -316,8 +320,7 @@ class Pioneer(Component):
                     link.write(command(Command.CLOSE))
                 raise HandshakeError(f"no answer to SYNC{sync} within {a.sync_timeout:g} s "
                                      "(is it a Pioneer, powered on, at this baud rate?)")
-        self.identity = answer.strings()
-        name, robot_class, subclass = ([*self.identity, "", "", ""])[:3]
+        name, robot_class, subclass = ([*answer.strings(), "", "", ""])[:3]
         if robot_class.lower() != a.robot_class.lower() or (
                 a.subclass is not None and subclass.lower() != a.subclass.lower()):
             link.write(command(Command.CLOSE))
@@ -342,7 +345,8 @@ class Pioneer(Component):
         self.log.info("connected to %s: %s %s ('%s')", self.address, robot_class, subclass,
                       name)
 
-    def _await(self, link: Link, wanted, timeout: float) -> Packet | None:
+    def _await(self, link: Link, wanted: Callable[[Packet], bool],
+               timeout: float) -> Packet | None:
         deadline = time.monotonic() + timeout
         while (left := deadline - time.monotonic()) > 0:
             for packet in self.reader.feed(link.read(min(left, 0.05))):
@@ -472,9 +476,7 @@ class Pioneer(Component):
 
     def _lost(self, exc: Exception) -> None:
         with self._lock:
-            cut = [m.seq for m in self.schedule.moves]
-            self.schedule.moves.clear()
-            self.schedule.hold = (0.0, 0.0)
+            cut = self.schedule.stop()
         if self.link is not None:
             self.link.close()
         self.link = None
@@ -488,7 +490,7 @@ class Pioneer(Component):
             self._handshake(link)
         except (LinkError, HandshakeError) as exc:
             self.log.debug("reconnect: %s", exc)
-            time.sleep(self.attributes.reconnect_delay)
+            self.context.stop.wait(self.attributes.reconnect_delay)
             return
         self.link = link
         self.reconnects += 1
@@ -505,17 +507,14 @@ class Pioneer(Component):
 
     # -- the Simulator facet ---------------------------------------------------------------
     def teleport(self, x: float, y: float, theta: float) -> Pose2D:
+        with self._lock:
+            self.schedule.stop()
         if self.attributes.teleport == "odometry" and self.attributes.place_wait:
-            with self._lock:
-                self.schedule.moves.clear()
-                self.schedule.hold = (0.0, 0.0)
             self.log.warning("put the robot at x=%.3f m, y=%.3f m, heading %.1f deg (from "
                              "where the exploration began); going on in %g s", x, y,
                              math.degrees(theta), self.attributes.place_wait)
             self.sleep(self.attributes.place_wait)
         with self._lock:
-            self.schedule.moves.clear()
-            self.schedule.hold = (0.0, 0.0)
             if self.attributes.teleport == "simulator" and self.link is not None:
                 self.link.write(command(Command.STOP) + sim_set_pose(
                     round(x * 1000), round(y * 1000), round(math.degrees(theta))))

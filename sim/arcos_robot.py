@@ -168,12 +168,12 @@ class Firmware:
         self.limits.max_rotational_velocity = float(abs(packet.integer() or 0))
 
     def _seta(self, packet: Packet) -> None:
-        if packet.integer():
-            self.limits.acceleration = float(abs(packet.integer() or 0))
+        if value := packet.integer():  # either sign: acceleration and deceleration alike
+            self.limits.acceleration = float(abs(value))
 
     def _setra(self, packet: Packet) -> None:
-        if packet.integer():
-            self.limits.rotational_acceleration = float(abs(packet.integer() or 0))
+        if value := packet.integer():
+            self.limits.rotational_acceleration = float(abs(value))
 
     def _halt(self, packet: Packet) -> None:
         self._stop()
@@ -193,7 +193,12 @@ class Firmware:
         if pose is None:
             self.ignored += 1
             return
-        self.robot.teleport(np.array([pose[0] / 1000, pose[1] / 1000, math.radians(pose[2])]))
+        self.relocate(np.array([pose[0] / 1000, pose[1] / 1000, math.radians(pose[2])]))
+
+    def relocate(self, pose: np.ndarray) -> None:
+        """The robot picked up and put down at ``pose`` (m, rad), at rest; its odometry,
+        like a real robot's, does not notice."""
+        self.robot.teleport(pose)
         self._at_rest()
 
     def _reset(self, packet: Packet) -> None:
