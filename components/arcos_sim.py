@@ -39,8 +39,10 @@ class ArcosSim(Component):
         sip_period: float = Field(0.1, gt=0, le=1.0)
         max_velocity: float = Field(1500.0, gt=0)  # mm/s
         max_rotational_velocity: float = Field(300.0, gt=0)  # deg/s
-        acceleration: float = Field(300.0, gt=0)  # mm/s^2
+        acceleration: float = Field(300.0, gt=0)  # mm/s^2, up and down, at power-on
         rotational_acceleration: float = Field(100.0, gt=0)  # deg/s^2
+        acceleration_top: float = Field(2000.0, gt=0)  # the most SETA may set
+        rotational_acceleration_top: float = Field(500.0, gt=0)  # the most SETRA may set
         name: str = Field("zccm", min_length=1, max_length=40)
         subclass: str = Field("p3dx-sh", min_length=1, max_length=40)
         seed: int = 0
@@ -59,7 +61,9 @@ class ArcosSim(Component):
         a = self.attributes
         self.robot = Robot(DriveModel(a.axle, a.wheel_radius_ratio))
         limits = Limits(a.max_velocity, a.max_rotational_velocity, a.acceleration,
-                        a.rotational_acceleration)
+                        a.acceleration, a.rotational_acceleration, a.rotational_acceleration,
+                        max(a.acceleration_top, a.acceleration),
+                        max(a.rotational_acceleration_top, a.rotational_acceleration))
         self.firmware = Firmware(self.robot, name=a.name, subclass=a.subclass,
                                  watchdog=a.watchdog, sip_period=a.sip_period, limits=limits,
                                  odometry_noise=a.odometry_noise, seed=a.seed,

@@ -9,6 +9,11 @@ An observation is phi evaluated at the instant it was sensed (its stamp). With o
 connected, the controller carries it to the newest odometry instant along the robot's own
 motion since then (``advance_along``), so a camera's latency does not become the loop's
 (`use_capture_stamp: false` ignores the stamp: the observation counts as current).
+
+With ``step`` set the controller steps instead: each command a timed move of ``step`` s, the
+next computed from an observation sensed after the robot reported it done (at rest, for the
+Pioneer driver). That is the law in discrete time, as the exploration probes the robot: what
+a robot with acceleration ramps, or a sensor much slower than the law, can follow.
 """
 
 from __future__ import annotations
@@ -32,6 +37,7 @@ from zccm.interfaces.thesis import (
 from zccm.sim.kinematics import wrap_angle
 
 FINAL_SEQ_BASE = 1_000_000  # timed moves of the controller, apart from the explorer's
+STEP_SEQ_BASE = 2_000_000  # and its steps, stepping
 FINAL_LEAD = 0.3  # s of sim time before tau = 0 from which commands schedule the stop
 FINAL_INTERVALS = 2.5  # or this many observation intervals, for a slow sensor
 
@@ -43,6 +49,10 @@ class Controller(Component):
         heading_limit: float = 1.2  # |zeta2| the law may ask for: the explored headings
         align_above: float = 1.2  # |zeta2| beyond which a run first turns in place
         use_capture_stamp: bool = True  # bring observations to now with odometry
+        # s: each command a timed move this long, sent once the one before is done and the
+        # robot sensed at rest (stop-and-go: robots with acceleration ramps, slow sensors);
+        # None: a command held and replaced at every observation
+        step: float | None = Field(None, gt=0, le=2.0)
         timeout: float = Field(30.0, gt=0)  # s of sim time, when start() gives none
 
     observation = EventSink(SensorObservation, latest_only=True)  # act on the newest
@@ -63,11 +73,14 @@ class Controller(Component):
         self.ages: list[float] = []
         self.approach = Approach()
         self.path: deque[tuple[float, float, float, float]] = deque(maxlen=400)
+        self.moving: int | None = None  # stepping: the seq of the step under way
+        self.rested = 0.0  # stepping: when the last step was seen done
+        self.steps = 0
 
     def start(self, run: int, timeout: float) -> bool:
         a = self.attributes
         self.approach = Approach(TimeAxisLaw(a.poles, a.speed, a.heading_limit), a.align_above)
-        self.run_id, self.finishing = run, None
+        self.run_id, self.finishing, self.moving = run, None, None
         self.ages: list[float] = []
         self.mixing = np.array(self.mapping.inputs())
         self.started = self.now()
@@ -104,6 +117,9 @@ class Controller(Component):
             self.command.push(VelocityCommand(stamp=self.now(), u1=0.0, u2=0.0))
             self._report(False, "timeout")
             return
+        step = self.attributes.step
+        if step is not None and (self.moving is not None or observation.stamp < self.rested):
+            return  # a step is under way, or this was sensed before it ended
         sensed = np.array(self.mapping.to_chained(observation.s))
         self.last_z = sensed.tolist()
         self.ages.append(self.now() - observation.stamp)
@@ -111,6 +127,10 @@ class Controller(Component):
         drive, turn = self.approach(z)
         remaining = abs(z[0]) / self.attributes.speed
         u1, u2 = (float(u) for u in self.mixing @ np.array([drive, turn]))
+        if step is not None:
+            self._step(u1, u2, remaining if self.approach.phase == "converge"
+                       and remaining <= step else None)
+            return
         if self.finishing is not None and remaining <= self.interval:
             return  # the stop in force is as good as the next one would be, and not racing it
         lead = max(FINAL_LEAD, FINAL_INTERVALS * self.interval)
@@ -122,7 +142,24 @@ class Controller(Component):
             return
         self.command.push(VelocityCommand(stamp=self.now(), u1=u1, u2=u2))
 
+    def _step(self, u1: float, u2: float, last: float | None) -> None:
+        """One timed move of ``step`` s; ``last``: the final one, that long, ending at tau = 0."""
+        assert self.run_id is not None and self.attributes.step is not None
+        if last is not None and last < 1e-3:  # already there
+            self.command.push(VelocityCommand(stamp=self.now(), u1=0.0, u2=0.0))
+            self._report(True, "tau reached 0")
+            return
+        self.steps += 1
+        if last is not None:
+            self.finishing = FINAL_SEQ_BASE + self.run_id
+        self.moving = self.finishing if last is not None else STEP_SEQ_BASE + self.steps
+        self.command.push(VelocityCommand(stamp=self.now(), u1=u1, u2=u2, seq=self.moving,
+                                          duration=last if last is not None
+                                          else self.attributes.step))
+
     def on_motion_done(self, done: MotionDone) -> None:
+        if done.seq == self.moving:
+            self.moving, self.rested = None, done.stamp
         if self.finishing is not None and done.seq == self.finishing:
             self._report(True, "tau reached 0")
 

@@ -4,7 +4,11 @@ its protocol (MobileSim, AMRISim, ArcosSim), over TCP or the robot's serial port
 It has PioneerSim's ports, so the thesis components work unchanged: commands in, the robot's
 odometry out as ``pose`` and ``ticks``, ``motion_done`` when a timed move ends. Timed moves run
 on the deployment's clock: the driver sends the speeds when a move starts and the next speeds
-(or zero) when it ends, and stamps the end with that instant. The robot's firmware stops the
+(or zero) when it ends. With ``motion: shaped`` (the default) a move is shaped for the robot's
+acceleration ramps, read from its CONFIG packet, so that it travels the arc it asks for
+(zccm/components/pioneer_moves.py). A move after which the robot is to stand still is reported
+done with the first SIP that shows it at rest, stamped with that SIP: what is sensed from
+then on is where it stopped, not a pose up to one SIP period old. The robot's firmware stops the
 robot when no packet came for its watchdog time; this driver sends a PULSE when it has nothing
 else to say, and stops a held command after ``watchdog`` s without a newer one (the multi-host
 rule: a robot whose commander went away stops). A lost link is reopened every
@@ -23,9 +27,8 @@ import contextlib
 import math
 import threading
 import time
-from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Literal
 
 from pydantic import Field, field_validator
@@ -42,6 +45,7 @@ from zccm.interfaces.thesis import (
 )
 from zccm.sim.arcos import (
     ANGLE_UNIT,
+    CONFIG_PACKET,
     SIP_MOVING,
     SIP_STOPPED,
     SYNC0,
@@ -51,6 +55,7 @@ from zccm.sim.arcos import (
     Command,
     Packet,
     PacketReader,
+    RobotConfig,
     Sip,
     command,
     frame,
@@ -61,9 +66,10 @@ from zccm.sim.arcos import (
 from zccm.sim.kinematics import PIONEER_AXLE
 
 from .links import BAUDS, Link, LinkError, open_link, parse_address
+from .pioneer_moves import Dither, MoveSchedule, Ramps
 
-EPSILON = 1e-9  # s: instants closer than this are the same tick
 TICK = 0.002  # s between looks at the schedule on a wall clock
+REST_SPEED = 2  # mm/s a wheel of a robot at rest may read
 HOSTBAUD_CODES = {9600: 0, 19200: 1, 38400: 2, 57600: 3, 115200: 4}
 
 
@@ -74,108 +80,6 @@ class HandshakeError(RuntimeError):
     def __init__(self, message: str, final: bool = False) -> None:
         super().__init__(message)
         self.final = final
-
-
-@dataclass
-class Move:
-    u1: float
-    u2: float
-    seq: int
-    duration: float = 0.0
-    until: float | None = None  # the instant it ends, once known
-
-
-@dataclass
-class MoveSchedule:
-    """Which speeds the robot should have at each instant, from the commands so far.
-
-    A timed move starts when the one before it ends and is reported done at its end; one
-    given with ``until`` replaces what is pending and ends at that instant; a command without
-    a duration is held until the next one, for at most ``watchdog`` s.
-    """
-
-    watchdog: float = 1.0
-    moves: deque[Move] = field(default_factory=deque)
-    hold: tuple[float, float] = (0.0, 0.0)
-    last_command: float = 0.0
-    ended: set[int] = field(default_factory=set)
-    watchdog_stops: int = 0
-
-    def command(self, message: VelocityCommand, now: float) -> None:
-        self.last_command = now
-        if message.until is not None:
-            if message.seq in self.ended:
-                return
-            self.moves.clear()
-            self.moves.append(Move(message.u1, message.u2, message.seq, until=message.until))
-        elif message.duration > 0:
-            self.moves.append(Move(message.u1, message.u2, message.seq, message.duration))
-        else:
-            self.moves.clear()
-            self.hold = (message.u1, message.u2)
-
-    def due(self, now: float) -> tuple[tuple[float, float], list[MotionDone]]:
-        """The speeds for ``now`` and the moves that ended by then (stamped with their end)."""
-        done = []
-        start = now
-        while self.moves:
-            move = self.moves[0]
-            if move.until is None:
-                move.until = start + move.duration
-            if move.until > now + EPSILON:  # ticks are sums of steps: 0.1 may be 0.0999...
-                return (move.u1, move.u2), done
-            self.moves.popleft()
-            self.ended.add(move.seq)
-            done.append(MotionDone(seq=move.seq, stamp=move.until))
-            start = move.until
-            self.hold = (0.0, 0.0)
-        if self.hold != (0.0, 0.0) and now - self.last_command > self.watchdog:
-            self.hold = (0.0, 0.0)
-            self.watchdog_stops += 1
-        return self.hold, done
-
-    def stop(self) -> list[int]:
-        """Drop every pending move and the held command; the seqs of the moves dropped."""
-        cut = [move.seq for move in self.moves]
-        self.moves.clear()
-        self.hold = (0.0, 0.0)
-        return cut
-
-    def next_change(self) -> float | None:
-        """When the speeds change next by themselves: the end of the current move."""
-        return self.moves[0].until if self.moves else None
-
-    def current(self) -> object:
-        """What the present speeds belong to: a move, or the held command."""
-        return self.moves[0] if self.moves else self.hold
-
-
-@dataclass
-class Dither:
-    """Whole-unit speeds (mm/s, deg/s, or VEL2's 20 mm/s) whose travel follows the wanted
-    one tick by tick: each tick sends the speed that brings the travel since the present
-    move began to what the move wants by the next tick, or by its end within that tick.
-    On a simulated clock the robot's time is the same ticks, so a move's travel is what its
-    duration and speeds say, not rounded to whole units and whole ticks."""
-
-    owner: object = None
-    began: float = 0.0
-    travel: tuple[float, float] = (0.0, 0.0)  # units * s since the move began
-    sent: tuple[int, int] = (0, 0)
-    at: float = 0.0
-
-    def speeds(self, owner: object, wanted: tuple[float, float], now: float,
-               ends: float | None, step: float) -> tuple[int, int]:
-        elapsed = now - self.at
-        self.travel = (self.travel[0] + self.sent[0] * elapsed,
-                       self.travel[1] + self.sent[1] * elapsed)
-        self.at = now
-        if owner is not self.owner:
-            self.owner, self.began, self.travel = owner, now, (0.0, 0.0)
-        until = now + step if ends is None else min(now + step, ends)
-        owed = [w * (until - self.began) - t for w, t in zip(wanted, self.travel, strict=True)]
-        self.sent = (round(owed[0] / step), round(owed[1] / step))
-        return self.sent
 
 
 @dataclass
@@ -242,9 +146,14 @@ class Pioneer(Component):
         reconnect_delay: float = Field(1.0, gt=0, le=60)
         sip_timeout: float = Field(1.0, gt=0, le=60)  # s without a SIP: the link is gone
         per_wheel: bool = False  # drive with VEL2 instead of VEL and RVEL
-        # sent at connect (SETA, SETRA) when given; the firmware caps them at its own tops
+        # shaped: timed moves travel what they say through the robot's acceleration ramps
+        # (zccm/components/pioneer_moves.py); direct: their speeds are sent as they are
+        motion: Literal["shaped", "direct"] = "shaped"
+        # sent at connect (SETA, SETRA, up and down) when given; the firmware caps them at
+        # its own tops
         acceleration: int | None = Field(None, gt=0, le=32767)  # mm/s^2
         rotational_acceleration: int | None = Field(None, gt=0, le=32767)  # deg/s^2
+        settle_timeout: float = Field(1.0, gt=0, le=30)  # s a stopped move waits for a SIP
         teleport: Literal["odometry", "simulator"] = "odometry"
         place_wait: float = Field(0.0, ge=0, le=600)  # real robot: s to put it at a start
         axle: float = Field(PIONEER_AXLE, gt=0)
@@ -279,6 +188,10 @@ class Pioneer(Component):
         self.link: Link | None = None
         self.reader = PacketReader()
         self.sent_units: tuple[int, int] | None = None
+        self.config: RobotConfig | None = None  # what the robot said of itself at connect
+        self.sent_ramps: tuple[int, int, int, int] | None = None  # SETA +/-, SETRA +/-
+        self.settling: list[MotionDone] = []  # moves ended, waiting for a SIP at rest
+        self.unsettled = 0  # moves reported done without one
         self.dither = Dither()
         self.last_sent = 0.0
         self.reconnects = 0
@@ -336,14 +249,49 @@ class Pioneer(Component):
         for number, value in ((Command.SETA, a.acceleration),
                               (Command.SETRA, a.rotational_acceleration)):
             if value is not None:
-                link.write(command(number, value))
+                link.write(command(number, value) + command(number, -value))
         link.write(command(Command.ENABLE, 1))
         if self._await(link, lambda p: p.number in (SIP_STOPPED, SIP_MOVING), 2.0) is None:
             raise HandshakeError("connected, but no SIP came within 2 s of OPEN")
+        link.write(command(Command.CONFIG))
+        self._read_config(link)
         self.last_sent = self.last_sip = self.now()
         self.sent_units = None
         self.log.info("connected to %s: %s %s ('%s')", self.address, robot_class, subclass,
                       name)
+
+    def _read_config(self, link: Link) -> None:
+        """The robot's accelerations, from its CONFIG packet: what shaped moves are shaped
+        for. A robot that sends none gets its moves as they are, and the log says so."""
+        answer = self._await(link, lambda p: p.number == CONFIG_PACKET, 1.0)
+        try:
+            self.config = RobotConfig.decode(answer) if answer is not None else None
+        except ValueError as exc:
+            self.log.warning("the robot's CONFIG packet does not decode: %s", exc)
+            self.config = None
+        shaped = self.attributes.motion == "shaped"
+        if self.config is None:
+            if shaped:
+                self.log.warning("the robot did not send its CONFIG: timed moves go out as "
+                                 "they are, and its acceleration ramps shorten them")
+            ramps = None
+        else:
+            c = self.config
+            ramps = Ramps(min(c.acceleration, c.deceleration),
+                          min(c.rotational_acceleration, c.rotational_deceleration))
+            self.log.info("the robot ramps at %d/%d mm/s^2 and %d/%d deg/s^2 (up/down)",
+                          c.acceleration, c.deceleration, c.rotational_acceleration,
+                          c.rotational_deceleration)
+        with self._lock:
+            self.schedule.ramps = ramps if shaped else None
+            # on a simulated clock the dither makes the travel exact; VEL2 has 20 mm/s units
+            self.schedule.whole_units = not (self.simulated or self.attributes.per_wheel)
+            self.sent_ramps = self._full_ramps()
+
+    def _full_ramps(self) -> tuple[int, int, int, int] | None:
+        c = self.config
+        return None if c is None else (c.acceleration, c.deceleration,
+                                       c.rotational_acceleration, c.rotational_deceleration)
 
     def _await(self, link: Link, wanted: Callable[[Packet], bool],
                timeout: float) -> Packet | None:
@@ -405,7 +353,8 @@ class Pioneer(Component):
 
     def _apply(self) -> None:
         """Send the speeds the schedule wants now, in the robot's whole units: rounded on a
-        wall clock, dithered (``Dither``) on a simulated one."""
+        wall clock (where a shaped move's speeds are whole already), dithered (``Dither``)
+        on a simulated one; with the accelerations of a shaped move before them."""
         with self._lock:
             now = self.now()
             speeds, done = self.schedule.due(now)
@@ -416,12 +365,45 @@ class Pioneer(Component):
             else:
                 units = (round(wanted[0]), round(wanted[1]))
             try:
-                if self.link is not None and units != self.sent_units:
-                    self._send_units(units)
+                if self.link is not None:
+                    self._send_ramps(self.schedule.accelerations())
+                    if units != self.sent_units:
+                        self._send_units(units)
             except LinkError as exc:  # the reader finds the link gone and reconnects
                 self.log.debug("send: %s", exc)
-        for message in done:
+            ready = self._settle(done, now)
+        for message in ready:
             self.motion_done.push(message)
+
+    def _send_ramps(self, accelerations: tuple[int, int] | None) -> None:
+        """SETA and SETRA, up and down, where they differ from what the robot has."""
+        wanted = self._full_ramps() if accelerations is None else (
+            accelerations[0], accelerations[0], accelerations[1], accelerations[1])
+        if wanted is None or wanted == self.sent_ramps:
+            return
+        before = self.sent_ramps or (0, 0, 0, 0)
+        data = b"".join(command(number, sign * value) for number, sign, value, old in zip(
+            (Command.SETA, Command.SETA, Command.SETRA, Command.SETRA), (1, -1, 1, -1), wanted,
+            before, strict=True) if value != old)
+        self._send(data)
+        self.sent_ramps = wanted
+
+    def _settle(self, done: list[MotionDone], now: float) -> list[MotionDone]:
+        """The moves to report now. One that leaves the robot at rest waits for a SIP that
+        shows it at rest (the pose the sensors see then is where it stopped), for at most
+        ``settle_timeout`` s; one followed at once by another is reported at its end."""
+        if done and self.schedule.at_rest_next():
+            self.settling.extend(done)
+            done = []
+        late = [m for m in self.settling if now - m.stamp > self.attributes.settle_timeout]
+        if late:
+            self.settling = [m for m in self.settling if m not in late]
+            self.unsettled += len(late)
+            self.log.warning("no SIP showed the robot at rest within %g s of the end of move "
+                             "%s: reported done anyway (%d so far)",
+                             self.attributes.settle_timeout,
+                             ", ".join(str(m.seq) for m in late), self.unsettled)
+        return done + [MotionDone(seq=m.seq, stamp=now) for m in late]
 
     def _units(self, speeds: tuple[float, float]) -> tuple[float, float]:
         """(u1, u2) in what the robot takes: mm/s and deg/s, or VEL2's wheel units."""
@@ -473,6 +455,12 @@ class Pioneer(Component):
                                      left_stalled=sip.left_stalled,
                                      right_stalled=sip.right_stalled,
                                      motors_enabled=sip.motors_enabled))
+        if self.settling and at_rest(sip):
+            with self._lock:
+                ready = [m for m in self.settling if m.stamp <= now]
+                self.settling = [m for m in self.settling if m.stamp > now]
+            for message in ready:  # after the pose: what is sensed from it is at rest
+                self.motion_done.push(MotionDone(seq=message.seq, stamp=now))
 
     def _lost(self, exc: Exception) -> None:
         with self._lock:
@@ -529,6 +517,11 @@ class Pioneer(Component):
         with self._lock:
             return Pose2D(stamp=self.now(), x=self.track.x / 1000, y=self.track.y / 1000,
                           theta=self.track.theta)
+
+
+def at_rest(sip: Sip) -> bool:
+    """Both wheels still, to the robot's own reading (a couple of mm/s of jitter)."""
+    return abs(sip.left_velocity) <= REST_SPEED and abs(sip.right_velocity) <= REST_SPEED
 
 
 def _clamp(value: int, limit: int) -> int:

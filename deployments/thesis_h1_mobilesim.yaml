@@ -19,7 +19,7 @@ instances:
   sensor: {type: SensorMap, node: robot, attributes: {map: H1}}
   explorer: {type: Explorer, node: station}
   mapper: {type: Mapper, node: station}
-  controller: {type: Controller, node: station}
+  controller: {type: Controller, node: station, attributes: {step: 0.1}}
   experiment:
     type: Experiment
     node: station

@@ -228,6 +228,97 @@ class Sip:
                    rotational_velocity=rotational, moving=packet.number == SIP_MOVING)
 
 
+@dataclass
+class RobotConfig:
+    """The CONFIG packet (type 0x20), in the order ARIA's ArRobotConfigPacketReader reads
+    it: what the robot is, its tops, and the velocities and accelerations now in force.
+    Fields beyond the translational deceleration are written with neutral values and not
+    read back."""
+
+    robot_class: str = "Pioneer"
+    subclass: str = "p3dx-sh"
+    serial: str = "SIM"
+    name: str = "zccm"
+    rotational_velocity_top: int = 300  # deg/s
+    velocity_top: int = 2200  # mm/s
+    rotational_acceleration_top: int = 500  # deg/s^2
+    acceleration_top: int = 2000  # mm/s^2
+    sip_cycle_ms: int = 100
+    watchdog_ms: int = 2000
+    rotational_velocity_max: int = 300  # deg/s, in force
+    velocity_max: int = 1500  # mm/s
+    rotational_acceleration: int = 100  # deg/s^2
+    rotational_deceleration: int = 100
+    acceleration: int = 300  # mm/s^2
+    deceleration: int = 300
+    ticks_per_mm: int = 128
+
+    _HEAD = "<B5H"  # four motors, tops (rot vel, vel, rot acc, acc), pwm max
+    _MIDDLE = "<3B2HB3HB"  # sip cycle .. p2mpacs
+    _MOTION = "<16H"  # stall value .. translational ki
+
+    def encode(self) -> bytes:
+        """Values beyond a field's 16 bits are sent as its largest (a simulator may be set
+        to accelerate without bound)."""
+        def text(value: str) -> bytes:
+            return value.encode() + b"\0"
+
+        def pack(layout: str, *values: int) -> bytes:
+            return struct.pack(layout, *(max(0, min(v, 0xFFFF)) for v in values))
+
+        body = bytes([CONFIG_PACKET]) + text(self.robot_class) + text(self.subclass)
+        body += text(self.serial) + pack(
+            self._HEAD, 4, self.rotational_velocity_top, self.velocity_top,
+            self.rotational_acceleration_top, self.acceleration_top, 1000)
+        body += text(self.name) + pack(
+            self._MIDDLE, min(self.sip_cycle_ms, 255), 0, 0, 0, 1, 0, 0, 16384,
+            min(self.watchdog_ms, 0xFFFF), 0)
+        body += pack(
+            self._MOTION, 0, 0, 0, 0, self.rotational_velocity_max, self.velocity_max,
+            self.rotational_acceleration, self.rotational_deceleration, 40, 40, 0,
+            self.acceleration, self.deceleration, 40, 30, 0)
+        # bumpers, charger, sonar cycle, baud reset, gyro, drift factor, aux ports, ticks/mm
+        body += bytes([5, 5, 0, 40, 0, 0]) + struct.pack("<h", 0) + bytes([0, 0])
+        body += struct.pack("<2H", self.ticks_per_mm, 0)
+        return frame(body)
+
+    @classmethod
+    def decode(cls, packet: Packet) -> RobotConfig:
+        if packet.number != CONFIG_PACKET:
+            raise ArcosError(f"packet type 0x{packet.number:02x} is not a CONFIG packet")
+        data, at = packet.data, 0
+
+        def text() -> str:
+            nonlocal at
+            end = data.find(b"\0", at)
+            if end < 0:
+                raise ArcosError("a CONFIG packet ends inside a name")
+            value, at = data[at:end].decode("latin-1"), end + 1
+            return value
+
+        def fields(layout: str) -> tuple[int, ...]:
+            nonlocal at
+            if len(data) < at + struct.calcsize(layout):
+                raise ArcosError(f"a CONFIG packet of {len(data) + 1} bytes ends before its "
+                                 "motion settings")
+            values = struct.unpack_from(layout, data, at)
+            at += struct.calcsize(layout)
+            return values
+
+        robot_class, subclass, serial = text(), text(), text()
+        _, rot_vel_top, vel_top, rot_acc_top, acc_top, _ = fields(cls._HEAD)
+        name = text()
+        middle = fields(cls._MIDDLE)
+        motion = fields(cls._MOTION)
+        return cls(robot_class=robot_class, subclass=subclass, serial=serial, name=name,
+                   rotational_velocity_top=rot_vel_top, velocity_top=vel_top,
+                   rotational_acceleration_top=rot_acc_top, acceleration_top=acc_top,
+                   sip_cycle_ms=middle[0], watchdog_ms=middle[8],
+                   rotational_velocity_max=motion[4], velocity_max=motion[5],
+                   rotational_acceleration=motion[6], rotational_deceleration=motion[7],
+                   acceleration=motion[11], deceleration=motion[12])
+
+
 def _int16(value: int) -> int:
     return max(-0x8000, min(0x7FFF, int(value)))
 

@@ -13,20 +13,19 @@ the wheels are not what the firmware assumes); the true pose stays with the simu
 from __future__ import annotations
 
 import math
-import struct
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .arcos import (
     ANGLE_UNIT,
-    CONFIG_PACKET,
     SYNC0,
     SYNC1,
     SYNC2,
     VEL2_DIVISOR,
     Command,
     Packet,
+    RobotConfig,
     Sip,
     frame,
     wheel_bytes,
@@ -36,12 +35,17 @@ from .kinematics import Robot, wrap_angle
 
 @dataclass
 class Limits:
-    """The firmware's motion limits, in its units (ARIA's p3dx-sh defaults)."""
+    """The firmware's motion limits, in its units (ARIA's p3dx-sh defaults). SETA and SETRA
+    change the accelerations (positive) and decelerations (negative) up to the tops."""
 
     max_velocity: float = 1500.0  # mm/s
     max_rotational_velocity: float = 300.0  # deg/s
-    acceleration: float = 300.0  # mm/s^2, up and down
+    acceleration: float = 300.0  # mm/s^2
+    deceleration: float = 300.0
     rotational_acceleration: float = 100.0  # deg/s^2
+    rotational_deceleration: float = 100.0
+    acceleration_top: float = 2000.0  # mm/s^2: what SETA may ask for
+    rotational_acceleration_top: float = 500.0  # deg/s^2
     heading_gain: float = 3.0  # 1/s: how hard HEAD turns toward its setpoint
 
 
@@ -168,12 +172,18 @@ class Firmware:
         self.limits.max_rotational_velocity = float(abs(packet.integer() or 0))
 
     def _seta(self, packet: Packet) -> None:
-        if value := packet.integer():  # either sign: acceleration and deceleration alike
-            self.limits.acceleration = float(abs(value))
+        value, lim = packet.integer() or 0, self.limits
+        if value > 0:
+            lim.acceleration = min(float(value), lim.acceleration_top)
+        elif value < 0:
+            lim.deceleration = min(float(-value), lim.acceleration_top)
 
     def _setra(self, packet: Packet) -> None:
-        if value := packet.integer():
-            self.limits.rotational_acceleration = float(abs(value))
+        value, lim = packet.integer() or 0, self.limits
+        if value > 0:
+            lim.rotational_acceleration = min(float(value), lim.rotational_acceleration_top)
+        elif value < 0:
+            lim.rotational_deceleration = min(float(-value), lim.rotational_acceleration_top)
 
     def _halt(self, packet: Packet) -> None:
         self._stop()
@@ -238,9 +248,8 @@ class Firmware:
         speed, turn = self._wanted() if self.motors else (0.0, 0.0)
         lim = self.limits
         v0, w0 = self.velocity
-        v = v0 + float(np.clip(speed - v0, -lim.acceleration * dt, lim.acceleration * dt))
-        w = w0 + float(np.clip(turn - w0, -lim.rotational_acceleration * dt,
-                               lim.rotational_acceleration * dt))
+        v = _ramp(v0, speed, lim.acceleration, lim.deceleration, dt)
+        w = _ramp(w0, turn, lim.rotational_acceleration, lim.rotational_deceleration, dt)
         self.velocity = (v, w)
         before = self.robot.wheel_travel.copy()
         self.robot.step(v / 1000, math.radians(w), dt)
@@ -268,7 +277,7 @@ class Firmware:
         elif self.mode == "move":
             done = abs(self.move_left) < 1.0
             speed = 0.0 if done else math.copysign(
-                min(lim.max_velocity, math.sqrt(2 * lim.acceleration * abs(self.move_left))),
+                min(lim.max_velocity, math.sqrt(2 * lim.deceleration * abs(self.move_left))),
                 self.move_left)
             turn = 0.0
         else:
@@ -298,27 +307,29 @@ class Firmware:
                    moving=abs(v) > 0.5 or abs(w) > 0.05)
 
     def config_packet(self) -> bytes:
-        """The CONFIG answer, in the order ARIA's ArRobotConfigPacketReader reads it."""
         lim = self.limits
+        return RobotConfig(
+            robot_class=self.robot_class, subclass=self.subclass, name=self.name,
+            rotational_velocity_top=round(lim.max_rotational_velocity),
+            rotational_acceleration_top=round(lim.rotational_acceleration_top),
+            acceleration_top=round(lim.acceleration_top),
+            sip_cycle_ms=round(self.sip_period * 1000), watchdog_ms=round(self.watchdog * 1000),
+            rotational_velocity_max=round(lim.max_rotational_velocity),
+            velocity_max=round(lim.max_velocity),
+            rotational_acceleration=round(lim.rotational_acceleration),
+            rotational_deceleration=round(lim.rotational_deceleration),
+            acceleration=round(lim.acceleration), deceleration=round(lim.deceleration),
+        ).encode()
 
-        def text(value: str) -> bytes:
-            return value.encode() + b"\0"
 
-        def words(*values: float) -> bytes:
-            return struct.pack(f"<{len(values)}H", *(int(v) & 0xFFFF for v in values))
-
-        body = bytes([CONFIG_PACKET]) + text(self.robot_class) + text(self.subclass)
-        body += text("SIM") + bytes([4]) + words(lim.max_rotational_velocity, 2200,
-                                                 lim.rotational_acceleration * 3,
-                                                 lim.acceleration * 3, 1000)
-        body += text(self.name) + bytes([round(self.sip_period * 1000), 0, 0])
-        body += words(0, 1) + bytes([0]) + words(0, 16384, round(self.watchdog * 1000))
-        body += bytes([0]) + words(0, 0, 0, 0, lim.max_rotational_velocity, lim.max_velocity,
-                                   lim.rotational_acceleration, lim.rotational_acceleration,
-                                   40, 40, 0, lim.acceleration, lim.acceleration, 40, 30, 0)
-        body += bytes([5, 5, 0, 40, 0, 0]) + struct.pack("<h", 0) + bytes([0, 0])
-        body += words(128, 0)
-        return frame(body)
+def _ramp(now: float, wanted: float, acceleration: float, deceleration: float,
+          dt: float) -> float:
+    """One step toward ``wanted``: at the acceleration away from rest, the deceleration
+    toward it (a reversal slows down first)."""
+    slowing = now != 0.0 and (wanted == 0.0 or (wanted > 0) != (now > 0) or
+                              abs(wanted) < abs(now))
+    rate = deceleration if slowing else acceleration
+    return now + float(np.clip(wanted - now, -rate * dt, rate * dt))
 
 
 _COMMANDS = {

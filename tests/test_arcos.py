@@ -9,7 +9,8 @@ import struct
 import numpy as np
 import pytest
 
-from zccm.components.pioneer_driver import Dither, MoveSchedule, OdometryTrack
+from zccm.components.pioneer_driver import OdometryTrack
+from zccm.components.pioneer_moves import Dither, MoveSchedule
 from zccm.interfaces.thesis import VelocityCommand
 from zccm.sim.arcos import (
     ANGLE_UNIT,
@@ -149,8 +150,15 @@ def test_the_motors_move_only_once_enabled_and_reach_their_speeds_at_the_limits(
     assert sip.x == pytest.approx(150, abs=2) and sip.motors_enabled and sip.moving
 
 
+def instant_limits() -> Limits:
+    """A robot that reaches any speed at once (tops raised with the accelerations)."""
+    return Limits(acceleration=1e6, deceleration=1e6, rotational_acceleration=1e6,
+                  rotational_deceleration=1e6, acceleration_top=1e6,
+                  rotational_acceleration_top=1e6)
+
+
 def test_the_firmware_watchdog_stops_a_robot_that_hears_nothing() -> None:
-    robot = firmware(limits=Limits(acceleration=1e6, rotational_acceleration=1e6))
+    robot = firmware(limits=instant_limits())
     connect(robot)
     robot.receive(Packet(Command.ENABLE, command(Command.ENABLE, 1)[4:-2]), 0.0)
     robot.receive(Packet(Command.RVEL, command(Command.RVEL, 30)[4:-2]), 0.0)
@@ -162,7 +170,7 @@ def test_the_firmware_watchdog_stops_a_robot_that_hears_nothing() -> None:
 
 
 def test_vel2_seto_sim_set_pose_and_close() -> None:
-    robot = firmware(limits=Limits(acceleration=1e6, rotational_acceleration=1e6))
+    robot = firmware(limits=instant_limits())
     connect(robot)
     robot.receive(Packet(Command.ENABLE, command(Command.ENABLE, 1)[4:-2]), 0.0)
     robot.receive(Packet(Command.VEL2, vel2(5, 5)[4:-2]), 0.0)  # 100 mm/s each wheel

@@ -40,9 +40,10 @@ def drive(procs: Processes, out: Path, *settings: str) -> dict:
 
 
 def check_moves(result: dict) -> None:
-    """Timed moves end when their durations say, and the robot is where they take it."""
+    """Timed moves end when their durations say, are reported once a SIP (every 0.1 s)
+    shows the robot at rest, and the robot is where they take it."""
     for took, (*_, duration) in zip(result["took"], MOVES, strict=True):
-        assert duration - 1e-6 <= took <= duration + 0.03  # and a tick or two to get there
+        assert duration - 1e-6 <= took <= duration + 0.1 + 0.03  # and a tick or two
     # exact but for a command that reaches the robot a tick late on a busy machine
     # (3 mm at 0.3 m/s, 5 mrad at 0.5 rad/s)
     assert np.array(result["truth"]) == pytest.approx(expected_pose(), abs=6e-3)

@@ -39,6 +39,19 @@ def test_h1_experiment_reproduces_the_thesis(procs: Processes, tmp_path: Path) -
     assert report["observations"]["total"] == 0 and report["fit"] is None
     assert report["success"] is True, report["runs"]
 
+    # And stepping: the law in discrete time, one timed move of 0.1 s per observation.
+    stepping = tmp_path / "stepping"
+    result = procs.run("launch", str(ROOT / "deployments" / "thesis_h1.yaml"),
+                       "--set", f"mapper.load={tmp_path / 'map.json'}",
+                       "--set", "experiment.explore=false", "--set", "controller.step=0.1",
+                       "--set", "experiment.starts=[[-1.5, -0.4, -0.3]]",
+                       "--out", str(stepping), timeout=120)
+    assert result.returncode == 0, result.stderr[-3000:]
+    report = json.loads((stepping / "report.json").read_text())
+    assert report["success"] is True, report["runs"]
+    launched = json.loads((stepping / "launch.json").read_text())["instances"]
+    assert launched["controller"]["counters"]["sent"] >= 10  # a move per step, not one held
+
 
 def test_a_bad_sensor_map_is_refused_before_launch(procs: Processes, tmp_path: Path) -> None:
     result = procs.run("launch", str(ROOT / "deployments" / "thesis_h1.yaml"),

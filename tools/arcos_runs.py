@@ -34,11 +34,19 @@ ROWS = [
 
 # (label, the stand-in's settings, the plan's)
 STAND_INS = [
-    ("Pioneer driver -> a simulator on :8101 (wall clock), P3-DX ramps raised by SETA/SETRA",
+    ("Pioneer driver -> a simulator on :8101 (wall clock), P3-DX ramps raised by SETA/SETRA "
+     "to the simulator's tops (2000 mm/s^2, 500 deg/s^2); shaped moves, stepping controller",
      [], []),
-    ("the same, a simulator without ramps (and no SETA/SETRA)",
-     ["robot.acceleration=1000000", "robot.rotational_acceleration=1000000"],
+    ("the same, a P3-DX's own ramps (300 mm/s^2, 100 deg/s^2: no SETA/SETRA)", [],
      ["pioneer.acceleration=null", "pioneer.rotational_acceleration=null"]),
+    ("the same as the first, moves sent as they are (`pioneer.motion=direct`)", [],
+     ["pioneer.motion=direct"]),
+    ("the same as the first, controller continuous (`controller.step=null`)", [],
+     ["controller.step=null"]),
+    ("a simulator without ramps, moves sent as they are, controller continuous",
+     ["robot.acceleration=1000000", "robot.rotational_acceleration=1000000"],
+     ["pioneer.acceleration=null", "pioneer.rotational_acceleration=null",
+      "pioneer.motion=direct", "controller.step=null"]),
 ]
 
 

@@ -10,7 +10,6 @@ started.
 
 from __future__ import annotations
 
-import contextlib
 import json
 import signal
 import threading
@@ -31,7 +30,7 @@ from .lifecycle import LIVE_STATES, State
 from .message import Message
 from .plan import Plan
 from .protocol import AdminEvent, Assignment, ClockCommand, CountersReply, StateReply
-from .supervisor import Supervisor
+from .supervisor import Supervisor, Tracked
 
 if TYPE_CHECKING:
     from .recording import Recorder
@@ -255,26 +254,39 @@ class Launcher:
         """Stop the clock, passivate in reverse start order, then remove.
 
         With simulated time stopped first, nothing periodic runs while the instances go
-        passive one by one; the summary keeps the states seen before shutdown.
+        passive one by one; the summary keeps the states seen before shutdown. An instance
+        that does not answer is said so and asked nothing more (its container is ended with
+        the rest), so a stuck one costs one timeout, not one per request.
         """
         if self.plan.clock is not None and self.plan.clock.source in self.tracked:
-            with contextlib.suppress(AdminError):
-                self._clock("stop", timeout=2.0)
+            self._shutdown_step("clock", lambda: self._clock("stop", timeout=2.0))
         reachable = [n for n in self.names
                      if self.plan.instances[n].node not in self.supervisor.unreachable]
+        silent: set[str] = set()
         for name in reversed(reachable):
-            if self.tracked[name].state in LIVE_STATES:
-                with contextlib.suppress(AdminError):
-                    self._admin(name, "passivate", StateReply, timeout=10.0)
+            if self.tracked[name].state in LIVE_STATES and not self._shutdown_step(
+                    name, lambda n=name: self._admin(n, "passivate", StateReply, timeout=10.0)):
+                silent.add(name)
         for name in reachable:
-            try:
-                self.tracked[name].counters = self._admin(name, "counters", CountersReply,
-                                                          timeout=2.0).counters
-                self._admin(name, "remove", StateReply, timeout=10.0)
-            except AdminError:
-                pass
+            if name in silent:
+                continue
+            tracked = self.tracked[name]
+
+            def collect(n: str = name, t: Tracked = tracked) -> None:
+                t.counters = self._admin(n, "counters", CountersReply, timeout=2.0).counters
+                self._admin(n, "remove", StateReply, timeout=10.0)
+
+            self._shutdown_step(name, collect)
         for host in self.hosts.values():
             host.stop()
+
+    def _shutdown_step(self, what: str, step: Callable[[], object]) -> bool:
+        try:
+            step()
+            return True
+        except AdminError as exc:
+            self.display.line(f"shutdown: {what}: {exc}")
+            return False
 
     def _write_report(self, code: int, seconds: float) -> None:
         """``launch.json`` in the results folder: what every instance ended as."""
