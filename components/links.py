@@ -179,9 +179,15 @@ class PseudoTerminal:
         self._slave = slave  # held open, so the line stays up between clients
         self.link_path = link_path
         if link_path:
-            with contextlib.suppress(FileNotFoundError):
-                os.unlink(link_path)
-            os.symlink(self.path, link_path)
+            try:
+                with contextlib.suppress(FileNotFoundError):
+                    os.unlink(link_path)
+                os.symlink(self.path, link_path)
+            except OSError as exc:
+                self.link_path = None
+                self.close()
+                raise LinkError(f"cannot link the serial line at {link_path}: "
+                                f"{exc.strerror}") from None
         self.link = Link(self.master, None, f"serial line {self.path}")
 
     def close(self) -> None:

@@ -2,8 +2,9 @@
 # `zccm launch deployments/thesis_h1_mobilesim.yaml`. The `Pioneer` driver is the only robot in
 # the plan: the sensor map reads the driver's pose (the simulator's odometry: all it reports),
 # the experiment puts the robot at each start with SIM_SET_POSE, and time is the wall clock,
-# as the simulator's. Raise the accelerations (SETA, SETRA at connect) so the exploration's
-# 20 ms excursions move the robot; the simulator may cap them at its model's tops.
+# as the simulator's. The driver shapes each timed move for the simulator's acceleration ramps
+# (raised here by SETA and SETRA at connect; the simulator caps them at its tops and reports
+# them in CONFIG), and the controller steps, one timed move of 0.1 s per observation.
 # Without MobileSim, `zccm launch deployments/arcos_sim.yaml` stands in for it.
 name: thesis-h1-mobilesim
 instances:

@@ -6,7 +6,10 @@
 # robot's odometry from where the exploration began: measure the real one on the floor.
 # What a lab changes: pioneer.address (the port; baud 9600, 38400 after connect if the robot
 # allows), camera.source (device index, file or rtsp:// URL), the detector's beacon colours,
-# the starts, and place_wait. Run on the operator's host:
+# the starts, and place_wait. The driver shapes timed moves for the robot's acceleration ramps
+# (read from its CONFIG packet: a P3-DX's own, 300 mm/s^2 and 100 deg/s^2, unless
+# pioneer.acceleration and rotational_acceleration raise them) and the controller steps, one
+# timed move per observation. Run on the operator's host:
 #   zccm launch deployments/thesis_pioneer.yaml --domain domain.yaml
 name: thesis-pioneer
 instances:
@@ -23,7 +26,7 @@ instances:
       watchdog: 1.0
   odometry: {type: Odometry, node: robot}
   explorer: {type: Explorer, node: robot}
-  controller: {type: Controller, node: robot}
+  controller: {type: Controller, node: robot, attributes: {step: 0.1}}
   camera:
     type: Camera
     node: station

@@ -3,8 +3,10 @@ packets of one client, in the deployment's time, without any socket.
 
 Like the firmware (and MobileSim): the handshake SYNC0, SYNC1, SYNC2 (each echoed, the last
 with the robot's name, class and subclass), then OPEN starts a SIP every ``sip_period``; the
-motors move only once ENABLEd; VEL/RVEL or VEL2 set velocities reached at the acceleration
-limits, HEAD and DHEAD turn to a heading, MOVE drives a distance; no packet for ``watchdog``
+motors move only once ENABLEd; VEL/RVEL or VEL2 set velocities reached at the accelerations
+(speeding up) and decelerations (slowing down) that SETA and SETRA set, positive and negative,
+up to the tops that CONFIG reports with them; HEAD and DHEAD turn to a heading, MOVE drives a
+distance; no packet for ``watchdog``
 seconds stops the robot until the next command; CLOSE stops it and ends the session. The pose
 in a SIP is the firmware's dead reckoning from the wheels (it drifts from the true pose when
 the wheels are not what the firmware assumes); the true pose stays with the simulator.

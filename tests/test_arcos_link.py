@@ -268,6 +268,21 @@ def test_a_robot_that_is_not_there_is_a_clear_error(procs: Processes, tmp_path: 
     assert says.format(port=port) in read_launch(tmp_path)["reason"] + result.stderr
 
 
+def test_a_simulator_whose_port_is_taken_is_a_clear_error(procs: Processes,
+                                                          tmp_path: Path) -> None:
+    """Another simulator (MobileSim, an earlier launch) on the port: said, not a traceback,
+    and the instance that never configured is removed without complaint."""
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        result = procs.run("launch", str(PLAN), "--out", str(tmp_path), "--set",
+                           f"robot.listen=tcp/127.0.0.1:{port}", timeout=60)
+    assert result.returncode == 1 and "Traceback" not in result.stderr
+    assert f"cannot listen on tcp/127.0.0.1:{port}: Address already in use" in result.stderr
+    assert "remove() raised" not in result.stderr
+
+
 def test_the_wrong_robot_and_a_wrong_address_are_refused(procs: Processes,
                                                         tmp_path: Path) -> None:
     port = free_port()

@@ -63,6 +63,7 @@ class InstanceRuntime:
         self.restarts = restarts
         self.result: Any = None
         self.last_error = ""
+        self.configured = False  # configure() completed: remove() has something to undo
         self._outputs: list[Publisher] = []
         senders, invokers = self._bind_outputs()
         self.context = HostedContext(self, out_dir, senders=senders, invokers=invokers)
@@ -155,7 +156,12 @@ class InstanceRuntime:
                 self.executor.stop_activity()
             if transition is Transition.ACTIVATE:
                 self.context.stop.clear()
-            hook()
+            # remove() undoes configure(): for one that never completed there is nothing to
+            # undo (and what it would close was never opened)
+            if transition is not Transition.REMOVE or self.configured:
+                hook()
+            if transition is Transition.CONFIGURE:
+                self.configured = True
         except Exception as exc:
             self.fail(exc, f"{transition.value}()")
             raise LifecycleError(f"{self.spec.name}: {transition.value}() raised "
