@@ -39,13 +39,11 @@ class ExplorationConfig(BaseModel):
     jacobian_samples: int = 9  # per axis, Stage 1
     jacobian_step: float = 0.02  # s of input between Jacobian samples
     search_step: float = np.pi / 9  # s of rotation between candidate directions
-    search_drive: float = 0.1  # s of driving to measure each candidate
+    search_drive: float = 0.3  # s of driving to measure each candidate (centred on it)
     samples_per_axis: int = 5  # Stage 2
     ranges: tuple[float, float, float] = (2.25, 1.2, 2.0)  # z1 (drive), z2 (turn), z3 (virtual)
     order: tuple[int, int, int] = (2, 0, 1)  # outermost first: virtual, drive, turn
-    decouple: bool = False  # find the input mix that drives without turning and turns in place
-    decouple_turn: float = 0.5  # s of rotation between the two Jacobian measurements
-    decouple_samples: int = 5
+    decouple: bool = True  # find the input mix that drives without turning and turns in place
 
 
 @dataclass
@@ -142,82 +140,87 @@ class ExplorationMethod:
     # -- Stage 1 -------------------------------------------------------------------------
     def stage1(self) -> VirtualInput:
         c = self.config
-        # what record() is called for: s0, two slopes and the search; the decoupling's turned
-        # start and its two shorter slopes
-        total = 1 + 4 * c.jacobian_samples + (2 * c.decouple_samples - 1 if c.decouple else 0)
+        total = 1 + 4 * c.jacobian_samples  # s0, two slopes and the search
         s0 = self.record(1)
         j1 = self._slope(c.speed, 0.0, s0) / c.speed
         self.report("stage 1: jacobians", len(self.data.stage), total)
         j2 = self._slope(0.0, c.turn, s0) / c.turn
         self.report("stage 1: jacobians", len(self.data.stage), total)
-        if c.decouple:
-            j1, j2 = self._decouple(j1, j2)
-            self.report("stage 1: decoupling the inputs", len(self.data.stage), total)
         forbidden = np.cross(_unit(j1), _unit(j2))
         if np.linalg.norm(forbidden) < 1e-6:
             raise ValueError("the two inputs move the sensors along one direction:"
                              " no forbidden direction to find")
         forbidden = _unit(forbidden)
-        effects, scores = [], []
+        # at each heading the drive's effect, centred on the spot (half a drive back, a
+        # drive forward, half back); the spot's own reading is the mean of the two ends
+        effects, secants, here = [], [], s0
+        half = c.search_drive / 2
         for _ in range(c.jacobian_samples):
             self.apply(0.0, c.turn, c.search_step)
+            self.apply(-c.speed, 0.0, half)
             before = self.record(1, for_fit=False)
             self.apply(c.speed, 0.0, c.search_drive)
             after = self.record(1, for_fit=False)
-            self.apply(-c.speed, 0.0, c.search_drive)
-            effect = (after - before) / (c.speed * c.search_drive)
-            effects.append(effect)
-            scores.append(abs(float(effect @ forbidden)))
+            self.apply(-c.speed, 0.0, half)
+            effects.append((after - before) / (c.speed * c.search_drive))
+            spot = (before + after) / 2
+            secants.append((spot - here) / (c.turn * c.search_step))
+            here = spot
             self.report("stage 1: forbidden direction", len(self.data.stage), total)
         self.apply(0.0, -c.turn, c.search_step * c.jacobian_samples)
-        best = _refine_peak(np.array(scores))
-        rotation = (best + 1) * c.search_step
-        j_psi = _interpolate(np.array(effects), best)
+        headings = np.vstack([j1, effects])  # the drive's effect at heading 0, then each
+        if c.decouple:
+            fitted, speedup = self._decouple(headings, j2, np.array(secants))
+            j1, j2 = fitted.along, j2 + self.mixing[0, 1] * j1
+        else:
+            fitted, speedup = fit_sweep(headings), 1.0
+        # psi*: the heading at which the drive moves the sensors most across the plane of the
+        # two inputs' effects; the bracket: how fast that part grows with the rotation (one
+        # unit of the virtual input must have the effect the chained form gives it)
+        across_p, across_q = float(fitted.along @ forbidden), float(fitted.across @ forbidden)
+        peak = float(np.arctan2(across_q, across_p)) % np.pi
+        turned_per_input = fitted.step * speedup / (c.search_step * c.turn)  # rad per u2 s
+        rotation = peak / turned_per_input / c.turn
+        j_psi = fitted.along * np.cos(peak) + fitted.across * np.sin(peak)
         sideways = abs(float(j_psi @ forbidden))
-        if sideways < 1e-9:
+        if sideways < 1e-9 or rotation <= 0:
             raise ValueError("no rotation gives the drive an effect in the forbidden direction")
-        drive_per_unit = self._bracket(np.array(effects) @ forbidden) / sideways / c.speed
+        drive_per_unit = abs(across_q) * turned_per_input / sideways / c.speed
         j3 = j_psi * drive_per_unit * c.speed
         return VirtualInput(rotation, drive_per_unit, np.column_stack([j1, j2, j3]), self.mixing)
 
-    def _bracket(self, sideways: np.ndarray) -> float:
-        """The forbidden-direction effect of one unit of z3: the Lie bracket [g1, g2].
+    def _decouple(self, headings: np.ndarray, j2: np.ndarray,
+                  secants: np.ndarray) -> tuple[Sweep, float]:
+        """Find the input mix that drives without turning and the one that turns in place,
+        from the search alone; returns the pure drive's sweep and how much faster the pure
+        turn rotates than the turn input (1 - a b).
 
-        In the chained form z3' = z2 z1': a drive after a small rotation h moves z3 at the
-        rate h. The sideways effect of the drive after rotations h and 2h (the first two
-        candidates of the search) gives its slope at 0 by Richardson's rule; one unit of the
-        virtual input must have that effect, so that z3 means what the chained form says,
-        whatever the sensors' scales (for H1-H3 this equals det[j1/|j1|, j2/|j2|, j3/|j1|]
-        = +-1; for a camera, which sees sideways motion foreshortened, it does not).
+        Over the search's headings a pure drive's effect turns with the robot (``Sweep``: a
+        cos and sin over the heading), a pure rotation's stays along one direction (its size
+        may change where a sensor is not linear in the heading). The drive's measured effect
+        is its translation plus beta times the turn's rotation; the turn's, measured from
+        heading to heading, its rotation plus gamma times the drive's translation. Both are
+        fitted in turn (a few rounds), with no sensor axis assumed to be the heading: where
+        heading mixes into position sensors the two effects are not orthogonal, and only how
+        they change over headings tells them apart. Then (1, -beta) drives straight and
+        (-gamma, 1) turns in place.
         """
-        h = self.config.search_step * self.config.turn
-        slope = (4 * sideways[0] / h - sideways[1] / (2 * h)) / 3
-        return abs(float(slope))
-
-    def _decouple(self, j1: np.ndarray, j2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Find the input mix that turns in place and the one that drives without turning.
-
-        A rotation in place has the same effect wherever the robot points, while a drive's
-        effect turns with the robot: measuring both Jacobians again after a rotation gives
-        the mix a with a*j1 + j2 unchanged (turning in place). The pure drive is then the mix
-        whose effect has no part along that rotation (the sensors' heading axis apart from
-        their position axes, as in H1-H3). Returns the Jacobians of the mixed inputs.
-        """
-        c = self.config
-        self.apply(0.0, c.turn, c.decouple_turn)
-        turned = self.record(1)
-        j1_turned = self._slope(c.speed, 0.0, turned, c.decouple_samples - 1) / c.speed
-        j2_turned = self._slope(0.0, c.turn, turned, c.decouple_samples - 1) / c.turn
-        self.apply(0.0, -c.turn, c.decouple_turn)
-        d1, d2 = j1_turned - j1, j2_turned - j2
-        a = -float(d1 @ d2) / float(d1 @ d1) if d1 @ d1 > 1e-12 else 0.0
-        rotation = a * j1 + j2
-        scale = float(j2 @ rotation)
-        b = -float(j1 @ rotation) / scale if abs(scale) > 1e-6 * float(j1 @ j1) else 0.0
-        a, b = float(np.clip(a, -1, 1)), float(np.clip(b, -1, 1))
+        gamma = 0.0
+        rotating = _turn_at_headings(j2, secants)
+        for _ in range(3):
+            fitted = fit_sweep(headings, rotating)
+            middles = (np.arange(1, len(secants) + 1) - 0.5) * fitted.step
+            translation = (np.outer(np.cos(middles), fitted.along)
+                           + np.outer(np.sin(middles), fitted.across))
+            gamma = _translation_share(secants, translation)
+            rotating = _turn_at_headings(j2 - gamma * fitted.along, secants - gamma * translation)
+        a, b = -gamma, -fitted.share
+        speedup = 1.0 - a * b
+        if abs(speedup) < 1e-3:
+            raise ValueError("the inputs' mix found is singular: no pure drive and pure turn")
         self.mixing = np.array([[1.0, a], [b, 1.0]])
         self._replay_chained()
-        return j1 + b * j2, a * j1 + j2
+        return Sweep(fitted.step, speedup * fitted.along, speedup * fitted.across, 0.0), speedup
 
     def _slope(self, u1: float, u2: float, s0: np.ndarray,
                samples_wanted: int | None = None) -> np.ndarray:
@@ -273,24 +276,72 @@ class ExplorationMethod:
         return virtual, self.data
 
 
+@dataclass
+class Sweep:
+    """The drive's effect over the search's headings: along cos(k step) + across
+    sin(k step) at the k-th, plus share times the turn's effect there."""
+
+    step: float  # rad the robot turns per search step
+    along: np.ndarray  # the effect at heading 0, the turn's part apart
+    across: np.ndarray  # its rate of change with the heading, per rad
+    share: float  # of the turn in the drive
+
+
+def fit_sweep(effects: np.ndarray, turns: np.ndarray | None = None,
+              steps: int = 360) -> Sweep:
+    """The least-squares ``Sweep`` of effects (N, d) at headings 0, step, 2 step, ... (with
+    ``turns``, the turn's effects at the same headings, its share too), over steps up to
+    pi / 2. Every heading counts, so the bracket and psi* come from all of them, not from a
+    difference of two noisy neighbours."""
+    count, dims = effects.shape
+    k = np.arange(count, dtype=float)
+    target = effects.reshape(-1)
+    best: tuple[float, float, np.ndarray] = (np.inf, 0.0, np.zeros(0))
+    for step in np.linspace(np.pi / 2 / steps, np.pi / 2, steps):
+        columns = []
+        for wave in (np.cos(k * step), np.sin(k * step)):
+            for dim in range(dims):
+                column = np.zeros((count, dims))
+                column[:, dim] = wave
+                columns.append(column.reshape(-1))
+        if turns is not None:
+            columns.append(turns.reshape(-1))
+        basis = np.column_stack(columns)
+        coefficients, *_ = np.linalg.lstsq(basis, target, rcond=None)
+        residual = float(np.sum((basis @ coefficients - target) ** 2))
+        if residual < best[0]:
+            best = (residual, float(step), coefficients)
+    _, step, coefficients = best
+    share = float(coefficients[2 * dims]) if turns is not None else 0.0
+    return Sweep(step, coefficients[:dims], coefficients[dims:2 * dims], share)
+
+
+def _translation_share(secants: np.ndarray, translation: np.ndarray) -> float:
+    """gamma in secants[k] = gamma translation[k] + lambda_k w: what is left once gamma of
+    the drive's translation is taken out is a rotation, along one direction w (the least
+    of the rank-1 residual, over gamma)."""
+    def rank1_residual(gamma: float) -> float:
+        values = np.linalg.svd(secants - gamma * translation, compute_uv=False)
+        return float(np.sum(values[1:] ** 2))
+
+    scale = float(np.linalg.norm(secants)) / max(float(np.linalg.norm(translation)), 1e-12)
+    grid = np.linspace(-scale, scale, 401)
+    gamma = float(grid[np.argmin([rank1_residual(g) for g in grid])])
+    width = grid[1] - grid[0]
+    for _ in range(30):  # refine around the best of the grid
+        low, high = gamma - width, gamma + width
+        gamma = min(np.linspace(low, high, 11), key=rank1_residual)
+        width /= 5
+    return float(gamma)
+
+
+def _turn_at_headings(j_turn: np.ndarray, secants: np.ndarray) -> np.ndarray:
+    """The turn's effect at heading 0 and at each heading of the search, from the secants
+    between them (the mean of those on either side; the last one's own)."""
+    around = np.vstack([j_turn, secants])
+    return np.vstack([j_turn, (around[1:-1] + around[2:]) / 2, around[-1]])
+
+
 def _unit(v: np.ndarray) -> np.ndarray:
     norm = np.linalg.norm(v)
     return v / norm if norm > 0 else v
-
-
-def _refine_peak(scores: np.ndarray) -> float:
-    """Index of the maximum, refined by a parabola through its neighbours."""
-    k = int(np.argmax(scores))
-    if 0 < k < len(scores) - 1:
-        left, mid, right = scores[k - 1 : k + 2]
-        curvature = left - 2 * mid + right
-        if curvature < 0:
-            return k + 0.5 * (left - right) / curvature
-    return float(k)
-
-
-def _interpolate(rows: np.ndarray, index: float) -> np.ndarray:
-    low = int(np.floor(index))
-    high = min(low + 1, len(rows) - 1)
-    weight = index - low
-    return (1 - weight) * rows[low] + weight * rows[high]

@@ -56,9 +56,17 @@ class RbfMap:
                    np.array(data.get("mixing", np.eye(2).tolist())))
 
 
+REGULARISATIONS = np.logspace(-8, 1, 28)  # lambda, from near interpolation to strong smoothing
+
+
 def fit(s: np.ndarray, z: np.ndarray, kernels_per_axis: int = 6, sigma_scale: float = 1.4,
-        regularisation: float = 1e-6, origin_weight: float = 100.0) -> RbfMap:
-    """theta = (Q^T W Q + lambda I)^-1 Q^T W z; W weighs the observations at z = 0."""
+        regularisation: float | None = None, origin_weight: float = 100.0) -> RbfMap:
+    """theta = (Q^T W Q + lambda I)^-1 Q^T W z; W weighs the observations at z = 0.
+
+    With ``regularisation`` None, lambda is the one of REGULARISATIONS with the least
+    leave-one-out error (in closed form for ridge regression): on clean observations that
+    is near interpolation, on noisy ones it smooths as much as the noise asks, where a
+    fixed small lambda would fit the noise (more kernels than observations)."""
     s, z = np.asarray(s, dtype=float), np.asarray(z, dtype=float)
     w = np.where(np.linalg.norm(z, axis=1) < 1e-9, origin_weight, 1.0)
     low, high = s.min(axis=0), s.max(axis=0)
@@ -70,8 +78,20 @@ def fit(s: np.ndarray, z: np.ndarray, kernels_per_axis: int = 6, sigma_scale: fl
     model = RbfMap(centre, scale, kernels, spacing * sigma_scale, np.zeros((len(kernels) + 4, 3)))
     q = model.features(s)
     weighted = q * w[:, None]
-    model.weights = np.linalg.solve(q.T @ weighted + regularisation * np.eye(q.shape[1]),
-                                    weighted.T @ z)
+    gram, moments = q.T @ weighted, weighted.T @ z
+    identity = np.eye(q.shape[1])
+    if regularisation is not None:
+        model.weights = np.linalg.solve(gram + regularisation * identity, moments)
+        return model
+    best = np.inf
+    for candidate in REGULARISATIONS:
+        inverse = np.linalg.inv(gram + candidate * identity)
+        weights = inverse @ moments
+        leverage = np.einsum("ij,jk,ik->i", q, inverse, weighted)
+        residuals = (q @ weights - z) / np.maximum(1.0 - leverage, 1e-9)[:, None]
+        error = float(np.sum(w[:, None] * residuals**2))
+        if error < best:
+            best, model.weights = error, weights
     return model
 
 

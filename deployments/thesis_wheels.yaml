@@ -9,8 +9,9 @@ instances:
   pioneer: {type: PioneerSim, node: robot, attributes: {wheel_radius_ratio: 1.5, axle: 2.0}}
   odometry: {type: Odometry, node: robot}
   sensor: {type: SensorMap, node: robot, attributes: {map: H1}}
-  # The drive input turns the robot too: learn the input mix first (docs/method.md).
-  explorer: {type: Explorer, node: station, attributes: {decouple: true}}
+  # The drive input turns the robot too: the explorer learns the input mix first, as it
+  # always does (docs/method.md).
+  explorer: {type: Explorer, node: station}
   mapper: {type: Mapper, node: station}
   controller: {type: Controller, node: station}
   experiment:

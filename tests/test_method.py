@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from zccm.algorithms.exploration import ExplorationConfig, ExplorationMethod
+from zccm.algorithms.exploration import ExplorationConfig, ExplorationMethod, fit_sweep
 from zccm.algorithms.rbf import RbfMap, fit, fit_errors
 from zccm.algorithms.time_axis import Approach, TimeAxisLaw, chained_step
 from zccm.sim.kinematics import MOBILESIM_LIMITS, PIONEER_LIMITS, DriveModel, Robot, arc
@@ -67,7 +67,7 @@ def test_sensor_maps_and_their_errors() -> None:
 
 @pytest.mark.parametrize("spec", ["H1", "H2"])
 def test_jacobians_match_the_analytic_jacobian(spec: str) -> None:
-    explorer, _ = explore(spec)
+    explorer, _ = explore(spec, decouple=False)  # the slopes themselves, not the sweep's
     virtual = explorer.stage1()
     j1, j2, _ = virtual.jacobians.T
     # The estimate is a slope over its excursion, so compare at the excursion's middle:
@@ -181,6 +181,96 @@ def test_decoupling_finds_the_input_mix_of_unequal_wheels() -> None:
             break
         probe.move(u1, u2, 0.02)
     assert np.hypot(*probe.robot.pose[:2]) < 0.01
+
+
+def control(probe: DirectProbe, phi: RbfMap, mixing: np.ndarray,
+            start: tuple[float, float, float] = (-2.0, 0.5, np.pi / 4)) -> float:
+    """The controller's law on the probe from ``start``: the final distance to the origin."""
+    probe.robot.teleport(np.array(start))
+    approach = Approach(TimeAxisLaw(heading_limit=1.2), 1.2)
+    for _ in range(3000):
+        chained = phi(probe.observe())
+        drive, turn = approach(chained)
+        u1, u2 = mixing @ np.array([drive, turn])
+        if approach.phase == "converge" and abs(chained[0]) < 0.02:
+            probe.move(u1, u2, abs(chained[0]))
+            break
+        probe.move(u1, u2, 0.01)
+    return float(np.hypot(*probe.robot.pose[:2]))
+
+
+MIXED_HEADING = "[x, y + 0.3*sin(x), theta + 0.3*sin(x)]"  # the issue's map
+OWN_MAPS = ["[x + 0.2*theta, y - 0.1*x*theta, theta + 0.2*y]",
+            "[x + 0.1*y**2, y + 0.2*sin(theta), theta - 0.2*x]"]
+
+
+@pytest.mark.parametrize("spec", ["H1", MIXED_HEADING, *OWN_MAPS])
+@pytest.mark.parametrize("ratio", [1.0, 1.5, 1.8])
+def test_unequal_wheels_are_decoupled_by_default_on_maps_that_mix_heading_in(
+        spec: str, ratio: float) -> None:
+    """No flag and no heading axis: the pure drive and the pure turn found from the search,
+    on a P3-DX's axle (b is -2 (R-1) / ((R+1) axle) rad/s per m/s: -1.21 and -1.73)."""
+    model = DriveModel(wheel_radius_ratio=ratio)
+    probe = DirectProbe(Robot(model), SensorModel(spec))
+    virtual, data = ExplorationMethod(probe).run()
+    expected_b = -2 * (ratio - 1) / ((ratio + 1) * model.axle)
+    assert virtual.mixing[1, 0] == pytest.approx(expected_b, abs=0.05)
+    assert len(data.stage) <= 179
+    phi = fit(*data.arrays(for_fit=True))
+    assert control(probe, phi, virtual.mixing) < 0.05
+
+
+class NoisyProbe(DirectProbe):
+    """1 % noise on every reading, relative to max(|s_i|, 1), as SensorMap adds it."""
+
+    def __init__(self, robot: Robot, sensors: SensorModel, seed: int) -> None:
+        super().__init__(robot, sensors)
+        self.rng = np.random.default_rng(seed)
+
+    def observe(self) -> np.ndarray:
+        s = super().observe()
+        return s + self.rng.normal(0, 0.01, 3) * np.maximum(np.abs(s), 1.0)
+
+
+@pytest.mark.parametrize(("spec", "needed"), [("H1", 9), ("H2", 8)])
+def test_one_percent_sensor_noise_does_not_break_stage_1(spec: str, needed: int) -> None:
+    """Ten seeds: the bracket and psi* from a fit over every heading of the search, drives
+    centred on each heading, and the map's smoothing chosen by leave-one-out."""
+    distances = []
+    for seed in range(10):
+        probe = NoisyProbe(Robot(DriveModel()), SensorModel(spec), seed)
+        virtual, data = ExplorationMethod(probe).run()
+        distances.append(control(probe, fit(*data.arrays(for_fit=True)), virtual.mixing))
+    assert sum(d < 0.05 for d in distances) >= needed, distances
+
+
+def test_the_sweep_fit_recovers_its_sinusoid_and_the_turns_share() -> None:
+    k = np.arange(10)
+    step, along, across, share = 0.3, np.array([1.0, 0.2, 0.0]), np.array([0.0, 0.9, 0.3]), 0.4
+    turns = np.outer(1 / (1 + (k * step) ** 2), [0.1, 0.0, 1.0])  # one direction, shrinking
+    effects = np.outer(np.cos(k * step), along) + np.outer(np.sin(k * step), across)
+    fitted = fit_sweep(effects + share * turns, turns)
+    assert fitted.step == pytest.approx(step, abs=0.005)
+    assert fitted.share == pytest.approx(share, abs=0.01)
+    assert np.allclose(fitted.along, along, atol=0.01)
+    assert np.allclose(fitted.across, across, atol=0.01)
+
+
+def test_the_map_smooths_as_much_as_its_observations_are_noisy() -> None:
+    """More kernels than observations: a fixed small lambda fits the noise as if it were the
+    map; the leave-one-out choice does not, and is no worse on clean observations."""
+    rng = np.random.default_rng(3)
+    s = rng.uniform(-1, 1, (150, 3))
+    z = np.column_stack([s[:, 0], np.sin(s[:, 1]), s[:, 2] ** 2])
+    grid = rng.uniform(-0.8, 0.8, (200, 3))
+    truth = np.column_stack([grid[:, 0], np.sin(grid[:, 1]), grid[:, 2] ** 2])
+
+    def worst(observed: np.ndarray, regularisation: float | None) -> float:
+        return float(np.abs(fit(observed, z, regularisation=regularisation)(grid) - truth).max())
+
+    noisy = s + rng.normal(0, 0.02, s.shape)
+    assert worst(s, None) <= worst(s, 1e-6)
+    assert worst(noisy, None) < worst(noisy, 1e-6) / 3
 
 
 def circle_starts(radius: float = 2.0, count: int = 8) -> list[np.ndarray]:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import statistics
 from pathlib import Path
 
 from launching import ROOT, finish_table, launch
@@ -40,16 +41,30 @@ def circle_starts(radius: float = 2.0, count: int = 8) -> str:
 
 
 NOISE = ["sensor.noise=0.01", "pioneer.odometry_noise=0.0075"]
+MIXED_HEADING = "[x, y + 0.3*sin(x), theta + 0.3*sin(x)]"  # heading mixed into position
+OWN_MIXED = "[x + 0.1*y**2, y + 0.2*sin(theta), theta - 0.2*x]"  # and one of ours
+SEEDS = range(1, 11)
+
+
+def seeded(k: int) -> list[str]:
+    return [*NOISE, f"sensor.seed={k}", f"pioneer.seed={k}"]
+
+
 RUNS = [
     ("H1", "thesis_h1.yaml", []),
     ("H2", "thesis_h2.yaml", []),
     ("H3", "thesis_h3.yaml", []),
-    ("H1, R = 1.5", "thesis_wheels.yaml", []),
-    ("H1, R = 1.8", "thesis_wheels.yaml", ["pioneer.wheel_radius_ratio=1.8"]),
-    *[(f"H1, 1 % sensor noise, MobileSim odometry noise (run {k})", "thesis_h1.yaml", NOISE)
-      for k in (1, 2, 3)],
-    *[(f"same noise, 10 observations averaged at each stop (run {k})", "thesis_h1.yaml",
-       [*NOISE, "explorer.average=10"]) for k in (1, 2, 3)],
+    # unequal wheels on the default plans: no flag, a P3-DX's 0.33 m axle
+    ("H1, R = 1.5", "thesis_h1.yaml", ["pioneer.wheel_radius_ratio=1.5"]),
+    ("H1, R = 1.8", "thesis_h1.yaml", ["pioneer.wheel_radius_ratio=1.8"]),
+    *[(f"{name}, R = {r}", "thesis_h1.yaml", [f"sensor.map={m}", f"pioneer.wheel_radius_ratio={r}"])
+      for name, m in (("heading mixed in", MIXED_HEADING), ("our mixed map", OWN_MIXED))
+      for r in (1.5, 1.8)],
+    ("H1, R = 1.5, axle 2 m (thesis_wheels.yaml)", "thesis_wheels.yaml", []),
+    *[(f"H1, 1 % sensor noise, MobileSim odometry noise, seed {k}", "thesis_h1.yaml", seeded(k))
+      for k in SEEDS],
+    *[(f"H2, 1 % sensor noise, MobileSim odometry noise, seed {k}", "thesis_h2.yaml", seeded(k))
+      for k in SEEDS],
     *[(f"unseen map {m}", "thesis_h1.yaml", [f"sensor.map={m}"]) for m in UNSEEN_MAPS],
     ("H1, 8 starts on a circle of 2 m", "thesis_h1.yaml", [circle_starts()]),
     ("H2, 8 starts on a circle of 2 m", "thesis_h2.yaml", [circle_starts()]),
@@ -71,6 +86,7 @@ def main() -> None:
              " thesis max E_phi3 | max abs(phi - z) (all axes) | final distance (m) |"
              " thesis final distance | success | wall time (s) |",
              "|---|---:|---:|---:|---:|---:|---:|---|---:|"]
+    seeds: dict[str, list[float]] = {}
     for index, (label, plan, overrides) in enumerate(RUNS):
         if args.only and label not in args.only:
             continue
@@ -89,6 +105,15 @@ def main() -> None:
             f" {distances} | {t_distance if t_distance is not None else '-'} |"
             f" {'yes' if report['success'] else 'no'} | {wall:.1f} |")
         print(lines[-1], flush=True)
+        if "seed" in label:
+            seeds.setdefault(label.split(",")[0], []).append(
+                max(r["final_distance"] for r in report["runs"]))
+    lines.append("")
+    for name, distances in seeds.items():  # the seeded noise rows, summed up
+        ok = sum(d < 0.05 for d in distances)
+        lines.append(f"{name} with noise: {ok} of {len(distances)} within 0.05 m, median "
+                     f"{statistics.median(distances):.4f} m, worst "
+                     f"{max(distances):.4f} m")
     finish_table(lines, args.markdown)
 
 
