@@ -30,7 +30,7 @@ class Mapper(Component):
     class Attributes(Component.Attributes):
         kernels_per_axis: int = Field(6, ge=2)
         sigma_scale: float = Field(1.4, gt=0)  # sigma = grid spacing x this, in scaled sensor units
-        regularisation: float = Field(1e-6, ge=0)
+        regularisation: float | None = Field(None, ge=0)  # None: chosen by leave-one-out
         # weight of the observations at the exploration origin
         origin_weight: float = Field(100.0, gt=0)
         load: str | None = None  # a saved map to serve without exploring
