@@ -12,7 +12,10 @@ instances:
     node: robot
     attributes: {max_speed: 1.2, max_turn_rate: 5.236, odometry_noise: 0.0075}
   odometry: {type: Odometry, node: robot}
-  explorer: {type: Explorer, node: robot}
+  # The image heading of a tilted camera changes as the robot drives, unlike the heading
+  # of a map: the search then reads the drive as turning, and the decoupling's mix is
+  # spurious (docs/method.md, Limits). The wheels here are equal: decoupling is off.
+  explorer: {type: Explorer, node: robot, attributes: {decouple: false}}
   controller: {type: Controller, node: robot}
   camera:
     type: SimCamera
