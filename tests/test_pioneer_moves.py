@@ -93,7 +93,7 @@ def test_sent_as_they_are_the_speeds_of_a_short_move_fall_short() -> None:
     firmware = robot(Limits())
     drive(firmware, MoveSchedule(), [VelocityCommand(stamp=0, u1=1.0, u2=0.0, duration=0.02,
                                                      seq=1)], (300, 100))
-    assert firmware.robot.pose[0] < 0.005  # a fifth of the 20 mm asked for
+    assert firmware.robot.pose[0] < 0.001  # 0.12 mm of the 20 asked for
 
 
 def test_shapes_hold_for_as_long_as_the_travel_needs() -> None:
