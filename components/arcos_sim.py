@@ -15,7 +15,7 @@ import threading
 import numpy as np
 from pydantic import Field, field_validator
 
-from zccm import Component, DeviceError, EventSource, Facet, periodic
+from zccm import Component, EventSource, Facet, periodic
 from zccm.interfaces.thesis import Pose2D, Simulator
 from zccm.sim.arcos import SYNC0, Packet, PacketReader
 from zccm.sim.arcos_robot import Firmware, Limits
@@ -70,15 +70,12 @@ class ArcosSim(Component):
                                  home=np.array(a.start, dtype=float))
         self.firmware.place(self.firmware.home)
         address = parse_address(a.listen)
-        try:
-            self.server = TcpServer(address.target, address.port)
-        except LinkError as exc:  # the port is taken (another simulator?): not a bug here
-            raise DeviceError(str(exc)) from None
+        self.server = TcpServer(address.target, address.port)
         try:
             self.terminal = PseudoTerminal(a.serial) if a.serial else None
-        except LinkError as exc:
+        except LinkError:  # remove() does not run for a configure() that failed
             self.server.close()
-            raise DeviceError(str(exc)) from None
+            raise
         self.log.info("serving ARCOS on tcp/%s:%d%s", address.target, self.server.port,
                       f" and {self.terminal.path} ({a.serial})" if self.terminal else "")
         self._lock = threading.Lock()

@@ -17,12 +17,15 @@ import tty
 from dataclasses import dataclass
 from urllib.parse import parse_qs, urlparse
 
+from zccm.errors import DeviceError
+
 BAUDS = {9600: termios.B9600, 19200: termios.B19200, 38400: termios.B38400,
          57600: termios.B57600, 115200: termios.B115200}
 
 
-class LinkError(OSError):
-    """The link cannot be opened, or it went away."""
+class LinkError(DeviceError):
+    """The link cannot be opened, or it went away: the robot's world, said without a
+    traceback."""
 
 
 @dataclass(frozen=True)

@@ -205,10 +205,7 @@ class Pioneer(Component):
         a = self.attributes
         last: Exception | None = None
         for attempt in range(a.connect_attempts):
-            try:
-                link = open_link(self.address)
-            except LinkError as exc:
-                raise DeviceError(str(exc)) from None
+            link = open_link(self.address)  # a LinkError is a DeviceError: said as it is
             try:
                 self._handshake(link)
                 return link

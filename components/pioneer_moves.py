@@ -43,10 +43,12 @@ class Ramps:
         """SETA and SETRA for the profile, in whole units rounded up (each axis then reaches
         its peak in time, so its travel is the peak times the time held), at most the ramps;
         an axis that does not move keeps the robot's full ramp."""
-        full = (self.linear, self.angular)
-        return tuple(max(1, min(round(limit), math.ceil(rate * abs(speed) - 1e-9)))
-                     if abs(speed) > 1e-9 and math.isfinite(rate) else round(limit)
-                     for speed, limit in zip(speeds, full, strict=True))  # type: ignore[return-value]
+        def axis(speed: float, limit: float) -> int:
+            if abs(speed) <= 1e-9 or not math.isfinite(rate):
+                return round(limit)
+            return max(1, min(round(limit), math.ceil(rate * abs(speed) - 1e-9)))
+
+        return axis(speeds[0], self.linear), axis(speeds[1], self.angular)
 
 
 @dataclass(frozen=True)

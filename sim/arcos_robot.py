@@ -174,18 +174,16 @@ class Firmware:
         self.limits.max_rotational_velocity = float(abs(packet.integer() or 0))
 
     def _seta(self, packet: Packet) -> None:
-        value, lim = packet.integer() or 0, self.limits
-        if value > 0:
-            lim.acceleration = min(float(value), lim.acceleration_top)
-        elif value < 0:
-            lim.deceleration = min(float(-value), lim.acceleration_top)
+        self._set_ramp(packet, "acceleration", "deceleration", self.limits.acceleration_top)
 
     def _setra(self, packet: Packet) -> None:
-        value, lim = packet.integer() or 0, self.limits
-        if value > 0:
-            lim.rotational_acceleration = min(float(value), lim.rotational_acceleration_top)
-        elif value < 0:
-            lim.rotational_deceleration = min(float(-value), lim.rotational_acceleration_top)
+        self._set_ramp(packet, "rotational_acceleration", "rotational_deceleration",
+                       self.limits.rotational_acceleration_top)
+
+    def _set_ramp(self, packet: Packet, up: str, down: str, top: float) -> None:
+        """Positive: the acceleration; negative: the deceleration; either up to ``top``."""
+        if value := packet.integer() or 0:
+            setattr(self.limits, up if value > 0 else down, min(float(abs(value)), top))
 
     def _halt(self, packet: Packet) -> None:
         self._stop()
