@@ -8,7 +8,9 @@ The law needs tau-time to converge in: from tau = 0 it has none, and a large zet
 headings the learned chart never saw. ``Approach`` wraps it for any start (docs/method.md):
 turn in place while zeta2 is far outside the explored headings, then keep the direction of u1
 fixed, through tau = 0 if need be, with zeta2 held within a limit, until the state part has
-converged; only then steer for tau = 0.
+converged; only then steer for tau = 0. Settling turns back at the edge of the explored drive,
+where the chart is extrapolated, and a run that finds on its way that it will reach tau = 0
+unsettled (a chart that read tau too large) goes back to settle once.
 """
 
 from __future__ import annotations
@@ -69,6 +71,9 @@ class Approach:
     aligned_below: float = 0.05  # |zeta2| that ends it
     turn: float = 1.0  # |u2| while turning in place
     settled: float = 0.002  # |zeta3| and |zeta2| at which the state part has converged
+    tau_limit: float = 2.0  # |tau| at which settling turns back: inside the explored drive
+    retry_above: float = 0.05  # |zeta3| left at tau = 0 that sends a run back to settle
+    retries: int = 1  # how often it may; 0 once the run's last move is under way
     phase: str = "align"
     direction: float = 0.0  # sign of u1 while converging the state part
     turning: bool = False
@@ -81,11 +86,17 @@ class Approach:
                 return 0.0, -float(np.sign(zeta2)) * self.turn
             self.phase, self.direction = "settle", 1.0 if tau <= 0 else -1.0
         if self.phase == "settle":
+            if self.direction * tau > self.tau_limit:
+                self.direction = -self.direction
             towards = self.direction * tau < 0
             room = towards and abs(tau) >= self.law.distance_needed(z, self.settled)
             if max(abs(zeta2), abs(zeta3)) > self.settled and not room:
                 return self.law(z, self.direction)
             self.phase = "converge"
+        elif self.retries and abs(tau) < self.law.distance_needed(z, self.retry_above):
+            self.retries -= 1
+            self.phase, self.direction = "settle", 1.0 if tau <= 0 else -1.0
+            return self.law(z, self.direction)
         return self.law(z)
 
 

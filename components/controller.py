@@ -48,6 +48,7 @@ class Controller(Component):
         speed: float = Field(1.0, gt=0)
         heading_limit: float = 1.2  # |zeta2| the law may ask for: the explored headings
         align_above: float = 1.2  # |zeta2| beyond which a run first turns in place
+        tau_limit: float = Field(2.0, gt=0)  # |tau| where settling turns back: explored drive
         use_capture_stamp: bool = True  # bring observations to now with odometry
         # s: each command a timed move this long, sent once the one before is done and the
         # robot sensed at rest (stop-and-go: robots with acceleration ramps, slow sensors);
@@ -79,7 +80,8 @@ class Controller(Component):
 
     def start(self, run: int, timeout: float) -> bool:
         a = self.attributes
-        self.approach = Approach(TimeAxisLaw(a.poles, a.speed, a.heading_limit), a.align_above)
+        self.approach = Approach(TimeAxisLaw(a.poles, a.speed, a.heading_limit), a.align_above,
+                                 tau_limit=a.tau_limit)
         self.run_id, self.finishing, self.moving = run, None, None
         self.ages: list[float] = []
         self.mixing = np.array(self.mapping.inputs())
@@ -136,6 +138,7 @@ class Controller(Component):
         lead = max(FINAL_LEAD, FINAL_INTERVALS * self.interval)
         if self.approach.phase == "converge" and remaining <= lead:
             self.finishing = FINAL_SEQ_BASE + self.run_id
+            self.approach.retries = 0
             self.command.push(VelocityCommand(stamp=self.now(), u1=u1, u2=u2,
                                               until=instant + remaining,
                                               seq=self.finishing))
@@ -152,6 +155,7 @@ class Controller(Component):
         self.steps += 1
         if last is not None:
             self.finishing = FINAL_SEQ_BASE + self.run_id
+            self.approach.retries = 0
         self.moving = self.finishing if last is not None else STEP_SEQ_BASE + self.steps
         self.command.push(VelocityCommand(stamp=self.now(), u1=u1, u2=u2, seq=self.moving,
                                           duration=last if last is not None

@@ -283,23 +283,42 @@ def circle_starts(radius: float = 2.0, count: int = 8) -> list[np.ndarray]:
     return starts
 
 
-def test_approach_reaches_the_origin_from_every_start_on_a_circle() -> None:
-    explorer, probe = explore("H1")
-    _, data = explorer.run()
+@pytest.mark.parametrize("spec", ["H1", "H2", "H3"])
+def test_approach_reaches_the_origin_from_every_start_on_a_circle(spec: str) -> None:
+    """Two start on tau = 0, four face away from the chart; on H2 and H3 the chart is coarse
+    between the explored drives, so some starts arrive unsettled or settle past them."""
+    explorer, probe = explore(spec)
+    virtual, data = explorer.run()
     phi = fit(*data.arrays(for_fit=True))
-    distances = []
-    for start in circle_starts():  # two start on tau = 0, four face away from the chart
-        approach = Approach()
-        probe.robot.teleport(start)
-        for _ in range(3000):
-            chained = phi(probe.observe())
-            u1, u2 = approach(chained)
-            if approach.phase == "converge" and abs(chained[0]) < 0.03:
-                probe.move(u1, u2, abs(chained[0]))
-                break
-            probe.move(u1, u2, 0.01)
-        distances.append(np.hypot(*probe.robot.pose[:2]))
-    assert max(distances) < 0.01, distances
+    distances = [control(probe, phi, virtual.mixing, tuple(start)) for start in circle_starts()]
+    assert max(distances) < (0.01 if spec == "H1" else 0.05), distances
+
+
+def run_chained(approach: Approach, z: np.ndarray, steps: int = 3000) -> tuple[np.ndarray, float]:
+    """The exact chained system under ``approach``: (final z, largest |tau| on the way)."""
+    widest = abs(z[0])
+    for _ in range(steps):
+        u1, u2 = approach(z)
+        if approach.phase == "converge" and abs(z[0]) < 0.01:
+            return chained_step(z, u1, u2, abs(z[0])), widest
+        z = chained_step(z, u1, u2, 0.01)
+        widest = max(widest, abs(z[0]))
+    return z, widest
+
+
+def test_settling_turns_back_before_leaving_the_explored_drive() -> None:
+    """From tau = 0 with zeta3 at the edge of the chart, settling would drive 3 m on."""
+    approach = Approach(tau_limit=1.5)
+    z, widest = run_chained(approach, np.array([0.0, 0.0, 1.9]))
+    assert widest < 1.5 + 0.02
+    assert abs(z[2]) < 0.005 and abs(z[1]) < 0.02
+
+
+def test_a_run_that_arrives_unsettled_goes_back_to_settle_once() -> None:
+    approach = Approach(phase="converge")  # as a chart that read tau far too large leaves it
+    z, _ = run_chained(approach, np.array([-0.4, 0.0, 0.5]))
+    assert approach.retries == 0
+    assert abs(z[2]) < 0.005 and abs(z[1]) < 0.02
 
 
 def test_the_plain_law_has_no_room_from_tau_zero() -> None:
