@@ -3,10 +3,11 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+BASELINES := $(VENV)/.baselines
 PLAN ?= deployments/thesis_camera.yaml
 OUT ?= out
 
-.PHONY: run test lint bench fuzz clean
+.PHONY: run test lint bench fuzz baselines clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -15,6 +16,14 @@ $(BIN)/python:
 $(STAMP): pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
+
+# the PPO extra: torch's CPU build first, or pip would pull the multi-GB CUDA one
+$(BASELINES): $(STAMP)
+	$(BIN)/python -m pip install --quiet torch==2.13.0
+	$(BIN)/python -m pip install --quiet -e '.[test,baselines]'
+	touch $(BASELINES)
+
+baselines: $(BASELINES)
 
 run: $(STAMP)
 	$(BIN)/zccm launch $(PLAN) --out $(OUT)

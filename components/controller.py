@@ -89,6 +89,13 @@ class Controller(Component):
         self.deadline = self.started + (timeout or self.attributes.timeout)
         return True
 
+    def end(self, run: int) -> bool:
+        if run != self.run_id:
+            return False
+        self.command.push(VelocityCommand(stamp=self.now(), u1=0.0, u2=0.0))
+        self._report(False, "ended by the caller")
+        return True
+
     def on_odometry(self, estimate: OdometryEstimate) -> None:
         self.path.append((estimate.stamp, estimate.x, estimate.y, estimate.theta))
 

@@ -27,6 +27,15 @@ from .images import decode
 from .report import plot_camera_view, plot_sensor_space, plot_trajectories, write_report
 
 
+def goal_line_crossing(before: tuple[float, float, float],
+                       after: tuple[float, float, float]) -> tuple[float, float, float] | None:
+    """The pose where x passed 0 between two poses, by linear interpolation; None if not."""
+    if not before[0] < 0.0 <= after[0]:
+        return None
+    w = -before[0] / (after[0] - before[0])
+    return (0.0, before[1] + w * (after[1] - before[1]), before[2] + w * (after[2] - before[2]))
+
+
 class Experiment(Component):
     class Attributes(Component.Attributes):
         starts: list[tuple[float, float, float]] = Field([(-2.0, 0.5, 0.785398)], min_length=1)
@@ -34,6 +43,9 @@ class Experiment(Component):
         success_distance: float = Field(0.05, gt=0)  # m from the exploration origin
         explore_timeout: float = Field(3000.0, gt=0)  # s of sim time
         explore: bool = True  # false: use the map the mapper loaded (mapper.load)
+        # end each run where the true pose reaches x = 0, the PPO task's end with u1 fixed
+        # (sim/steering_env.py): the run's final pose is the crossing, interpolated
+        goal_line: bool = False
 
     observation = EventSink(SensorObservation)
     dataset = EventSink(ExplorationDataset)
@@ -42,7 +54,7 @@ class Experiment(Component):
     pose = EventSink(Pose2D)
     image = EventSink(Image, latest_only=True)  # camera plans: for the camera-view figure
     simulator = Receptacle(Simulator, timeout=5.0)
-    exploration = Receptacle(Exploration, timeout=5.0)
+    exploration = Receptacle(Exploration, timeout=5.0, optional=True)  # not with explore: false
     control = Receptacle(Control, timeout=5.0)
     finite = True
 
@@ -55,6 +67,7 @@ class Experiment(Component):
         self.recording = False
         self.lock = threading.Lock()
         self.frame: Image | None = None
+        self.crossing: tuple[float, float, float] | None = None
 
     def on_observation(self, observation: SensorObservation) -> None:
         self.sensor_label = observation.source
@@ -74,6 +87,9 @@ class Experiment(Component):
     def on_pose(self, pose: Pose2D) -> None:
         if self.recording:
             with self.lock:
+                if self.attributes.goal_line and self.crossing is None and self.trail:
+                    self.crossing = goal_line_crossing(self.trail[-1], (pose.x, pose.y,
+                                                                        pose.theta))
                 self.trail.append((pose.x, pose.y, pose.theta))
 
     def run(self) -> None:
@@ -89,16 +105,19 @@ class Experiment(Component):
             self.progress(index, len(a.starts), f"control run {index + 1}")
             self.simulator.teleport(*start)
             with self.lock:
-                self.trail = []
+                self.trail, self.crossing = [], None
             self.sleep(0.05)  # a fresh observation from the new pose
             self.recording = True
             self.control.start(index, a.run_timeout)
-            arrived = self.wait_for(lambda i=index: i in self.results,
-                                    timeout=a.run_timeout + 5.0)
+            arrived = self.wait_for(lambda i=index: i in self.results or self.crossing
+                                    is not None, timeout=a.run_timeout + 5.0)
+            if self.crossing is not None and index not in self.results:
+                self.control.end(index)
+                arrived = self.wait_for(lambda i=index: i in self.results, timeout=5.0)
             self.recording = False
             truth = self.simulator.truth()
-            final = [truth.x, truth.y, truth.theta]
-            distance = float(np.hypot(truth.x, truth.y))
+            final = list(self.crossing) if self.crossing else [truth.x, truth.y, truth.theta]
+            distance = float(np.hypot(final[0], final[1]))
             result = self.results.get(index)
             converged = bool(arrived and result is not None and result.converged)
             runs.append({"start": list(start), "final_pose": final, "final_distance": distance,

@@ -7,7 +7,7 @@ from pydantic import Field, field_validator
 
 from zccm import Component, EventSink, EventSource
 from zccm.interfaces.thesis import Pose2D, SensorObservation
-from zccm.sim.sensors import SensorMapError, SensorModel
+from zccm.sim.sensors import SensorMapError, SensorModel, add_noise
 
 
 class SensorMap(Component):
@@ -41,9 +41,8 @@ class SensorMap(Component):
         self.configure()
 
     def on_pose(self, pose: Pose2D) -> None:
-        s = self.sensor(np.array([pose.x, pose.y, pose.theta]))
-        if self.attributes.noise:
-            scale = np.maximum(np.abs(s), self.attributes.noise_floor)
-            s = s + self.rng.normal(0, self.attributes.noise, 3) * scale
+        a = self.attributes
+        s = add_noise(self.sensor(np.array([pose.x, pose.y, pose.theta])), a.noise, self.rng,
+                      a.noise_floor)
         self.observation.push(SensorObservation(stamp=pose.stamp, s=s.tolist(),
                                                 source=self.attributes.map))

@@ -180,3 +180,7 @@ class Control(Interface):
     __type_name__ = "thesis.Control"
 
     def start(self, run: int, timeout: float) -> bool: ...
+
+    def end(self, run: int) -> bool:
+        """End the run now (the experiment saw it reach its end): stop and report it."""
+        ...

@@ -57,6 +57,15 @@ class SensorModel:
         return np.stack(columns, axis=-1)
 
 
+def add_noise(s: np.ndarray, noise: float, rng: np.random.Generator,
+              floor: float = 1.0) -> np.ndarray:
+    """Gaussian noise of std. dev. ``noise`` x max(|s_i|, floor) per axis: 0.01 is 1 % of the
+    value, and never less than 1 % of ``floor`` where a sensor reads near zero."""
+    if not noise:
+        return s
+    return s + rng.normal(0, noise, np.shape(s)) * np.maximum(np.abs(s), floor)
+
+
 def parse(text: str) -> list[ast.expr]:
     try:
         tree = ast.parse(text.strip(), mode="eval")

@@ -45,8 +45,12 @@ SHIPPED = sorted(p for p in (ROOT / "deployments").glob("*.yaml") if "domain" no
 
 
 @pytest.mark.parametrize("plan", SHIPPED, ids=[p.name for p in SHIPPED])
-def test_every_shipped_plan_validates(plan: Path) -> None:
-    assert load_plan(plan).instances
+def test_every_shipped_plan_validates(plan: Path, tmp_path: Path) -> None:
+    overrides = []
+    if plan.name.endswith("_ppo.yaml"):  # its policy is trained, not shipped: stand one in
+        (tmp_path / "policy.zip").write_bytes(b"")
+        overrides = [f"controller.policy={tmp_path / 'policy.zip'}"]
+    assert load_plan(plan, overrides).instances
 
 
 def test_unknown_type(tmp_path: Path) -> None:

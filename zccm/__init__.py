@@ -10,6 +10,7 @@ from .errors import (
     PlanError,
     ProviderUnavailable,
     RemoteError,
+    SetupError,
     Stopped,
     ZccmError,
 )
@@ -35,6 +36,7 @@ __all__ = [
     "ProviderUnavailable",
     "Receptacle",
     "RemoteError",
+    "SetupError",
     "State",
     "Stopped",
     "ZccmError",

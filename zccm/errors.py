@@ -41,6 +41,11 @@ class DeviceError(ZccmError):
     does not answer. Its message says what and where; no traceback is shown for it."""
 
 
+class SetupError(DeviceError):
+    """What a component needs is not installed or not where the plan says (an optional
+    extra, a file); said without a traceback, like a device that is not there."""
+
+
 class LifecycleError(ZccmError):
     """A lifecycle transition that the state machine does not allow."""
 

@@ -413,7 +413,8 @@ def _connection_index(plan: Plan, user: Endpoint) -> int:
 def _note_unbound_receptacles(located: Located, plan: Plan) -> None:
     for name, spec in plan.instances.items():
         for port in spec.cls.ports().values():
-            if isinstance(port, Receptacle) and Endpoint(name, port.name) not in plan.facets:
+            if (isinstance(port, Receptacle) and not port.optional
+                    and Endpoint(name, port.name) not in plan.facets):
                 plan.warnings.append(located.problem(
                     ("instances", name), f"receptacle {name}.{port.name} is not connected;"
                     " calls through it will raise NotConnected"))

@@ -118,14 +118,18 @@ class Facet(Port, Generic[I]):
 
 
 class Receptacle(Port, Generic[I]):
-    """Uses an interface provided by another instance's facet; calls block up to ``timeout``."""
+    """Uses an interface provided by another instance's facet; calls block up to ``timeout``.
+
+    An ``optional`` receptacle may be left unconnected without a warning: a plan that does
+    without what it is for (an experiment that does not explore)."""
 
     kind = "receptacle"
 
-    def __init__(self, interface: type[I], timeout: float = 2.0) -> None:
+    def __init__(self, interface: type[I], timeout: float = 2.0, optional: bool = False) -> None:
         _require(interface, Interface, "Receptacle")
         super().__init__(interface)
         self.timeout = timeout
+        self.optional = optional
 
     if TYPE_CHECKING:
 
