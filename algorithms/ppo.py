@@ -49,7 +49,7 @@ class Budget:
 BUDGETS = {
     "matched": Budget("matched", 2926, 154, 77),
     "converged": Budget("converged", 100_000, 1024, 64),
-    "quick": Budget("quick", 20_000, 512, 64),
+    "quick": Budget("quick", 10_000, 512, 64),
 }
 GAMMA = 0.997  # the thesis's discount
 

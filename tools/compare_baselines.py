@@ -12,7 +12,13 @@ Rows, on the thesis's start (-2, 0.5, pi/4) with each of H1, H2, H3:
 - ``known-model``: the method's control law on the robot's true model and odometry
   (`deployments/thesis_h1_known.yaml`); the sensor map plays no part in it.
 
-``--quick`` trains PPO on 2e4 observations instead of 1e5 and launches each plan once: a
+And on the camera plan's four starts (map ``camera``): the method (`thesis_camera.yaml`) and
+``adaptive-camera``, seed 002's setting of a scale-free overhead camera applied to the PTZ
+view (`thesis_camera_adaptive.yaml`); the same controller on a true overhead camera
+(`thesis_overhead_adaptive.yaml`) is printed as map ``overhead``, and left out of --json,
+whose maps are H1, H2, H3 and camera.
+
+``--quick`` trains PPO on 1e4 observations instead of 1e5 and launches each plan once: a
 smoke run of every row in minutes, not the comparison. Needs the baselines extra.
 """
 
@@ -152,15 +158,26 @@ def main() -> None:
                                       out / "known", launches, port + 3)
         rows.append(row("known-model", name, distances, 0, wall))
         print(table(rows)[-1], flush=True)
+    out, port = args.out / "camera", 18490
+    for label, plan, launches_here in (("method", "thesis_camera.yaml", 1),
+                                       ("adaptive-camera", "thesis_camera_adaptive.yaml",
+                                        launches),
+                                       ("adaptive-camera", "thesis_overhead_adaptive.yaml",
+                                        launches)):
+        distances, observations, wall = launched(plan, [], out / plan.split(".")[0],
+                                                 launches_here, port)
+        where = "overhead" if "overhead" in plan else "camera"
+        rows.append(row(label, where, distances, observations, wall))
+        print(table(rows)[-1], flush=True)
     lines = table(rows)
     lines.append("")
-    quick = ("QUICK RUN (2e4 PPO observations, one launch per plan): not the full comparison. "
+    quick = ("QUICK RUN (1e4 PPO observations, one launch per plan): not the full comparison. "
              if args.quick else "")
     lines.append(f"{quick}Every row in {time.perf_counter() - started:.0f} s.")
     finish_table(lines, args.markdown)
     figure(rows, args.figure)
     if args.json:
-        args.json.write_text(json.dumps(rows, indent=1))
+        args.json.write_text(json.dumps([r for r in rows if r["map"] != "overhead"], indent=1))
 
 
 if __name__ == "__main__":
