@@ -13,7 +13,7 @@ instances:
   controller:
     type: AdaptiveCameraController
     node: robot
-    attributes: {rotation: 0.0, v_down: true}
+    attributes: {v_down: true}
   camera:
     type: SimCamera
     node: station
@@ -27,7 +27,6 @@ instances:
       explore: false
 connections:
   - {from: pioneer.pose, to: [camera.pose, experiment.pose]}
-  - {from: pioneer.motion_done, to: controller.motion_done}
   - {from: camera.image, to: [detector.image, experiment.image]}
   - {from: detector.observation, to: [controller.observation, experiment.observation]}
   - {from: controller.command, to: pioneer.command}

@@ -11,7 +11,7 @@ instances:
     node: robot
     attributes:
       map: "[120*(0.87758*x - 0.47943*y) + 320, 120*(0.47943*x + 0.87758*y) + 240, theta + 0.5]"
-  controller: {type: AdaptiveCameraController, node: station, attributes: {rotation: 0.5}}
+  controller: {type: AdaptiveCameraController, node: station}
   experiment:
     type: Experiment
     node: station
@@ -20,7 +20,6 @@ instances:
       explore: false
 connections:
   - {from: pioneer.pose, to: [sensor.pose, experiment.pose]}
-  - {from: pioneer.motion_done, to: controller.motion_done}
   - {from: sensor.observation, to: [controller.observation, experiment.observation]}
   - {from: controller.command, to: pioneer.command}
   - {from: controller.result, to: experiment.result}

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from zccm.algorithms.adaptive_camera import OverheadChart, ScaleEstimate
+from zccm.algorithms.adaptive_camera import AdaptiveTracker, ImageFrame, ImagePath
 from zccm.algorithms.known_model import (
     KnownChart,
     SampledPoseLaw,
@@ -89,31 +89,46 @@ def test_compose_carries_a_start_mark_along_odometry() -> None:
 OVERHEAD = "[120*(0.87758*x - 0.47943*y) + 320, 120*(0.47943*x + 0.87758*y) + 240, theta + 0.5]"
 
 
-def drive_overhead(spec: str, start: tuple[float, float, float], chart: OverheadChart,
-                   rotation: float) -> float:
-    """The adaptive loop on an overhead sensor map, without Zenoh: the final distance."""
+def track_overhead(spec: str, start: tuple[float, float, float], inverse_gain: float,
+                   frame: ImageFrame = ImageFrame()) -> tuple[float, AdaptiveTracker]:
+    """The adaptive tracker on a sensor map, without Zenoh: (final distance, tracker)."""
     sensors, robot = SensorModel(spec), Robot(DriveModel(), np.array(start))
-    approach = Approach(TimeAxisLaw(heading_limit=3.0), align_above=3.0, tau_limit=np.inf)
-    previous = None
-    for _ in range(5000):
+    goal, here = sensors(np.zeros(3)), sensors(robot.pose)
+    path = ImagePath(frame.point(here), frame.heading(here), frame.point(goal),
+                     frame.heading(goal), duration=6.0)
+    tracker = AdaptiveTracker(path, inverse_gain)
+    for k in range(650):
         s = sensors(robot.pose)
-        if previous is not None:
-            moved = np.linalg.norm(chart.position(s) - chart.position(previous[0]))
-            chart.scale.update(float(moved), abs(previous[1]) * 0.01)
-        pose = chart.pose(s)
-        z = chart(s)
-        v, omega = chart.chart.body_velocity(pose, *approach(z))
-        if approach.phase == "converge" and abs(z[0]) < 0.01:
-            robot.step(v, omega, abs(z[0]))
-            break
-        robot.step(v, omega, 0.01)
-        previous = (s, v)
-    return float(np.hypot(*robot.pose[:2]))
+        robot.step(*tracker(frame.point(s), frame.heading(s), k * 0.01, 0.01), 0.01)
+    return float(np.hypot(*robot.pose[:2])), tracker
 
 
-def test_the_adaptive_overhead_controller_learns_the_scale_and_reaches_the_origin() -> None:
-    goal = SensorModel(OVERHEAD)(np.zeros(3))[:2]
-    chart = OverheadChart(0.5, goal, ScaleEstimate(guess=1.0))
+def test_the_adaptive_tracker_learns_the_scale_and_reaches_the_origin() -> None:
+    scale = None  # image units per metre, as the controller carries it from run to run
     for start in [(-2.0, 0.5, np.pi / 4), (1.5, 1.0, -0.4), (1.8, -0.8, 0.2)]:
-        assert drive_overhead(OVERHEAD, start, chart, 0.5) < 0.01
-    assert chart.scale.value == pytest.approx(120.0, rel=0.01)
+        length = 120 * np.hypot(*start[:2])  # the start-goal image distance
+        guess = 0.05 if scale is None else length / scale  # at first 40 times too low
+        distance, tracker = track_overhead(OVERHEAD, start, guess)
+        assert distance < 0.005, start
+        scale = tracker.path.length / tracker.inverse_gain
+        assert scale == pytest.approx(120.0, rel=0.1)
+
+
+def test_the_tracker_errors_decrease_along_the_lyapunov_function() -> None:
+    spec = OVERHEAD
+    sensors, robot = SensorModel(spec), Robot(DriveModel(), np.array([-2.0, 0.5, 0.3]))
+    goal, here = sensors(np.zeros(3)), sensors(robot.pose)
+    frame = ImageFrame()
+    path = ImagePath(frame.point(here), frame.heading(here) + 0.4, frame.point(goal),
+                     frame.heading(goal), duration=6.0)  # a reference that starts askew
+    tracker = AdaptiveTracker(path, 0.2)
+    gain = 120 / path.length
+    values = []
+    for k in range(500):
+        s = sensors(robot.pose)
+        e_x, e_y, e_theta = tracker.errors(frame.point(s), frame.heading(s), k * 0.01)
+        estimate = (tracker.inverse_gain - 1 / gain) ** 2 * gain / (2 * tracker.gamma)
+        values.append((e_x**2 + e_y**2) / 2 + (1 - np.cos(e_theta)) / tracker.k_y + estimate)
+        robot.step(*tracker(frame.point(s), frame.heading(s), k * 0.01, 0.01), 0.01)
+    assert max(np.diff(values)) < 1e-3 * values[0]  # V never rises (but for the steps)
+    assert values[-1] < 0.05 * values[0]
