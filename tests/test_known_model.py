@@ -89,9 +89,10 @@ def test_compose_carries_a_start_mark_along_odometry() -> None:
 OVERHEAD = "[120*(0.87758*x - 0.47943*y) + 320, 120*(0.47943*x + 0.87758*y) + 240, theta + 0.5]"
 
 
-def track_overhead(spec: str, start: tuple[float, float, float], inverse_gain: float,
-                   frame: ImageFrame = ImageFrame()) -> tuple[float, AdaptiveTracker]:
+def track_overhead(spec: str, start: tuple[float, float, float],
+                   inverse_gain: float) -> tuple[float, AdaptiveTracker]:
     """The adaptive tracker on a sensor map, without Zenoh: (final distance, tracker)."""
+    frame = ImageFrame()
     sensors, robot = SensorModel(spec), Robot(DriveModel(), np.array(start))
     goal, here = sensors(np.zeros(3)), sensors(robot.pose)
     path = ImagePath(frame.point(here), frame.heading(here), frame.point(goal),
