@@ -26,9 +26,9 @@ def test_a_release_0_1_recording_replays_into_todays_sinks(procs: Processes,
     wait_for(lambda: "active" in procs.run("list").stdout)
     old = "zccm/thesis-camera"
     replay = procs.run("replay", str(OLD), "--rate", "0",
-                       "--topics", "detector/observation", "pioneer/pose",
+                       "--topics", "detector/observation", "--topics", "pioneer/pose",
                        "--remap", f"{old}/detector/observation=zccm/observer/listener/observation",
-                       f"{old}/pioneer/pose=zccm/observer/listener/pose")
+                       "--remap", f"{old}/pioneer/pose=zccm/observer/listener/pose")
     assert replay.returncode == 0, replay.stderr
     assert "published 617 messages" in replay.stderr and "skipped" not in replay.stderr
     wait_for(lambda: '"received": 617' in procs.run("call", "listener.@admin.counters").stdout)

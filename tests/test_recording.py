@@ -70,7 +70,13 @@ def test_every_recorded_message_matches_its_channels_schema(procs: Processes,
     assert [m.sequence for m in images] == list(range(1, 31))  # the sender's sequence numbers
     info = procs.run("info", str(recording))
     assert "foxglove.CompressedImage" in info.stdout and "complete" in info.stdout
-    assert "[zccm.plan]" in info.stdout
+    assert "compression zstd" in info.stdout and "MB" in info.stdout
+    assert "[zccm.plan]" not in info.stdout and "--plan shows it" in info.stdout
+    assert "[zccm.plan]" in procs.run("info", str(recording), "--plan").stdout
+    summary = json.loads(procs.run("info", str(recording), "--json").stdout)
+    assert summary["complete"] and summary["compression"] == "zstd"
+    assert {c["topic"]: c["count"] for c in summary["channels"]}[
+        next(c["topic"] for c in summary["channels"] if c["topic"].endswith("camera/image"))] == 30
 
 
 def test_a_killed_recorder_loses_at_most_a_second(procs: Processes, tmp_path: Path,

@@ -71,9 +71,26 @@ def test_a_recorded_dataset_replayed_into_a_fresh_mapper_gives_the_same_map(
                        "--out", str(tmp_path), "--record", str(recording), timeout=300)
     assert result.returncode == 0, result.stderr[-3000:]
     refit = tmp_path / "refit"
-    result = procs.run("replay", str(recording), "--replace", "pioneer", "odometry", "sensor",
-                       "explorer", "controller", "experiment", "--topics", "explorer/dataset",
+    result = procs.run("replay", str(recording), "--replace", "pioneer,odometry,sensor",
+                       "--replace", "explorer", "--replace", "controller,experiment",
+                       "--topics", "explorer/dataset",
                        "--rate", "0", "--linger", "2", "--out", str(refit), timeout=120)
     assert result.returncode == 0, result.stderr[-3000:]
     assert (refit / "map.json").read_bytes() == (tmp_path / "map.json").read_bytes()
 
+
+
+def test_the_reference_controllers_drive_the_plans(procs: Processes, tmp_path: Path) -> None:
+    """The known-model controller on odometry, and seed 002's adaptive tracker through an
+    overhead camera of unknown scale: each in place of the Controller, no exploration."""
+    for plan, starts, within in (
+            ("thesis_h1_known.yaml", "[[-2, 0.5, 0.785398], [1.5, -1.0, 2.8]]", 0.005),
+            ("thesis_overhead_adaptive.yaml", "[[-2, 0.5, 0.785398], [1.5, 1.0, -0.4]]", 0.005)):
+        out = tmp_path / plan
+        result = procs.run("launch", str(ROOT / "deployments" / plan), "--set",
+                           f"experiment.starts={starts}", "--out", str(out), timeout=120)
+        assert result.returncode == 0, result.stderr[-3000:]
+        assert "warning" not in result.stderr  # the unexplored plan leaves nothing unconnected
+        report = json.loads((out / "report.json").read_text())
+        assert report["observations"]["total"] == 0
+        assert [r["final_distance"] < within for r in report["runs"]] == [True, True], report

@@ -44,6 +44,15 @@ def count(text: str) -> int:
     return int(_number(text, 1, False, True))
 
 
+def listed(text: str) -> list[str]:
+    """One value per flag, or several joined by commas: a list option that leaves the
+    positionals after it alone (`--topics 'camera/*' run.mcap`)."""
+    values = [v.strip() for v in text.split(",")]
+    if not all(values):
+        raise argparse.ArgumentTypeError(f"'{text}': an empty value")
+    return values
+
+
 def output_file(text: str, option: str) -> Path:
     """A file this command will write: its folder must exist, and it must not be one."""
     path = Path(text)
@@ -85,6 +94,20 @@ def _session_tool(fn: Callable[[zenoh.Session, argparse.Namespace], int]) -> Cal
             session.close()
 
     return run
+
+
+def version() -> str:
+    from importlib.metadata import PackageNotFoundError
+    from importlib.metadata import version as installed
+
+    def of(name: str) -> str:
+        try:
+            return installed(name)
+        except PackageNotFoundError:  # run from a source tree that was not installed
+            return "unknown"
+
+    return (f"zccm {of('zenoh-ccm')} (eclipse-zenoh {of('eclipse-zenoh')},"
+            f" Python {sys.version.split()[0]})")
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
@@ -190,21 +213,48 @@ def cmd_record(args: argparse.Namespace) -> int:
     return 0
 
 
+def _utc(ns: int) -> str:
+    from datetime import UTC, datetime
+
+    return datetime.fromtimestamp(ns / 1e9, UTC).isoformat(timespec="milliseconds")
+
+
 def cmd_info(args: argparse.Namespace) -> int:
     from .mcapfile import summarise
 
     found = summarise(Path(args.file))
     span = (found.end_ns - found.start_ns) / 1e9
     state = "complete" if found.complete else f"unfinished ({found.problem or 'no footer'})"
-    print(f"{args.file}: {found.messages} messages over {span:.3f} s, {state}")
-    print(f"{'TOPIC':<52} {'SCHEMA':<34} {'COUNT':>8} {'RATE HZ':>9}")
+    channels = []
     for channel in sorted(found.channels.values(), key=lambda c: c.topic):
         seconds = (channel.last_ns - channel.first_ns) / 1e9
         rate = (channel.count - 1) / seconds if seconds > 0 and channel.count > 1 else 0.0
-        print(f"{channel.topic:<52} {channel.schema:<34} {channel.count:>8} {rate:>9.1f}")
-    for name, values in sorted(found.metadata.items()):
-        for key, value in values.items():
-            print(f"\n[{name}.{key}]\n{value.rstrip()}")
+        channels.append({"topic": channel.topic, "schema": channel.schema,
+                         "encoding": channel.encoding, "count": channel.count,
+                         "rate_hz": round(rate, 3)})
+    if args.json:
+        print(json.dumps({
+            "file": args.file, "size_bytes": found.size, "messages": found.messages,
+            "start": _utc(found.start_ns) if found.messages else None,
+            "end": _utc(found.end_ns) if found.messages else None, "duration_s": span,
+            "compression": found.compression, "complete": found.complete,
+            "problem": found.problem, "channels": channels,
+            **({"metadata": found.metadata} if args.plan else {})}, indent=1))
+    else:
+        print(f"{args.file}: {found.size / 1e6:.1f} MB, {found.messages} messages on"
+              f" {len(channels)} channels over {span:.3f} s, {state}, compression"
+              f" {found.compression}")
+        if found.messages:
+            print(f"from {_utc(found.start_ns)} to {_utc(found.end_ns)} (log time, UTC)")
+        print(f"{'TOPIC':<52} {'SCHEMA':<34} {'COUNT':>8} {'RATE HZ':>9}")
+        for c in channels:
+            print(f"{c['topic']:<52} {c['schema']:<34} {c['count']:>8} {c['rate_hz']:>9.1f}")
+        if args.plan:
+            for name, values in sorted(found.metadata.items()):
+                for key, value in values.items():
+                    print(f"\n[{name}.{key}]\n{value.rstrip()}")
+        elif found.metadata:
+            print(f"metadata: {', '.join(sorted(found.metadata))} (--plan shows it)")
     if not found.complete:
         print(f"\nthe file is unfinished: `zccm mcap recover {args.file} FIXED.mcap` writes a"
               " finished copy", file=sys.stderr)
@@ -359,7 +409,7 @@ def cmd_echo(session: zenoh.Session, args: argparse.Namespace) -> int:
 def cmd_hz(session: zenoh.Session, args: argparse.Namespace) -> int:
     from .introspect import hz
 
-    return hz(session, args.key, args.duration, sys.stdout, args.window)
+    return hz(session, args.key, args.duration, sys.stdout, args.every, args.window)
 
 
 @_session_tool
@@ -383,8 +433,45 @@ def cmd_config(session: zenoh.Session, args: argparse.Namespace) -> int:
     return config(session, args.action, args.instance, args.attr, args.value, sys.stdout)
 
 
+@_session_tool
+def cmd_topic(session: zenoh.Session, args: argparse.Namespace) -> int:
+    from .introspect import topic_info, topic_list
+
+    if args.action == "list":
+        return topic_list(session, sys.stdout, args.json)
+    if not args.key:
+        raise UsageError("zccm topic info needs a KEY (or INSTANCE.PORT)")
+    return topic_info(session, args.key, sys.stdout, args.json)
+
+
+def cmd_interface(args: argparse.Namespace) -> int:
+    from .introspect import interface_show
+    from .message import known_message_types
+
+    if args.action == "list":
+        print("\n".join(known_message_types()))
+        return 0
+    if not args.type:
+        raise UsageError("zccm interface show needs a TYPE (`zccm interface list` names them)")
+    return interface_show(args.type, sys.stdout)
+
+
+def cmd_doctor(args: argparse.Namespace) -> int:
+    from .doctor import doctor
+
+    return doctor(args.domain, sys.stdout, version())
+
+
+def cmd_completion(args: argparse.Namespace) -> int:
+    import shtab
+
+    print(shtab.complete(parser(), shell=args.shell))
+    return 0
+
+
 def parser() -> argparse.ArgumentParser:
     top = argparse.ArgumentParser(prog="zccm", description=__doc__)
+    top.add_argument("--version", action="version", version=version())
     sub = top.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     def command(name: str, fn: Callable[[argparse.Namespace], int], help_: str,
@@ -412,9 +499,11 @@ def parser() -> argparse.ArgumentParser:
     p = command("record", cmd_record, "record a deployment's messages to MCAP")
     p.add_argument("-o", "--output", default="recording.mcap", metavar="FILE")
     p.add_argument("--deployment", default="*", metavar="NAME", help="default: every one")
-    p.add_argument("--topics", nargs="*", default=[], metavar="GLOB",
-                   help="keys to record (whole key, or the part after zccm/DEPLOYMENT/)")
-    p.add_argument("--exclude", nargs="*", default=[], metavar="GLOB")
+    p.add_argument("--topics", action="extend", type=listed, default=[], metavar="GLOB",
+                   help="a key to record (whole key, or the part after zccm/DEPLOYMENT/);"
+                   " repeatable, or A,B")
+    p.add_argument("--exclude", action="extend", type=listed, default=[], metavar="GLOB",
+                   help="repeatable, or A,B")
     p.add_argument("--compression", default="zstd", choices=("zstd", "lz4", "none"))
     split = p.add_mutually_exclusive_group()
     split.add_argument("--split-size", type=positive, metavar="MB")
@@ -422,6 +511,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=seconds, metavar="S", help="stop after S seconds")
     p = command("info", cmd_info, "what an MCAP recording holds", False)
     p.add_argument("file")
+    p.add_argument("--plan", action="store_true", help="also print the stored plan and metadata")
+    p.add_argument("--json", action="store_true", help="the summary as one JSON object")
     p = command("mcap", cmd_mcap, "MCAP file tools: recover IN OUT", False)
     p.add_argument("action", choices=("recover",))
     p.add_argument("input")
@@ -429,15 +520,19 @@ def parser() -> argparse.ArgumentParser:
     p = command("replay", cmd_replay, "publish a recording's messages on their keys")
     p.add_argument("file")
     p.add_argument("--rate", type=seconds, default=1.0, help="0: as fast as possible")
-    p.add_argument("--topics", nargs="*", default=[], metavar="GLOB")
-    p.add_argument("--exclude", nargs="*", default=[], metavar="GLOB")
+    p.add_argument("--topics", action="extend", type=listed, default=[], metavar="GLOB",
+                   help="repeatable, or A,B")
+    p.add_argument("--exclude", action="extend", type=listed, default=[], metavar="GLOB",
+                   help="repeatable, or A,B")
     p.add_argument("--start", type=seconds, metavar="S", help="seconds into the recording")
     p.add_argument("--end", type=seconds, metavar="S")
     p.add_argument("--loop", action="store_true")
-    p.add_argument("--remap", nargs="*", default=[], metavar="OLD=NEW")
+    p.add_argument("--remap", action="extend", type=listed, default=[], metavar="OLD=NEW",
+                   help="repeatable, or A,B")
     p.add_argument("--clock", action="store_true", help="also publish the deployment clock")
-    p.add_argument("--replace", nargs="*", default=[], metavar="INSTANCE",
-                   help="launch the recorded plan with these instances replayed")
+    p.add_argument("--replace", action="extend", type=listed, default=[], metavar="INSTANCE",
+                   help="launch the recorded plan with this instance replayed; repeatable,"
+                   " or A,B")
     p.add_argument("--out", default="out", metavar="DIR", help="with --replace: results folder")
     p.add_argument("--record", metavar="FILE", help="with --replace: record the new run")
     p.add_argument("--linger", type=seconds, default=2.0, metavar="S",
@@ -464,7 +559,10 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--timeout", type=positive, help="give up after S seconds without a message")
     p = command("hz", cmd_hz, "print the rate of messages on a key")
     p.add_argument("key", help="key expression or INSTANCE.PORT")
-    p.add_argument("--window", type=positive, default=1.0, help="report every S seconds")
+    p.add_argument("-w", "--window", type=count, default=10000, metavar="N",
+                   help="the rate over the last N messages, as ros2 topic hz (default: 10000)")
+    p.add_argument("--every", type=positive, default=1.0, metavar="S",
+                   help="report every S seconds (default: 1)")
     p.add_argument("--duration", type=seconds, help="exit after S seconds")
     p = command("pub", cmd_pub, "publish a JSON message on a key")
     p.add_argument("key", help="key or INSTANCE.PORT")
@@ -476,6 +574,19 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("target", help="INSTANCE.FACET.OPERATION")
     p.add_argument("json", nargs="?", default="{}", help="arguments as a JSON object")
     p.add_argument("--timeout", type=positive, default=5.0)
+    p = command("topic", cmd_topic, "the live data keys: list, or info KEY (type, who"
+                " publishes and reads it)")
+    p.add_argument("action", choices=("list", "info"))
+    p.add_argument("key", nargs="?", help="for info: key or INSTANCE.PORT")
+    p.add_argument("--json", action="store_true")
+    p = command("interface", cmd_interface, "message types: list, or show TYPE (its JSON"
+                " Schema)", False)
+    p.add_argument("action", choices=("list", "show"))
+    p.add_argument("type", nargs="?", help="for show: a type name, e.g. thesis.Pose2D")
+    command("doctor", cmd_doctor, "check the installation, the domain and its clocks")
+    p = command("completion", cmd_completion, "print a shell completion script: "
+                "zccm completion bash > /etc/bash_completion.d/zccm", False)
+    p.add_argument("shell", choices=("bash", "zsh", "tcsh"))
     p = command("config", cmd_config, "get or set an instance's attributes")
     p.add_argument("action", choices=("get", "set"))
     p.add_argument("instance")
@@ -501,6 +612,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except zenoh.ZError as exc:
         print(f"error: zenoh: {zenoh_reason(exc)}", file=sys.stderr)
         return 1
+    except BrokenPipeError:  # the reader went away (`| head`): nothing to report
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except OSError as exc:  # a file or folder the system refused: named, never a traceback
         where = f"{exc.filename}: " if exc.filename else ""
         print(f"error: {where}{exc.strerror or exc}", file=sys.stderr)

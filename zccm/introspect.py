@@ -9,6 +9,7 @@ import re
 import sys
 import threading
 import time
+from collections import deque
 from typing import Any, TextIO
 
 import zenoh
@@ -17,7 +18,14 @@ from pydantic import ValidationError
 from . import keys, protocol
 from .admin import find_instance, info, live_instances
 from .errors import AdminError, zenoh_reason
-from .message import Envelope, describe_payload, message_type, short_reason, split_encoding
+from .message import (
+    Envelope,
+    describe_payload,
+    known_message_types,
+    message_type,
+    short_reason,
+    split_encoding,
+)
 from .protocol import AttributeValues, InstanceInfo
 from .yamlsrc import parse_value
 
@@ -107,10 +115,13 @@ def _describe(sample: zenoh.Sample) -> dict[str, Any]:
 
 
 def hz(session: zenoh.Session, target: str, duration: float | None, out: TextIO,
-       window: float = 1.0) -> int:
+       every: float = 1.0, window: int = 10000) -> int:
+    """The rate over the last ``window`` messages, reported every ``every`` s, as ros2
+    topic hz does (its -w is a number of messages too)."""
     key = resolve_key(session, target)
-    arrivals: list[float] = []
+    arrivals: deque[float] = deque(maxlen=window)
     lock = threading.Lock()
+    reported = 0.0  # the newest arrival the last report saw
 
     def on_sample(_: zenoh.Sample) -> None:
         with lock:
@@ -120,20 +131,19 @@ def hz(session: zenoh.Session, target: str, duration: float | None, out: TextIO,
     started = time.monotonic()
     try:
         while duration is None or time.monotonic() - started < duration:
-            time.sleep(window)
-            now = time.monotonic()
+            time.sleep(every)
             with lock:
-                recent = [t for t in arrivals if t > now - 5 * window]
-                arrivals[:] = recent
-            span = [t for t in recent if t > now - window]
-            if len(recent) < 2:
-                print(f"{key}: no messages", file=out, flush=True)
+                recent = list(arrivals)
+            if len(recent) < 2 or recent[-1] == reported:
+                print(f"{key}: no {'new ' if recent else ''}messages", file=out, flush=True)
                 continue
+            reported = recent[-1]
             gaps = [b - a for a, b in itertools.pairwise(recent)]
             mean = sum(gaps) / len(gaps)
-            print(f"{key}: {1 / mean:.2f} Hz  (last {window:g} s: {len(span)} msgs,"
-                  f" min gap {min(gaps) * 1e3:.2f} ms, max gap {max(gaps) * 1e3:.2f} ms)",
-                  file=out, flush=True)
+            spread = (sum((g - mean) ** 2 for g in gaps) / len(gaps)) ** 0.5
+            print(f"{key}: {1 / mean:.2f} Hz  (window {len(recent)} msgs: min gap"
+                  f" {min(gaps) * 1e3:.2f} ms, max {max(gaps) * 1e3:.2f} ms, std dev"
+                  f" {spread * 1e3:.2f} ms)", file=out, flush=True)
     finally:
         subscriber.undeclare()
     return 0
@@ -286,6 +296,61 @@ def config(session: zenoh.Session, action: str, name: str, attr: str | None,
     updated = protocol.ask(session, keys.admin(live.deployment, live.instance, "set"),
                            AttributeValues, AttributeValues(values={attr: parsed})).values
     print(json.dumps({attr: updated[attr]}), file=out)
+    return 0
+
+
+def topics(session: zenoh.Session) -> dict[str, dict[str, Any]]:
+    """Every data key of the live instances: its type, who puts on it, who reads it."""
+    found: dict[str, dict[str, Any]] = {}
+    for live in live_instances(session):
+        try:
+            details = info(session, live, timeout=2.0)
+        except AdminError:
+            continue  # listed by liveliness, not answering: `zccm list` says so
+        for port in details.ports:
+            if port.kind != "source":
+                continue
+            entry = found.setdefault(port.key, {"key": port.key, "type": port.type,
+                                                "publishers": [], "subscribers": []})
+            entry["publishers"].append(f"{details.deployment}/{details.instance}.{port.name}")
+            entry["subscribers"] += [f"{details.deployment}/{link}" for link in port.links]
+    return dict(sorted(found.items()))
+
+
+def topic_list(session: zenoh.Session, out: TextIO, as_json: bool) -> int:
+    found = topics(session)
+    if as_json:
+        print(json.dumps(list(found.values()), indent=1), file=out)
+        return 0
+    _table(out, ("KEY", "TYPE", "PUBLISHERS", "SUBSCRIBERS"),
+           [(t["key"], t["type"], len(t["publishers"]), len(t["subscribers"]))
+            for t in found.values()])
+    if not found:
+        print("no live instances publish anything", file=out)
+    return 0
+
+
+def topic_info(session: zenoh.Session, target: str, out: TextIO, as_json: bool) -> int:
+    key = resolve_key(session, target)
+    found = topics(session).get(key)
+    if found is None:
+        raise AdminError(f"{target}: no live instance publishes on {key}"
+                         " (`zccm topic list` shows what is published)")
+    if as_json:
+        print(json.dumps(found, indent=1), file=out)
+        return 0
+    print(f"key: {found['key']}\ntype: {found['type']}", file=out)
+    for role in ("publishers", "subscribers"):
+        print(f"{role} ({len(found[role])}): {', '.join(found[role]) or '-'}", file=out)
+    return 0
+
+
+def interface_show(name: str, out: TextIO) -> int:
+    cls = message_type(name)
+    if cls is None:
+        known = ", ".join(known_message_types())
+        raise AdminError(f"{name}: no such message type here (known: {known})")
+    print(json.dumps(cls.model_json_schema(), indent=1), file=out)
     return 0
 
 

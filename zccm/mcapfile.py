@@ -57,6 +57,7 @@ class Records:
         check_input(self.path)
         self.problem = ""  # where and why the file ends early; empty if it does not
         self.complete = False  # it ends with its footer
+        self.compressions: set[str] = set()  # of its chunks ("" for uncompressed ones)
 
     def __iter__(self) -> Iterator[McapRecord]:
         with self.path.open("rb") as stream:
@@ -65,6 +66,7 @@ class Records:
             try:
                 for record in reader.records:
                     if isinstance(record, Chunk):
+                        self.compressions.add(record.compression)
                         yield from breakup_chunk(record)
                     else:
                         yield record
@@ -153,6 +155,8 @@ class Contents:
     messages: int
     complete: bool  # False: the file ends without its footer (a killed recorder)
     problem: str = ""
+    size: int = 0  # bytes
+    compression: str = ""  # of its chunks: "zstd", "lz4", "none", or several joined by "+"
 
 
 def summarise(path: Path) -> Contents:
@@ -180,7 +184,9 @@ def summarise(path: Path) -> Contents:
             end = max(end, record.log_time)
     for summary in channels.values():
         summary.schema = schema_names.get(summary.schema_id, "(no schema)")
-    return Contents(channels, metadata, start, end, count, records.complete, records.problem)
+    compression = "+".join(sorted(c or "none" for c in records.compressions)) or "none"
+    return Contents(channels, metadata, start, end, count, records.complete, records.problem,
+                    path.stat().st_size, compression)
 
 
 def recover(source: Path, target: Path) -> tuple[int, str]:

@@ -173,6 +173,12 @@ def message_type(name: str) -> type[Message] | None:
     return _BY_WIRE_NAME.get(name)
 
 
+def known_message_types() -> list[str]:
+    """The wire names of every message type the installed interface modules define."""
+    message_type("")  # loads the interface modules
+    return sorted(_BY_WIRE_NAME)
+
+
 def split_encoding(encoding: str) -> tuple[str, str]:
     """Return (base encoding, type name) of a sample's encoding string."""
     base, _, schema = encoding.partition(";")
