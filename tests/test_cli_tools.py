@@ -26,8 +26,23 @@ def test_tools_on_a_running_plan(procs: Processes, tmp_path: Path) -> None:
     full_key = procs.run("echo", "zccm/services/talker/count", "--count", "1")
     assert full_key.returncode == 0 and '"key": "zccm/services/talker/count"' in full_key.stdout
 
-    rate = procs.run("hz", "talker.count", "--duration", "2.2", timeout=20).stdout
+    rate = procs.run("hz", "talker.count", "-w", "20", "--every", "0.5", "--duration", "2.2",
+                     timeout=20).stdout
     assert "Hz" in rate and "zccm/services/talker/count" in rate
+    assert "window 20 msgs" in rate.strip().splitlines()[-1]  # the last 20, as ros2 -w 20
+
+    topics = json.loads(procs.run("topic", "list", "--json").stdout)
+    count = next(t for t in topics if t["key"] == "zccm/services/talker/count")
+    assert count["type"] == "demo_components.Count"
+    assert count["publishers"] == ["services/talker.count"]
+    assert "services/listener.count" in count["subscribers"]
+    described = procs.run("topic", "info", "talker.count").stdout
+    assert "type: demo_components.Count" in described and "publishers (1)" in described
+    unknown_key = procs.run("topic", "info", "zccm/services/nobody/here")
+    assert unknown_key.returncode == 1 and "no live instance publishes" in unknown_key.stderr
+    checked = procs.run("doctor")
+    assert checked.returncode == 0, checked.stdout
+    assert "live: 3 instances in services" in checked.stdout and "FAIL" not in checked.stdout
     measured = float(rate.strip().splitlines()[-1].split(": ")[1].split(" Hz")[0])
     assert 25 < measured < 75  # 50 Hz on a busy machine
 
@@ -62,6 +77,28 @@ def test_tools_on_a_running_plan(procs: Processes, tmp_path: Path) -> None:
     launch.communicate(timeout=30)
     heard = json.loads((tmp_path / "listener.json").read_text())
     assert 1000 in heard
+
+
+def test_version_interfaces_and_completion(procs: Processes) -> None:
+    version = procs.run("--version")
+    assert version.returncode == 0 and version.stdout.startswith("zccm ")
+    assert "eclipse-zenoh 1." in version.stdout
+    assert "thesis.Pose2D" in procs.run("interface", "list").stdout.split()
+    schema = json.loads(procs.run("interface", "show", "thesis.Pose2D").stdout)
+    assert set(schema["properties"]) >= {"x", "y", "theta", "stamp"}
+    unknown = procs.run("interface", "show", "thesis.Nothing")
+    assert unknown.returncode == 1 and "no such message type" in unknown.stderr
+    script = procs.run("completion", "bash").stdout
+    assert "replay" in script and "--topics" in script
+
+
+def test_list_options_leave_the_positionals_alone() -> None:
+    from zccm.cli import parser
+
+    args = parser().parse_args(["replay", "--topics", "camera/*", "run.mcap", "--replace",
+                                "camera,detector", "--replace", "mapper"])
+    assert (args.file, args.topics, args.replace) == ("run.mcap", ["camera/*"],
+                                                      ["camera", "detector", "mapper"])
 
 
 def test_list_with_nothing_running(procs: Processes) -> None:

@@ -20,6 +20,7 @@ from zccm.sim.camera import PinholeCamera
 from zccm.sim.render import Renderer
 
 from .conftest import PLANS, Processes, wait_for
+from .test_foxglove_schemas import violations
 
 
 def video_plan(tmp_path: Path, frames: int = 30) -> Path:
@@ -55,6 +56,8 @@ def test_every_recorded_message_matches_its_channels_schema(procs: Processes,
         validators = {i: jsonschema.Draft202012Validator(json.loads(s.data))
                       for i, s in schemas.items()}
         assert all(s.encoding == "jsonschema" for s in schemas.values())
+        for schema in schemas.values():  # as Foxglove's reader takes them
+            assert violations(json.loads(schema.data)) == [], schema.name
         seen: dict[str, int] = {}
         for schema, channel, message in reader.iter_messages():
             assert channel.message_encoding == "json"

@@ -9,6 +9,7 @@ into the class. The schemas are Foxglove's JSON Schemas (bytes as base64 strings
 from __future__ import annotations
 
 import base64
+import json
 import math
 from typing import Any
 
@@ -82,3 +83,103 @@ def planar_pose(x: float, y: float, theta: float) -> dict[str, Any]:
 def heading(orientation: dict[str, float]) -> float:
     """The yaw of a quaternion about z."""
     return 2 * math.atan2(orientation["z"], orientation["w"])
+
+
+# -- JSON Schemas as Foxglove's reader takes them -----------------------------------------
+# Foxglove's MCAP reader (parseJsonSchema) wants every object to have ``properties`` and every
+# field a ``type``, and takes no ``anyOf``, no ``$ref`` and no arrays of arrays. Pydantic's
+# schemas have all four. The recorder writes a message type's schema ``shaped`` for it and each
+# message in the matching form (``to_file``), which replay turns back (``from_file``):
+# - an optional field is its type and absent when null (not required);
+# - a field of any JSON value is a string holding that value's JSON text;
+# - an array inside an array is an object {"values": [...]}.
+BOXED = "array"  # the title of the object that holds an inner array
+JSON_TEXT = {"type": "string", "contentMediaType": "application/json"}
+STAMP_NOTE = ("seconds on the deployment clock: simulated time in a plan with a clock source,"
+              " wall time otherwise; the MCAP log time is always wall time")
+
+
+def shaped(schema: dict[str, Any]) -> dict[str, Any]:
+    """``schema`` with references inlined and each rule above applied."""
+    definitions = schema.get("$defs", {})
+
+    def walk(node: Any, seen: tuple[str, ...]) -> dict[str, Any]:
+        if not isinstance(node, dict):
+            return dict(JSON_TEXT)
+        if "$ref" in node:
+            name = node["$ref"].rsplit("/", 1)[-1]
+            if name in seen or name not in definitions:  # recursive or dangling
+                return dict(JSON_TEXT)
+            merged = {**definitions[name], **{k: v for k, v in node.items() if k != "$ref"}}
+            return walk(merged, (*seen, name))
+        node = {k: v for k, v in node.items() if k not in ("$defs", "default")}
+        for union in ("anyOf", "oneOf"):
+            if union in node:
+                members = [m for m in node.pop(union) if m != {"type": "null"}]
+                if len(members) != 1:  # a union of several types: its JSON text
+                    return {**JSON_TEXT, **node}
+                return {**walk(members[0], seen), **node}
+        kind = node.get("type")
+        if isinstance(kind, list):  # ["number", "null"]
+            kinds = [k for k in kind if k != "null"]
+            if len(kinds) != 1:
+                return {**JSON_TEXT, **{k: v for k, v in node.items() if k != "type"}}
+            kind = node["type"] = kinds[0]
+        if kind is None:
+            if "properties" in node:
+                kind = node["type"] = "object"
+            elif "items" in node or "prefixItems" in node:
+                kind = node["type"] = "array"
+            else:  # any JSON value
+                return {**JSON_TEXT, **node}
+        if kind == "object":
+            node["properties"] = {name: walk(value, seen) for name, value in
+                                  node.get("properties", {}).items()}
+            if node.pop("additionalProperties", None) not in (None, False):
+                return {**JSON_TEXT, **{k: v for k, v in node.items() if k not in
+                                        ("type", "properties", "required")}}
+            stamp = node["properties"].get("stamp")
+            if stamp is not None and stamp.get("type") == "number":
+                stamp.setdefault("description", STAMP_NOTE)
+        elif kind == "array":
+            items = node.pop("prefixItems", None)  # a tuple: typed as its first member
+            item = walk(items[0] if items else node.get("items", {}), seen)
+            if item.get("type") == "array":
+                item = {"type": "object", "title": BOXED, "properties": {"values": item},
+                        "required": ["values"]}
+            node["items"] = item
+        return node
+
+    return walk(schema, ())
+
+
+def to_file(value: Any, schema: dict[str, Any]) -> Any:
+    """A message's JSON value in the form its ``shaped`` schema describes."""
+    if schema.get("contentMediaType") == "application/json":
+        return json.dumps(value, separators=(",", ":"))
+    if isinstance(value, dict) and schema.get("type") == "object":
+        fields = schema["properties"]
+        return {k: to_file(v, fields[k]) if k in fields else v
+                for k, v in value.items() if v is not None}
+    if isinstance(value, list) and schema.get("type") == "array":
+        item = schema["items"]
+        if item.get("title") == BOXED:
+            return [{"values": to_file(v, item["properties"]["values"])} for v in value]
+        return [to_file(v, item) for v in value]
+    return value
+
+
+def from_file(value: Any, schema: dict[str, Any]) -> Any:
+    """``to_file`` undone; the fields it left out come back through the type's defaults."""
+    if schema.get("contentMediaType") == "application/json" and isinstance(value, str):
+        return json.loads(value)
+    if isinstance(value, dict) and schema.get("type") == "object":
+        fields = schema["properties"]
+        return {k: from_file(v, fields[k]) if k in fields else v for k, v in value.items()}
+    if isinstance(value, list) and schema.get("type") == "array":
+        item = schema["items"]
+        if item.get("title") == BOXED:
+            return [from_file(v["values"], item["properties"]["values"])
+                    if isinstance(v, dict) else v for v in value]
+        return [from_file(v, item) for v in value]
+    return value

@@ -174,7 +174,10 @@ def message_type(name: str) -> type[Message] | None:
 
 
 def known_message_types() -> list[str]:
-    """The wire names of every message type the installed interface modules define."""
+    """The wire names of every message type the framework and the installed interface
+    modules define."""
+    from . import protocol  # noqa: F401  (the framework's own: admin events, clock ticks)
+
     message_type("")  # loads the interface modules
     return sorted(_BY_WIRE_NAME)
 

@@ -1,14 +1,14 @@
 """Recording a deployment to MCAP through Zenoh, like any other subscriber, and reading it back.
 
-One channel per key. A message travels into the file as it came off the wire (JSON, message
-encoding ``json``, schema encoding ``jsonschema`` with the type's JSON Schema), except types
-with a Foxglove shape (``to_foxglove``: images, poses), which are written in that shape so
-Foxglove's panels show them, and raw blobs of types this host cannot import, kept as a JSON
-header and base64 bytes. logTime is the receive time, publishTime the sender's (from the
-envelope), sequence the sender's sequence number. The writer closes a chunk at least every
-half second, so a recorder killed outright loses at most that; ``recover`` finishes such a
-file (zccm/mcapfile.py). Liveliness and admin requests are not samples and are never
-recorded.
+One channel per key. Each message goes into the file as JSON (message encoding ``json``,
+schema encoding ``jsonschema``) in a form Foxglove's reader takes: a type's own JSON Schema
+shaped by ``foxglove.shaped`` and the message by ``foxglove.to_file``; types with a Foxglove
+shape (``to_foxglove``: images, poses) in that shape, so Foxglove's panels show them; raw
+blobs as a JSON header and base64 bytes; JSON of a type this host cannot import as its text.
+logTime is the receive time, publishTime the sender's (from the envelope), sequence the
+sender's sequence number. The writer closes a chunk at least every half second, so a
+recorder killed outright loses at most that; ``recover`` finishes such a file
+(zccm/mcapfile.py). Liveliness and admin requests are not samples and are never recorded.
 """
 
 from __future__ import annotations
@@ -33,9 +33,11 @@ COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
                "none": CompressionType.NONE}
 FLUSH_EVERY = 0.5  # s: the most a killed recorder loses
 QUEUE_DEPTH = 200_000
-BLOB_SCHEMA = {"type": "object", "properties": {"header": {"type": "object"},
+BLOB_SCHEMA = {"type": "object", "properties": {"header": foxglove.JSON_TEXT,
                                                 "data": foxglove.BYTES},
                "required": ["header", "data"]}
+WRAPPED_SCHEMA = {"type": "object", "properties": {"json": foxglove.JSON_TEXT},
+                  "required": ["json"]}
 
 
 def key_matches(key: str, patterns: list[str]) -> bool:
@@ -55,8 +57,12 @@ def selected(key: str, topics: list[str], exclude: list[str]) -> bool:
 @dataclass
 class ChannelInfo:
     id: int
-    kind: str  # "json" (as received), "foxglove" (converted), "blob" (header + base64)
+    # "shaped" (foxglove.to_file of the JSON), "foxglove" (converted), "blob" (header +
+    # base64), "wrapped" (JSON of a type not importable here, as text); files of release 0.1
+    # also have "json" (as received)
+    kind: str
     cls: type[ZccmMessage] | None  # for "foxglove": the type to decode before converting
+    schema: dict = field(default_factory=dict)  # for "shaped": the schema written
 
 
 @dataclass
@@ -188,9 +194,9 @@ class Recorder:
                  envelope: Envelope | None) -> ChannelInfo:
         base, type_name = split_encoding(encoding)
         cls = message_type(type_name)
-        kind, schema_name, schema = "json", type_name or "unknown", {"type": "object"}
+        kind, schema_name, schema = "wrapped", type_name or "unknown", WRAPPED_SCHEMA
         if cls is not None:
-            schema = cls.model_json_schema(mode="serialization")
+            kind, schema = "shaped", foxglove.shaped(cls.model_json_schema(mode="serialization"))
             example = _decode(cls, payload, envelope)
             if example is not None and hasattr(example, "to_foxglove"):
                 schema_name, _ = example.to_foxglove()
@@ -207,20 +213,26 @@ class Recorder:
         channel_id = self._writer.register_channel(
             key, "json", schema_id,
             {"zccm.encoding": encoding, "zccm.type": type_name, "zccm.kind": kind})
-        info = ChannelInfo(channel_id, kind, cls)
+        info = ChannelInfo(channel_id, kind, cls, schema)
         self._channels[key] = info
         return info
 
     def _data(self, info: ChannelInfo, payload: bytes, envelope: Envelope | None) -> bytes | None:
-        if info.kind == "json":
-            return payload
+        if info.kind == "wrapped":
+            return json.dumps({"json": payload.decode("utf-8", "replace")}).encode()
+        if info.kind == "shaped":
+            try:
+                return json.dumps(foxglove.to_file(json.loads(payload), info.schema),
+                                  separators=(",", ":")).encode()
+            except ValueError:
+                return None
         header = envelope.header if envelope is not None else b""
         if info.kind == "blob":
             try:
                 header_json = json.loads(header) if header else {}
             except ValueError:
                 return None
-            return json.dumps({"header": header_json,
+            return json.dumps({"header": json.dumps(header_json),
                                "data": foxglove.encode_bytes(payload)}).encode()
         assert info.cls is not None
         message = _decode(info.cls, payload, envelope)

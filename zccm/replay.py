@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import zenoh
+from mcap.records import Schema as McapSchema
 
 from . import foxglove, keys
 from .mcapfile import RecordingError, Records, messages
@@ -71,6 +72,7 @@ class Player:
         self.stats = ReplayStats()
         self._publishers: dict[tuple[str, str], zenoh.Publisher] = {}
         self._keys_checked: dict[str, bool] = {}
+        self._schemas: dict[int, dict] = {}
         self.span = 0.0  # s from the file's first message to the last one read
 
     def samples(self) -> Iterator[Sample]:
@@ -91,15 +93,24 @@ class Player:
                 continue
             if not self._publishable(channel.topic):
                 continue
-            sample = self._to_wire(schema.name if schema else "", channel.topic,
-                                   channel.message_encoding, dict(channel.metadata), record)
+            sample = self._to_wire(schema, channel.topic, channel.message_encoding,
+                                   dict(channel.metadata), record)
             if sample is not None:
                 yield sample
         if records.problem:
             self.stats.skip(f"the file {records.problem}; replayed what precedes")
 
-    def _to_wire(self, schema_name: str, topic: str, message_encoding: str,
+    def _schema(self, schema: McapSchema | None) -> dict:
+        """A channel's schema as written, parsed once."""
+        if schema is None:
+            return {}
+        if schema.id not in self._schemas:
+            self._schemas[schema.id] = json.loads(schema.data)
+        return self._schemas[schema.id]
+
+    def _to_wire(self, schema: McapSchema | None, topic: str, message_encoding: str,
                  metadata: dict[str, str], record: object) -> Sample | None:
+        schema_name = schema.name if schema is not None else ""
         if message_encoding != "json":
             self.stats.skip(f"channel {topic}: message encoding '{message_encoding}' is not json")
             return None
@@ -113,14 +124,22 @@ class Player:
         try:
             if kind == "blob":
                 shape = json.loads(data)
-                header = json.dumps(shape["header"]).encode() if shape["header"] else b""
+                recorded = shape["header"]  # JSON text; an object in files of release 0.1
+                recorded = json.loads(recorded) if isinstance(recorded, str) else recorded
+                header = json.dumps(recorded).encode() if recorded else b""
                 data = foxglove.decode_bytes(shape["data"])
-            elif kind == "foxglove":
-                if cls is None or not hasattr(cls, "from_foxglove"):
+            elif kind == "wrapped":
+                data = json.loads(data)["json"].encode()
+            elif kind in ("foxglove", "shaped"):
+                if cls is None:
                     self.stats.skip(f"channel {topic}: type {metadata.get('zccm.type')} "
                                     "cannot be imported here")
                     return None
-                data, header = cls.from_foxglove(json.loads(data)).encode()
+                if kind == "foxglove":
+                    data, header = cls.from_foxglove(json.loads(data)).encode()
+                else:
+                    data, header = cls.model_validate(
+                        foxglove.from_file(json.loads(data), self._schema(schema))).encode()
             elif cls is not None:
                 cls.decode(data)  # validated, as a receiver would
         except Exception as exc:  # a recorded message that does not match its schema

@@ -1,0 +1,93 @@
+"""Every schema written to MCAP passes the rules of Foxglove's JSON Schema reader.
+
+The rules, as Foxglove's parseJsonSchema applies them: every object has ``properties``, every
+field has a ``type``; ``anyOf``, ``oneOf``, ``allOf``, ``$ref`` and arrays of arrays are not
+taken.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+import jsonschema
+import pytest
+
+from zccm import foxglove
+from zccm.message import known_message_types, message_type
+from zccm.recording import BLOB_SCHEMA, WRAPPED_SCHEMA
+
+TYPES = ("object", "array", "string", "number", "integer", "boolean")
+
+
+def violations(schema: Any, where: str = "$") -> list[str]:
+    found = []
+    if not isinstance(schema, dict):
+        return [f"{where}: not an object"]
+    for keyword in ("anyOf", "oneOf", "allOf", "$ref"):
+        if keyword in schema:
+            found.append(f"{where}: {keyword}")
+    kind = schema.get("type")
+    if kind not in TYPES:
+        found.append(f"{where}: type {kind!r}")
+    if kind == "object":
+        if "properties" not in schema:
+            found.append(f"{where}: an object without properties")
+        for name, field in schema.get("properties", {}).items():
+            found += violations(field, f"{where}.{name}")
+    if kind == "array":
+        items = schema.get("items")
+        if isinstance(items, dict) and items.get("type") == "array":
+            found.append(f"{where}: an array of arrays")
+        found += violations(items, f"{where}[]")
+    return found
+
+
+def shaped_schemas() -> dict[str, dict]:
+    out = {name: foxglove.shaped(message_type(name).model_json_schema(mode="serialization"))
+           for name in known_message_types()}
+    out.update(foxglove.SCHEMAS)
+    out.update({"(blob)": BLOB_SCHEMA, "(wrapped)": WRAPPED_SCHEMA})
+    return out
+
+
+@pytest.mark.parametrize("name", sorted(shaped_schemas()))
+def test_every_schema_passes_foxglove_s_rules(name: str) -> None:
+    assert violations(shaped_schemas()[name]) == []
+
+
+def test_the_types_the_issue_named_are_among_them() -> None:
+    names = known_message_types()
+    for name in ("zccm.AdminEvent", "thesis.VelocityCommand", "thesis.ExplorationDataset",
+                 "thesis.FitReport"):
+        assert name in names
+    event = shaped_schemas()["zccm.AdminEvent"]["properties"]
+    assert event["state"]["type"] == "string"
+    assert event["result"]["contentMediaType"] == "application/json"
+    assert "deployment clock" in shaped_schemas()["thesis.Pose2D"]["properties"]["stamp"][
+        "description"]
+
+
+@pytest.mark.parametrize("name", ["zccm.AdminEvent", "thesis.ExplorationDataset",
+                                  "thesis.VelocityCommand", "thesis.FitReport"])
+def test_messages_go_to_the_file_and_back_unchanged(name: str) -> None:
+    cls = message_type(name)
+    example = {
+        "zccm.AdminEvent": {"instance": "a", "node": "n", "kind": "state", "state": None,
+                            "result": {"success": True, "final_distances": [0.1]}},
+        "thesis.ExplorationDataset": {"observations": [[1.0, 2.0, 3.0]], "chained": [[0.0] * 3],
+                                      "stages": [1], "virtual_rotation": 0.5,
+                                      "drive_per_unit": 1.0, "jacobians": [[1.0, 0.0]]},
+        "thesis.VelocityCommand": {"stamp": 1.5, "u1": 1.0, "u2": -0.5, "until": None},
+        "thesis.FitReport": {"max_error": 0.1, "rms_error": 0.01, "kernels": 220, "sigma": 0.56,
+                             "observations": 144, "kernel_centres": [[0.0, 0.5, 1.0]],
+                             "time_axis": [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]},
+    }[name]
+    message = cls.model_validate(example)
+    payload, _ = message.encode()
+    schema = foxglove.shaped(cls.model_json_schema(mode="serialization"))
+    on_file = foxglove.to_file(json.loads(payload), schema)
+    jsonschema.Draft202012Validator(schema).validate(on_file)  # the data fits the shape
+    assert "null" not in json.dumps(on_file)
+    back, _ = cls.model_validate(foxglove.from_file(on_file, schema)).encode()
+    assert back == payload
