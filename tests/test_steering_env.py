@@ -15,6 +15,7 @@ from zccm.sim.sensors import SensorModel  # noqa: E402
 from zccm.sim.steering_env import OUT_OF_BOUNDS_PENALTY, SteeringEnv, SteeringTask  # noqa: E402
 
 
+@pytest.mark.filterwarnings("ignore:.*Box observation space:UserWarning")  # s is unbounded
 @pytest.mark.parametrize("task", [SteeringTask(), SteeringTask(sensor_map="H3", both_inputs=True,
                                                                reward="progress",
                                                                sensor_noise=0.01)])

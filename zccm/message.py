@@ -33,6 +33,8 @@ BLOB_ENCODING = "application/octet-stream"
 ENVELOPE = struct.Struct("<qqQ")
 INTERFACE_GROUP = "zccm.interfaces"  # entry points: modules that define message types
 _BY_WIRE_NAME: dict[str, type[Message]] = {}
+_PLUGINS_LOADED = False  # the interface entry points are imported once per process
+_NOT_IMPORTABLE: dict[str, int] = {}  # module names that failed, against len(sys.path) then
 
 
 class Message(BaseModel):
@@ -155,7 +157,9 @@ def message_type(name: str) -> type[Message] | None:
     Looks among the classes defined so far, then imports the installed interface modules
     (entry points of ``zccm.interfaces``), then tries ``module.Class`` as a last resort.
     """
-    if name not in _BY_WIRE_NAME:
+    global _PLUGINS_LOADED
+    if name not in _BY_WIRE_NAME and not _PLUGINS_LOADED:
+        _PLUGINS_LOADED = True
         for entry in entry_points(group=INTERFACE_GROUP):
             try:
                 entry.load()
@@ -163,12 +167,14 @@ def message_type(name: str) -> type[Message] | None:
                 continue
     module, _, _ = name.rpartition(".")
     # a name read from a file may be hostile: never import the standard library by it
-    # (``antigravity`` opens a browser), only modules that can define message types
+    # (``antigravity`` opens a browser), only modules that can define message types. A
+    # module that did not import is not tried again until sys.path grows (a plan's folder).
     if name not in _BY_WIRE_NAME and module and module.split(".")[0] not in \
-            sys.stdlib_module_names:
+            sys.stdlib_module_names and _NOT_IMPORTABLE.get(module) != len(sys.path):
         try:
             importlib.import_module(module)
         except Exception:  # not a module here: an unknown type, not a failure
+            _NOT_IMPORTABLE[module] = len(sys.path)
             return None
     return _BY_WIRE_NAME.get(name)
 

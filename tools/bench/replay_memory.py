@@ -53,9 +53,9 @@ def zccm(*args: str) -> list[str]:
     return [sys.executable, "-m", "zccm", *args]
 
 
-def record(path: Path, frames: int, env: dict[str, str]) -> None:
+def record(path: Path, frames: int, env: dict[str, str], compression: str) -> None:
     recorder = subprocess.Popen(zccm("record", "-o", str(path), "--deployment", "bench",
-                                     "--compression", "none"), env=env,
+                                     "--compression", compression), env=env,
                                 stderr=subprocess.PIPE, text=True)
     time.sleep(2.0)
     subprocess.run([sys.executable, "-c", PUBLISHER, str(frames)], env=env, check=True)
@@ -81,18 +81,19 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--gigabytes", type=float, default=2.1)
     parser.add_argument("--keep", type=Path, help="keep the large recording here")
+    parser.add_argument("--compression", default="zstd", choices=("zstd", "lz4", "none"))
     args = parser.parse_args()
     env = dict(os.environ, ZCCM_PORT=os.environ.get("ZCCM_PORT", "18770"))
     with tempfile.TemporaryDirectory(dir=ROOT / "out" if (ROOT / "out").is_dir() else None) \
             as scratch:
         small, large = Path(scratch) / "one.mcap", args.keep or Path(scratch) / "large.mcap"
-        record(small, 1, env)
+        record(small, 1, env, args.compression)
         frames = int(args.gigabytes * 1e9 / FRAME_ON_FILE) + 1
-        record(large, frames, env)
+        record(large, frames, env, args.compression)
         size = large.stat().st_size
         base, _ = replay_rss(small, env)
         peak, wall = replay_rss(large, env)
-    print(f"recording: {size / 1e9:.2f} GB, {frames} raw 1080p frames")
+    print(f"recording: {size / 1e9:.2f} GB, {frames} raw 1080p frames, {args.compression}")
     print(f"zccm replay --rate 0: max RSS {peak:.0f} MB in {wall:.1f} s"
           f" ({size / 1e6 / wall:.0f} MB/s)")
     print(f"baseline, a recording of one frame: max RSS {base:.0f} MB;"
