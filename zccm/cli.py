@@ -262,6 +262,15 @@ def cmd_info(args: argparse.Namespace) -> int:
 
 
 def cmd_mcap(args: argparse.Namespace) -> int:
+    if args.action == "export":
+        from .ros2export import export
+
+        if not args.ros2:
+            raise UsageError("zccm mcap export needs --ros2 (the one format it writes)")
+        counts = export(Path(args.input), output_file(args.output, "OUT"))
+        made = ", ".join(f"{n} {t}" for t, n in sorted(counts.items())) or "no messages"
+        print(f"wrote {args.output}: {made}")
+        return 0
     from .mcapfile import recover
 
     written, problem = recover(Path(args.input), output_file(args.output, "OUT"))
@@ -513,10 +522,12 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("file")
     p.add_argument("--plan", action="store_true", help="also print the stored plan and metadata")
     p.add_argument("--json", action="store_true", help="the summary as one JSON object")
-    p = command("mcap", cmd_mcap, "MCAP file tools: recover IN OUT", False)
-    p.add_argument("action", choices=("recover",))
+    p = command("mcap", cmd_mcap, "MCAP file tools: recover IN OUT, export --ros2 IN OUT",
+                False)
+    p.add_argument("action", choices=("recover", "export"))
     p.add_argument("input")
     p.add_argument("output")
+    p.add_argument("--ros2", action="store_true", help="export: standard ROS 2 types (CDR)")
     p = command("replay", cmd_replay, "publish a recording's messages on their keys")
     p.add_argument("file")
     p.add_argument("--rate", type=seconds, default=1.0, help="0: as fast as possible")
