@@ -3,11 +3,11 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
-BASELINES := $(VENV)/.baselines
+EXTRAS := $(VENV)/.extras
 PLAN ?= deployments/thesis_camera.yaml
 OUT ?= out
 
-.PHONY: run test lint bench fuzz baselines clean
+.PHONY: run test lint bench fuzz extras clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -17,13 +17,14 @@ $(STAMP): pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
-# the PPO extra: torch's CPU build first, or pip would pull the multi-GB CUDA one
-$(BASELINES): $(STAMP)
+# the optional extras (PPO baselines, the live view): torch's CPU build first, or pip
+# would pull the multi-GB CUDA one
+$(EXTRAS): $(STAMP)
 	$(BIN)/python -m pip install --quiet torch==2.13.0
-	$(BIN)/python -m pip install --quiet -e '.[test,baselines]'
-	touch $(BASELINES)
+	$(BIN)/python -m pip install --quiet -e '.[test,baselines,view]'
+	touch $(EXTRAS)
 
-baselines: $(BASELINES)
+extras: $(EXTRAS)
 
 run: $(STAMP)
 	$(BIN)/zccm launch $(PLAN) --out $(OUT)

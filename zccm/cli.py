@@ -8,6 +8,7 @@ import math
 import os
 import subprocess
 import sys
+import time
 from collections.abc import Callable, Sequence
 from functools import partial
 from pathlib import Path
@@ -166,9 +167,14 @@ def cmd_launch(args: argparse.Namespace) -> int:
         record = partial(Recorder, path=output_file(args.record, "--record"),
                          deployment=plan.name,
                          metadata=metadata)
+    view = None
+    if args.view:
+        from .view import LiveView
+
+        view = partial(LiveView, deployment=plan.name, port=args.view_port)
     launcher = Launcher(plan, domain, output_folder(args.out, "--out"),
                         [args.node] if args.node else None,
-                        args.duration, record=record)
+                        args.duration, record=record, view=view)
     return launcher.run()
 
 
@@ -465,6 +471,23 @@ def cmd_interface(args: argparse.Namespace) -> int:
     return interface_show(args.type, sys.stdout)
 
 
+@_session_tool
+def cmd_view(session: zenoh.Session, args: argparse.Namespace) -> int:
+    from .view import LiveView
+
+    view = LiveView(session, args.deployment, args.host, args.port)
+    print(f"serving {args.deployment if args.deployment != '*' else 'every deployment'} over"
+          f" the Foxglove WebSocket protocol at ws://{args.host}:{view.port} (Foxglove: Open"
+          " connection, Foxglove WebSocket); Ctrl-C ends it", file=sys.stderr, flush=True)
+    try:
+        started = time.monotonic()
+        while args.duration is None or time.monotonic() - started < args.duration:
+            time.sleep(0.2)
+    finally:
+        view.close()
+    return 0
+
+
 def cmd_doctor(args: argparse.Namespace) -> int:
     from .doctor import doctor
 
@@ -505,6 +528,10 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=seconds, metavar="S", help="stop after S seconds")
     p.add_argument("--out", default="out", metavar="DIR", help="results folder (default: out)")
     p.add_argument("--record", metavar="FILE", help="record the run to an MCAP file")
+    p.add_argument("--view", action="store_true",
+                   help="serve the run live to Foxglove (WebSocket, --view-port)")
+    p.add_argument("--view-port", type=int, default=8765, metavar="PORT",
+                   help="the live view's port (default: 8765; 0: any free one)")
     p = command("record", cmd_record, "record a deployment's messages to MCAP")
     p.add_argument("-o", "--output", default="recording.mcap", metavar="FILE")
     p.add_argument("--deployment", default="*", metavar="NAME", help="default: every one")
@@ -595,6 +622,12 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("action", choices=("list", "show"))
     p.add_argument("type", nargs="?", help="for show: a type name, e.g. thesis.Pose2D")
     command("doctor", cmd_doctor, "check the installation, the domain and its clocks")
+    p = command("view", cmd_view, "serve the live domain to Foxglove (WebSocket, port 8765)")
+    p.add_argument("--deployment", default="*", metavar="NAME", help="default: every one")
+    p.add_argument("--host", default="127.0.0.1", help="address to serve on (default: this"
+                   " machine only)")
+    p.add_argument("--port", type=int, default=8765, help="0: any free port")
+    p.add_argument("--duration", type=seconds, metavar="S", help="stop after S seconds")
     p = command("completion", cmd_completion, "print a shell completion script: "
                 "zccm completion bash > /etc/bash_completion.d/zccm", False)
     p.add_argument("shell", choices=("bash", "zsh", "tcsh"))

@@ -34,6 +34,7 @@ from .supervisor import Supervisor, Tracked
 
 if TYPE_CHECKING:
     from .recording import Recorder
+    from .view import LiveView
 
 START_TIMEOUT = 30.0
 NODE_MANAGER_WAIT = 0.5  # s to look for the node manager of a node that may run here
@@ -45,8 +46,10 @@ class Launcher:
                  duration: float | None = None, display: Display | None = None,
                  record: Callable[[zenoh.Session], Recorder] | None = None,
                  replaced: set[str] | None = None,
-                 on_active: Callable[[Launcher], None] | None = None) -> None:
-        """``record`` makes the recorder that runs from before the first message to the end;
+                 on_active: Callable[[Launcher], None] | None = None,
+                 view: Callable[[zenoh.Session], LiveView] | None = None) -> None:
+        """``record`` makes the recorder that runs from before the first message to the end,
+        ``view`` the live view that serves it for as long;
         ``replaced`` instances are not started (a replay stands in for them) and
         ``on_active`` is called once the rest is active and the clock started."""
         self.plan = plan
@@ -64,8 +67,9 @@ class Launcher:
         unknown = self.replaced - set(plan.instances)
         if unknown:
             raise LaunchError(f"plan {plan.name} has no instance {', '.join(sorted(unknown))}")
-        self.record, self.on_active = record, on_active
+        self.record, self.on_active, self.view = record, on_active, view
         self.recorder: Recorder | None = None
+        self.viewer: LiveView | None = None
         self.names = [n for n in plan.start_order() if plan.instances[n].node in self.nodes
                       and n not in self.replaced]
         self.supervisor = Supervisor(plan, self.names, self, self.display)
@@ -93,6 +97,9 @@ class Launcher:
         if self.record is not None:
             self.recorder = self.record(self.session)
             self.recorder.start()
+        if self.view is not None:
+            self.viewer = self.view(self.session)
+            self.display.line(f"live view: ws://127.0.0.1:{self.viewer.port} (Foxglove)")
         subscriber = self.session.declare_subscriber(
             keys.admin_events(self.plan.name), self._on_event)
         started = time.monotonic()
@@ -128,6 +135,8 @@ class Launcher:
             files = ", ".join(str(f) for f in stats.files)
             skipped = f" ({stats.undecodable} did not decode)" if stats.undecodable else ""
             self.display.line(f"recorded {stats.written} messages to {files}{skipped}")
+        if self.viewer is not None:
+            self.viewer.close()
         assert self.session is not None
         self.session.close()
 

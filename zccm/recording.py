@@ -62,7 +62,9 @@ class ChannelInfo:
     # also have "json" (as received)
     kind: str
     cls: type[ZccmMessage] | None  # for "foxglove": the type to decode before converting
-    schema: dict = field(default_factory=dict)  # for "shaped": the schema written
+    schema: dict = field(default_factory=dict)  # the schema written
+    schema_name: str = ""
+    type_name: str = ""
 
 
 @dataclass
@@ -180,7 +182,7 @@ class Recorder:
         envelope = Envelope.unpack(attachment.to_bytes()) if attachment is not None else None
         payload = sample.payload.to_bytes()
         info = self._channels.get(key) or self._channel(key, encoding, payload, envelope)
-        data = self._data(info, payload, envelope)
+        data = foxglove_data(info, payload, envelope)
         if data is None:
             self.stats.undecodable += 1
             return
@@ -192,54 +194,62 @@ class Recorder:
 
     def _channel(self, key: str, encoding: str, payload: bytes,
                  envelope: Envelope | None) -> ChannelInfo:
-        base, type_name = split_encoding(encoding)
-        cls = message_type(type_name)
-        kind, schema_name, schema = "wrapped", type_name or "unknown", WRAPPED_SCHEMA
-        if cls is not None:
-            kind, schema = "shaped", foxglove.shaped(cls.model_json_schema(mode="serialization"))
-            example = _decode(cls, payload, envelope)
-            if example is not None and hasattr(example, "to_foxglove"):
-                schema_name, _ = example.to_foxglove()
-                kind, schema = "foxglove", foxglove.SCHEMAS[schema_name]
-            elif cls.__blob_field__ is not None:
-                kind, schema = "blob", BLOB_SCHEMA
-        elif base != "application/json":
-            kind, schema = "blob", BLOB_SCHEMA
-        schema_id = self._schemas.get(schema_name)
+        form = channel_form(encoding, payload, envelope)
+        schema_id = self._schemas.get(form.schema_name)
         if schema_id is None:
-            schema_id = self._writer.register_schema(schema_name, "jsonschema",
-                                                     json.dumps(schema).encode())
-            self._schemas[schema_name] = schema_id
-        channel_id = self._writer.register_channel(
+            schema_id = self._writer.register_schema(form.schema_name, "jsonschema",
+                                                     json.dumps(form.schema).encode())
+            self._schemas[form.schema_name] = schema_id
+        form.id = self._writer.register_channel(
             key, "json", schema_id,
-            {"zccm.encoding": encoding, "zccm.type": type_name, "zccm.kind": kind})
-        info = ChannelInfo(channel_id, kind, cls, schema)
-        self._channels[key] = info
-        return info
+            {"zccm.encoding": encoding, "zccm.type": form.type_name, "zccm.kind": form.kind})
+        self._channels[key] = form
+        return form
 
-    def _data(self, info: ChannelInfo, payload: bytes, envelope: Envelope | None) -> bytes | None:
-        if info.kind == "wrapped":
-            return json.dumps({"json": payload.decode("utf-8", "replace")}).encode()
-        if info.kind == "shaped":
-            try:
-                return json.dumps(foxglove.to_file(json.loads(payload), info.schema),
-                                  separators=(",", ":")).encode()
-            except ValueError:
-                return None
-        header = envelope.header if envelope is not None else b""
-        if info.kind == "blob":
-            try:
-                header_json = json.loads(header) if header else {}
-            except ValueError:
-                return None
-            return json.dumps({"header": json.dumps(header_json),
-                               "data": foxglove.encode_bytes(payload)}).encode()
-        assert info.cls is not None
-        message = _decode(info.cls, payload, envelope)
-        if message is None:
+
+def channel_form(encoding: str, payload: bytes, envelope: Envelope | None) -> ChannelInfo:
+    """How a key's messages are written for Foxglove (a file or the live view), from its
+    first sample."""
+    base, type_name = split_encoding(encoding)
+    cls = message_type(type_name)
+    kind, schema_name, schema = "wrapped", type_name or "unknown", WRAPPED_SCHEMA
+    if cls is not None:
+        kind, schema = "shaped", foxglove.shaped(cls.model_json_schema(mode="serialization"))
+        example = _decode(cls, payload, envelope)
+        if example is not None and hasattr(example, "to_foxglove"):
+            schema_name, _ = example.to_foxglove()
+            kind, schema = "foxglove", foxglove.SCHEMAS[schema_name]
+        elif cls.__blob_field__ is not None:
+            kind, schema = "blob", BLOB_SCHEMA
+    elif base != "application/json":
+        kind, schema = "blob", BLOB_SCHEMA
+    return ChannelInfo(0, kind, cls, schema, schema_name, type_name)
+
+
+def foxglove_data(info: ChannelInfo, payload: bytes, envelope: Envelope | None) -> bytes | None:
+    """A sample's JSON in its channel's form; None if it does not decode."""
+    if info.kind == "wrapped":
+        return json.dumps({"json": payload.decode("utf-8", "replace")}).encode()
+    if info.kind == "shaped":
+        try:
+            return json.dumps(foxglove.to_file(json.loads(payload), info.schema),
+                              separators=(",", ":")).encode()
+        except ValueError:
             return None
-        _, shape = message.to_foxglove()  # type: ignore[attr-defined]
-        return json.dumps(shape).encode()
+    header = envelope.header if envelope is not None else b""
+    if info.kind == "blob":
+        try:
+            header_json = json.loads(header) if header else {}
+        except ValueError:
+            return None
+        return json.dumps({"header": json.dumps(header_json),
+                           "data": foxglove.encode_bytes(payload)}).encode()
+    assert info.cls is not None
+    message = _decode(info.cls, payload, envelope)
+    if message is None:
+        return None
+    _, shape = message.to_foxglove()  # type: ignore[attr-defined]
+    return json.dumps(shape).encode()
 
 
 def _decode(cls: type[ZccmMessage], payload: bytes,

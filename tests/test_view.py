@@ -1,0 +1,72 @@
+"""`zccm view` against a WebSocket client of the Foxglove protocol, on loopback."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import struct
+from pathlib import Path
+
+import pytest
+
+from .conftest import PLANS, Processes, free_port, wait_for
+
+pytest.importorskip("foxglove", reason="the view extra is not installed: pip install -e "
+                    "'.[view]'")
+websockets = pytest.importorskip("websockets")
+
+SUBPROTOCOLS = ["foxglove.sdk.v1", "foxglove.websocket.v1"]
+
+
+async def first_message(port: int, suffix: str) -> tuple[str, dict, dict]:
+    """(subprotocol, the channel advertised for the key ending in ``suffix``, its first
+    message) as a Foxglove client sees them."""
+    async with websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=SUBPROTOCOLS) as ws:
+        channel = None
+        while channel is None:
+            frame = await asyncio.wait_for(ws.recv(), 10)
+            if isinstance(frame, str) and json.loads(frame)["op"] == "advertise":
+                channel = next((c for c in json.loads(frame)["channels"]
+                                if c["topic"].endswith(suffix)), None)
+        await ws.send(json.dumps({"op": "subscribe",
+                                  "subscriptions": [{"id": 7, "channelId": channel["id"]}]}))
+        while True:
+            frame = await asyncio.wait_for(ws.recv(), 10)
+            if isinstance(frame, bytes) and frame[0] == 1:  # a message data frame
+                subscription, _ = struct.unpack_from("<IQ", frame, 1)
+                assert subscription == 7
+                return ws.subprotocol, channel, json.loads(frame[13:])
+
+
+def test_the_live_domain_is_served_to_a_foxglove_client(procs: Processes,
+                                                         tmp_path: Path) -> None:
+    procs.start("launch", str(PLANS / "services.yaml"), "--out", str(tmp_path))
+    wait_for(lambda: procs.run("list").stdout.count("active") == 3)
+    port = free_port()
+    view = procs.start("view", "--port", str(port), "--duration", "60")
+    wait_for(lambda: view.poll() is None and _listening(port))
+    protocol, channel, message = asyncio.run(first_message(port, "talker/count"))
+    assert protocol in SUBPROTOCOLS
+    assert channel["topic"] == "zccm/services/talker/count" and channel["encoding"] == "json"
+    assert channel["schemaEncoding"] == "jsonschema"
+    assert json.loads(channel["schema"])["type"] == "object"
+    sent = json.loads(message["json"])  # a type the viewer cannot import: its JSON as text
+    assert sent["text"] == "hello" and sent["n"] > 0
+
+
+def _listening(port: int) -> bool:
+    import socket
+
+    with socket.socket() as probe:
+        return probe.connect_ex(("127.0.0.1", port)) == 0
+
+
+def test_a_launch_serves_its_own_run(procs: Processes, tmp_path: Path) -> None:
+    port = free_port()
+    procs.start("launch", str(PLANS / "services.yaml"), "--out", str(tmp_path), "--view",
+                "--view-port", str(port))
+    wait_for(lambda: _listening(port))
+    _, channel, message = asyncio.run(first_message(port, "talker/count"))
+    assert channel["topic"] == "zccm/services/talker/count"
+    assert channel["schemaName"] == "demo_components.Count"  # the launcher imports the type
+    assert message["text"] == "hello"

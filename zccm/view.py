@@ -1,0 +1,83 @@
+"""`zccm view`: the live domain in Foxglove, over the Foxglove WebSocket protocol.
+
+foxglove-sdk serves ``foxglove.websocket.v1`` (the protocol foxglove_bridge speaks, on its port
+8765 by default); every data key of the deployment becomes a channel once its first sample
+arrives, with the schema and message form a recording of it would have (images and poses as
+Foxglove's own types, everything else shaped for Foxglove's JSON reader; zccm/recording.py),
+the deployment clock and admin events included. Log times are wall time, as in a recording;
+each message's own stamp is the deployment clock (its schema says so).
+
+Needs the ``view`` extra (``pip install -e '.[view]'``).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from typing import Any
+
+import zenoh
+
+from . import keys
+from .errors import SetupError
+from .message import Envelope
+from .recording import ChannelInfo, channel_form, foxglove_data
+
+try:
+    import foxglove as sdk
+except ImportError as exc:
+    raise SetupError(f"zccm view needs the view extra: pip install -e '.[view]' ({exc})") from None
+
+QUEUE_DEPTH = 4096
+
+
+class LiveView:
+    def __init__(self, session: zenoh.Session, deployment: str = "*", host: str = "127.0.0.1",
+                 port: int = 8765) -> None:
+        self.session, self.deployment = session, deployment
+        self.context = sdk.Context()
+        self.server = sdk.start_server(name=f"zccm {deployment}", host=host, port=port,
+                                       context=self.context)
+        self.forms: dict[str, ChannelInfo] = {}
+        self.channels: dict[str, Any] = {}
+        self.undecodable = 0
+        self.lock = threading.Lock()
+        self.subscribers = [session.declare_subscriber(pattern, self._on_sample)
+                            for pattern in (keys.deployment_data(deployment),
+                                            keys.clock(deployment),
+                                            keys.admin_events(deployment))]
+
+    @property
+    def port(self) -> int:
+        return int(self.server.port)
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        key = str(sample.key_expr)
+        attachment = sample.attachment
+        envelope = Envelope.unpack(attachment.to_bytes()) if attachment is not None else None
+        payload = sample.payload.to_bytes()
+        with self.lock:
+            form = self.forms.get(key)
+            if form is None:
+                form = self.forms[key] = channel_form(str(sample.encoding), payload, envelope)
+                self.channels[key] = sdk.Channel(
+                    key, message_encoding="json", context=self.context,
+                    schema=sdk.Schema(name=form.schema_name, encoding="jsonschema",
+                                      data=_json(form.schema)))
+            channel = self.channels[key]
+        data = foxglove_data(form, payload, envelope)
+        if data is None:
+            self.undecodable += 1
+            return
+        channel.log(data, log_time=time.time_ns())
+
+    def close(self) -> None:
+        for subscriber in self.subscribers:
+            subscriber.undeclare()
+        self.server.stop()
+
+
+def _json(value: object) -> bytes:
+    import json
+
+    return json.dumps(value).encode()
