@@ -70,3 +70,19 @@ def test_a_launch_serves_its_own_run(procs: Processes, tmp_path: Path) -> None:
     assert channel["topic"] == "zccm/services/talker/count"
     assert channel["schemaName"] == "demo_components.Count"  # the launcher imports the type
     assert message["text"] == "hello"
+
+
+def test_the_shipped_layout_names_the_camera_plans_keys() -> None:
+    from zccm.plan import load_plan
+
+    from .conftest import ROOT
+
+    layout = json.loads((ROOT / "deployments" / "foxglove_layout.json").read_text())
+    plan = load_plan(ROOT / "deployments" / "thesis_camera.yaml")
+    outputs = {f"zccm/{plan.name}/{e.instance}/{e.port}" for e in plan.events}
+    topics = {config.get("imageMode", {}).get("imageTopic") for config in
+              layout["configById"].values()} | {
+        path["value"].split(".")[0] for config in layout["configById"].values()
+        for path in config.get("paths", [])} | set(layout["configById"]["3D!scene"]["topics"])
+    topics.discard(None)
+    assert topics and topics <= outputs, topics - outputs
