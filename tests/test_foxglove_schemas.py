@@ -91,3 +91,34 @@ def test_messages_go_to_the_file_and_back_unchanged(name: str) -> None:
     assert "null" not in json.dumps(on_file)
     back, _ = cls.model_validate(foxglove.from_file(on_file, schema)).encode()
     assert back == payload
+
+
+def test_component_logs_are_published_as_foxglove_logs() -> None:
+    import logging
+    from types import SimpleNamespace
+
+    from zccm.clock import WallClock
+    from zccm.container import LogPublisher
+    from zccm.protocol import LogEvent
+
+    puts: list[tuple[str, bytes]] = []
+    session = SimpleNamespace(put=lambda key, payload, encoding: puts.append((key, payload)))
+    container = SimpleNamespace(session=session, runtimes={"mapper": None}, clock=WallClock(),
+                                plan=SimpleNamespace(name="demo"), lock=threading.Lock())
+    handler = LogPublisher(container)  # type: ignore[arg-type]
+    logger = logging.getLogger("zccm.mapper")
+    logger.addHandler(handler)
+    try:
+        logger.warning("fit error %.3f", 0.25)
+        logging.getLogger("zccm.stranger").warning("not an instance of this container")
+    finally:
+        logger.removeHandler(handler)
+    [(key, payload)] = puts
+    assert key == "zccm/demo/mapper/@admin/event/log"
+    event = LogEvent.decode(payload)
+    assert (event.level, event.message, event.logger) == ("WARNING", "fit error 0.250",
+                                                          "zccm.mapper")
+    name, shape = event.to_foxglove()
+    assert name == "foxglove.Log" and shape["level"] == 3
+    jsonschema.Draft202012Validator(foxglove.SCHEMAS[name]).validate(shape)
+    assert LogEvent.from_foxglove(shape) == event

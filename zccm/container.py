@@ -27,10 +27,38 @@ from .errors import DecodeError, PlanError, ZccmError
 from .lifecycle import LIVE_STATES, State, Transition
 from .lockstep import PATIENCE, ClockDriver, ClockFollower
 from .plan import Plan, plan_from_document
-from .protocol import Ack, Assignment, ClockCommand, ContainerReady, StateReply
+from .protocol import Ack, Assignment, ClockCommand, ContainerReady, LogEvent, StateReply
 from .runtime import InstanceRuntime
 
 log = logging.getLogger("zccm.container")
+
+
+class LogPublisher(logging.Handler):
+    """Publishes the records of this container's component loggers (``zccm.INSTANCE``) as
+    ``LogEvent``s on the instance's admin events (kind ``log``), where recordings and the
+    live view find them. A record logged while publishing one is not published again."""
+
+    def __init__(self, container: Container) -> None:
+        super().__init__(logging.INFO)
+        self.container = container
+        self.busy = threading.local()
+
+    def emit(self, record: logging.LogRecord) -> None:
+        instance = record.name.removeprefix("zccm.")
+        if instance not in self.container.runtimes or getattr(self.busy, "on", False):
+            return
+        self.busy.on = True
+        try:
+            event = LogEvent(stamp=self.container.clock.now(), level=record.levelname,
+                             logger=record.name, message=record.getMessage(),
+                             file=record.pathname, line=record.lineno)
+            self.container.session.put(
+                keys.admin_events(self.container.plan.name, instance, "log"),
+                event.encode()[0], encoding=protocol.encoding_of(LogEvent))
+        except Exception:  # a closed session at shutdown: the record is on stderr anyway
+            pass
+        finally:
+            self.busy.on = False
 
 
 class Container:
@@ -61,6 +89,8 @@ class Container:
                 keys.clock_control(plan.name), self._on_clock_control))
         self._entities.append(session.declare_queryable(
             keys.container_control(plan.name, node, "shutdown"), self._on_shutdown))
+        self.logs = LogPublisher(self)
+        logging.getLogger("zccm").addHandler(self.logs)
         # last, once everything it serves exists: what "this container is alive" means
         self._entities.append(session.liveliness().declare_token(
             keys.container_alive(plan.name, node, str(os.getpid()))))
@@ -124,6 +154,7 @@ class Container:
         if self.driver is not None:
             self.driver.close()
         order = [n for n in reversed(self.plan.start_order()) if n in self.runtimes]
+        logging.getLogger("zccm").removeHandler(self.logs)
         with self._lock:
             for name in order:
                 _retire(self.runtimes[name])

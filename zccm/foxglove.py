@@ -41,7 +41,18 @@ SCHEMAS: dict[str, dict[str, Any]] = {
                                 "properties": {"position": VECTOR, "orientation": QUATERNION},
                                 "required": ["position", "orientation"]}},
         "required": ["timestamp", "frame_id", "pose"]},
+    "foxglove.Log": {
+        "title": "foxglove.Log", "type": "object",
+        "properties": {"timestamp": TIME,
+                       "level": {"type": "integer", "minimum": 0, "maximum": 5,
+                                 "description": "0 unknown, 1 debug, 2 info, 3 warning, "
+                                                "4 error, 5 fatal"},
+                       "message": {"type": "string"}, "name": {"type": "string"},
+                       "file": {"type": "string"},
+                       "line": {"type": "integer", "minimum": 0}},
+        "required": ["timestamp", "level", "message", "name", "file", "line"]},
 }
+LOG_LEVELS = {"DEBUG": 1, "INFO": 2, "WARNING": 3, "ERROR": 4, "CRITICAL": 5}
 
 
 def timestamp(seconds: float) -> dict[str, int]:

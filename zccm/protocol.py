@@ -14,7 +14,7 @@ from typing import Any, Literal, TypeVar
 
 import zenoh
 
-from . import keys
+from . import foxglove, keys
 from .errors import AdminError, zenoh_reason
 from .message import DecodeError, Message
 
@@ -134,6 +134,33 @@ class AdminEvent(Message):
     total: float | None = None
     text: str = ""
     result: Any = None
+
+
+class LogEvent(Message):
+    """One record of a component's logger, published beside its admin events (kind ``log``)
+    so that recordings and the live view hold the logs as Foxglove's Log."""
+
+    __type_name__ = "zccm.LogEvent"
+    stamp: float  # the deployment clock
+    level: str  # DEBUG, INFO, WARNING, ERROR, CRITICAL
+    logger: str
+    message: str
+    file: str = ""
+    line: int = 0
+
+    def to_foxglove(self) -> tuple[str, dict[str, Any]]:
+        return "foxglove.Log", {"timestamp": foxglove.timestamp(self.stamp),
+                                "level": foxglove.LOG_LEVELS.get(self.level, 0),
+                                "message": self.message, "name": self.logger,
+                                "file": self.file, "line": self.line,
+                                **foxglove.exact_stamp(self.stamp)}
+
+    @classmethod
+    def from_foxglove(cls, shape: dict[str, Any]) -> LogEvent:
+        levels = {number: name for name, number in foxglove.LOG_LEVELS.items()}
+        return cls(stamp=foxglove.stamp_of(shape), level=levels.get(shape["level"], "NOTSET"),
+                   logger=shape["name"], message=shape["message"], file=shape["file"],
+                   line=shape["line"])
 
 
 # -- the deployment clock ----------------------------------------------------------------
