@@ -32,6 +32,11 @@ class Pose2D(Message):
         return cls(stamp=foxglove.stamp_of(shape), x=pose["position"]["x"],
                    y=pose["position"]["y"], theta=foxglove.heading(pose["orientation"]))
 
+    def foxglove_extras(self) -> list[tuple[str, str, dict[str, Any]]]:
+        """The robot's frame for Foxglove's 3D panel: world -> base_link."""
+        return [("tf", "foxglove.FrameTransform", foxglove.frame_transform(
+            self.stamp, "world", "base_link", self.x, self.y, self.theta))]
+
 
 class VelocityCommand(Message):
     """Nominal inputs: u1 forward (m/s), u2 rotation (rad/s).

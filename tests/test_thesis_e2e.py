@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from zccm.mcapfile import summarise
+
 from .conftest import ROOT, Processes
 
 
@@ -70,6 +72,11 @@ def test_a_recorded_dataset_replayed_into_a_fresh_mapper_gives_the_same_map(
     result = procs.run("launch", str(ROOT / "deployments" / "thesis_h1.yaml"),
                        "--out", str(tmp_path), "--record", str(recording), timeout=300)
     assert result.returncode == 0, result.stderr[-3000:]
+    channels = {c.topic: c for c in summarise(recording).channels.values()}
+    pose, frame = channels["zccm/thesis-h1/pioneer/pose"], channels[
+        "zccm/thesis-h1/pioneer/pose/tf"]  # the robot's frame for Foxglove's 3D panel
+    assert frame.schema == "foxglove.FrameTransform" and frame.count == pose.count
+    assert channels["zccm/thesis-h1/explorer/@admin/event/log"].schema == "foxglove.Log"
     refit = tmp_path / "refit"
     result = procs.run("replay", str(recording), "--replace", "pioneer,odometry,sensor",
                        "--replace", "explorer", "--replace", "controller,experiment",

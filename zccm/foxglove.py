@@ -41,6 +41,13 @@ SCHEMAS: dict[str, dict[str, Any]] = {
                                 "properties": {"position": VECTOR, "orientation": QUATERNION},
                                 "required": ["position", "orientation"]}},
         "required": ["timestamp", "frame_id", "pose"]},
+    "foxglove.FrameTransform": {
+        "title": "foxglove.FrameTransform", "type": "object",
+        "properties": {"timestamp": TIME, "parent_frame_id": {"type": "string"},
+                       "child_frame_id": {"type": "string"}, "translation": VECTOR,
+                       "rotation": QUATERNION},
+        "required": ["timestamp", "parent_frame_id", "child_frame_id", "translation",
+                     "rotation"]},
     "foxglove.Log": {
         "title": "foxglove.Log", "type": "object",
         "properties": {"timestamp": TIME,
@@ -89,6 +96,14 @@ def planar_pose(x: float, y: float, theta: float) -> dict[str, Any]:
     return {"position": {"x": x, "y": y, "z": 0.0},
             "orientation": {"x": 0.0, "y": 0.0, "z": math.sin(theta / 2),
                             "w": math.cos(theta / 2)}}
+
+
+def frame_transform(seconds: float, parent: str, child: str, x: float, y: float,
+                    theta: float) -> dict[str, Any]:
+    """foxglove.FrameTransform of a planar pose: ``child`` at (x, y), turned by theta."""
+    planar = planar_pose(x, y, theta)
+    return {"timestamp": timestamp(seconds), "parent_frame_id": parent, "child_frame_id": child,
+            "translation": planar["position"], "rotation": planar["orientation"]}
 
 
 def heading(orientation: dict[str, float]) -> float:

@@ -112,6 +112,7 @@ class Recorder:
             self._writer.add_metadata("zccm", self.metadata)
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, ChannelInfo] = {}
+        self._derived: dict[str, int] = {}  # channels of foxglove_extras, by key
         self._opened = time.monotonic()
         self._flushed = time.monotonic()
         self.stats.files.append(path)
@@ -191,20 +192,32 @@ class Recorder:
         self._writer.add_message(info.id, log_time=received_ns, data=data,
                                  publish_time=published, sequence=sequence)
         self.stats.written += 1
+        for suffix, schema_name, shape in foxglove_extras(info, payload, envelope):
+            channel = self._derived.get(f"{key}/{suffix}")
+            if channel is None:
+                channel = self._derived[f"{key}/{suffix}"] = self._register(
+                    f"{key}/{suffix}", schema_name, foxglove.SCHEMAS[schema_name],
+                    {"zccm.kind": "derived", "zccm.from": key})
+            self._writer.add_message(channel, log_time=received_ns,
+                                     data=json.dumps(shape).encode(), publish_time=published,
+                                     sequence=sequence)
 
     def _channel(self, key: str, encoding: str, payload: bytes,
                  envelope: Envelope | None) -> ChannelInfo:
         form = channel_form(encoding, payload, envelope)
-        schema_id = self._schemas.get(form.schema_name)
-        if schema_id is None:
-            schema_id = self._writer.register_schema(form.schema_name, "jsonschema",
-                                                     json.dumps(form.schema).encode())
-            self._schemas[form.schema_name] = schema_id
-        form.id = self._writer.register_channel(
-            key, "json", schema_id,
-            {"zccm.encoding": encoding, "zccm.type": form.type_name, "zccm.kind": form.kind})
+        form.id = self._register(key, form.schema_name, form.schema, {
+            "zccm.encoding": encoding, "zccm.type": form.type_name, "zccm.kind": form.kind})
         self._channels[key] = form
         return form
+
+    def _register(self, key: str, schema_name: str, schema: dict,
+                  metadata: dict[str, str]) -> int:
+        schema_id = self._schemas.get(schema_name)
+        if schema_id is None:
+            schema_id = self._writer.register_schema(schema_name, "jsonschema",
+                                                     json.dumps(schema).encode())
+            self._schemas[schema_name] = schema_id
+        return self._writer.register_channel(key, "json", schema_id, metadata)
 
 
 def channel_form(encoding: str, payload: bytes, envelope: Envelope | None) -> ChannelInfo:
@@ -224,6 +237,16 @@ def channel_form(encoding: str, payload: bytes, envelope: Envelope | None) -> Ch
     elif base != "application/json":
         kind, schema = "blob", BLOB_SCHEMA
     return ChannelInfo(0, kind, cls, schema, schema_name, type_name)
+
+
+def foxglove_extras(info: ChannelInfo, payload: bytes,
+                    envelope: Envelope | None) -> list[tuple[str, str, dict[str, Any]]]:
+    """What a message adds for Foxglove beside itself (a pose's frame transform), each
+    (channel suffix, schema name, shape); written on channels of their own, never replayed."""
+    if info.cls is None or not hasattr(info.cls, "foxglove_extras"):
+        return []
+    message = _decode(info.cls, payload, envelope)
+    return [] if message is None else message.foxglove_extras()  # type: ignore[attr-defined]
 
 
 def foxglove_data(info: ChannelInfo, payload: bytes, envelope: Envelope | None) -> bytes | None:

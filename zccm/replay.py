@@ -91,6 +91,8 @@ class Player:
                 continue
             if self.within is not None and not key_matches(channel.topic, self.within):
                 continue
+            if channel.metadata.get("zccm.kind") == "derived":
+                continue  # written for Foxglove beside a message (a pose's frame): not data
             if not self._publishable(channel.topic):
                 continue
             sample = self._to_wire(schema, channel.topic, channel.message_encoding,

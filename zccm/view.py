@@ -18,10 +18,10 @@ from typing import Any
 
 import zenoh
 
-from . import keys
+from . import foxglove, keys
 from .errors import SetupError
 from .message import Envelope
-from .recording import ChannelInfo, channel_form, foxglove_data
+from .recording import ChannelInfo, channel_form, foxglove_data, foxglove_extras
 
 try:
     import foxglove as sdk
@@ -69,7 +69,19 @@ class LiveView:
         if data is None:
             self.undecodable += 1
             return
-        channel.log(data, log_time=time.time_ns())
+        now = time.time_ns()
+        channel.log(data, log_time=now)
+        for suffix, schema_name, shape in foxglove_extras(form, payload, envelope):
+            self._extra(f"{key}/{suffix}", schema_name).log(_json(shape), log_time=now)
+
+    def _extra(self, key: str, schema_name: str) -> Any:
+        with self.lock:
+            if key not in self.channels:
+                self.channels[key] = sdk.Channel(
+                    key, message_encoding="json", context=self.context,
+                    schema=sdk.Schema(name=schema_name, encoding="jsonschema",
+                                      data=_json(foxglove.SCHEMAS[schema_name])))
+            return self.channels[key]
 
     def close(self) -> None:
         for subscriber in self.subscribers:
