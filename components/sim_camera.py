@@ -12,16 +12,26 @@ from collections import deque
 
 import numpy as np
 from pydantic import Field
+from scipy.spatial.transform import Rotation
 
 from zccm import Component, EventSink, EventSource
 from zccm.interfaces.thesis import Pose2D
-from zccm.interfaces.vision import Image
+from zccm.interfaces.vision import CameraModel, Image
 from zccm.sim.camera import PinholeCamera
 from zccm.sim.render import Renderer
 
 from .images import encode
 
 POINTING = {"pan", "tilt", "zoom", "position", "hfov", "distortion"}
+
+
+def camera_model(camera: PinholeCamera, stamp: float) -> CameraModel:
+    """The camera's calibration and pose, as a CameraModel message."""
+    k1, k2 = camera.distortion
+    x, y, z, w = Rotation.from_matrix(camera.rotation.T).as_quat()
+    return CameraModel(stamp=stamp, width=camera.width, height=camera.height,
+                       K=camera.matrix.ravel().tolist(), D=[k1, k2, 0.0, 0.0, 0.0],
+                       position=camera.position, orientation=(x, y, z, w))
 
 
 class SimCamera(Component):
@@ -45,6 +55,7 @@ class SimCamera(Component):
 
     pose = EventSink(Pose2D)
     image = EventSource(Image)
+    model = EventSource(CameraModel)  # at start, once a second and when it is repointed
 
     def configure(self) -> None:
         a = self.attributes
@@ -78,11 +89,16 @@ class SimCamera(Component):
         a = self.attributes
         pending: deque[tuple[float, Image]] = deque()
         capture = self.now()
+        described = -np.inf
         while not self.stopping:
             if self.repoint.is_set():
                 self.repoint.clear()
                 self.renderer.point(self._camera())
+                described = -np.inf
             now = self.now()
+            if now - described >= 1.0:
+                self.model.push(camera_model(self._camera(), now))
+                described = now
             if now >= capture:
                 pose = self._pose_at(capture)
                 if pose is not None:

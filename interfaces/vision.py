@@ -43,6 +43,50 @@ class Image(Message):
                    data=data)
 
 
+class CameraModel(Message):
+    """A pinhole camera's calibration and where it stands: for Foxglove's Image panel (its
+    CameraCalibration) and 3D panel (the frame world -> ``frame_id``, OpenCV's axes: x right,
+    y down, z along the view)."""
+
+    __type_name__ = "vision.CameraModel"
+
+    stamp: float  # the deployment clock
+    frame_id: str = "camera"
+    width: int
+    height: int
+    K: list[float]  # 3x3, row major
+    D: list[float]  # plumb_bob: k1, k2, p1, p2, k3
+    position: tuple[float, float, float]  # m, in the world
+    orientation: tuple[float, float, float, float]  # x, y, z, w of the camera frame
+
+    def to_foxglove(self) -> tuple[str, dict[str, Any]]:
+        fx, _, cx, _, fy, cy = self.K[:6]
+        return "foxglove.CameraCalibration", {
+            "timestamp": foxglove.timestamp(self.stamp), "frame_id": self.frame_id,
+            "width": self.width, "height": self.height, "distortion_model": "plumb_bob",
+            "D": self.D, "K": self.K, "R": [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+            "P": [fx, 0.0, cx, 0.0, 0.0, fy, cy, 0.0, 0.0, 0.0, 1.0, 0.0],
+            **foxglove.exact_stamp(self.stamp),
+            "zccm_pose": {"position": list(self.position),
+                          "orientation": list(self.orientation)}}
+
+    @classmethod
+    def from_foxglove(cls, shape: dict[str, Any]) -> CameraModel:
+        pose = shape["zccm_pose"]
+        return cls(stamp=foxglove.stamp_of(shape), frame_id=shape["frame_id"],
+                   width=shape["width"], height=shape["height"], K=shape["K"], D=shape["D"],
+                   position=tuple(pose["position"]), orientation=tuple(pose["orientation"]))
+
+    def foxglove_extras(self) -> list[tuple[str, str, dict[str, Any]]]:
+        """The camera's frame for Foxglove's 3D panel: world -> ``frame_id``."""
+        x, y, z = self.position
+        qx, qy, qz, qw = self.orientation
+        return [("tf", "foxglove.FrameTransform", {
+            "timestamp": foxglove.timestamp(self.stamp), "parent_frame_id": "world",
+            "child_frame_id": self.frame_id, "translation": {"x": x, "y": y, "z": z},
+            "rotation": {"x": qx, "y": qy, "z": qz, "w": qw}})]
+
+
 def _jpeg_size(data: bytes) -> tuple[int, int]:
     """(width, height) from a JPEG's start-of-frame marker; (0, 0) if there is none."""
     index = 2

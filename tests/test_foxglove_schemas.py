@@ -122,3 +122,27 @@ def test_component_logs_are_published_as_foxglove_logs() -> None:
     assert name == "foxglove.Log" and shape["level"] == 3
     jsonschema.Draft202012Validator(foxglove.SCHEMAS[name]).validate(shape)
     assert LogEvent.from_foxglove(shape) == event
+
+
+def test_the_camera_model_is_where_the_pinhole_camera_projects_from() -> None:
+    import numpy as np
+    from scipy.spatial.transform import Rotation
+
+    from zccm.components.sim_camera import camera_model
+    from zccm.interfaces.vision import CameraModel
+    from zccm.sim.camera import PinholeCamera
+
+    camera = PinholeCamera(distortion=(0.0, 0.0), pan=0.2, tilt=0.5)
+    model = camera_model(camera, 2.5)
+    frame = Rotation.from_quat(model.orientation).as_matrix()  # camera axes in the world
+    point = np.array([0.4, -0.3, 0.1])
+    local = frame.T @ (point - np.array(model.position))
+    pixel = (np.array(model.K).reshape(3, 3) @ local)[:2] / local[2]
+    assert pixel == pytest.approx(camera.project(point)[0], abs=1e-6)
+    name, shape = model.to_foxglove()
+    assert name == "foxglove.CameraCalibration"
+    jsonschema.Draft202012Validator(foxglove.SCHEMAS[name]).validate(shape)
+    assert CameraModel.from_foxglove(json.loads(json.dumps(shape))) == model
+    [(suffix, tf_name, tf)] = model.foxglove_extras()
+    assert (suffix, tf_name, tf["child_frame_id"]) == ("tf", "foxglove.FrameTransform", "camera")
+    jsonschema.Draft202012Validator(foxglove.SCHEMAS[tf_name]).validate(tf)

@@ -79,9 +79,10 @@ def test_the_shipped_layout_names_the_camera_plans_keys() -> None:
 
     layout = json.loads((ROOT / "deployments" / "foxglove_layout.json").read_text())
     plan = load_plan(ROOT / "deployments" / "thesis_camera.yaml")
-    outputs = {f"zccm/{plan.name}/{e.instance}/{e.port}" for e in plan.events}
-    topics = {config.get("imageMode", {}).get("imageTopic") for config in
-              layout["configById"].values()} | {
+    outputs = {f"zccm/{plan.name}/{name}/{port.name}" for name, spec in plan.instances.items()
+               for port in spec.cls.ports().values() if port.kind == "source"}
+    images = [config.get("imageMode", {}) for config in layout["configById"].values()]
+    topics = {m.get(k) for m in images for k in ("imageTopic", "calibrationTopic")} | {
         path["value"].split(".")[0] for config in layout["configById"].values()
         for path in config.get("paths", [])} | set(layout["configById"]["3D!scene"]["topics"])
     topics.discard(None)

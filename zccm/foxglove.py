@@ -48,6 +48,18 @@ SCHEMAS: dict[str, dict[str, Any]] = {
                        "rotation": QUATERNION},
         "required": ["timestamp", "parent_frame_id", "child_frame_id", "translation",
                      "rotation"]},
+    "foxglove.CameraCalibration": {
+        "title": "foxglove.CameraCalibration", "type": "object",
+        "properties": {"timestamp": TIME, "frame_id": {"type": "string"},
+                       "width": {"type": "integer", "minimum": 0},
+                       "height": {"type": "integer", "minimum": 0},
+                       "distortion_model": {"type": "string"},
+                       "D": {"type": "array", "items": {"type": "number"}},
+                       "K": {"type": "array", "items": {"type": "number"}},
+                       "R": {"type": "array", "items": {"type": "number"}},
+                       "P": {"type": "array", "items": {"type": "number"}}},
+        "required": ["timestamp", "frame_id", "width", "height", "distortion_model", "D", "K",
+                     "R", "P"]},
     "foxglove.Log": {
         "title": "foxglove.Log", "type": "object",
         "properties": {"timestamp": TIME,
