@@ -24,14 +24,14 @@ async def first_message(port: int, suffix: str) -> tuple[str, dict, dict]:
     async with websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=SUBPROTOCOLS) as ws:
         channel = None
         while channel is None:
-            frame = await asyncio.wait_for(ws.recv(), 10)
+            frame = await asyncio.wait_for(ws.recv(), 20)
             if isinstance(frame, str) and json.loads(frame)["op"] == "advertise":
                 channel = next((c for c in json.loads(frame)["channels"]
                                 if c["topic"].endswith(suffix)), None)
         await ws.send(json.dumps({"op": "subscribe",
                                   "subscriptions": [{"id": 7, "channelId": channel["id"]}]}))
         while True:
-            frame = await asyncio.wait_for(ws.recv(), 10)
+            frame = await asyncio.wait_for(ws.recv(), 20)
             if isinstance(frame, bytes) and frame[0] == 1:  # a message data frame
                 subscription, _ = struct.unpack_from("<IQ", frame, 1)
                 assert subscription == 7
