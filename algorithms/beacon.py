@@ -35,6 +35,7 @@ class Detection:
     front: np.ndarray  # (u, v) px, full frame
     rear: np.ndarray
     confidence: float
+    radius: float = 0.0  # px: the discs' mean radius, from their areas
 
     @property
     def observation(self) -> np.ndarray:
@@ -99,8 +100,9 @@ class BeaconFinder:
             return None
         front, rear = fronts[0], rears[0]
         offset = np.array([x0, y0], dtype=float)
+        radius = float(np.sqrt((front.area + rear.area) / (2 * np.pi)))
         detection = Detection(front.centre + offset, rear.centre + offset,
-                              _confidence(front, rear))
+                              _confidence(front, rear), radius)
         if detection.confidence < c.min_confidence:
             return None
         separation = float(np.linalg.norm(detection.front - detection.rear))

@@ -16,7 +16,7 @@ from pydantic import Field
 from zccm import Component, EventSink, EventSource
 from zccm.algorithms.beacon import BeaconFinder, DetectorConfig
 from zccm.interfaces.thesis import SensorObservation
-from zccm.interfaces.vision import Image
+from zccm.interfaces.vision import BeaconDetection, Image
 from zccm.sim.kinematics import wrap_angle
 
 from .images import decode, to_full_size
@@ -30,6 +30,7 @@ class BeaconDetector(Component):
 
     image = EventSink(Image)
     observation = EventSource(SensorObservation)
+    annotations = EventSource(BeaconDetection)  # the discs found, over the frame in Foxglove
 
     def configure(self) -> None:
         self.finder = BeaconFinder(DetectorConfig(min_confidence=self.attributes.min_confidence))
@@ -56,6 +57,11 @@ class BeaconDetector(Component):
         heading = self.reference + wrap_angle(heading - self.reference)
         self.observation.push(SensorObservation(stamp=image.stamp, s=[float(u), float(v), heading],
                                                 confidence=found.confidence, source="camera"))
+        front, rear = (to_full_size(p, scale) for p in (found.front, found.rear))
+        self.annotations.push(BeaconDetection(
+            stamp=image.stamp, frame_id=image.frame_id, front=(float(front[0]), float(front[1])),
+            rear=(float(rear[0]), float(rear[1])), radius=found.radius * scale,
+            confidence=found.confidence))
 
     def passivate(self) -> None:
         (self.out_dir / f"{self.name}.json").write_text(json.dumps(self.counts))

@@ -87,6 +87,55 @@ class CameraModel(Message):
             "rotation": {"x": qx, "y": qy, "z": qz, "w": qw}})]
 
 
+class BeaconDetection(Message):
+    """The beacon's two discs as the detector found them in a frame, in that frame's pixels:
+    for Foxglove's Image panel, as annotations over the image."""
+
+    __type_name__ = "vision.BeaconDetection"
+
+    stamp: float  # the frame's capture stamp
+    frame_id: str = "camera"
+    front: tuple[float, float]  # px
+    rear: tuple[float, float]
+    radius: float  # px
+    confidence: float
+
+    def to_foxglove(self) -> tuple[str, dict[str, Any]]:
+        when = foxglove.timestamp(self.stamp)
+
+        def disc(centre: tuple[float, float], rgb: tuple[float, float, float]) -> dict:
+            return {"timestamp": when, "position": {"x": centre[0], "y": centre[1]},
+                    "diameter": 2 * self.radius + 6, "thickness": 2.0,
+                    "fill_color": {"r": 0.0, "g": 0.0, "b": 0.0, "a": 0.0},
+                    "outline_color": {"r": rgb[0], "g": rgb[1], "b": rgb[2], "a": 1.0}}
+
+        middle = {"x": (self.front[0] + self.rear[0]) / 2,
+                  "y": (self.front[1] + self.rear[1]) / 2}
+        return "foxglove.ImageAnnotations", {
+            "circles": [disc(self.front, (1.0, 0.2, 0.2)), disc(self.rear, (0.2, 0.4, 1.0))],
+            "points": [{"timestamp": when, "type": 3, "thickness": 2.0,
+                        "points": [{"x": self.rear[0], "y": self.rear[1]},
+                                   {"x": self.front[0], "y": self.front[1]}],
+                        "outline_color": {"r": 1.0, "g": 1.0, "b": 0.2, "a": 1.0},
+                        "outline_colors": [],
+                        "fill_color": {"r": 0.0, "g": 0.0, "b": 0.0, "a": 0.0}}],
+            "texts": [{"timestamp": when, "position": middle,
+                       "text": f"{self.confidence:.2f}", "font_size": 14.0,
+                       "text_color": {"r": 1.0, "g": 1.0, "b": 1.0, "a": 1.0},
+                       "background_color": {"r": 0.0, "g": 0.0, "b": 0.0, "a": 0.5}}],
+            **foxglove.exact_stamp(self.stamp),
+            "zccm_detection": {"frame_id": self.frame_id, "radius": self.radius,
+                               "confidence": self.confidence}}
+
+    @classmethod
+    def from_foxglove(cls, shape: dict[str, Any]) -> BeaconDetection:
+        front, rear = (shape["circles"][k]["position"] for k in (0, 1))
+        kept = shape["zccm_detection"]
+        return cls(stamp=foxglove.stamp_of(shape), frame_id=kept["frame_id"],
+                   front=(front["x"], front["y"]), rear=(rear["x"], rear["y"]),
+                   radius=kept["radius"], confidence=kept["confidence"])
+
+
 def _jpeg_size(data: bytes) -> tuple[int, int]:
     """(width, height) from a JPEG's start-of-frame marker; (0, 0) if there is none."""
     index = 2

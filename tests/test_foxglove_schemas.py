@@ -146,3 +146,15 @@ def test_the_camera_model_is_where_the_pinhole_camera_projects_from() -> None:
     [(suffix, tf_name, tf)] = model.foxglove_extras()
     assert (suffix, tf_name, tf["child_frame_id"]) == ("tf", "foxglove.FrameTransform", "camera")
     jsonschema.Draft202012Validator(foxglove.SCHEMAS[tf_name]).validate(tf)
+
+
+def test_the_detectors_discs_are_image_annotations() -> None:
+    from zccm.interfaces.vision import BeaconDetection
+
+    found = BeaconDetection(stamp=1.25, front=(100.0, 50.0), rear=(80.0, 60.0), radius=6.5,
+                            confidence=0.9)
+    name, shape = found.to_foxglove()
+    assert name == "foxglove.ImageAnnotations" and len(shape["circles"]) == 2
+    assert shape["circles"][0]["position"] == {"x": 100.0, "y": 50.0}
+    jsonschema.Draft202012Validator(foxglove.SCHEMAS[name]).validate(shape)
+    assert BeaconDetection.from_foxglove(json.loads(json.dumps(shape))) == found

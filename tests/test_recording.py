@@ -67,6 +67,7 @@ def test_every_recorded_message_matches_its_channels_schema(procs: Processes,
         metadata = {m.name: m.metadata for m in reader.iter_metadata()}
     assert seen["foxglove.CompressedImage"] == 30
     assert seen["thesis.SensorObservation"] == 30
+    assert seen["foxglove.ImageAnnotations"] == 30  # the detector's discs over each frame
     assert seen["zccm.AdminEvent"] > 0
     assert metadata["zccm"]["plan_path"] == str(plan.resolve())
     images = [m for t, _, _, m in messages(recording) if t.endswith("camera/image")]

@@ -83,6 +83,7 @@ def test_the_shipped_layout_names_the_camera_plans_keys() -> None:
                for port in spec.cls.ports().values() if port.kind == "source"}
     images = [config.get("imageMode", {}) for config in layout["configById"].values()]
     topics = {m.get(k) for m in images for k in ("imageTopic", "calibrationTopic")} | {
+        key for m in images for key in m.get("annotations", {})} | {
         path["value"].split(".")[0] for config in layout["configById"].values()
         for path in config.get("paths", [])} | set(layout["configById"]["3D!scene"]["topics"])
     topics.discard(None)

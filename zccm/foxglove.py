@@ -19,6 +19,9 @@ TIME = {"type": "object", "title": "time",
 VECTOR = {"type": "object", "properties": {k: {"type": "number"} for k in "xyz"}}
 QUATERNION = {"type": "object", "properties": {k: {"type": "number"} for k in "xyzw"}}
 BYTES = {"type": "string", "contentEncoding": "base64"}
+POINT2 = {"type": "object", "properties": {k: {"type": "number"} for k in "xy"}}
+COLOR = {"type": "object", "properties": {k: {"type": "number", "minimum": 0, "maximum": 1}
+                                          for k in "rgba"}}
 
 SCHEMAS: dict[str, dict[str, Any]] = {
     "foxglove.CompressedImage": {
@@ -60,6 +63,28 @@ SCHEMAS: dict[str, dict[str, Any]] = {
                        "P": {"type": "array", "items": {"type": "number"}}},
         "required": ["timestamp", "frame_id", "width", "height", "distortion_model", "D", "K",
                      "R", "P"]},
+    "foxglove.ImageAnnotations": {
+        "title": "foxglove.ImageAnnotations", "type": "object",
+        "properties": {
+            "circles": {"type": "array", "items": {
+                "type": "object", "properties": {
+                    "timestamp": TIME, "position": POINT2, "diameter": {"type": "number"},
+                    "thickness": {"type": "number"}, "fill_color": COLOR,
+                    "outline_color": COLOR}}},
+            "points": {"type": "array", "items": {
+                "type": "object", "properties": {
+                    "timestamp": TIME,
+                    "type": {"type": "integer", "description": "0 unknown, 1 points, 2 line"
+                             " loop, 3 line strip, 4 line list"},
+                    "points": {"type": "array", "items": POINT2},
+                    "outline_color": COLOR, "outline_colors": {"type": "array", "items": COLOR},
+                    "fill_color": COLOR, "thickness": {"type": "number"}}}},
+            "texts": {"type": "array", "items": {
+                "type": "object", "properties": {
+                    "timestamp": TIME, "position": POINT2, "text": {"type": "string"},
+                    "font_size": {"type": "number"}, "text_color": COLOR,
+                    "background_color": COLOR}}}},
+        "required": ["circles", "points", "texts"]},
     "foxglove.Log": {
         "title": "foxglove.Log", "type": "object",
         "properties": {"timestamp": TIME,
