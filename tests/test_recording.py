@@ -268,3 +268,28 @@ def test_a_recording_splits_by_duration_and_ends_each_file(tmp_path: Path, domai
         assert found.complete and found.metadata["zccm"] == {"plan": "none"}
         total += found.messages
     assert total == stats.written == 120
+
+
+def test_replay_paces_by_log_time_or_by_the_messages_stamps(domain_port: int,
+                                                           monkeypatch) -> None:
+    """The release-0.1 camera run's clock ran at 2x: its poses of the first 2 s hold 1.02 s
+    of log time and 1.95 s of stamps, so paced by their stamps they take twice as long."""
+    from zccm.replay import stamp_ns
+
+    old = Path(__file__).parent / "data" / "recorded_v0_1.mcap"
+    monkeypatch.setenv("ZCCM_PORT", str(domain_port))
+    session = open_session(load_domain(None))
+    took = {}
+    try:
+        for timing in ("log", "stamp"):
+            player = Player(session, old, rate=1.0, end=2.0, topics=["pioneer/pose"],
+                            timing=timing)
+            started = time.perf_counter()
+            stats = player.run()
+            took[timing] = time.perf_counter() - started
+            assert stats.published > 150
+    finally:
+        session.close()
+    assert 1.6 < took["stamp"] / took["log"] < 2.4, took
+    first = next(Player(None, old, rate=0.0, topics=["pioneer/pose"]).samples())
+    assert stamp_ns(first) == 10_000_000  # its stamp: 0.01 s on the deployment clock

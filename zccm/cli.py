@@ -300,7 +300,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
     try:
         settle(session)
         player = Player(session, Path(args.file), args.rate, args.topics, args.exclude,
-                        args.start, args.end, args.loop, remap, args.clock)
+                        args.start, args.end, args.loop, remap, args.clock, timing=args.timing)
         stats = player.run()
     finally:
         session.close()
@@ -341,7 +341,7 @@ def replay_replacing(args: argparse.Namespace, remap: dict[str, str]) -> int:
         def run() -> None:
             player = Player(launcher.session, Path(args.file), args.rate, args.topics,
                             args.exclude, args.start, args.end, False, remap, clock,
-                            launcher.stop, within=outputs)
+                            launcher.stop, within=outputs, timing=args.timing)
             try:
                 outcome["stats"] = player.run()
             except ZccmError as exc:
@@ -475,7 +475,7 @@ def cmd_interface(args: argparse.Namespace) -> int:
 def cmd_view(session: zenoh.Session, args: argparse.Namespace) -> int:
     from .view import LiveView
 
-    view = LiveView(session, args.deployment, args.host, args.port)
+    view = LiveView(session, args.deployment, args.host, args.port, args.time)
     print(f"serving {args.deployment if args.deployment != '*' else 'every deployment'} over"
           f" the Foxglove WebSocket protocol at ws://{args.host}:{view.port} (Foxglove: Open"
           " connection, Foxglove WebSocket); Ctrl-C ends it", file=sys.stderr, flush=True)
@@ -568,6 +568,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--remap", action="extend", type=listed, default=[], metavar="OLD=NEW",
                    help="repeatable, or A,B")
     p.add_argument("--clock", action="store_true", help="also publish the deployment clock")
+    p.add_argument("--timing", choices=("log", "stamp"), default="log",
+                   help="pace by the log time (wall, as recorded; default) or by each"
+                   " message's stamp (the deployment clock)")
     p.add_argument("--replace", action="extend", type=listed, default=[], metavar="INSTANCE",
                    help="launch the recorded plan with this instance replayed; repeatable,"
                    " or A,B")
@@ -627,6 +630,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--host", default="127.0.0.1", help="address to serve on (default: this"
                    " machine only)")
     p.add_argument("--port", type=int, default=8765, help="0: any free port")
+    p.add_argument("--time", choices=("wall", "stamp"), default="wall",
+                   help="the log time Foxglove gets: when the view received the message"
+                   " (default) or its stamp (the deployment clock)")
     p.add_argument("--duration", type=seconds, metavar="S", help="stop after S seconds")
     p = command("completion", cmd_completion, "print a shell completion script: "
                 "zccm completion bash > /etc/bash_completion.d/zccm", False)

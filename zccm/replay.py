@@ -53,8 +53,15 @@ class Player:
                  topics: list[str] | None = None, exclude: list[str] | None = None,
                  start: float | None = None, end: float | None = None, loop: bool = False,
                  remap: dict[str, str] | None = None, clock: bool = False,
-                 stop: threading.Event | None = None, within: list[str] | None = None) -> None:
-        """``within``: keys must also match one of these (the outputs of replaced instances)."""
+                 stop: threading.Event | None = None, within: list[str] | None = None,
+                 timing: str = "log") -> None:
+        """``within``: keys must also match one of these (the outputs of replaced instances);
+        ``timing``: pace by the MCAP log time ("log", wall time when recorded) or by each
+        message's own stamp ("stamp", the deployment clock, simulated time in a plan with a
+        clock source); a message without a stamp keeps the pace of the one before it."""
+        if timing not in ("log", "stamp"):
+            raise RecordingError(f"--timing {timing}: expected log or stamp")
+        self.timing = timing
         if not rate >= 0 or rate == float("inf"):
             raise RecordingError(f"--rate {rate}: must be 0 (as fast as possible) or more")
         if start is not None and end is not None and end <= start:
@@ -200,13 +207,19 @@ class Player:
         """Publish at the recorded pace; False if there was nothing to publish."""
         origin_log: int | None = None
         origin_wall = time.perf_counter() + 0.05
+        paced = 0
         for sample in samples:
             if self.stop.is_set():
                 return True
+            if self.timing == "stamp":
+                stamp = stamp_ns(sample)
+                paced = stamp if stamp is not None else paced
+            else:
+                paced = sample.log_ns
             if origin_log is None:
-                origin_log = sample.log_ns
+                origin_log = paced
             if self.rate > 0:
-                target = origin_wall + (sample.log_ns - origin_log) / 1e9 / self.rate
+                target = origin_wall + (paced - origin_log) / 1e9 / self.rate
                 while (ahead := target - time.perf_counter()) > SPIN:
                     time.sleep(ahead - SPIN)
                 while time.perf_counter() < target:
@@ -219,3 +232,13 @@ class Player:
                 self.stats.errors_ms.append((time.perf_counter() - target) * 1e3)
             self.stats.published += 1
         return origin_log is not None
+
+
+def stamp_ns(sample: Sample) -> int | None:
+    """A sample's own stamp (its ``stamp`` field, in its JSON or a blob's header), in ns."""
+    text = sample.attachment_header if sample.attachment_header else sample.payload
+    try:
+        value = json.loads(text).get("stamp")
+    except (ValueError, AttributeError):
+        return None
+    return round(value * 1e9) if isinstance(value, int | float) else None

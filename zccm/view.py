@@ -4,8 +4,9 @@ foxglove-sdk serves ``foxglove.websocket.v1`` (the protocol foxglove_bridge spea
 8765 by default); every data key of the deployment becomes a channel once its first sample
 arrives, with the schema and message form a recording of it would have (images and poses as
 Foxglove's own types, everything else shaped for Foxglove's JSON reader; zccm/recording.py),
-the deployment clock and admin events included. Log times are wall time, as in a recording;
-each message's own stamp is the deployment clock (its schema says so).
+the deployment clock and admin events included. Log times are wall time, as in a recording,
+or with ``--time stamp`` each message's own stamp, the deployment clock (simulated time in
+a plan with a clock source), so Foxglove's timeline runs on the plan's time.
 
 Needs the ``view`` extra (``pip install -e '.[view]'``).
 """
@@ -33,8 +34,10 @@ QUEUE_DEPTH = 4096
 
 class LiveView:
     def __init__(self, session: zenoh.Session, deployment: str = "*", host: str = "127.0.0.1",
-                 port: int = 8765) -> None:
-        self.session, self.deployment = session, deployment
+                 port: int = 8765, time_of: str = "wall") -> None:
+        """``time_of``: the log time of each message, "wall" (its arrival) or "stamp" (its
+        envelope's deployment-clock stamp)."""
+        self.session, self.deployment, self.by_stamp = session, deployment, time_of == "stamp"
         self.context = sdk.Context()
         self.server = sdk.start_server(name=f"zccm {deployment}", host=host, port=port,
                                        context=self.context)
@@ -69,7 +72,7 @@ class LiveView:
         if data is None:
             self.undecodable += 1
             return
-        now = time.time_ns()
+        now = envelope.stamp_ns if self.by_stamp and envelope is not None else time.time_ns()
         channel.log(data, log_time=now)
         for suffix, schema_name, shape in foxglove_extras(form, payload, envelope):
             self._extra(f"{key}/{suffix}", schema_name).log(_json(shape), log_time=now)
