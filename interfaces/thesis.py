@@ -90,6 +90,22 @@ class OdometryEstimate(Message):
     theta: float
     covariance: list[float]  # 3x3, row major, over (x, y, theta)
 
+    def to_foxglove(self) -> tuple[str, dict[str, Any]]:
+        """As Foxglove's PoseInFrame in the world (odometry starts where the exploration
+        does); its covariance rides along for replay, which Foxglove ignores."""
+        return "foxglove.PoseInFrame", {"timestamp": foxglove.timestamp(self.stamp),
+                                        "frame_id": "world",
+                                        "pose": foxglove.planar_pose(self.x, self.y, self.theta),
+                                        **foxglove.exact_stamp(self.stamp),
+                                        "zccm_pose": [self.x, self.y, self.theta],
+                                        "zccm_covariance": self.covariance}
+
+    @classmethod
+    def from_foxglove(cls, shape: dict[str, Any]) -> OdometryEstimate:
+        x, y, theta = shape["zccm_pose"]
+        return cls(stamp=foxglove.stamp_of(shape), x=x, y=y, theta=theta,
+                   covariance=shape["zccm_covariance"])
+
 
 class RobotStatus(Message):
     """What a real robot says of itself besides its pose: battery, stalls, motors."""

@@ -158,3 +158,14 @@ def test_the_detectors_discs_are_image_annotations() -> None:
     assert shape["circles"][0]["position"] == {"x": 100.0, "y": 50.0}
     jsonschema.Draft202012Validator(foxglove.SCHEMAS[name]).validate(shape)
     assert BeaconDetection.from_foxglove(json.loads(json.dumps(shape))) == found
+
+
+def test_odometry_is_a_pose_in_frame_that_replays_exactly() -> None:
+    from zccm.interfaces.thesis import OdometryEstimate
+
+    estimate = OdometryEstimate(stamp=0.37, x=0.1, y=-0.2, theta=2.9,
+                                covariance=[1e-6 * k for k in range(9)])
+    name, shape = estimate.to_foxglove()
+    assert name == "foxglove.PoseInFrame"
+    jsonschema.Draft202012Validator(foxglove.SCHEMAS[name]).validate(shape)
+    assert OdometryEstimate.from_foxglove(json.loads(json.dumps(shape))) == estimate

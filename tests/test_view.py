@@ -70,6 +70,10 @@ def test_a_launch_serves_its_own_run(procs: Processes, tmp_path: Path) -> None:
     assert channel["topic"] == "zccm/services/talker/count"
     assert channel["schemaName"] == "demo_components.Count"  # the launcher imports the type
     assert message["text"] == "hello"
+    _, channel, graph = asyncio.run(first_message(port, "@plan"))  # the plan's graph
+    assert channel["schemaName"] == "zccm.PlanGraph" and graph["deployment"] == "services"
+    assert {"source": "talker.count", "sinks": ["listener.count"]} in graph["events"]
+    assert {i["name"] for i in graph["instances"]} == {"talker", "listener", "calculator"}
 
 
 def test_the_shipped_layout_names_the_camera_plans_keys() -> None:

@@ -171,7 +171,7 @@ def cmd_launch(args: argparse.Namespace) -> int:
     if args.view:
         from .view import LiveView
 
-        view = partial(LiveView, deployment=plan.name, port=args.view_port)
+        view = partial(LiveView, deployment=plan.name, port=args.view_port, plan=plan)
     launcher = Launcher(plan, domain, output_folder(args.out, "--out"),
                         [args.node] if args.node else None,
                         args.duration, record=record, view=view)

@@ -22,6 +22,7 @@ import zenoh
 from . import foxglove, keys
 from .errors import SetupError
 from .message import Envelope
+from .plan import Plan
 from .recording import ChannelInfo, channel_form, foxglove_data, foxglove_extras
 
 try:
@@ -29,14 +30,38 @@ try:
 except ImportError as exc:
     raise SetupError(f"zccm view needs the view extra: pip install -e '.[view]' ({exc})") from None
 
-QUEUE_DEPTH = 4096
+GRAPH_EVERY = 2.0  # s between the plan graph's messages, for clients that join later
+GRAPH_SCHEMA = {
+    "type": "object", "title": "zccm.PlanGraph",
+    "properties": {
+        "deployment": {"type": "string"},
+        "instances": {"type": "array", "items": {"type": "object", "properties": {
+            "name": {"type": "string"}, "type": {"type": "string"},
+            "node": {"type": "string"}}}},
+        "events": {"type": "array", "items": {"type": "object", "properties": {
+            "source": {"type": "string"},
+            "sinks": {"type": "array", "items": {"type": "string"}}}}},
+        "facets": {"type": "array", "items": {"type": "object", "properties": {
+            "user": {"type": "string"}, "provider": {"type": "string"}}}}}}
+
+
+def plan_graph(plan: Plan) -> dict[str, Any]:
+    """The plan's component graph as the live view's ``@plan`` channel carries it."""
+    return {"deployment": plan.name,
+            "instances": [{"name": n, "type": i.type, "node": i.node}
+                          for n, i in plan.instances.items()],
+            "events": [{"source": str(source), "sinks": [str(s) for s in sinks]}
+                       for source, sinks in plan.events.items()],
+            "facets": [{"user": str(user), "provider": str(provider)}
+                       for user, provider in plan.facets.items()]}
 
 
 class LiveView:
     def __init__(self, session: zenoh.Session, deployment: str = "*", host: str = "127.0.0.1",
-                 port: int = 8765, time_of: str = "wall") -> None:
+                 port: int = 8765, time_of: str = "wall", plan: Plan | None = None) -> None:
         """``time_of``: the log time of each message, "wall" (its arrival) or "stamp" (its
-        envelope's deployment-clock stamp)."""
+        envelope's deployment-clock stamp); ``plan``: serve its graph on ``zccm/NAME/@plan``
+        (a launch knows it; `zccm view` alone does not)."""
         self.session, self.deployment, self.by_stamp = session, deployment, time_of == "stamp"
         self.context = sdk.Context()
         self.server = sdk.start_server(name=f"zccm {deployment}", host=host, port=port,
@@ -49,6 +74,22 @@ class LiveView:
                             for pattern in (keys.deployment_data(deployment),
                                             keys.clock(deployment),
                                             keys.admin_events(deployment))]
+        self.stopped = threading.Event()
+        self.graph: threading.Thread | None = None
+        if plan is not None:
+            self.graph = threading.Thread(target=self._serve_graph, args=(plan,), daemon=True,
+                                          name="zccm-view-graph")
+            self.graph.start()
+
+    def _serve_graph(self, plan: Plan) -> None:
+        channel = sdk.Channel(f"{keys.ROOT}/{plan.name}/@plan", message_encoding="json",
+                              context=self.context,
+                              schema=sdk.Schema(name="zccm.PlanGraph", encoding="jsonschema",
+                                                data=_json(GRAPH_SCHEMA)))
+        graph = _json(plan_graph(plan))
+        while not self.stopped.is_set():
+            channel.log(graph, log_time=time.time_ns())
+            self.stopped.wait(GRAPH_EVERY)
 
     @property
     def port(self) -> int:
@@ -87,6 +128,9 @@ class LiveView:
             return self.channels[key]
 
     def close(self) -> None:
+        self.stopped.set()
+        if self.graph is not None:
+            self.graph.join()
         for subscriber in self.subscribers:
             subscriber.undeclare()
         self.server.stop()
