@@ -26,6 +26,7 @@ from pydantic import Field
 from zccm import Component, EventSink, EventSource, Facet, Receptacle
 from zccm.algorithms.time_axis import Approach, TimeAxisLaw, advance_along
 from zccm.interfaces.thesis import (
+    ChainedState,
     Control,
     Mapping,
     MotionDone,
@@ -61,6 +62,7 @@ class Controller(Component):
     odometry = EventSink(OdometryEstimate)
     command = EventSource(VelocityCommand)
     result = EventSource(RunResult)
+    chained = EventSource(ChainedState)  # what each command was computed from, for plots
     mapping = Receptacle(Mapping, timeout=2.0)
     control = Facet(Control)
 
@@ -134,6 +136,8 @@ class Controller(Component):
         self.ages.append(self.now() - observation.stamp)
         z, instant = self._present(sensed, observation.stamp)
         drive, turn = self.approach(z)
+        self.chained.push(ChainedState(stamp=instant, run=self.run_id, z=z.tolist(),
+                                       phase=self.approach.phase))
         remaining = abs(z[0]) / self.attributes.speed
         u1, u2 = (float(u) for u in self.mixing @ np.array([drive, turn]))
         if step is not None:

@@ -159,6 +159,18 @@ class FitReport(Message):
     time_axis: list[list[float]]
 
 
+class ChainedState(Message):
+    """What the controller acts on: the chained coordinates phi gave (brought to now) and the
+    phase of the run; for plots (Foxglove's), not for control."""
+
+    __type_name__ = "thesis.ChainedState"
+
+    stamp: float  # the instant z stands for
+    run: int
+    z: list[float]  # (tau, zeta2, zeta3)
+    phase: str  # align, settle or converge
+
+
 class RunResult(Message):
     __type_name__ = "thesis.RunResult"
     __wire_aliases__ = ("zccm.interfaces.thesis.RunResult",)  # release 0.1
