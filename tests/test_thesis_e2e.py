@@ -11,8 +11,9 @@ from .conftest import ROOT, Processes
 
 
 def test_h1_experiment_reproduces_the_thesis(procs: Processes, tmp_path: Path) -> None:
+    recording = tmp_path / "run.mcap"
     result = procs.run("launch", str(ROOT / "deployments" / "thesis_h1.yaml"),
-                       "--out", str(tmp_path), timeout=300)
+                       "--out", str(tmp_path), "--record", str(recording), timeout=300)
     assert result.returncode == 0, result.stderr[-3000:]
     report = json.loads((tmp_path / "report.json").read_text())
     assert report["deployment"] == "thesis-h1" and report["sensor_map"] == "H1"
@@ -28,6 +29,21 @@ def test_h1_experiment_reproduces_the_thesis(procs: Processes, tmp_path: Path) -
         assert (tmp_path / figure).stat().st_size > 10_000
     assert (tmp_path / "map.json").exists()
     assert "progress explorer:" in result.stderr and "stage 2: exploring" in result.stderr
+
+    # The recording: Foxglove's frames and logs beside the data, and the exploration's
+    # dataset replayed into a fresh mapper gives the same map, byte for byte.
+    channels = {c.topic: c for c in summarise(recording).channels.values()}
+    pose, frame = channels["zccm/thesis-h1/pioneer/pose"], channels[
+        "zccm/thesis-h1/pioneer/pose/tf"]  # the robot's frame for Foxglove's 3D panel
+    assert frame.schema == "foxglove.FrameTransform" and frame.count == pose.count
+    assert channels["zccm/thesis-h1/explorer/@admin/event/log"].schema == "foxglove.Log"
+    refit = tmp_path / "refit"
+    result = procs.run("replay", str(recording), "--replace", "pioneer,odometry,sensor",
+                       "--replace", "explorer", "--replace", "controller,experiment",
+                       "--topics", "explorer/dataset",
+                       "--rate", "0", "--linger", "2", "--out", str(refit), timeout=120)
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert (refit / "map.json").read_bytes() == (tmp_path / "map.json").read_bytes()
 
     # The saved map drives the robot again, with no exploration, from another start.
     again = tmp_path / "again"
@@ -64,27 +80,6 @@ def test_a_bad_sensor_map_is_refused_before_launch(procs: Processes, tmp_path: P
     missing = procs.run("launch", str(ROOT / "deployments" / "thesis_h1.yaml"),
                         "--set", "mapper.load=no-such-map.json", "--out", str(tmp_path))
     assert missing.returncode == 2 and "no-such-map.json: cannot read a map" in missing.stderr
-
-
-def test_a_recorded_dataset_replayed_into_a_fresh_mapper_gives_the_same_map(
-        procs: Processes, tmp_path: Path) -> None:
-    recording = tmp_path / "run.mcap"  # recorded apart: the recorder's load moves the path
-    result = procs.run("launch", str(ROOT / "deployments" / "thesis_h1.yaml"),
-                       "--out", str(tmp_path), "--record", str(recording), timeout=300)
-    assert result.returncode == 0, result.stderr[-3000:]
-    channels = {c.topic: c for c in summarise(recording).channels.values()}
-    pose, frame = channels["zccm/thesis-h1/pioneer/pose"], channels[
-        "zccm/thesis-h1/pioneer/pose/tf"]  # the robot's frame for Foxglove's 3D panel
-    assert frame.schema == "foxglove.FrameTransform" and frame.count == pose.count
-    assert channels["zccm/thesis-h1/explorer/@admin/event/log"].schema == "foxglove.Log"
-    refit = tmp_path / "refit"
-    result = procs.run("replay", str(recording), "--replace", "pioneer,odometry,sensor",
-                       "--replace", "explorer", "--replace", "controller,experiment",
-                       "--topics", "explorer/dataset",
-                       "--rate", "0", "--linger", "2", "--out", str(refit), timeout=120)
-    assert result.returncode == 0, result.stderr[-3000:]
-    assert (refit / "map.json").read_bytes() == (tmp_path / "map.json").read_bytes()
-
 
 
 def test_the_reference_controllers_drive_the_plans(procs: Processes, tmp_path: Path) -> None:
