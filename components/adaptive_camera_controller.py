@@ -14,46 +14,35 @@ from __future__ import annotations
 import numpy as np
 from pydantic import Field
 
-from zccm import Component, EventSink, EventSource, Facet
+from zccm import EventSink
 from zccm.algorithms.adaptive_camera import AdaptiveTracker, ImageFrame, ImagePath
-from zccm.interfaces.thesis import Control, RunResult, SensorObservation, VelocityCommand
+from zccm.interfaces.thesis import SensorObservation, VelocityCommand
+
+from .run_control import RunControl
 
 
-class AdaptiveCameraController(Component):
-    class Attributes(Component.Attributes):
+class AdaptiveCameraController(RunControl):
+    class Attributes(RunControl.Attributes):
         v_down: bool = False  # true for a camera image's pixels (the BeaconDetector's s)
         duration: float = Field(6.0, gt=0)  # s of sim time for the reference to the goal
         settle: float = Field(0.5, ge=0)  # s of tracking the resting reference after it
         # the first run's guess of the metres from start to goal: guess low (the robot then
         # starts slowly, and the estimate rises)
         first_guess: float = Field(0.1, gt=0)
-        timeout: float = Field(30.0, gt=0)  # s of sim time, when start() gives none
 
     observation = EventSink(SensorObservation, latest_only=True)
-    command = EventSource(VelocityCommand)
-    result = EventSource(RunResult)
-    control = Facet(Control)
 
     def configure(self) -> None:
+        super().configure()
         self.frame = ImageFrame(self.attributes.v_down)
         self.goal: np.ndarray | None = None
         self.scale: float | None = None  # image units per metre, once a run has estimated it
         self.tracker: AdaptiveTracker | None = None
-        self.run_id: int | None = None
-        self.started = self.deadline = self.previous = 0.0
+        self.previous = 0.0
         self.last_errors: list[float] = []
 
-    def start(self, run: int, timeout: float) -> bool:
-        self.run_id, self.tracker = run, None
-        self.started = self.now()
-        self.deadline = self.started + (timeout or self.attributes.timeout)
-        return True
-
-    def end(self, run: int) -> bool:
-        if run != self.run_id:
-            return False
-        self._report(False, "ended by the caller")
-        return True
+    def begin(self) -> None:
+        self.tracker = None
 
     def on_observation(self, observation: SensorObservation) -> None:
         s = np.array(observation.s)
@@ -74,20 +63,18 @@ class AdaptiveCameraController(Component):
         self.previous = observation.stamp
         self.last_errors = self.tracker.errors(point, heading, t).tolist()
         if t > a.duration + a.settle:
-            self._report(True, "reference ended")
+            self.finish_run(True, "reference ended")
             return
         if self.now() > self.deadline:
-            self._report(False, "timeout")
+            self.finish_run(False, "timeout")
             return
         v, omega = self.tracker(point, heading, t, dt)
         self.command.push(VelocityCommand(stamp=self.now(), u1=v, u2=omega))
 
-    def _report(self, converged: bool, reason: str) -> None:
-        assert self.run_id is not None
-        self.command.push(VelocityCommand(stamp=self.now(), u1=0.0, u2=0.0))
-        if self.tracker is not None:
+    def finish_run(self, converged: bool, reason: str) -> None:
+        if self.tracker is not None:  # the scale learned, for the next run
             self.scale = self.tracker.path.length / self.tracker.inverse_gain
-        self.result.push(RunResult(run=self.run_id, converged=converged, reason=reason,
-                                   sim_time_s=self.now() - self.started,
-                                   final_chained=self.last_errors))
-        self.run_id = None
+        super().finish_run(converged, reason)
+
+    def final_state(self) -> tuple[list[float], float]:
+        return self.last_errors, 0.0

@@ -14,62 +14,49 @@ from __future__ import annotations
 import numpy as np
 from pydantic import Field
 
-from zccm import Component, EventSink, EventSource, Facet
+from zccm import EventSink
 from zccm.algorithms.known_model import KnownChart, nominal_inputs
 from zccm.algorithms.time_axis import Approach, TimeAxisLaw
-from zccm.interfaces.thesis import Control, MotionDone, RunResult, VelocityCommand
+from zccm.interfaces.thesis import MotionDone, VelocityCommand
 from zccm.sim.kinematics import PIONEER_AXLE, DriveModel
 
 from .controller import FINAL_LEAD
+from .run_control import RunControl
 
 FINAL_SEQ_BASE = 3_000_000
 RACING = 0.02  # s: a stop this close is left in force rather than raced by the next one
 
 
-class ChartController(Component):
-    class Attributes(Component.Attributes):
+class ChartController(RunControl):
+    class Attributes(RunControl.Attributes):
         poles: tuple[float, float] = (-5.0, -5.0)  # seed 004 places them at (-3, -3)
         speed: float = Field(1.0, gt=0)
         heading_limit: float = 3.0  # |tan theta| the law may ask for (72 degrees)
         axle: float = Field(PIONEER_AXLE, gt=0)  # the drive as the controller knows it
         wheel_radius_ratio: float = Field(1.0, gt=0)
-        timeout: float = Field(30.0, gt=0)  # s of sim time, when start() gives none
 
     motion_done = EventSink(MotionDone)
-    command = EventSource(VelocityCommand)
-    result = EventSource(RunResult)
-    control = Facet(Control)
 
     def configure(self) -> None:
+        super().configure()
         a = self.attributes
         self.chart = KnownChart()
         self.drive = DriveModel(axle=a.axle, wheel_radius_ratio=a.wheel_radius_ratio)
-        self.run_id: int | None = None
         self.finishing: int | None = None
         self.approach = Approach()
-        self.started = self.deadline = 0.0
         self.last_z: list[float] = [0.0, 0.0, 0.0]
 
-    def start(self, run: int, timeout: float) -> bool:
+    def begin(self) -> None:
         a = self.attributes
         self.approach = Approach(TimeAxisLaw(a.poles, a.speed, a.heading_limit),
                                  align_above=a.heading_limit, tau_limit=float("inf"))
-        self.run_id, self.finishing = run, None
-        self.started = self.now()
-        self.deadline = self.started + (timeout or a.timeout)
-        return True
-
-    def end(self, run: int) -> bool:
-        if run != self.run_id:
-            return False
-        self._report(False, "ended by the caller")
-        return True
+        self.finishing = None
 
     def drive_from(self, pose: np.ndarray, stamp: float) -> tuple[float, float]:
         """Command the law's inputs for the robot at ``pose``, sensed at ``stamp``; (u1, u2)."""
         assert self.run_id is not None
         if self.now() > self.deadline:
-            self._report(False, "timeout")
+            self.finish_run(False, "timeout")
             return 0.0, 0.0
         z = self.chart(pose)
         self.last_z = z.tolist()
@@ -88,14 +75,8 @@ class ChartController(Component):
         return u1, u2
 
     def on_motion_done(self, done: MotionDone) -> None:
-        if self.finishing is not None and done.seq == self.finishing:
-            self._report(True, "tau reached 0")
+        if self.run_id is not None and done.seq == self.finishing:
+            self.finish_run(True, "tau reached 0")
 
-    def _report(self, converged: bool, reason: str) -> None:
-        assert self.run_id is not None
-        if not converged:
-            self.command.push(VelocityCommand(stamp=self.now(), u1=0.0, u2=0.0))
-        self.result.push(RunResult(run=self.run_id, converged=converged, reason=reason,
-                                   sim_time_s=self.now() - self.started,
-                                   final_chained=self.last_z))
-        self.run_id = self.finishing = None
+    def final_state(self) -> tuple[list[float], float]:
+        return self.last_z, 0.0

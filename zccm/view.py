@@ -13,6 +13,7 @@ Needs the ``view`` extra (``pip install -e '.[view]'``).
 
 from __future__ import annotations
 
+import json
 import threading
 import time
 from typing import Any
@@ -137,6 +138,4 @@ class LiveView:
 
 
 def _json(value: object) -> bytes:
-    import json
-
     return json.dumps(value).encode()
