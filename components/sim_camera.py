@@ -53,8 +53,13 @@ class SimCamera(Component):
         blur: float = 0.0  # Gaussian sigma, px
         seed: int = 0
 
+        @property
+        def frame_bytes(self) -> int:
+            """The largest frame, raw: what the shared-memory pool is sized for."""
+            return self.width * self.height * 3
+
     pose = EventSink(Pose2D)
-    image = EventSource(Image)
+    image = EventSource(Image, max_bytes="frame_bytes")
     model = EventSource(CameraModel)  # at start, once a second and when it is repointed
 
     def configure(self) -> None:

@@ -233,3 +233,16 @@ def test_wire_names_are_declared_and_former_ones_still_resolve() -> None:
         value: int
 
     assert Local.type_name().endswith("Local") and message_type(Local.type_name()) is Local
+
+
+def test_a_container_that_shuts_down_leaves_no_thread_in_zenoh(
+        session: zenoh.Session, tmp_path: Path) -> None:
+    """A pump still blocked in Zenoh when Python exits is ended by CPython inside Rust's
+    frames, and the process aborts with ``FATAL: exception not rethrown``: when shutdown
+    returns, every pump and worker has left."""
+    container = running(session, "talk.yaml", tmp_path, ["talker.limit=0"])
+    names = {f"zccm-{name}" for name in container.runtimes}
+    container.shutdown()
+    left = [t.name for t in threading.enumerate()
+            if any(t.name == n or t.name.startswith(f"{n}-") for n in names)]
+    assert left == []

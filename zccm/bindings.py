@@ -39,6 +39,7 @@ from .lifecycle import LIVE_STATES, State
 from .lockstep import Reach
 from .message import ENVELOPE, Message, split_encoding
 from .ports import EventSink
+from .shm import SharedMemory
 
 log = logging.getLogger("zccm.bindings")
 BLOCK = zenoh.CongestionControl.BLOCK
@@ -74,25 +75,43 @@ class DropLog:
 
 
 class Publisher:
+    """``now`` stamps each message on the deployment clock; None where that clock is the
+    wall clock, whose stamp is then the wall time already taken for the envelope."""
+
     def __init__(self, session: zenoh.Session, key: str, cls: type[Message],
-                 clock_now: Callable[[], float], counters: Counters) -> None:
+                 now: Callable[[], float] | None, counters: Counters,
+                 shared: SharedMemory | None = None) -> None:
         self._publisher = session.declare_publisher(
             key, encoding=zenoh.Encoding(cls.wire_encoding()), congestion_control=BLOCK)
-        self.send = self._sender(self._publisher, clock_now, counters)
+        self.shared = shared
+        self.send = self._sender(self._publisher, cls, now, counters, shared)
 
     @staticmethod
-    def _sender(publisher: zenoh.Publisher, now: Callable[[], float],
-                counters: Counters) -> Callable[[Message], None]:
-        """The hot path, as a closure over its locals: the envelope's struct
-        (message.ENVELOPE) packed inline."""
-        sequence, pack, put = itertools.count(1), ENVELOPE.pack, publisher.put
+    def _sender(publisher: zenoh.Publisher, cls: type[Message], now: Callable[[], float] | None,
+                counters: Counters, shared: SharedMemory | None) -> Callable[[Message], None]:
+        """The hot path, as a closure over its locals: the type check, the envelope's struct
+        (message.ENVELOPE) packed inline, and for a bare blob its bytes taken as they are."""
+        sequence, pack, put, wall = itertools.count(1), ENVELOPE.pack, publisher.put, time.time_ns
+        load = shared.load if shared is not None else None
+        blob = cls.__blob_field__ if cls.__header_model__ is None else None
+        port = str(publisher.key_expr).rpartition("/")[2]
 
         def send(message: Message) -> None:
-            payload, header = message.encode()
-            envelope = pack(time.time_ns(), int(now() * 1e9), next(sequence))
-            put(payload, attachment=envelope + header if header else envelope)
+            if type(message) is not cls:
+                raise TypeError(f"port '{port}' carries {cls.type_name()},"
+                                f" got {type(message).__name__}")
+            if blob is not None:
+                payload, header = message.__dict__[blob], b""
+            else:
+                payload, header = message.encode()
+            wall_ns = wall()
+            envelope = pack(wall_ns, wall_ns if now is None else int(now() * 1e9),
+                            next(sequence))
+            put(payload if load is None else load(payload),
+                attachment=envelope + header if header else envelope)
             counters.sent += 1
 
+        send.checks_type = True  # type: ignore[attr-defined]  # OutPort calls it directly
         return send
 
     def undeclare(self) -> None:
@@ -190,10 +209,11 @@ class Subscription:
         expected = zenoh.Encoding(cls.wire_encoding())
         decode, assemble, blob = cls.decode, cls._assemble, cls.__blob_field__
         bare_blob = blob is not None and cls.__header_model__ is None
-        skip, live = ENVELOPE.size, LIVE_STATES
+        skip, live, active = ENVELOPE.size, LIVE_STATES, State.ACTIVE
 
         def deliver(sample: zenoh.Sample) -> None:
-            if host.state not in live:
+            state = host.state  # an enum's hash is Python code: ACTIVE is checked first
+            if state is not active and state not in live:
                 drop(str(sample.key_expr), f"instance is {host.state.value}")
                 return
             if sample.encoding != expected and not self._former_name(sample):
@@ -231,6 +251,13 @@ class Subscription:
     def undeclare(self) -> None:
         for subscriber in self._subscribers:
             subscriber.undeclare()
+
+    def join(self, timeout: float) -> None:
+        """Wait for the pumps to leave Zenoh (they do once undeclared). One still blocked in
+        Zenoh when Python exits is ended by CPython inside Rust's frames, and the process
+        aborts with ``FATAL: exception not rethrown`` (cpython#87135)."""
+        for pump in self._pumps:
+            pump.join(timeout)
 
 
 class FacetServer:

@@ -22,13 +22,16 @@ import zenoh
 
 from . import keys, protocol
 from .clock import Clock, SimClock, WallClock
+from .component import Component
 from .domain import Domain, open_session
 from .errors import DecodeError, PlanError, ZccmError
 from .lifecycle import LIVE_STATES, State, Transition
 from .lockstep import PATIENCE, ClockDriver, ClockFollower
 from .plan import Plan, plan_from_document
+from .ports import EventSink
 from .protocol import Ack, Assignment, ClockCommand, ContainerReady, LogEvent, StateReply
 from .runtime import InstanceRuntime
+from .shm import reuse_freed_frames
 
 log = logging.getLogger("zccm.container")
 
@@ -63,10 +66,18 @@ class LogPublisher(logging.Handler):
 
 class Container:
     def __init__(self, session: zenoh.Session, plan: Plan, node: str, out_dir: Path,
-                 instances: list[str] | None = None, patience: float = PATIENCE) -> None:
+                 instances: list[str] | None = None, patience: float = PATIENCE,
+                 domain: Domain | None = None) -> None:
+        """``domain``: where the plan's nodes are, for shared memory; None, the embedded one."""
         self.session = session
         self.plan = plan
         self.node = node
+        domain = domain or Domain()
+        self.shared_nodes = frozenset(
+            n for n in plan.nodes if n == node or domain.listens_here(n)
+        ) if domain.shared_memory else frozenset()
+        if any(_takes_frames(plan.instances[n].cls) for n in instances or plan.instances_on(node)):
+            reuse_freed_frames()
         self.out_dir = out_dir
         self.stopped = threading.Event()
         self._lock = threading.Lock()
@@ -98,7 +109,8 @@ class Container:
     def _instance(self, name: str, restarts: int = 0) -> InstanceRuntime:
         on_reach = self.follower.report if self.follower and self.follower.lockstep else None
         return InstanceRuntime(self.session, self.plan, self.plan.instances[name], self.clock,
-                               self.out_dir, restarts=restarts, on_reach=on_reach)
+                               self.out_dir, restarts=restarts, on_reach=on_reach,
+                               shared_nodes=self.shared_nodes)
 
     def _reaches(self) -> list[Any]:
         return [r.reach for r in list(self.runtimes.values()) if r.reach is not None]
@@ -162,6 +174,13 @@ class Container:
                 entity.undeclare()
             if self.follower is not None:
                 self.follower.close()
+        for name in order:
+            self.runtimes[name].join()
+
+
+def _takes_frames(cls: type[Component]) -> bool:
+    return any(isinstance(port, EventSink) and port.type.__blob_field__ is not None
+               for port in cls.ports().values())
 
 
 def _retire(runtime: InstanceRuntime) -> None:
@@ -208,7 +227,7 @@ def main() -> int:
         return 1
     try:
         container = Container(session, plan, assignment.node, Path(assignment.out_dir),
-                              assignment.instances, patience=domain.patience)
+                              assignment.instances, patience=domain.patience, domain=domain)
         ready = ContainerReady(ready=assignment.node, instances=list(container.runtimes))
         print(ready.encode()[0].decode(), flush=True)
         while not (stop.is_set() or container.stopped.is_set()):

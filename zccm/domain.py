@@ -128,6 +128,8 @@ class Domain(BaseModel):
     usrpwd: UsrPwdEntry | None = None
     # Zenoh's own access_control section, as `zccm certs` derives it from a plan
     access_control: dict[str, Any] | None = None
+    # frames between the processes of one host go through shared memory (zccm/shm.py)
+    shared_memory: bool = True
     embedded: bool = True
 
     @property
@@ -155,10 +157,18 @@ class Domain(BaseModel):
         """Whether ``node`` can run on this machine: it listens on an address of this
         machine, or on none (a client, or a node the domain does not place)."""
         entry = self.nodes.get(node)
-        if self.embedded or entry is None or not entry.listen:
+        return entry is None or not entry.listen or self.listens_here(node)
+
+    def listens_here(self, node: str) -> bool:
+        """Whether ``node`` surely runs on this machine (shared memory can reach it): the
+        domain is embedded, or the node listens on an address of this machine. A node that
+        listens nowhere could be anywhere."""
+        entry = self.nodes.get(node)
+        if self.embedded:
             return True
-        return any(ep.startswith("unixsock-stream/") or _bindable(endpoint_host(ep))
-                   for ep in entry.listen)
+        return entry is not None and any(
+            ep.startswith("unixsock-stream/") or _bindable(endpoint_host(ep))
+            for ep in entry.listen)
 
     def settings(self, identity: str = OPERATOR) -> dict[str, Any]:
         settings: dict[str, Any] = {"mode": self.mode, "scouting/multicast/enabled": False,
@@ -167,6 +177,8 @@ class Domain(BaseModel):
                                     # the lease, or an outage Zenoh would ride out ends it
                                     "transport/link/tx/queue/congestion_control/block/"
                                     "wait_before_close": round(self.lease * 1e6)}
+        if not self.shared_memory:
+            settings["transport/shared_memory/enabled"] = False
         if self.tls is not None:
             for name in TLS_KEYS:
                 value = getattr(self.tls, name)
@@ -229,7 +241,9 @@ def load_domain(path: Path | str | None) -> Domain:
         problems.append(located.problem(("mode",), "client mode needs a 'router' endpoint"))
     if problems:
         raise PlanError(problems)
-    return domain.model_copy(update={"embedded": False})
+    # a file that places no node and names no router keeps the embedded loopback domain
+    # and only changes its settings (``shared_memory: false``, ``lease``)
+    return domain.model_copy(update={"embedded": not (domain.nodes or domain.router)})
 
 
 def _problem(located: Located, err: Any) -> str:

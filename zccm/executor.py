@@ -44,6 +44,8 @@ class Counters:
     calls: int = 0
     overruns: int = 0
     superseded: int = 0  # events a latest-only sink skipped for a newer one
+    shm_sent: int = 0  # payloads put through shared memory (zccm/shm.py)
+    shm_fallbacks: int = 0  # large payloads that went over the network instead, and why
 
 
 class Executor:
@@ -110,6 +112,10 @@ class Executor:
     def close(self) -> None:
         """End the worker once what is queued has run."""
         self._work.put(None)
+
+    def join(self, timeout: float) -> None:
+        if self._worker.is_alive() and self._worker is not threading.current_thread():
+            self._worker.join(timeout)
 
     # -- timers and run() ----------------------------------------------------------------
     def start_activity(self, component: Component, is_active: Callable[[], bool]) -> None:

@@ -51,13 +51,23 @@ class Port:
 
 
 class EventSource(Port, Generic[M]):
-    """Publishes events of one message type."""
+    """Publishes events of one message type.
+
+    ``max_bytes`` bounds the payload of a blob type (a frame), as a number or the name of an
+    attribute that gives it: it sizes the shared-memory pool before the first frame.
+    """
 
     kind = "source"
 
-    def __init__(self, type_: type[M]) -> None:
+    def __init__(self, type_: type[M], max_bytes: int | str | None = None) -> None:
         _require(type_, Message, "EventSource")
         super().__init__(type_)
+        self.max_bytes = max_bytes
+
+    def declared_bytes(self, component: Component) -> int | None:
+        if isinstance(self.max_bytes, str):
+            return int(getattr(component.attributes, self.max_bytes))
+        return self.max_bytes
 
     if TYPE_CHECKING:
 
@@ -142,11 +152,16 @@ def _require(type_: Any, base: type, what: str) -> None:
 
 
 class OutPort(Generic[M]):
-    """A source port on a live instance: ``push`` checks the type and hands on the message."""
+    """A source port on a live instance: ``push`` checks the type and hands on the message.
+
+    A sender that checks the type itself (the hosted publisher's) becomes ``push`` as it is:
+    one call less on the hot path."""
 
     def __init__(self, port: EventSource[M], send: Callable[[M], None]) -> None:
         self.port = port
         self._send = send
+        if getattr(send, "checks_type", False):
+            self.push = send  # type: ignore[method-assign]
 
     def push(self, message: M) -> None:
         if type(message) is not self.port.type:

@@ -19,8 +19,8 @@ from typing import Any
 import zenoh
 
 from . import keys, protocol
-from .bindings import JSON, DropLog, FacetServer, Publisher, Querier, Subscription
-from .clock import Clock, SimClock
+from .bindings import BLOB_DEPTH, JSON, DropLog, FacetServer, Publisher, Querier, Subscription
+from .clock import Clock, SimClock, WallClock
 from .component import Component, Context
 from .errors import DeviceError, LifecycleError
 from .executor import Counters, Executor, format_failure
@@ -31,6 +31,7 @@ from .plan import Endpoint, InstanceSpec, Plan
 from .ports import EventSink, EventSource, Facet, Receptacle
 from .protocol import AdminEvent
 from .servant import Servant
+from .shm import SharedMemory
 
 log = logging.getLogger("zccm.runtime")
 ADMIN_EVENT = protocol.encoding_of(AdminEvent)
@@ -55,9 +56,12 @@ class HostedContext(Context):
 class InstanceRuntime:
     def __init__(self, session: zenoh.Session, plan: Plan, spec: InstanceSpec, clock: Clock,
                  out_dir: Path, restarts: int = 0,
-                 on_reach: Callable[[], None] | None = None) -> None:
-        """``on_reach``: told when the instance gets further through the ticks (lockstep)."""
+                 on_reach: Callable[[], None] | None = None,
+                 shared_nodes: frozenset[str] = frozenset()) -> None:
+        """``on_reach``: told when the instance gets further through the ticks (lockstep).
+        ``shared_nodes``: the plan's nodes whose containers share memory with this one."""
         self.session, self.plan, self.spec, self.clock = session, plan, spec, clock
+        self.shared_nodes = shared_nodes
         self.state = State.CREATED
         self.counters = Counters()
         self.restarts = restarts
@@ -65,6 +69,7 @@ class InstanceRuntime:
         self.last_error = ""
         self.configured = False  # configure() completed: remove() has something to undo
         self._outputs: list[Publisher] = []
+        self._closed_inputs: list[Subscription | FacetServer] = []
         senders, invokers = self._bind_outputs()
         self.context = HostedContext(self, out_dir, senders=senders, invokers=invokers)
         self.executor = Executor(spec.name, self.context.lock, clock, self.context.stop,
@@ -89,8 +94,10 @@ class InstanceRuntime:
         senders, invokers = {}, {}
         for port in self.spec.cls.ports().values():
             if isinstance(port, EventSource):
-                publisher = Publisher(self.session, keys.data(plan.name, name, port.name),
-                                      port.type, self.clock.now, self.counters)
+                key = keys.data(plan.name, name, port.name)
+                now = None if isinstance(self.clock, WallClock) else self.clock.now
+                publisher = Publisher(self.session, key, port.type, now, self.counters,
+                                      self._shared_memory(key, port))
                 self._outputs.append(publisher)
                 senders[port.name] = publisher.send
             elif isinstance(port, Receptacle):
@@ -99,6 +106,17 @@ class InstanceRuntime:
                     invokers[port.name] = Querier(self.session, plan.name, provider.instance,
                                                   provider.port).invoke
         return senders, invokers
+
+    def _shared_memory(self, key: str, port: EventSource[Any]) -> SharedMemory | None:
+        """A pool for a frame source with a sink in another process of this host (another
+        node's container; one of its own container gets the frame without any copy)."""
+        sinks = self.plan.events.get(Endpoint(self.spec.name, port.name), [])
+        nearby = self.shared_nodes - {self.spec.node}
+        if port.type.__blob_field__ is None or not any(
+                self.plan.instances[sink.instance].node in nearby for sink in sinks):
+            return None
+        return SharedMemory(key, BLOB_DEPTH + 2, self.counters,
+                            lambda: port.declared_bytes(self.component))
 
     def _bind_inputs(self) -> list[Subscription | FacetServer]:
         plan, name = self.plan, self.spec.name
@@ -208,7 +226,16 @@ class InstanceRuntime:
             self.reach.closed = True
         for binding in [*self._outputs, *self._inputs, self.servant]:
             binding.undeclare()
+        self._closed_inputs = self._inputs
         self._outputs, self._inputs = [], []
         self._token.undeclare()
         self._token = None
         self.executor.close()
+
+    def join(self, timeout: float = 2.0) -> None:
+        """After ``close``, and without the instance's lock (a pump may be waiting for it):
+        wait for the threads that ran in Zenoh to be out of it."""
+        for binding in self._closed_inputs:
+            if isinstance(binding, Subscription):
+                binding.join(timeout)
+        self.executor.join(timeout)

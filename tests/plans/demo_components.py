@@ -293,3 +293,36 @@ class Mover(Component):
                      "truth": [truth.x, truth.y, truth.theta],
                      "odometry": [odometry.x, odometry.y, odometry.theta],
                      "world": None if world is None else [world.x, world.y, world.theta]})
+
+
+class Painter(Component):
+    """Frames of one grey level each, pushed by the test: shared memory's source."""
+
+    class Attributes(Component.Attributes):
+        width: int = 640
+        height: int = 480
+
+        @property
+        def frame_bytes(self) -> int:
+            return self.width * self.height * 3
+
+    frame = EventSource(Frame, max_bytes="frame_bytes")
+
+    def paint(self, level: int, scale: int = 1) -> None:
+        a = self.attributes
+        self.frame.push(Frame(width=a.width, height=a.height,
+                              data=bytes([level % 256]) * (a.frame_bytes * scale)))
+
+
+class FrameChecker(Component):
+    """Notes each frame's grey level, or -1 for one whose bytes are not all the same."""
+
+    frame = EventSink(Frame)
+
+    def configure(self) -> None:
+        self.levels: list[int] = []
+
+    def on_frame(self, message: Frame) -> None:
+        data = message.data
+        uniform = data == data[:1] * len(data)
+        self.levels.append(data[0] if uniform else -1)

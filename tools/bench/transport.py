@@ -7,16 +7,27 @@ bytes, and in the subscriber callback take them out (``to_bytes``). zccm does wh
 component does: typed push (envelope, sequence number, type in the encoding), executor hop,
 decode and type check, handler call.
 
-    python tools/bench/transport.py [--quick] [--json FILE]
+The shared-memory rows (``transport: shm``) compare zccm's frame path (zccm/shm.py) with raw
+Zenoh shared memory doing the least it can: a provider with the same pool, one allocation and
+one copy in per frame, ``to_bytes`` out. The network rows turn zccm's pools off.
 
-Prints throughput (messages/s, receiver side) and one-way latency (half the median round
-trip of ping-pong) per payload, the facet round trip, and each ratio zccm / raw.
+    python tools/bench/transport.py [--quick] [--load N] [--json FILE] [--router]
+
+``--load N`` runs N processes spinning on the CPU beside the measurement (tools/under_load.py's
+spinner: 20 ms busy, 5 ms asleep). ``--router`` puts a Zenoh router between the two processes
+(both are then clients) for both raw and zccm. Prints throughput (messages/s, receiver side)
+and one-way latency (half the median round trip of ping-pong) per payload, the facet round
+trip, and each ratio zccm / raw; ``--json`` writes the same as rows (the call's row, transport
+``query``, has no rates and its whole round trip as the latencies).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import dataclasses
 import json
+import multiprocessing
 import os
 import platform
 import statistics
@@ -24,23 +35,30 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE))
+sys.path[:0] = [str(HERE), str(HERE.parent)]
 
 import zenoh  # noqa: E402
 from bench_components import BenchSink, BenchSource, Blob, Counter, Image, Pose  # noqa: E402
+from under_load import spin  # noqa: E402
+from zenoh import shm  # noqa: E402
 
+from zccm.bindings import BLOB_DEPTH  # noqa: E402
 from zccm.container import Container  # noqa: E402
 from zccm.domain import Domain, open_session  # noqa: E402
 from zccm.lifecycle import Transition  # noqa: E402
 from zccm.plan import load_plan  # noqa: E402
+from zccm.shm import reuse_freed_frames  # noqa: E402
 
 PLAN = HERE / "transport_plan.yaml"
 BLOCK = zenoh.CongestionControl.BLOCK
-FRAME = (1920, 1080)
+HD, FIVE_K = (1920, 1080), (5120, 2880)
+IN_FLIGHT = BLOB_DEPTH + 2  # the pool zccm sizes for a frame source: the raw one gets as much
+WAIT = shm.BlockOn(shm.GarbageCollect())  # a full pool: wait for the receiver to free a chunk
 
 
 @dataclass(frozen=True)
@@ -50,14 +68,31 @@ class Case:
     size: int  # payload bytes (0: the structured pose)
     count: int  # messages for throughput
     pings: int  # round trips for latency
+    shm: bool = False  # both sides through shared memory
+    frame: tuple[int, int] = HD
+    tuned: bool = False  # the raw receiver also keeps freed frames for reuse, as zccm's does
+
+    @property
+    def transport(self) -> str:
+        return "shm" if self.shm else "network"
+
+
+def _frame(size: tuple[int, int], count: int, pings: int, shared: bool,
+           tuned: bool = False) -> Case:
+    label = f"frame {size[0]}x{size[1]}x3{' shm' if shared else ''}{', raw tuned' if tuned else ''}"
+    return Case(label, "image", size[0] * size[1] * 3, count, pings, shared, size, tuned)
 
 
 CASES = [
     Case("64 B", "blob", 64, 100_000, 2000),
     Case("1 KiB", "blob", 1024, 100_000, 2000),
     Case("1 MiB", "blob", 1 << 20, 2000, 300),
-    Case("frame 1920x1080x3", "image", FRAME[0] * FRAME[1] * 3, 300, 100),
+    _frame(HD, 300, 100, False),
     Case("pose (JSON struct)", "pose", 0, 100_000, 2000),
+    _frame(FIVE_K, 100, 40, False),
+    _frame(HD, 600, 100, True),
+    _frame(FIVE_K, 200, 40, True),
+    _frame(FIVE_K, 200, 40, True, tuned=True),
 ]
 
 
@@ -66,8 +101,21 @@ def message_for(case: Case, n: int = 0) -> Blob | Image | Pose:
         return Pose(stamp=float(n), x=1.0, y=2.0, theta=0.5)
     data = os.urandom(case.size) if case.size <= 4096 else bytes(case.size)
     if case.port == "image":
-        return Image(width=FRAME[0], height=FRAME[1], data=data)
+        return Image(width=case.frame[0], height=case.frame[1], data=data)
     return Blob(data=data)
+
+
+def bench_domain() -> Domain:
+    """Peers on loopback, or clients of the router that ``--router`` started."""
+    router = os.environ.get("ZCCM_BENCH_ROUTER")
+    if router is None:
+        return Domain()
+    return Domain(mode="client", router=[router], embedded=False)
+
+
+def container_domain(case: Case) -> Domain:
+    """zccm's pools only where the row is a shared-memory one; the session is the same."""
+    return Domain(shared_memory=case.shm)
 
 
 def raw_payload(case: Case) -> bytes:
@@ -79,12 +127,14 @@ def raw_payload(case: Case) -> bytes:
 # -- the receiving process ---------------------------------------------------------------
 def receiver(mode: str, case_index: int, expected: int, echo: bool) -> None:
     case = CASES[case_index]
-    session = open_session(Domain())
+    session = open_session(bench_domain())
     counter = Counter()
     counter.expected = expected
     entities: list[object] = []
     container = None
     if mode == "raw":
+        if case.tuned:
+            reuse_freed_frames()
         echo_pub = session.declare_publisher("bench/raw/echo", congestion_control=BLOCK)
 
         def on_sample(sample: zenoh.Sample) -> None:
@@ -102,7 +152,7 @@ def receiver(mode: str, case_index: int, expected: int, echo: bool) -> None:
         probe_key = "bench/raw/echo"
     else:
         plan = load_plan(PLAN, [f"sink.echo={str(echo).lower()}"])
-        container = Container(session, plan, "rx", Path("/tmp"))
+        container = Container(session, plan, "rx", Path("/tmp"), domain=container_domain(case))
         runtime = container.runtimes["sink"]
         runtime.transition(Transition.CONFIGURE)
         sink: BenchSink = runtime.component  # type: ignore[assignment]
@@ -157,7 +207,7 @@ class Peer:
 
 
 class Sender:
-    def __init__(self, session: zenoh.Session, mode: str) -> None:
+    def __init__(self, session: zenoh.Session, mode: str, case: Case) -> None:
         self.session = session
         self.mode = mode
         self.returned = threading.Event()
@@ -165,9 +215,12 @@ class Sender:
             self.publisher = session.declare_publisher("bench/raw/data", congestion_control=BLOCK)
             self.echo_sub = session.declare_subscriber("bench/raw/echo",
                                                        lambda s: self.returned.set())
+            self.provider = (shm.ShmProvider.default_backend(case.size * IN_FLIGHT)
+                             if case.shm else None)
         else:
             plan = load_plan(PLAN)
-            self.container = Container(session, plan, "tx", Path("/tmp"))
+            self.container = Container(session, plan, "tx", Path("/tmp"),
+                                       domain=container_domain(case))
             runtime = self.container.runtimes["source"]
             runtime.transition(Transition.CONFIGURE)
             runtime.transition(Transition.ACTIVATE)
@@ -179,7 +232,14 @@ class Sender:
         _await_match(self.session, key)
 
     def send(self, case: Case, count: int) -> None:
-        if self.mode == "raw":
+        if self.mode == "raw" and self.provider is not None:
+            payload, put, size, alloc = raw_payload(case), self.publisher.put, case.size, \
+                self.provider.alloc
+            for _ in range(count):
+                chunk = alloc(size, WAIT)
+                chunk[0:size] = payload
+                put(chunk)
+        elif self.mode == "raw":
             payload, put = raw_payload(case), self.publisher.put
             for _ in range(count):
                 put(payload)
@@ -213,6 +273,9 @@ class Sender:
             times.append(time.perf_counter() - started)
         return times
 
+    def source_counters(self) -> dict[str, int]:
+        return dataclasses.asdict(self.container.runtimes["source"].counters)
+
     def close(self) -> None:
         if self.mode == "raw":
             self.publisher.undeclare()
@@ -225,7 +288,7 @@ def measure(session: zenoh.Session, mode: str, index: int, scale: float) -> dict
     case = CASES[index]
     count = max(50, int(case.count * scale))
     pings = max(20, int(case.pings * scale))
-    sender = Sender(session, mode)
+    sender = Sender(session, mode, case)
     try:
         peer = Peer(mode, index, count, echo=False)
         sender.wait_match(case)
@@ -239,6 +302,10 @@ def measure(session: zenoh.Session, mode: str, index: int, scale: float) -> dict
         rtt = statistics.median(sender.round_trips(case, pings))
         result = {"rate": rate, "latency_us": rtt / 2 * 1e6, "count": got["count"],
                   "expected": count}
+        if mode == "zccm":
+            counters = sender.source_counters()
+            result |= {"shm_sent": counters["shm_sent"],
+                       "shm_fallbacks": counters["shm_fallbacks"]}
         if index == 0:
             sender.calls(100)
             result["call_us"] = statistics.median(sender.calls(pings)) * 1e6
@@ -271,12 +338,74 @@ def _zenoh_version() -> str:
     return version("eclipse-zenoh")
 
 
+def rows_of(results: dict[str, dict[str, dict[str, float]]]) -> list[dict[str, object]]:
+    """One row per payload, in the form a checking script reads."""
+    rows: list[dict[str, object]] = []
+    for case in CASES:
+        if case.label not in results:
+            continue
+        raw, ours = results[case.label]["raw"], results[case.label]["zccm"]
+        row: dict[str, object] = {
+            "payload": case.label, "transport": case.transport, "bytes": case.size,
+            "raw_rate": round(raw["rate"], 1), "zccm_rate": round(ours["rate"], 1),
+            "rate_ratio": round(ours["rate"] / raw["rate"], 3),
+            "raw_latency_us": round(raw["latency_us"], 1),
+            "zccm_latency_us": round(ours["latency_us"], 1),
+            "latency_ratio": round(ours["latency_us"] / raw["latency_us"], 3),
+            "lost": {m: int(r["expected"] - r["count"]) for m, r in (("raw", raw),
+                                                                    ("zccm", ours))}}
+        if case.shm:
+            row |= {"shm_sent": int(ours["shm_sent"]), "shm_fallbacks": int(ours["shm_fallbacks"])}
+        rows.append(row)
+    return rows
+
+
+@contextlib.contextmanager
+def spinners(count: int) -> Iterator[None]:
+    stop = multiprocessing.Event()
+    hogs = [multiprocessing.Process(target=spin, args=(stop,), daemon=True)
+            for _ in range(count)]
+    for hog in hogs:
+        hog.start()
+    try:
+        yield
+    finally:
+        stop.set()
+        for hog in hogs:
+            hog.join(5)
+
+
+@contextlib.contextmanager
+def router(enabled: bool) -> Iterator[None]:
+    """A zccm router on loopback for both raw and zccm, its endpoint in the environment the
+    receiving processes inherit."""
+    if not enabled:
+        yield
+        return
+    endpoint = "tcp/127.0.0.1:17996"
+    process = subprocess.Popen([sys.executable, "-m", "zccm", "router", "--listen", endpoint],
+                               stderr=subprocess.PIPE, text=True)
+    try:
+        assert process.stderr is not None
+        line = process.stderr.readline()
+        if "ready" not in line:
+            raise RuntimeError(f"the router did not start: {line!r}")
+        os.environ["ZCCM_BENCH_ROUTER"] = endpoint
+        yield
+    finally:
+        os.environ.pop("ZCCM_BENCH_ROUTER", None)
+        process.terminate()
+        process.wait(10)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--quick", action="store_true", help="a tenth of the messages")
-    parser.add_argument("--json", type=Path, help="also write the results here")
+    parser.add_argument("--json", type=Path, help="also write the results here, as rows")
     parser.add_argument("--rounds", type=int, default=3, help="alternating rounds (median)")
     parser.add_argument("--cases", nargs="*", help="only these payload labels")
+    parser.add_argument("--load", type=int, default=0, help="CPU-spinning processes beside")
+    parser.add_argument("--router", action="store_true", help="both through a Zenoh router")
     parser.add_argument("--receiver", nargs=4, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.receiver:
@@ -284,42 +413,51 @@ def main() -> None:
         receiver(mode, int(index), int(expected), echo == "1")
         return
     os.environ.setdefault("ZCCM_PORT", "17999")
-    session = open_session(Domain())
     scale = 0.1 if args.quick else 0.5
     chosen = [i for i, c in enumerate(CASES) if not args.cases or c.label in args.cases]
     rounds: dict[str, dict[str, list[dict[str, float]]]] = {}
-    try:
-        for index in chosen:
-            label = CASES[index].label
-            rounds[label] = {"raw": [], "zccm": []}
-            for _ in range(args.rounds):  # alternate, so drifts of the machine hit both
-                for mode in ("raw", "zccm"):
-                    rounds[label][mode].append(measure(session, mode, index, scale))
-            print(f"measured {label}", file=sys.stderr, flush=True)
-    finally:
-        session.close()
+    with router(args.router), spinners(args.load):
+        session = open_session(bench_domain())
+        try:
+            for index in chosen:
+                label = CASES[index].label
+                rounds[label] = {"raw": [], "zccm": []}
+                for _ in range(args.rounds):  # alternate, so drifts of the machine hit both
+                    for mode in ("raw", "zccm"):
+                        rounds[label][mode].append(measure(session, mode, index, scale))
+                print(f"measured {label}", file=sys.stderr, flush=True)
+        finally:
+            session.close()
     results = {label: {mode: _median(runs) for mode, runs in modes.items()}
                for label, modes in rounds.items()}
-    print(f"machine: {machine()}")
-    print(f"{'payload':<20} {'raw msg/s':>11} {'zccm msg/s':>11} {'ratio':>6}   "
+    rows = rows_of(results)
+    conditions = (f"{args.load} spinning processes beside" if args.load else "no added load") \
+        + (", through a router" if args.router else "")
+    print(f"machine: {machine()}; {conditions}")
+    print(f"{'payload':<24} {'raw msg/s':>11} {'zccm msg/s':>11} {'ratio':>6}   "
           f"{'raw 1-way us':>12} {'zccm 1-way us':>13} {'ratio':>6}")
-    for label, r in results.items():
-        raw, ours = r["raw"], r["zccm"]
-        print(f"{label:<20} {raw['rate']:>11,.0f} {ours['rate']:>11,.0f}"
-              f" {ours['rate'] / raw['rate']:>6.2f}   {raw['latency_us']:>12.1f}"
-              f" {ours['latency_us']:>13.1f} {ours['latency_us'] / raw['latency_us']:>6.2f}")
-        lost = [m for m in ("raw", "zccm") if r[m]["count"] != r[m]["expected"]]
+    for row in rows:
+        print(f"{row['payload']:<24} {row['raw_rate']:>11,.0f} {row['zccm_rate']:>11,.0f}"
+              f" {row['rate_ratio']:>6.2f}   {row['raw_latency_us']:>12.1f}"
+              f" {row['zccm_latency_us']:>13.1f} {row['latency_ratio']:>6.2f}")
+        lost = [mode for mode, n in row["lost"].items() if n]  # type: ignore[union-attr]
         if lost:
             print(f"  lost messages in: {', '.join(lost)}")
+        if "shm_sent" in row:
+            print(f"  zccm through shared memory: {row['shm_sent']} frames, "
+                  f"{row['shm_fallbacks']} fell back to the network")
     first = results.get(CASES[0].label)
-    if first is None:
-        return
-    print(f"{'call round trip':<20} raw query {first['raw']['call_us']:.1f} us, zccm facet"
-          f" {first['zccm']['call_us']:.1f} us, ratio"
-          f" {first['zccm']['call_us'] / first['raw']['call_us']:.2f}")
+    if first is not None:
+        raw_us, ours_us = first["raw"]["call_us"], first["zccm"]["call_us"]
+        rows.append({"payload": "call round trip", "transport": "query", "bytes": None,
+                     "raw_rate": None, "zccm_rate": None, "rate_ratio": None,
+                     "raw_latency_us": round(raw_us, 1), "zccm_latency_us": round(ours_us, 1),
+                     "latency_ratio": round(ours_us / raw_us, 3)})
+        print(f"{'call round trip':<24} raw query {raw_us:.1f} us, zccm facet"
+              f" {ours_us:.1f} us, ratio {ours_us / raw_us:.2f}")
     if args.json:
-        args.json.write_text(json.dumps({"machine": machine(), "rounds": rounds,
-                                         "results": results}, indent=2))
+        args.json.write_text(json.dumps({"machine": machine(), "conditions": conditions,
+                                         "rows": rows, "rounds": rounds}, indent=2))
 
 
 if __name__ == "__main__":
