@@ -173,3 +173,20 @@ def test_a_sink_in_the_same_container_gets_the_frame_without_a_pool(
         assert container.runtimes["painter"]._outputs[0].shared is None
     finally:
         container.shutdown()
+
+
+def test_a_pool_that_cannot_grow_still_takes_the_frames_that_fit(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    counters = Counters()
+    pool = shm.SharedMemory("k", 2, counters)
+    assert isinstance(pool.load(bytes(MIB)), zshm.ZShmMut)
+
+    def refuse(size: int) -> None:
+        raise zenoh.ZError("cannot create segment")
+
+    monkeypatch.setattr(shm.shm, "ShmProvider", type("Refusing", (), {
+        "default_backend": staticmethod(refuse)}))
+    assert pool.load(bytes(4 * MIB)) == bytes(4 * MIB)  # over the network, counted
+    assert pool.load(bytes(5 * MIB)) == bytes(5 * MIB)  # not tried again
+    assert isinstance(pool.load(bytes(MIB)), zshm.ZShmMut)
+    assert (counters.shm_sent, counters.shm_fallbacks) == (2, 2)

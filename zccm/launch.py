@@ -323,6 +323,8 @@ class Launcher:
                     f" in={c.get('received', 0)} out={c.get('sent', 0)}"
                     f" dropped={c.get('dropped', 0)} errors={c.get('errors', 0)}"
                     f" restarts={t.restarts}")
+            if c.get("shm_sent") or c.get("shm_fallbacks"):
+                line += f" shm={c.get('shm_sent', 0)} shm_fallbacks={c.get('shm_fallbacks', 0)}"
             if t.result is not None:
                 text = json.dumps(t.result)
                 line += f" result={text if len(text) < 200 else text[:197] + '...'}"

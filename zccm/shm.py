@@ -9,9 +9,9 @@ host), so the choice is never wrong, only, for remote-only sinks, one copy too m
 The pool holds ``frames_in_flight`` payloads of the largest size the publisher declared
 (``EventSource(..., max_bytes=...)``) or has sent: what the sinks' channels can hold, plus the
 one being written and the one on the way. Zenoh's own transport pool (16 MiB) cannot take a
-5K frame and falls back to the network without a word; here a payload that does not fit, or
-that finds the pool full for longer than ``patience``, goes over the network *counted*
-(``shm_fallbacks``) and *logged* (the first time and every 1000th, with why).
+5K frame and falls back to the network without a word. Here a payload for which no pool can
+be made, or that finds the pool full for longer than ``PATIENCE``, goes over the network
+*counted* (``shm_fallbacks``) and *logged* (the first time and every 1000th, with why).
 """
 
 from __future__ import annotations
@@ -32,8 +32,8 @@ PATIENCE = 1.0  # s a full pool is waited on (sinks still hold the frames) befor
 POLL = 0.0002  # s between tries on a full pool: at 1 ms a 5K stream lost a quarter of its rate
 POLICY = shm.GarbageCollect(shm.Defragment())
 M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3  # mallopt's parameters (malloc.h)
-MMAP_THRESHOLD = 256 << 20
-PAGE = 4096  # blocks below it come from the heap, freed ones reused
+MMAP_THRESHOLD = 256 << 20  # blocks below it come from the heap, freed ones reused
+PAGE = 4096
 
 
 class SharedMemory:
@@ -47,7 +47,8 @@ class SharedMemory:
         self.declared_bytes = declared_bytes
         self.chunk = 0  # the largest payload the pool is sized for
         self._provider: shm.ShmProvider | None = None
-        self._unavailable = ""  # why no pool could be made: every payload then falls back
+        # the smallest payload no pool could be made for, and why: from it on, the network
+        self._refused, self._why_refused = 0, ""
         self._fallbacks: dict[str, int] = {}
 
     def load(self, payload: bytes) -> shm.ZShmMut | bytes:
@@ -55,10 +56,9 @@ class SharedMemory:
         size = len(payload)
         if size < THRESHOLD:
             return payload
-        if self._unavailable:
-            return self._fallback(payload, self._unavailable)
-        if size > self.chunk and not self._grow(size):
-            return self._fallback(payload, self._unavailable)
+        refused = 0 < self._refused <= size
+        if refused or (size > self.chunk and not self._grow(size)):
+            return self._fallback(payload, self._why_refused)
         chunk = self._alloc(size)
         if chunk is None:
             return self._fallback(payload, f"the pool of {self._pool_mib()} is full (its"
@@ -86,9 +86,11 @@ class SharedMemory:
         try:
             self._provider = shm.ShmProvider.default_backend(self._pool_bytes(chunk))
         except zenoh.ZError as exc:
-            self._unavailable = (f"no shared-memory pool of {_mib(self._pool_bytes(chunk))}"
+            self._refused = size
+            self._why_refused = (f"no shared-memory pool of {_mib(self._pool_bytes(chunk))}"
                                  f" ({exc}; is /dev/shm large enough?)")
-            log.warning("%s: %s: frames go over the network", self.key, self._unavailable)
+            log.warning("%s: %s: payloads of %s and more go over the network", self.key,
+                        self._why_refused, _mib(size))
             return False
         if self.chunk:
             log.info("%s: a payload of %s outgrew the pool; now %s", self.key, _mib(size),
