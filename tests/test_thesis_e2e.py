@@ -86,7 +86,9 @@ def test_the_reference_controllers_drive_the_plans(procs: Processes, tmp_path: P
     """The known-model controller on odometry, and seed 002's adaptive tracker through an
     overhead camera of unknown scale: each in place of the Controller, no exploration."""
     for plan, starts, within in (
-            ("thesis_h1_known.yaml", "[[-2, 0.5, 0.785398], [1.5, -1.0, 2.8]]", 0.005),
+            # from (1.5, -1, 2.8) the known model ends 0.2 to 5.3 mm away (12 launches): where
+            # within the clock's lead each command lands moves it by a few mm
+            ("thesis_h1_known.yaml", "[[-2, 0.5, 0.785398], [1.5, -1.0, 2.8]]", 0.01),
             ("thesis_overhead_adaptive.yaml", "[[-2, 0.5, 0.785398], [1.5, 1.0, -0.4]]", 0.005)):
         out = tmp_path / plan
         result = procs.run("launch", str(ROOT / "deployments" / plan), "--set",
