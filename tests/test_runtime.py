@@ -239,8 +239,10 @@ def test_a_container_that_shuts_down_leaves_no_thread_in_zenoh(
         session: zenoh.Session, tmp_path: Path) -> None:
     """A pump still blocked in Zenoh when Python exits is ended by CPython inside Rust's
     frames, and the process aborts with ``FATAL: exception not rethrown``: when shutdown
-    returns, every pump and worker has left."""
-    container = running(session, "talk.yaml", tmp_path, ["talker.limit=0"])
+    returns, every pump and worker has left, even a pump kept busy at 500 Hz by a slow
+    handler. (Without the join it passed too: the pumps happened to be out in time.)"""
+    container = running(session, "latest.yaml", tmp_path, ["talker.limit=0"])
+    time.sleep(0.3)
     names = {f"zccm-{name}" for name in container.runtimes}
     container.shutdown()
     left = [t.name for t in threading.enumerate()

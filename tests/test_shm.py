@@ -10,7 +10,7 @@ import pytest
 import zenoh
 from zenoh import shm as zshm
 
-from zccm import shm
+from zccm import Component, EventSource, Message, shm
 from zccm.container import Container
 from zccm.domain import Domain, load_domain, open_session
 from zccm.executor import Counters
@@ -111,6 +111,9 @@ def deploy(sessions: tuple[zenoh.Session, zenoh.Session], tmp_path: Path,
         for runtime in container.runtimes.values():
             runtime.transition(Transition.CONFIGURE)
             runtime.transition(Transition.ACTIVATE)
+    probe = sessions[0].declare_publisher("zccm/frames/painter/frame")
+    wait_for(lambda: probe.matching_status.matching)  # the sink is known to the source's side
+    probe.undeclare()
     return camera, viewer
 
 
@@ -138,6 +141,8 @@ def test_frames_cross_containers_whole_and_in_order(
 
 def test_a_frame_above_the_declared_size_still_arrives_through_a_larger_pool(
         sessions: tuple[zenoh.Session, zenoh.Session], tmp_path: Path) -> None:
+    """The first frame, from the outgrown pool, arrives too: dropping that pool lost it in
+    about one run of ten."""
     camera, viewer = deploy(sessions, tmp_path, Domain())
     try:
         painter = camera.runtimes["painter"]
@@ -190,3 +195,12 @@ def test_a_pool_that_cannot_grow_still_takes_the_frames_that_fit(
     assert pool.load(bytes(5 * MIB)) == bytes(5 * MIB)  # not tried again
     assert isinstance(pool.load(bytes(MIB)), zshm.ZShmMut)
     assert (counters.shm_sent, counters.shm_fallbacks) == (2, 2)
+
+
+def test_a_frame_bound_that_names_no_attribute_is_refused_with_the_class() -> None:
+    class Frame(Message):
+        data: bytes
+
+    with pytest.raises(TypeError, match="Blind: source 'frame' has max_bytes='frame_size'"):
+        class Blind(Component):
+            frame = EventSource(Frame, max_bytes="frame_size")

@@ -38,7 +38,7 @@ from .interface import Operation
 from .lifecycle import LIVE_STATES, State
 from .lockstep import Reach
 from .message import ENVELOPE, Message, split_encoding
-from .ports import EventSink
+from .ports import EventSink, wrong_type
 from .shm import SharedMemory
 
 log = logging.getLogger("zccm.bindings")
@@ -98,8 +98,7 @@ class Publisher:
 
         def send(message: Message) -> None:
             if type(message) is not cls:
-                raise TypeError(f"port '{port}' carries {cls.type_name()},"
-                                f" got {type(message).__name__}")
+                raise wrong_type(port, cls, message)
             if blob is not None:
                 payload, header = message.__dict__[blob], b""
             else:

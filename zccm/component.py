@@ -120,6 +120,12 @@ class Component:
                     f"{cls.__qualname__}: sink '{port.name}' needs a handler"
                     f" method '{port.handler_name}' (or @{port.name}.handler)"
                 )
+            if isinstance(port, EventSource) and isinstance(port.max_bytes, str) and not (
+                    port.max_bytes in cls.Attributes.model_fields
+                    or hasattr(cls.Attributes, port.max_bytes)):
+                raise TypeError(f"{cls.__qualname__}: source '{port.name}' has"
+                                f" max_bytes='{port.max_bytes}', not an attribute of its"
+                                " Attributes")
         _check_operations(cls, [p for p in ports.values() if isinstance(p, Facet)])
 
     def __init__(self, attributes: BaseModel | dict[str, Any] | None = None,

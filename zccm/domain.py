@@ -163,9 +163,9 @@ class Domain(BaseModel):
         """Whether ``node`` surely runs on this machine (shared memory can reach it): the
         domain is embedded, or the node listens on an address of this machine. A node that
         listens nowhere could be anywhere."""
-        entry = self.nodes.get(node)
         if self.embedded:
             return True
+        entry = self.nodes.get(node)
         return entry is not None and any(
             ep.startswith("unixsock-stream/") or _bindable(endpoint_host(ep))
             for ep in entry.listen)
@@ -257,6 +257,9 @@ def config_of(settings: dict[str, Any]) -> zenoh.Config:
     return config
 
 
+JOIN_WAIT = 2.0  # s a session that joins this machine's first process waits to be linked
+
+
 def open_session(domain: Domain, node: str | None = None) -> zenoh.Session:
     """Open this process's one Zenoh session in the domain.
 
@@ -267,6 +270,7 @@ def open_session(domain: Domain, node: str | None = None) -> zenoh.Session:
     listen, connect = domain.endpoints_for(node)
     base = domain.settings(identity(node))
     who = f"node {node}" if node else "this tool"
+    joining = False  # a process of this machine holds the endpoint: it answers at once
     if listen:
         try:
             return zenoh.open(config_of(base | {"listen/endpoints": listen,
@@ -279,12 +283,18 @@ def open_session(domain: Domain, node: str | None = None) -> zenoh.Session:
                                 f"{zenoh_reason(exc)}{hint}") from None
         connect = connect + listen
         listen = [_any_port(ep) for ep in listen]
+        joining = True
     try:
-        return zenoh.open(config_of(base | {"listen/endpoints": listen,
-                                          "connect/endpoints": connect}))
+        session = zenoh.open(config_of(base | {"listen/endpoints": listen,
+                                             "connect/endpoints": connect}))
     except zenoh.ZError as exc:
         raise ZccmError(f"{who}: cannot open a Zenoh session (listen {listen or 'none'}, "
                         f"connect {connect or 'none'}): {zenoh_reason(exc)}") from None
+    if joining:  # linked before the first question: a launcher asked too early saw nobody
+        deadline = time.monotonic() + JOIN_WAIT
+        while not list(session.info.peers_zid()) and time.monotonic() < deadline:
+            time.sleep(0.005)
+    return session
 
 
 def settle(session: zenoh.Session, timeout: float = 2.0, quiet: float = 0.2) -> None:

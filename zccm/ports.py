@@ -165,11 +165,12 @@ class OutPort(Generic[M]):
 
     def push(self, message: M) -> None:
         if type(message) is not self.port.type:
-            raise TypeError(
-                f"port '{self.port.name}' carries {self.port.type_name},"
-                f" got {type(message).__name__}"
-            )
+            raise wrong_type(self.port.name, self.port.type, message)
         self._send(message)
+
+
+def wrong_type(port: str, carried: type[Message], message: object) -> TypeError:
+    return TypeError(f"port '{port}' carries {carried.type_name()}, got {type(message).__name__}")
 
 
 Invoke = Callable[[Operation, bytes, float], bytes]

@@ -69,7 +69,6 @@ class InstanceRuntime:
         self.last_error = ""
         self.configured = False  # configure() completed: remove() has something to undo
         self._outputs: list[Publisher] = []
-        self._closed_inputs: list[Subscription | FacetServer] = []
         senders, invokers = self._bind_outputs()
         self.context = HostedContext(self, out_dir, senders=senders, invokers=invokers)
         self.executor = Executor(spec.name, self.context.lock, clock, self.context.stop,
@@ -226,8 +225,6 @@ class InstanceRuntime:
             self.reach.closed = True
         for binding in [*self._outputs, *self._inputs, self.servant]:
             binding.undeclare()
-        self._closed_inputs = self._inputs
-        self._outputs, self._inputs = [], []
         self._token.undeclare()
         self._token = None
         self.executor.close()
@@ -235,7 +232,7 @@ class InstanceRuntime:
     def join(self, timeout: float = 2.0) -> None:
         """After ``close``, and without the instance's lock (a pump may be waiting for it):
         wait for the threads that ran in Zenoh to be out of it."""
-        for binding in self._closed_inputs:
+        for binding in self._inputs:
             if isinstance(binding, Subscription):
                 binding.join(timeout)
         self.executor.join(timeout)

@@ -47,6 +47,9 @@ class SharedMemory:
         self.declared_bytes = declared_bytes
         self.chunk = 0  # the largest payload the pool is sized for
         self._provider: shm.ShmProvider | None = None
+        # pools outgrown: kept, since frames of theirs may still be on their way to a sink
+        # (dropping a pool loses them); growth at least doubles, so they stay few
+        self._outgrown: list[shm.ShmProvider] = []
         # the smallest payload no pool could be made for, and why: from it on, the network
         self._refused, self._why_refused = 0, ""
         self._fallbacks: dict[str, int] = {}
@@ -80,11 +83,11 @@ class SharedMemory:
                 time.sleep(POLL)
 
     def _grow(self, size: int) -> bool:
-        """A pool for ``frames_in_flight`` payloads of ``size`` (or the declared bound); the
-        old one goes once its frames are released."""
-        chunk = max(size, self.declared_bytes() or 0)
+        """A pool for ``frames_in_flight`` payloads of ``size``, the declared bound, or twice
+        the old pool's, whichever is largest."""
+        chunk = max(size, self.declared_bytes() or 0, 2 * self.chunk)
         try:
-            self._provider = shm.ShmProvider.default_backend(self._pool_bytes(chunk))
+            provider = shm.ShmProvider.default_backend(self._pool_bytes(chunk))
         except zenoh.ZError as exc:
             self._refused = size
             self._why_refused = (f"no shared-memory pool of {_mib(self._pool_bytes(chunk))}"
@@ -92,6 +95,9 @@ class SharedMemory:
             log.warning("%s: %s: payloads of %s and more go over the network", self.key,
                         self._why_refused, _mib(size))
             return False
+        if self._provider is not None:
+            self._outgrown.append(self._provider)
+        self._provider = provider
         if self.chunk:
             log.info("%s: a payload of %s outgrew the pool; now %s", self.key, _mib(size),
                      self._pool_mib(chunk))
@@ -120,7 +126,7 @@ def reuse_freed_frames() -> None:
     """Keep freed frame buffers in the heap for the next frame, in a process that receives
     frames: glibc maps every block above 32 MiB afresh and unmaps it when freed, so each 5K
     frame (44 MB) paid 11,000 page faults on arrival. Measured: a 5K frame's copy out of the
-    pool from 27 ms to 11 ms (tools/bench/transport.py, docs/results.md)."""
+    pool from 29.5 ms to 10.9 ms (tools/bench/frame_copy.py)."""
     try:
         libc = ctypes.CDLL("libc.so.6")
     except OSError:  # not glibc: nothing to tune

@@ -9,7 +9,9 @@ decode and type check, handler call.
 
 The shared-memory rows (``transport: shm``) compare zccm's frame path (zccm/shm.py) with raw
 Zenoh shared memory doing the least it can: a provider with the same pool, one allocation and
-one copy in per frame, ``to_bytes`` out. The network rows turn zccm's pools off.
+one copy in per frame, ``to_bytes`` out. The other rows (``transport: network``) turn zccm's
+pools off and leave Zenoh's defaults to both sides: Zenoh's own pool then carries payloads
+from 3 KiB to 16 MiB (the 1 MiB and 1080p rows) and TCP the rest (tools/bench/frame_copy.py).
 
     python tools/bench/transport.py [--quick] [--load N] [--json FILE] [--router]
 
