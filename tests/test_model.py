@@ -53,6 +53,10 @@ def test_interface_operations_are_typed() -> None:
     assert add.decode_call(request) == {"a": 1.0, "b": 2.5}
     with pytest.raises(ValueError):
         add.encode_call(("x", 1), {})
+    with pytest.raises(TypeError, match=r"add\(\) got multiple values for a"):
+        add.encode_call((1,), {"a": 2, "b": 3})
+    with pytest.raises(ValueError, match="Extra inputs are not permitted"):
+        add.decode_call(b'{"a": 1, "b": 2, "c": 3}')
     with pytest.raises(TypeError, match="needs a type hint"):
         class Bad(Interface):
             def op(self, x) -> int: ...  # type: ignore[no-untyped-def]

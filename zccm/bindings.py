@@ -5,8 +5,8 @@ subscription, service and client.
 - ``Subscription`` (an event sink): a Zenoh subscriber with a FIFO channel per key it reads,
   and a pump thread of ours that takes samples out and delivers them under the instance's
   lock (no Python of ours runs on Zenoh's threads for events).
-- ``FacetServer`` (a facet): one queryable per operation, whose calls are queued to the
-  instance's executor.
+- ``FacetServer`` (a facet): one queryable per operation, with a channel and a pump thread
+  that serves its calls under the instance's lock.
 - ``Querier`` (a receptacle): the calls to the bound facet, with typed errors.
 
 A runtime builds publishers and queriers before its component (the component's constructor
@@ -25,6 +25,7 @@ from typing import Any, Protocol
 import zenoh
 
 from . import keys, protocol
+from .batching import Batcher, Flusher, batch_encoding, inner_encoding, unpack_batch
 from .errors import (
     CallTimeout,
     DecodeError,
@@ -33,12 +34,12 @@ from .errors import (
     Stopped,
     zenoh_reason,
 )
-from .executor import Counters, Executor, OnError
+from .executor import Counters, OnError
 from .interface import Operation
 from .lifecycle import LIVE_STATES, State
 from .lockstep import Reach
 from .message import ENVELOPE, Message, split_encoding
-from .ports import EventSink, wrong_type
+from .ports import EventSink, Facet, wrong_type
 from .shm import SharedMemory
 
 log = logging.getLogger("zccm.bindings")
@@ -76,22 +77,29 @@ class DropLog:
 
 class Publisher:
     """``now`` stamps each message on the deployment clock; None where that clock is the
-    wall clock, whose stamp is then the wall time already taken for the envelope."""
+    wall clock, whose stamp is then the wall time already taken for the envelope. With a
+    ``flusher``, pushes in a burst travel in batches (zccm/batching.py); a source with a
+    shared-memory pool puts each frame alone."""
 
     def __init__(self, session: zenoh.Session, key: str, cls: type[Message],
                  now: Callable[[], float] | None, counters: Counters,
-                 shared: SharedMemory | None = None) -> None:
+                 shared: SharedMemory | None = None, flusher: Flusher | None = None) -> None:
+        encoding = cls.wire_encoding()
         self._publisher = session.declare_publisher(
-            key, encoding=zenoh.Encoding(cls.wire_encoding()), congestion_control=BLOCK)
+            key, encoding=zenoh.Encoding(encoding), congestion_control=BLOCK)
         self.shared = shared
-        self.send = self._sender(self._publisher, cls, now, counters, shared)
+        self._batcher = (Batcher(self._publisher.put, encoding, flusher, counters)
+                         if flusher is not None and shared is None else None)
+        self.send = self._sender(self._publisher, cls, now, counters, shared, self._batcher)
 
     @staticmethod
     def _sender(publisher: zenoh.Publisher, cls: type[Message], now: Callable[[], float] | None,
-                counters: Counters, shared: SharedMemory | None) -> Callable[[Message], None]:
+                counters: Counters, shared: SharedMemory | None,
+                batcher: Batcher | None) -> Callable[[Message], None]:
         """The hot path, as a closure over its locals: the type check, the envelope's struct
         (message.ENVELOPE) packed inline, and for a bare blob its bytes taken as they are."""
-        sequence, pack, put, wall = itertools.count(1), ENVELOPE.pack, publisher.put, time.time_ns
+        sequence, pack, wall = itertools.count(1), ENVELOPE.pack, time.time_ns
+        put, push = publisher.put, batcher.push if batcher is not None else None
         load = shared.load if shared is not None else None
         blob = cls.__blob_field__ if cls.__header_model__ is None else None
         port = str(publisher.key_expr).rpartition("/")[2]
@@ -106,14 +114,19 @@ class Publisher:
             wall_ns = wall()
             envelope = pack(wall_ns, wall_ns if now is None else int(now() * 1e9),
                             next(sequence))
-            put(payload if load is None else load(payload),
-                attachment=envelope + header if header else envelope)
+            if push is not None:
+                push(payload, envelope + header if header else envelope, wall_ns)
+            else:
+                put(payload if load is None else load(payload),
+                    attachment=envelope + header if header else envelope)
             counters.sent += 1
 
         send.checks_type = True  # type: ignore[attr-defined]  # OutPort calls it directly
         return send
 
     def undeclare(self) -> None:
+        if self._batcher is not None:  # what is held for a batch goes before the publisher
+            self._batcher.flush()
         self._publisher.undeclare()
 
 
@@ -140,6 +153,16 @@ class Querier:
         if time.monotonic() - started < timeout * 0.9:
             raise ProviderUnavailable(f"{key}: no live instance provides it")
         raise CallTimeout(f"{key}: no reply within {timeout:g} s")
+
+
+def messages_in(sample: zenoh.Sample) -> int:
+    """How many messages a sample holds: one, or those of a batch (a cut one counts as one)."""
+    if inner_encoding(str(sample.encoding)) is None:
+        return 1
+    try:
+        return len(unpack_batch(sample.payload.to_bytes()))
+    except DecodeError:
+        return 1
 
 
 class Subscription:
@@ -182,8 +205,8 @@ class Subscription:
                         reach.sink_busy(slot)
                 if latest_only:
                     while (newer := channel.try_recv()) is not None:
+                        counters.superseded += messages_in(sample)
                         sample = newer
-                        counters.superseded += 1
                     with lock:
                         deliver(sample)
                     sample = channel.try_recv()
@@ -202,33 +225,28 @@ class Subscription:
 
     def _delivery(self, handler: Callable[[Any], None], host: Lifecycle,
                   fail: OnError) -> Callable[[zenoh.Sample], None]:
-        """The per-sample path, with its lookups done once: it is the hot loop."""
+        """The per-sample path, with its lookups done once: it is the hot loop. A batch
+        (zccm/batching.py) is its messages one after another, each checked as if alone."""
         port, counters, drop = self.port, self.counters, self.drop
         cls = port.type
         expected = zenoh.Encoding(cls.wire_encoding())
+        batched = zenoh.Encoding(batch_encoding(cls.wire_encoding()))
         decode, assemble, blob = cls.decode, cls._assemble, cls.__blob_field__
         bare_blob = blob is not None and cls.__header_model__ is None
         skip, live, active = ENVELOPE.size, LIVE_STATES, State.ACTIVE
 
-        def deliver(sample: zenoh.Sample) -> None:
+        def handle(key_expr: Any, payload: bytes, attachment: bytes | None) -> None:
             state = host.state  # an enum's hash is Python code: ACTIVE is checked first
             if state is not active and state not in live:
-                drop(str(sample.key_expr), f"instance is {host.state.value}")
-                return
-            if sample.encoding != expected and not self._former_name(sample):
-                _, type_name = split_encoding(str(sample.encoding))
-                drop(str(sample.key_expr), f"message type '{type_name}', port '{port.name}' "
-                                           f"takes '{port.type_name}'")
+                drop(str(key_expr), f"instance is {host.state.value}")
                 return
             if bare_blob:
-                message = assemble({blob: sample.payload.to_bytes()})
+                message = assemble({blob: payload})
             else:
-                attachment = sample.attachment
-                header = attachment.to_bytes()[skip:] if attachment is not None else b""
                 try:
-                    message = decode(sample.payload.to_bytes(), header)
+                    message = decode(payload, attachment[skip:] if attachment else b"")
                 except DecodeError as exc:
-                    drop(str(sample.key_expr), f"invalid {port.type_name}: {exc}")
+                    drop(str(key_expr), f"invalid {port.type_name}: {exc}")
                     return
             counters.received += 1
             try:
@@ -238,11 +256,46 @@ class Subscription:
             except Exception as exc:
                 fail(exc, f"handler of sink '{port.name}'")
 
+        def one(sample: zenoh.Sample) -> None:
+            attachment = None if bare_blob else sample.attachment
+            handle(sample.key_expr, sample.payload.to_bytes(),
+                   attachment.to_bytes() if attachment is not None else None)
+
+        def several(sample: zenoh.Sample) -> None:
+            try:
+                records = unpack_batch(sample.payload.to_bytes())
+            except DecodeError as exc:
+                drop(str(sample.key_expr), f"invalid batch of {port.type_name}: {exc}")
+                return
+            if port.latest_only:
+                counters.superseded += len(records) - 1
+                records = records[-1:]
+            for attachment, payload in records:
+                handle(sample.key_expr, payload, attachment)
+
+        def deliver(sample: zenoh.Sample) -> None:
+            encoding = sample.encoding
+            if encoding == expected:
+                one(sample)
+            elif encoding == batched:
+                several(sample)
+            else:
+                text = str(encoding)
+                inner = inner_encoding(text)
+                if not self._former_name(inner if inner is not None else text):
+                    drop(str(sample.key_expr), f"message type "
+                         f"'{split_encoding(inner or text)[1]}', port '{port.name}' takes "
+                         f"'{port.type_name}'")
+                elif inner is None:
+                    one(sample)
+                else:
+                    several(sample)
+
         return deliver
 
-    def _former_name(self, sample: zenoh.Sample) -> bool:
+    def _former_name(self, encoding: str) -> bool:
         """A sender of an older release may still use a name the type had before."""
-        base, type_name = split_encoding(str(sample.encoding))
+        base, type_name = split_encoding(encoding)
         cls = self.port.type
         return (type_name in cls.wire_names()
                 and base == split_encoding(cls.wire_encoding())[0])
@@ -260,16 +313,50 @@ class Subscription:
 
 
 class FacetServer:
-    """One queryable per operation of a facet; calls run on the instance's executor."""
+    """One queryable per operation of a facet, each with a channel and a pump thread that
+    serves its calls under the instance's lock, as a sink's pump delivers events: a Zenoh
+    thread never waits for the interpreter, and a call does not queue behind the worker's
+    timers (a Python callback handing calls to the worker took 12-25 µs more a round trip).
+    Declared before the component exists; calls wait in the channel until ``start``."""
 
-    def __init__(self, session: zenoh.Session, deployment: str, instance: str, facet: str,
-                 operations: dict[str, Operation], executor: Executor,
-                 serve: Callable[[Operation, zenoh.Query], None]) -> None:
-        self._queryables = [
-            session.declare_queryable(keys.operation(deployment, instance, facet, name),
-                                      executor.enqueuer(serve, operation))
-            for name, operation in operations.items()]
+    def __init__(self, session: zenoh.Session, deployment: str, instance: str,
+                 port: Facet[Any]) -> None:
+        self.port, self.name = port, f"{instance}-{port.name}"
+        self._queryables = {
+            operation: session.declare_queryable(
+                keys.operation(deployment, instance, port.name, name),
+                zenoh.handlers.FifoChannel(EVENT_DEPTH))
+            for name, operation in port.type.operations().items()}
+        self._pumps: list[threading.Thread] = []
+
+    def start(self, serve: Callable[[Operation, zenoh.Query], None], lock: threading.Lock,
+              fail: OnError) -> None:
+        for operation, queryable in self._queryables.items():
+            pump = threading.Thread(target=self._pump, args=(
+                queryable.handler, operation, serve, lock, fail),
+                name=f"zccm-{self.name}.{operation.name}", daemon=True)
+            self._pumps.append(pump)
+            pump.start()
+
+    @staticmethod
+    def _pump(channel: Any, operation: Operation, serve: Callable[[Operation, zenoh.Query], None],
+              lock: threading.Lock, fail: OnError) -> None:
+        try:
+            while True:
+                query = channel.recv()
+                try:
+                    with lock:
+                        serve(operation, query)
+                except Exception as exc:
+                    fail(exc, f"call of '{operation.name}'")
+                del query  # its final reply goes when the last reference does
+        except zenoh.ZError:  # the queryable was undeclared: the instance is closing
+            return
 
     def undeclare(self) -> None:
-        for queryable in self._queryables:
+        for queryable in self._queryables.values():
             queryable.undeclare()
+
+    def join(self, timeout: float) -> None:
+        for pump in self._pumps:
+            pump.join(timeout)

@@ -21,6 +21,7 @@ from typing import Any
 import zenoh
 
 from . import keys, protocol
+from .batching import Flusher
 from .clock import Clock, SimClock, WallClock
 from .component import Component
 from .domain import Domain, open_session
@@ -76,6 +77,7 @@ class Container:
         self.shared_nodes = frozenset(
             n for n in plan.nodes if n == node or domain.listens_here(n)
         ) if domain.shared_memory else frozenset()
+        self.flusher = Flusher() if domain.batching else None
         if any(_takes_frames(plan.instances[n].cls) for n in instances or plan.instances_on(node)):
             reuse_freed_frames()
         self.out_dir = out_dir
@@ -110,7 +112,7 @@ class Container:
         on_reach = self.follower.report if self.follower and self.follower.lockstep else None
         return InstanceRuntime(self.session, self.plan, self.plan.instances[name], self.clock,
                                self.out_dir, restarts=restarts, on_reach=on_reach,
-                               shared_nodes=self.shared_nodes)
+                               shared_nodes=self.shared_nodes, flusher=self.flusher)
 
     def _reaches(self) -> list[Any]:
         return [r.reach for r in list(self.runtimes.values()) if r.reach is not None]
@@ -176,6 +178,8 @@ class Container:
                 self.follower.close()
         for name in order:
             self.runtimes[name].join()
+        if self.flusher is not None:
+            self.flusher.close()
 
 
 def _takes_frames(cls: type[Component]) -> bool:

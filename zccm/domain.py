@@ -130,6 +130,9 @@ class Domain(BaseModel):
     access_control: dict[str, Any] | None = None
     # frames between the processes of one host go through shared memory (zccm/shm.py)
     shared_memory: bool = True
+    # pushes in a burst travel as batches (zccm/batching.py): false for readers that take
+    # one message per sample and cannot split them
+    batching: bool = True
     embedded: bool = True
 
     @property

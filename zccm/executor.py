@@ -3,8 +3,9 @@
 The locking rule, which handlers, timers, facet operations, admin requests, lifecycle hooks
 and ``run()`` scripts all follow: **whoever runs component code or changes the instance's
 state holds the instance's lock.** The worker thread takes it for each queued item (timer
-firings, facet calls, admin requests, transitions, marks of the deployment clock); each sink's
-pump thread takes it for each batch of events it delivers (zccm/bindings.py). The one
+firings, admin requests, transitions, marks of the deployment clock); each sink's pump
+thread takes it for each batch of events it delivers, and each facet operation's pump for
+each call it serves (zccm/bindings.py). The one
 exception is ``run()``, which runs on its own thread without the lock because it sleeps and
 waits: what it does to the instance (``finish``, a failure) is queued to the worker, and it
 takes ``Component.exclusive()`` itself to touch what handlers touch.
@@ -46,6 +47,7 @@ class Counters:
     superseded: int = 0  # events a latest-only sink skipped for a newer one
     shm_sent: int = 0  # payloads put through shared memory (zccm/shm.py)
     shm_fallbacks: int = 0  # large payloads that went over the network instead, and why
+    batches: int = 0  # samples that carried several of the sent messages (zccm/batching.py)
 
 
 class Executor:
@@ -68,15 +70,6 @@ class Executor:
     # -- queued work ---------------------------------------------------------------------
     def submit(self, fn: Callable[..., Any], *args: Any) -> None:
         self._work.put((fn, args))
-
-    def enqueuer(self, fn: Callable[..., None], *bound: Any) -> Callable[[Any], None]:
-        """A callback for Zenoh's threads: it only queues ``fn(*bound, item)``."""
-        put = self._work.put
-
-        def enqueue(item: Any) -> None:
-            put((fn, (*bound, item)))
-
-        return enqueue
 
     def call(self, fn: Callable[..., Any], *args: Any, timeout: float = 60.0) -> Any:
         """Run fn on the worker and wait for its result (or its exception)."""

@@ -17,7 +17,8 @@ from pydantic import ValidationError
 
 from . import keys, protocol
 from .admin import find_instance, info, live_instances
-from .errors import AdminError, zenoh_reason
+from .batching import unbatched
+from .errors import AdminError, DecodeError, zenoh_reason
 from .message import (
     Envelope,
     describe_payload,
@@ -96,22 +97,34 @@ def echo(session: zenoh.Session, target: str, count: int | None, out: TextIO,
                     print(f"nothing on {key} within {timeout:g} s", file=sys.stderr)
                     return 1
                 continue
-            print(json.dumps(_describe(sample)), file=out, flush=True)
-            seen += 1
+            try:
+                messages = _messages(sample)
+            except DecodeError as exc:
+                print(f"{sample.key_expr}: a batch that does not split: {exc}", file=sys.stderr)
+                continue
+            for encoding, payload, head in messages[:None if count is None else count - seen]:
+                print(json.dumps(_describe(str(sample.key_expr), encoding, payload, head)),
+                      file=out, flush=True)
+                seen += 1
     finally:
         subscriber.undeclare()
     return 0
 
 
-def _describe(sample: zenoh.Sample) -> dict[str, Any]:
+def _messages(sample: zenoh.Sample) -> list[tuple[str, bytes, bytes | None]]:
+    """The messages of one sample: itself, or those of a batch (zccm/batching.py)."""
     attachment = sample.attachment
-    envelope = Envelope.unpack(attachment.to_bytes() if attachment is not None else None)
+    return unbatched(str(sample.encoding), sample.payload.to_bytes(),
+                     attachment.to_bytes() if attachment is not None else None)
+
+
+def _describe(key: str, encoding: str, payload: bytes, head: bytes | None) -> dict[str, Any]:
+    envelope = Envelope.unpack(head)
     known = envelope.seq > 0
-    encoding = str(sample.encoding)
-    return {"key": str(sample.key_expr), "type": split_encoding(encoding)[1],
+    return {"key": key, "type": split_encoding(encoding)[1],
             "seq": envelope.seq if known else None,
             "stamp": envelope.stamp_ns / 1e9 if known else None,
-            "data": describe_payload(encoding, sample.payload.to_bytes(), envelope.header)}
+            "data": describe_payload(encoding, payload, envelope.header)}
 
 
 def hz(session: zenoh.Session, target: str, duration: float | None, out: TextIO,
@@ -123,9 +136,14 @@ def hz(session: zenoh.Session, target: str, duration: float | None, out: TextIO,
     lock = threading.Lock()
     reported = 0.0  # the newest arrival the last report saw
 
-    def on_sample(_: zenoh.Sample) -> None:
+    def on_sample(sample: zenoh.Sample) -> None:
+        try:
+            messages = len(_messages(sample))
+        except DecodeError:  # a batch that does not split: it came, as one
+            messages = 1
+        now = time.monotonic()
         with lock:
-            arrivals.append(time.monotonic())
+            arrivals.extend([now] * messages)
 
     subscriber = session.declare_subscriber(key, on_sample)
     started = time.monotonic()

@@ -19,8 +19,9 @@ def is_valid_name(name: str) -> bool:
 
 
 def is_concrete(key: str) -> bool:
-    """A key with no wildcard: what a control request must name before it acts."""
-    return not any(chunk in ("*", "**") or "$*" in chunk for chunk in key.split("/"))
+    """A key with no wildcard: what a control request must name before it acts. A ``*``
+    stands only in a wildcard (``*``, ``**``, ``$*``): a key cannot hold one otherwise."""
+    return "*" not in key
 
 
 # -- data and operations -----------------------------------------------------------------

@@ -112,7 +112,7 @@ class Message(BaseModel):
         for small blobs the construction was most of the receive path. The slots are set
         through their descriptors, which is half the cost of ``object.__setattr__``.
         """
-        message = cls.__new__(cls)
+        message = _NEW(cls)
         _SET_OBJECT(message, "__dict__", values)
         _SET_FIELDS(message, set(values))
         _SET_EXTRA(message, None)
@@ -120,7 +120,8 @@ class Message(BaseModel):
         return message
 
 
-# BaseModel's slots, set directly by Message._assemble
+# BaseModel's slots, set directly by Message._assemble (a BaseModel has object's __new__)
+_NEW = object.__new__
 _SET_OBJECT = object.__setattr__
 _SET_FIELDS = BaseModel.__dict__["__pydantic_fields_set__"].__set__
 _SET_EXTRA = BaseModel.__dict__["__pydantic_extra__"].__set__

@@ -25,6 +25,8 @@ import zenoh
 from mcap.writer import CompressionType, Writer
 
 from . import foxglove, keys
+from .batching import unbatched
+from .errors import DecodeError
 from .mcapfile import RecordingError
 from .message import Envelope, message_type, split_encoding
 from .message import Message as ZccmMessage
@@ -175,13 +177,24 @@ class Recorder:
             self._open()
 
     def _write(self, sample: zenoh.Sample, received_ns: int) -> None:
+        """One message per MCAP record: a batch (zccm/batching.py) is written as the
+        messages it holds."""
         key = str(sample.key_expr)
         if not selected(key, self.topics, self.exclude):
             return
-        encoding = str(sample.encoding)
         attachment = sample.attachment
-        envelope = Envelope.unpack(attachment.to_bytes()) if attachment is not None else None
-        payload = sample.payload.to_bytes()
+        try:
+            messages = unbatched(str(sample.encoding), sample.payload.to_bytes(),
+                                 attachment.to_bytes() if attachment is not None else None)
+        except DecodeError:
+            self.stats.undecodable += 1
+            return
+        for encoding, payload, head in messages:
+            self._write_one(key, encoding, payload,
+                            Envelope.unpack(head) if head is not None else None, received_ns)
+
+    def _write_one(self, key: str, encoding: str, payload: bytes, envelope: Envelope | None,
+                   received_ns: int) -> None:
         info = self._channels.get(key) or self._channel(key, encoding, payload, envelope)
         data = foxglove_data(info, payload, envelope)
         if data is None:

@@ -19,6 +19,7 @@ from typing import Any
 import zenoh
 
 from . import keys, protocol
+from .batching import Flusher
 from .bindings import BLOB_DEPTH, JSON, DropLog, FacetServer, Publisher, Querier, Subscription
 from .clock import Clock, SimClock, WallClock
 from .component import Component, Context
@@ -57,11 +58,13 @@ class InstanceRuntime:
     def __init__(self, session: zenoh.Session, plan: Plan, spec: InstanceSpec, clock: Clock,
                  out_dir: Path, restarts: int = 0,
                  on_reach: Callable[[], None] | None = None,
-                 shared_nodes: frozenset[str] = frozenset()) -> None:
+                 shared_nodes: frozenset[str] = frozenset(),
+                 flusher: Flusher | None = None) -> None:
         """``on_reach``: told when the instance gets further through the ticks (lockstep).
-        ``shared_nodes``: the plan's nodes whose containers share memory with this one."""
+        ``shared_nodes``: the plan's nodes whose containers share memory with this one.
+        ``flusher``: the container's, for batches of pushes in a burst; None, no batches."""
         self.session, self.plan, self.spec, self.clock = session, plan, spec, clock
-        self.shared_nodes = shared_nodes
+        self.shared_nodes, self.flusher = shared_nodes, flusher
         self.state = State.CREATED
         self.counters = Counters()
         self.restarts = restarts
@@ -77,10 +80,12 @@ class InstanceRuntime:
                       if on_reach is not None and isinstance(clock, SimClock) else None)
         self._inputs = self._bind_inputs()
         self.component: Component = spec.cls(spec.attributes, self.context)
-        for subscription in self._inputs:
-            if isinstance(subscription, Subscription):
-                handler = getattr(self.component, subscription.port.handler_name)
-                subscription.start(handler, self.context.lock, self, self.fail)
+        for binding in self._inputs:
+            if isinstance(binding, Subscription):
+                handler = getattr(self.component, binding.port.handler_name)
+                binding.start(handler, self.context.lock, self, self.fail)
+            else:
+                binding.start(self._server_of(binding.port), self.context.lock, self.fail)
         self.servant = Servant(session, self)
         self._token: Any = session.liveliness().declare_token(
             keys.alive(plan.name, spec.node, spec.name))
@@ -96,7 +101,7 @@ class InstanceRuntime:
                 key = keys.data(plan.name, name, port.name)
                 now = None if isinstance(self.clock, WallClock) else self.clock.now
                 publisher = Publisher(self.session, key, port.type, now, self.counters,
-                                      self._shared_memory(key, port))
+                                      self._shared_memory(key, port), self.flusher)
                 self._outputs.append(publisher)
                 senders[port.name] = publisher.send
             elif isinstance(port, Receptacle):
@@ -129,9 +134,7 @@ class InstanceRuntime:
                                            [keys.data(plan.name, name, port.name), *sources],
                                            self.counters, drops, self.reach))
             elif isinstance(port, Facet):
-                inputs.append(FacetServer(self.session, plan.name, name, port.name,
-                                          port.type.operations(), self.executor,
-                                          self._server_of(port)))
+                inputs.append(FacetServer(self.session, plan.name, name, port))
         return inputs
 
     def _server_of(self, facet: Facet[Any]) -> Callable[[Operation, zenoh.Query], None]:
@@ -233,6 +236,5 @@ class InstanceRuntime:
         """After ``close``, and without the instance's lock (a pump may be waiting for it):
         wait for the threads that ran in Zenoh to be out of it."""
         for binding in self._inputs:
-            if isinstance(binding, Subscription):
-                binding.join(timeout)
+            binding.join(timeout)
         self.executor.join(timeout)

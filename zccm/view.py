@@ -21,7 +21,8 @@ from typing import Any
 import zenoh
 
 from . import foxglove, keys
-from .errors import SetupError
+from .batching import unbatched
+from .errors import DecodeError, SetupError
 from .message import Envelope
 from .plan import Plan
 from .recording import ChannelInfo, channel_form, foxglove_data, foxglove_extras
@@ -97,14 +98,23 @@ class LiveView:
         return int(self.server.port)
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
-        key = str(sample.key_expr)
+        """Each message of a batch (zccm/batching.py) is logged as if it came alone."""
         attachment = sample.attachment
-        envelope = Envelope.unpack(attachment.to_bytes()) if attachment is not None else None
-        payload = sample.payload.to_bytes()
+        try:
+            messages = unbatched(str(sample.encoding), sample.payload.to_bytes(),
+                                 attachment.to_bytes() if attachment is not None else None)
+        except DecodeError:
+            self.undecodable += 1
+            return
+        for encoding, payload, head in messages:
+            self._log(str(sample.key_expr), encoding, payload,
+                      Envelope.unpack(head) if head is not None else None)
+
+    def _log(self, key: str, encoding: str, payload: bytes, envelope: Envelope | None) -> None:
         with self.lock:
             form = self.forms.get(key)
             if form is None:
-                form = self.forms[key] = channel_form(str(sample.encoding), payload, envelope)
+                form = self.forms[key] = channel_form(encoding, payload, envelope)
                 self.channels[key] = sdk.Channel(
                     key, message_encoding="json", context=self.context,
                     schema=sdk.Schema(name=form.schema_name, encoding="jsonschema",

@@ -326,3 +326,35 @@ class FrameChecker(Component):
         data = message.data
         uniform = data == data[:1] * len(data)
         self.levels.append(data[0] if uniform else -1)
+
+
+class Burster(Component):
+    """Pushes as fast as it can, when the test says: the source of batches."""
+
+    count = EventSource(Count)
+    frame = EventSource(Frame)
+
+    def burst(self, messages: int, frame_bytes: int = 0) -> None:
+        """Counts 1..messages, or, with ``frame_bytes``, frames numbered by their width."""
+        for n in range(1, messages + 1):
+            if frame_bytes:
+                self.frame.push(Frame(width=n, height=1, data=bytes(frame_bytes)))
+            else:
+                self.count.push(Count(n=n))
+
+
+class Tally(Component):
+    """Notes every count and every frame's width, in the order they came."""
+
+    count = EventSink(Count)
+    frame = EventSink(Frame)
+
+    def configure(self) -> None:
+        self.counts: list[int] = []
+        self.frames: list[int] = []
+
+    def on_count(self, message: Count) -> None:
+        self.counts.append(message.n)
+
+    def on_frame(self, message: Frame) -> None:
+        self.frames.append(message.width)

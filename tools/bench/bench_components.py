@@ -92,6 +92,7 @@ class BenchSink(Component):
 
     def configure(self) -> None:
         self.counter = Counter()
+        self.ages: list[float] | None = None  # a pose's age on arrival, when tools ask
 
     def on_blob(self, message: Blob) -> None:
         self.counter.arrive()
@@ -105,6 +106,8 @@ class BenchSink(Component):
 
     def on_pose(self, message: Pose) -> None:
         self.counter.arrive()
+        if self.ages is not None:
+            self.ages.append(time.time() - message.stamp)
         if self.attributes.echo:
             self.pose_echo.push(message)
 

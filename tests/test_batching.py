@@ -1,0 +1,218 @@
+"""Batches: the batcher and flusher alone, then a burst between two containers, recorded."""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+import zenoh
+from mcap.reader import make_reader
+
+from zccm import batching
+from zccm.batching import Batcher, Flusher, pack_batch, unbatched, unpack_batch
+from zccm.container import Container
+from zccm.domain import Domain, open_session
+from zccm.errors import DecodeError
+from zccm.executor import Counters
+from zccm.introspect import echo
+from zccm.lifecycle import Transition
+from zccm.plan import load_plan
+from zccm.recording import Recorder
+
+from .conftest import PLANS, wait_for
+
+MESSAGE = "application/json;demo_components.Count"
+BATCH = f"zccm/batch;{MESSAGE}"
+
+
+class Wire:
+    """A publisher's put, noting what it was given."""
+
+    def __init__(self) -> None:
+        self.samples: list[tuple[bytes, bytes | None, str | None]] = []
+
+    def put(self, payload: bytes, attachment: bytes | None = None,
+            encoding: str | None = None) -> None:
+        self.samples.append((payload, attachment, encoding))
+
+    def messages(self) -> list[bytes]:
+        """Every payload in the order it went, batches opened."""
+        out = []
+        for payload, attachment, encoding in self.samples:
+            out += [body for _, body, _ in unbatched(encoding or MESSAGE, payload, attachment)]
+        return out
+
+
+@pytest.fixture
+def flusher() -> Iterator[Flusher]:
+    flusher = Flusher()
+    yield flusher
+    flusher.close()
+
+
+def test_a_lone_push_goes_at_once_and_a_burst_after_it_in_one_batch(flusher: Flusher) -> None:
+    wire, counters = Wire(), Counters()
+    batcher = Batcher(wire.put, MESSAGE, flusher, counters)
+    start = time.time_ns() + 200_000_000  # the batch's deadline 0.2 s ahead, for the test
+    batcher.push(b"0", b"e0", start)
+    assert wire.samples == [(b"0", b"e0", None)]  # put before push returned: no wait
+    for n in range(1, 11):  # 1 us apart: a burst, held
+        batcher.push(str(n).encode(), b"e%d" % n, start + n * 1000)
+    assert len(wire.samples) == 1
+    wait_for(lambda: len(wire.samples) == 2, timeout=2.0, poll=0.001)
+    assert time.time_ns() >= start + 1000 + batching.WINDOW_NS  # not before its deadline
+    payload, attachment, encoding = wire.samples[1]
+    assert encoding == BATCH and attachment is None
+    assert unpack_batch(payload) == [(b"e%d" % n, str(n).encode()) for n in range(1, 11)]
+    assert wire.messages() == [str(n).encode() for n in range(11)]
+    assert counters.batches == 1
+
+
+def test_pushes_a_window_apart_are_never_batched(flusher: Flusher) -> None:
+    wire, counters = Wire(), Counters()
+    batcher = Batcher(wire.put, MESSAGE, flusher, counters)
+    for n in range(5):
+        batcher.push(b"x", b"e", n * batching.WINDOW_NS)
+    assert [encoding for _, _, encoding in wire.samples] == [None] * 5
+    assert counters.batches == 0
+
+
+def test_a_full_batch_goes_at_once_and_a_large_message_after_what_it_held(
+        flusher: Flusher) -> None:
+    wire = Wire()
+    batcher = Batcher(wire.put, MESSAGE, flusher, Counters())
+    clock = iter(range(10**6, 10**9, 100))  # 0.1 us apart
+    for n in range(batching.MOST_RECORDS + 1):
+        batcher.push(b"%d" % n, b"e", next(clock))
+    assert len(wire.samples) == 2  # the lone first, then a full batch without the flusher
+    assert len(unpack_batch(wire.samples[1][0])) == batching.MOST_RECORDS
+    batcher.push(b"small", b"e", next(clock))
+    large = bytes(batching.LARGEST + 1)
+    batcher.push(large, b"e", next(clock))
+    assert wire.samples[-1] == (large, b"e", None)
+    assert wire.messages()[-3:] == [b"256", b"small", large]  # nothing passed another
+
+
+def test_closing_the_flusher_puts_what_is_held_and_later_pushes_go_alone() -> None:
+    wire, flusher = Wire(), Flusher()
+    batcher = Batcher(wire.put, MESSAGE, flusher, Counters())
+    now = time.time_ns() + 10**9  # deadlines a second away: only the close can put them
+    batcher.push(b"1", b"e", now)
+    batcher.push(b"2", b"e", now + 1000)
+    batcher.push(b"3", b"e", now + 2000)
+    flusher.close()
+    assert wire.messages() == [b"1", b"2", b"3"]
+    batcher.push(b"4", b"e", now + 3000)
+    batcher.push(b"5", b"e", now + 4000)
+    assert wire.messages() == [b"1", b"2", b"3", b"4", b"5"]
+
+
+def test_a_cut_batch_is_refused_saying_where() -> None:
+    raw = pack_batch([(b"envelope", b"payload"), (b"e", b"p")])
+    assert unpack_batch(raw) == [(b"envelope", b"payload"), (b"e", b"p")]
+    with pytest.raises(DecodeError, match="batch record 2 runs 1 bytes past the end"):
+        unpack_batch(raw[:-1])
+    with pytest.raises(DecodeError, match="inside the record header at byte 23"):
+        unpack_batch(raw[:26])
+    assert unbatched(MESSAGE, b"{}", None) == [(MESSAGE, b"{}", None)]
+
+
+# -- a burst between two containers ------------------------------------------------------
+@pytest.fixture
+def sessions(domain_port: int, monkeypatch: pytest.MonkeyPatch
+             ) -> Iterator[tuple[zenoh.Session, zenoh.Session]]:
+    monkeypatch.setenv("ZCCM_PORT", str(domain_port))
+    first = open_session(Domain())
+    second = open_session(Domain())
+    yield first, second
+    second.close()
+    first.close()
+
+
+def deploy(sessions: tuple[zenoh.Session, zenoh.Session], tmp_path: Path,
+           domain: Domain) -> tuple[Container, Container]:
+    plan = load_plan(PLANS / "burst.yaml")
+    sender = Container(sessions[0], plan, "sender", tmp_path, domain=domain)
+    receiver = Container(sessions[1], plan, "receiver", tmp_path, domain=domain)
+    for container in (receiver, sender):
+        for runtime in container.runtimes.values():
+            runtime.transition(Transition.CONFIGURE)
+            runtime.transition(Transition.ACTIVATE)
+    for port in ("count", "frame"):
+        probe = sessions[0].declare_publisher(f"zccm/burst/tally/{port}")
+        wait_for(lambda p=probe: p.matching_status.matching)  # type: ignore[misc]
+        probe.undeclare()
+    return sender, receiver
+
+
+@pytest.mark.parametrize("batches", [True, False])
+def test_a_burst_arrives_whole_and_in_order(sessions: tuple[zenoh.Session, zenoh.Session],
+                                            tmp_path: Path, batches: bool) -> None:
+    sender, receiver = deploy(sessions, tmp_path, Domain(batching=batches))
+    try:
+        burster = sender.runtimes["burster"]
+        tally: Any = receiver.runtimes["tally"].component
+        burster.component.burst(5000)  # type: ignore[attr-defined]
+        burster.component.burst(500, frame_bytes=1000)  # type: ignore[attr-defined]
+        wait_for(lambda: len(tally.counts) == 5000 and len(tally.frames) == 500)
+        assert tally.counts == list(range(1, 5001))
+        assert tally.frames == list(range(1, 501))  # blobs with a header, batched too
+        assert (burster.counters.batches > 0) == batches
+        assert burster.counters.sent == 5500
+        assert receiver.runtimes["tally"].counters.received == 5500
+    finally:
+        receiver.shutdown()
+        sender.shutdown()
+
+
+def test_a_latest_only_sink_takes_the_newest_of_a_batch(
+        sessions: tuple[zenoh.Session, zenoh.Session], tmp_path: Path) -> None:
+    sender, receiver = deploy(sessions, tmp_path, Domain())
+    try:
+        sender.runtimes["burster"].component.burst(5000)  # type: ignore[attr-defined]
+        laggard = receiver.runtimes["laggard"]
+        heard: list[int] = laggard.component.heard  # type: ignore[attr-defined]
+        wait_for(lambda: heard and heard[-1] == 5000)
+        assert heard == sorted(heard) and len(heard) < 5000
+        assert len(heard) + laggard.counters.superseded == 5000
+    finally:
+        receiver.shutdown()
+        sender.shutdown()
+
+
+def test_a_recording_and_echo_hold_every_message_of_a_batch(
+        sessions: tuple[zenoh.Session, zenoh.Session], tmp_path: Path) -> None:
+    sender, receiver = deploy(sessions, tmp_path, Domain())
+    recorder = Recorder(sessions[1], tmp_path / "burst.mcap", "burst")
+    recorder.start()
+    echoed = tmp_path / "echo.jsonl"
+    try:
+        time.sleep(0.3)  # the recorder's subscription reaches the sender
+        with echoed.open("w") as out:
+            listening = threading.Thread(target=echo, args=(
+                sessions[1], "zccm/burst/burster/count", 3000, out, 20.0))
+            listening.start()
+            time.sleep(0.3)
+            sender.runtimes["burster"].component.burst(3000)  # type: ignore[attr-defined]
+            listening.join(30)
+        tally: Any = receiver.runtimes["tally"].component
+        wait_for(lambda: len(tally.counts) == 3000)
+        assert sender.runtimes["burster"].counters.batches > 0
+    finally:
+        stats = recorder.stop()
+        receiver.shutdown()
+        sender.shutdown()
+    lines = [json.loads(line) for line in echoed.read_text().splitlines()]
+    assert [line["data"]["n"] for line in lines] == list(range(1, 3001))
+    assert [line["seq"] for line in lines] == list(range(1, 3001))
+    assert stats.undecodable == 0
+    with (tmp_path / "burst.mcap").open("rb") as stream:
+        recorded = [(message.sequence, json.loads(message.data)["n"]) for _, channel, message
+                    in make_reader(stream).iter_messages()
+                    if channel.topic == "zccm/burst/burster/count"]
+    assert recorded == [(n, n) for n in range(1, 3001)]

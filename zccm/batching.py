@@ -1,0 +1,190 @@
+"""Batches: pushes on one port that come faster than a put per message travel as one sample.
+
+A Zenoh put from Python costs more than a small message's typed push does in all, so a
+source that pushes in a burst spends most of its time in puts. A ``Batcher`` puts a push
+alone when the port's previous push is at least ``WINDOW_NS`` old (a lone message, the
+latency case, is never held back). A push that follows the previous one sooner opens a
+batch; the batch is put when it is full, at the port's next push past its deadline, or by
+the ``Flusher`` thread at its deadline (``WINDOW_NS`` after it opened) if the source went
+quiet. Large messages are never batched. Order is kept: a message put alone first flushes
+the batch before it, and one lock orders the sender's puts with the flusher's.
+
+The wire form: encoding ``zccm/batch;<the message's own encoding>``, payload the records
+one after another, each ``<u32 attachment length><u32 payload length>`` then the message's
+attachment (its envelope and header) and its payload. Every reader of data keys in zccm
+(sinks, recording, the live view, ``echo``, ``hz``) splits a batch back into the messages it
+holds with ``unbatched``; a domain's ``batching: false`` turns batches off for readers that
+cannot.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import struct
+import threading
+import time
+from collections.abc import Callable
+
+from .errors import DecodeError
+from .executor import Counters
+
+BATCH_ENCODING = "zccm/batch"
+RECORD = struct.Struct("<II")  # attachment length, payload length
+WINDOW_NS = 50_000  # a push this soon after the previous one joins a batch
+MOST_RECORDS = 256
+MOST_BYTES = 64 * 1024  # a Zenoh transport batch
+LARGEST = 16 * 1024  # a message larger than this is always put alone
+
+Put = Callable[..., None]  # zenoh.Publisher.put: (payload, attachment=..., encoding=...)
+
+
+def batch_encoding(encoding: str) -> str:
+    return f"{BATCH_ENCODING};{encoding}"
+
+
+def inner_encoding(encoding: str) -> str | None:
+    """The messages' own encoding if ``encoding`` is a batch's, else None."""
+    base, _, inner = encoding.partition(";")
+    return inner if base == BATCH_ENCODING else None
+
+
+def pack_batch(records: list[tuple[bytes, bytes]]) -> bytes:
+    parts: list[bytes] = []
+    for attachment, payload in records:
+        parts += (RECORD.pack(len(attachment), len(payload)), attachment, payload)
+    return b"".join(parts)
+
+
+def unpack_batch(raw: bytes) -> list[tuple[bytes, bytes]]:
+    """The (attachment, payload) of each message; DecodeError names where it is cut."""
+    records, offset, end, head = [], 0, len(raw), RECORD.size
+    while offset < end:
+        if end - offset < head:
+            raise DecodeError(f"batch cut inside the record header at byte {offset}")
+        attachment_size, payload_size = RECORD.unpack_from(raw, offset)
+        start = offset + head
+        middle = start + attachment_size
+        offset = middle + payload_size
+        if offset > end:
+            raise DecodeError(f"batch record {len(records) + 1} runs {offset - end} bytes past"
+                              f" the end ({end} bytes)")
+        records.append((raw[start:middle], raw[middle:offset]))
+    return records
+
+
+def unbatched(encoding: str, payload: bytes,
+              attachment: bytes | None) -> list[tuple[str, bytes, bytes | None]]:
+    """The messages one sample holds, as (encoding, payload, attachment): itself, or those of
+    a batch. DecodeError for a batch that does not split."""
+    inner = inner_encoding(encoding)
+    if inner is None:
+        return [(encoding, payload, attachment)]
+    return [(inner, body, head) for head, body in unpack_batch(payload)]
+
+
+class Batcher:
+    """The pushes of one publisher: alone, or in a batch while they come in a burst."""
+
+    def __init__(self, put: Put, encoding: str, flusher: Flusher, counters: Counters) -> None:
+        self._put = put
+        self._batch_encoding = batch_encoding(encoding)
+        self._flusher = flusher
+        self._counters = counters
+        self._lock = threading.Lock()
+        self._records: list[tuple[bytes, bytes]] = []
+        self._bytes = 0
+        self._deadline = 0
+        self._previous = -WINDOW_NS  # wall ns of the last push: none yet
+
+    def push(self, payload: bytes, attachment: bytes, wall_ns: int) -> None:
+        size = len(payload) + len(attachment)
+        with self._lock:
+            soon = wall_ns - self._previous < WINDOW_NS
+            self._previous = wall_ns
+            records = self._records
+            if size > LARGEST or not (records or soon):
+                if records:
+                    self._flush()
+                self._put(payload, attachment=attachment)
+                return
+            records.append((attachment, payload))
+            self._bytes += size + RECORD.size
+            if len(records) == 1:
+                self._deadline = wall_ns + WINDOW_NS
+                if not self._flusher.due(self, self._deadline):
+                    self._flush()
+            elif (len(records) >= MOST_RECORDS or self._bytes >= MOST_BYTES
+                  or wall_ns >= self._deadline):
+                self._flush()
+
+    def flush_if_due(self, deadline: int) -> None:
+        """The flusher's call: the batch that opened with this deadline, if still unsent."""
+        with self._lock:
+            if self._records and self._deadline == deadline:
+                self._flush()
+
+    def flush(self) -> None:
+        with self._lock:
+            if self._records:
+                self._flush()
+
+    def _flush(self) -> None:
+        records = self._records
+        if len(records) == 1:  # a batch of one is put as the message itself
+            attachment, payload = records[0]
+            self._put(payload, attachment=attachment)
+        else:
+            self._put(pack_batch(records), encoding=self._batch_encoding)
+            self._counters.batches += 1
+        self._records, self._bytes = [], 0
+
+
+class Flusher:
+    """The thread that puts a batch at its deadline when its source has gone quiet; one per
+    container. A deadline may wait for the interpreter's switch interval (5 ms) when the
+    sending thread keeps Python busy without pushing again."""
+
+    def __init__(self) -> None:
+        self._due: list[tuple[int, int, Batcher]] = []  # (deadline ns, tie-break, batcher)
+        self._order = itertools.count()
+        self._wake = threading.Condition()
+        self._closed = False
+        self._thread: threading.Thread | None = None
+
+    def due(self, batcher: Batcher, deadline: int) -> bool:
+        """False once closed: the batcher then puts its batch itself."""
+        with self._wake:
+            if self._closed:
+                return False
+            heapq.heappush(self._due, (deadline, next(self._order), batcher))
+            if self._thread is None:
+                self._thread = threading.Thread(target=self._run, name="zccm-flush",
+                                                daemon=True)
+                self._thread.start()
+            elif self._due[0][2] is batcher:
+                self._wake.notify()
+            return True
+
+    def _run(self) -> None:
+        while True:
+            with self._wake:
+                while not self._due and not self._closed:
+                    self._wake.wait()
+                if not self._due:  # closed, and nothing left to put
+                    return
+                deadline, _, batcher = self._due[0]
+                wait = (deadline - time.time_ns()) / 1e9
+                if wait > 0 and not self._closed:
+                    self._wake.wait(wait)
+                    continue
+                heapq.heappop(self._due)
+            batcher.flush_if_due(deadline)  # never under the condition: the sender takes it
+
+    def close(self) -> None:
+        """Put what is due at once and end the thread."""
+        with self._wake:
+            self._closed = True
+            self._wake.notify()
+        if self._thread is not None:
+            self._thread.join(5.0)
