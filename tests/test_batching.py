@@ -55,21 +55,23 @@ def flusher() -> Iterator[Flusher]:
     flusher.close()
 
 
-def test_a_lone_push_goes_at_once_and_a_burst_after_it_in_one_batch(flusher: Flusher) -> None:
+def test_a_burst_goes_alone_at_first_then_in_one_batch(flusher: Flusher) -> None:
     wire, counters = Wire(), Counters()
     batcher = Batcher(wire.put, MESSAGE, flusher, counters)
     start = time.time_ns() + 200_000_000  # the batch's deadline 0.2 s ahead, for the test
     batcher.push(b"0", b"e0", start)
     assert wire.samples == [(b"0", b"e0", None)]  # put before push returned: no wait
-    for n in range(1, 11):  # 1 us apart: a burst, held
+    pushes = batching.RUN + 10
+    for n in range(1, pushes):  # 1 us apart: a burst
         batcher.push(str(n).encode(), b"e%d" % n, start + n * 1000)
-    assert len(wire.samples) == 1
-    wait_for(lambda: len(wire.samples) == 2, timeout=2.0, poll=0.001)
-    assert time.time_ns() >= start + 1000 + batching.WINDOW_NS  # not before its deadline
-    payload, attachment, encoding = wire.samples[1]
+    assert len(wire.samples) == batching.RUN  # a short burst is never held back
+    wait_for(lambda: len(wire.samples) == batching.RUN + 1, timeout=2.0, poll=0.001)
+    assert time.time_ns() >= start + batching.RUN * 1000 + batching.WINDOW_NS  # its deadline
+    payload, attachment, encoding = wire.samples[-1]
     assert encoding == BATCH and attachment is None
-    assert unpack_batch(payload) == [(b"e%d" % n, str(n).encode()) for n in range(1, 11)]
-    assert wire.messages() == [str(n).encode() for n in range(11)]
+    assert unpack_batch(payload) == [(b"e%d" % n, str(n).encode())
+                                     for n in range(batching.RUN, pushes)]
+    assert wire.messages() == [str(n).encode() for n in range(pushes)]
     assert counters.batches == 1
 
 
@@ -87,29 +89,31 @@ def test_a_full_batch_goes_at_once_and_a_large_message_after_what_it_held(
     wire = Wire()
     batcher = Batcher(wire.put, MESSAGE, flusher, Counters())
     clock = iter(range(10**6, 10**9, 100))  # 0.1 us apart
-    for n in range(batching.MOST_RECORDS + 1):
+    for n in range(batching.RUN + batching.MOST_RECORDS):
         batcher.push(b"%d" % n, b"e", next(clock))
-    assert len(wire.samples) == 2  # the lone first, then a full batch without the flusher
-    assert len(unpack_batch(wire.samples[1][0])) == batching.MOST_RECORDS
+    assert len(wire.samples) == batching.RUN + 1  # then a full batch, without the flusher
+    assert len(unpack_batch(wire.samples[-1][0])) == batching.MOST_RECORDS
     batcher.push(b"small", b"e", next(clock))
     large = bytes(batching.LARGEST + 1)
     batcher.push(large, b"e", next(clock))
     assert wire.samples[-1] == (large, b"e", None)
-    assert wire.messages()[-3:] == [b"256", b"small", large]  # nothing passed another
+    last = b"%d" % (batching.RUN + batching.MOST_RECORDS - 1)
+    assert wire.messages()[-3:] == [last, b"small", large]  # nothing passed another
 
 
 def test_closing_the_flusher_puts_what_is_held_and_later_pushes_go_alone() -> None:
     wire, flusher = Wire(), Flusher()
     batcher = Batcher(wire.put, MESSAGE, flusher, Counters())
     now = time.time_ns() + 10**9  # deadlines a second away: only the close can put them
-    batcher.push(b"1", b"e", now)
-    batcher.push(b"2", b"e", now + 1000)
-    batcher.push(b"3", b"e", now + 2000)
+    sent = [b"%d" % n for n in range(batching.RUN + 5)]
+    for n, payload in enumerate(sent):
+        batcher.push(payload, b"e", now + n * 1000)
+    assert len(wire.samples) == batching.RUN  # the rest held
     flusher.close()
-    assert wire.messages() == [b"1", b"2", b"3"]
-    batcher.push(b"4", b"e", now + 3000)
-    batcher.push(b"5", b"e", now + 4000)
-    assert wire.messages() == [b"1", b"2", b"3", b"4", b"5"]
+    assert wire.messages() == sent
+    batcher.push(b"later", b"e", now + len(sent) * 1000)
+    assert wire.messages() == [*sent, b"later"]
+    assert wire.samples[-1] == (b"later", b"e", None)
 
 
 def test_a_cut_batch_is_refused_saying_where() -> None:
@@ -216,3 +220,21 @@ def test_a_recording_and_echo_hold_every_message_of_a_batch(
                     in make_reader(stream).iter_messages()
                     if channel.topic == "zccm/burst/burster/count"]
     assert recorded == [(n, n) for n in range(1, 3001)]
+
+
+def test_what_a_step_pushed_goes_when_the_step_ends(
+        sessions: tuple[zenoh.Session, zenoh.Session], tmp_path: Path,
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """With a deadline of a minute, only the end of the worker's item can have put them."""
+    sender, receiver = deploy(sessions, tmp_path, Domain())
+    monkeypatch.setattr(batching, "WINDOW_NS", 60 * 10**9)
+    try:
+        burster = sender.runtimes["burster"]
+        tally: Any = receiver.runtimes["tally"].component
+        burster.executor.submit(burster.component.burst, 100)  # type: ignore[attr-defined]
+        wait_for(lambda: len(tally.counts) == 100, timeout=10.0)
+        assert tally.counts == list(range(1, 101))
+        assert burster.counters.batches == 1  # the first RUN alone, the others in one batch
+    finally:
+        receiver.shutdown()
+        sender.shutdown()

@@ -2,12 +2,14 @@
 
 A Zenoh put from Python costs more than a small message's typed push does in all, so a
 source that pushes in a burst spends most of its time in puts. A ``Batcher`` puts a push
-alone when the port's previous push is at least ``WINDOW_NS`` old (a lone message, the
-latency case, is never held back). A push that follows the previous one sooner opens a
-batch; the batch is put when it is full, at the port's next push past its deadline, or by
-the ``Flusher`` thread at its deadline (``WINDOW_NS`` after it opened) if the source went
-quiet. Large messages are never batched. Order is kept: a message put alone first flushes
-the batch before it, and one lock orders the sender's puts with the flusher's.
+alone unless it comes in a burst: the port's last ``RUN`` pushes each within ``WINDOW_NS``
+of the one before (a lone message, the latency case, and a short burst are never held
+back). Such a push opens a batch, which is put when it is full, at the port's next push past its deadline, when the
+instance's step that pushed it ends (a handler's wake, a timer firing, a call: before the
+call's reply), or by the ``Flusher`` thread at its deadline (``WINDOW_NS`` after it opened)
+for pushes outside a step (a ``run()`` script, a thread of the component's own). Large
+messages are never batched. Order is kept: a message put alone first puts the batch before
+it, and one lock orders the sender's puts with the flusher's.
 
 The wire form: encoding ``zccm/batch;<the message's own encoding>``, payload the records
 one after another, each ``<u32 attachment length><u32 payload length>`` then the message's
@@ -19,6 +21,8 @@ cannot.
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
 import heapq
 import itertools
 import struct
@@ -31,10 +35,13 @@ from .executor import Counters
 
 BATCH_ENCODING = "zccm/batch"
 RECORD = struct.Struct("<II")  # attachment length, payload length
-WINDOW_NS = 50_000  # a push this soon after the previous one joins a batch
+WINDOW_NS = 50_000  # a push this soon after the previous one is part of a burst
+RUN = 16  # pushes of a burst that go alone before the next are held: a short burst is
+# not held back at all, each of its messages on its way while the next is pushed
 MOST_RECORDS = 256
 MOST_BYTES = 64 * 1024  # a Zenoh transport batch
 LARGEST = 16 * 1024  # a message larger than this is always put alone
+PR_SET_TIMERSLACK = 29  # prctl(2): the calling thread's timer slack, in ns
 
 Put = Callable[..., None]  # zenoh.Publisher.put: (payload, attachment=..., encoding=...)
 
@@ -96,14 +103,15 @@ class Batcher:
         self._bytes = 0
         self._deadline = 0
         self._previous = -WINDOW_NS  # wall ns of the last push: none yet
+        self._run = 0  # pushes in a row, each within WINDOW_NS of the one before
 
     def push(self, payload: bytes, attachment: bytes, wall_ns: int) -> None:
         size = len(payload) + len(attachment)
         with self._lock:
-            soon = wall_ns - self._previous < WINDOW_NS
+            run = self._run = self._run + 1 if wall_ns - self._previous < WINDOW_NS else 0
             self._previous = wall_ns
             records = self._records
-            if size > LARGEST or not (records or soon):
+            if size > LARGEST or not (records or run >= RUN):
                 if records:
                     self._flush()
                 self._put(payload, attachment=attachment)
@@ -125,6 +133,9 @@ class Batcher:
                 self._flush()
 
     def flush(self) -> None:
+        """Put what is held now: a step of the instance ended, or the publisher closes."""
+        if not self._records:  # the common case, without the lock: a push that is adding
+            return  # one meanwhile has its own deadline with the flusher
         with self._lock:
             if self._records:
                 self._flush()
@@ -167,6 +178,7 @@ class Flusher:
             return True
 
     def _run(self) -> None:
+        _exact_timers()
         while True:
             with self._wake:
                 while not self._due and not self._closed:
@@ -188,3 +200,10 @@ class Flusher:
             self._wake.notify()
         if self._thread is not None:
             self._thread.join(5.0)
+
+
+def _exact_timers() -> None:
+    """Ask Linux to wake this thread on time: its default timer slack (50 µs) alone would
+    double a batch's wait."""
+    with contextlib.suppress(OSError):  # not Linux: the default slack
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_TIMERSLACK, 1000)

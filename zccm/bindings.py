@@ -124,9 +124,12 @@ class Publisher:
         send.checks_type = True  # type: ignore[attr-defined]  # OutPort calls it directly
         return send
 
-    def undeclare(self) -> None:
-        if self._batcher is not None:  # what is held for a batch goes before the publisher
+    def flush(self) -> None:
+        if self._batcher is not None:
             self._batcher.flush()
+
+    def undeclare(self) -> None:
+        self.flush()  # what is held for a batch goes before the publisher
         self._publisher.undeclare()
 
 
@@ -180,19 +183,20 @@ class Subscription:
         self._pumps: list[threading.Thread] = []
 
     def start(self, handler: Callable[[Any], None], lock: threading.Lock, host: Lifecycle,
-              fail: OnError) -> None:
-        """``host.state`` is read for every event: only a live instance handles one."""
+              fail: OnError, flush: Callable[[], None]) -> None:
+        """``host.state`` is read for every event: only a live instance handles one.
+        ``flush`` puts the batches the handlers' pushes opened, after each wake."""
         deliver = self._delivery(handler, host, fail)
         for subscriber in self._subscribers:
             slot = self.reach.add_sink() if self.reach is not None else -1
             pump = threading.Thread(target=self._pump, args=(subscriber.handler, deliver, lock,
-                                                             slot),
+                                                             slot, flush),
                                     name=f"zccm-{self.name}-{self.port.name}", daemon=True)
             self._pumps.append(pump)
             pump.start()
 
     def _pump(self, channel: Any, deliver: Callable[[zenoh.Sample], None],
-              lock: threading.Lock, slot: int) -> None:
+              lock: threading.Lock, slot: int, flush: Callable[[], None]) -> None:
         counters, latest_only, reach = self.counters, self.port.latest_only, self.reach
         try:
             sample = None
@@ -209,6 +213,7 @@ class Subscription:
                         sample = newer
                     with lock:
                         deliver(sample)
+                    flush()
                     sample = channel.try_recv()
                     continue
                 with lock:
@@ -220,6 +225,7 @@ class Subscription:
                         deliver(sample)
                     else:
                         sample = channel.try_recv()
+                flush()
         except zenoh.ZError:  # the subscriber was undeclared: the instance is closing
             return
 

@@ -52,8 +52,12 @@ class Counters:
 
 class Executor:
     def __init__(self, name: str, lock: threading.Lock, clock: Clock, stop: threading.Event,
-                 counters: Counters, on_error: OnError) -> None:
+                 counters: Counters, on_error: OnError,
+                 after_each: Callable[[], None] = lambda: None) -> None:
+        """``after_each``: run after every item, out of the lock (the runtime puts the
+        batches the item's pushes opened, zccm/batching.py)."""
         self.name = name
+        self.after_each = after_each
         self.lock = lock
         self.clock = clock
         self.stop = stop
@@ -99,6 +103,7 @@ class Executor:
                     fn(*args)
             except Exception as exc:
                 self.on_error(exc, getattr(fn, "__name__", str(fn)))
+            self.after_each()
             # A held zenoh.Query is only finalised when the last reference goes.
             del item, fn, args
 

@@ -75,7 +75,7 @@ class InstanceRuntime:
         senders, invokers = self._bind_outputs()
         self.context = HostedContext(self, out_dir, senders=senders, invokers=invokers)
         self.executor = Executor(spec.name, self.context.lock, clock, self.context.stop,
-                                 self.counters, self.fail)
+                                 self.counters, self.fail, self.flush_outputs)
         self.reach = (Reach(clock, self.executor.submit, on_reach)
                       if on_reach is not None and isinstance(clock, SimClock) else None)
         self._inputs = self._bind_inputs()
@@ -83,7 +83,7 @@ class InstanceRuntime:
         for binding in self._inputs:
             if isinstance(binding, Subscription):
                 handler = getattr(self.component, binding.port.handler_name)
-                binding.start(handler, self.context.lock, self, self.fail)
+                binding.start(handler, self.context.lock, self, self.fail, self.flush_outputs)
             else:
                 binding.start(self._server_of(binding.port), self.context.lock, self.fail)
         self.servant = Servant(session, self)
@@ -156,11 +156,18 @@ class InstanceRuntime:
                 payload = operation.result.dump_json(method(**arguments))
             except Exception as exc:
                 self.counters.errors += 1
+                self.flush_outputs()
                 protocol.refuse(query, type(exc).__name__, str(exc))
                 return
+            self.flush_outputs()  # what the call pushed goes before its reply
             query.reply(query.key_expr, payload, encoding=JSON)
 
         return serve
+
+    def flush_outputs(self) -> None:
+        """Put the batches this instance's pushes opened: a step of it has ended."""
+        for publisher in self._outputs:
+            publisher.flush()
 
     # -- lifecycle -----------------------------------------------------------------------
     def transition(self, transition: Transition) -> State:

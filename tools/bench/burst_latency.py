@@ -3,8 +3,10 @@
 Two processes of one host over loopback TCP (tools/bench/transport_plan.yaml): the source
 pushes bursts of poses back to back, each stamped with the wall time of its push, and
 sleeps 20 ms between bursts; the sink notes each pose's age on arrival (the two processes
-share the clock). Rounds alternate batches on and off (``batching`` of the domain), so drifts
-of the machine hit both.
+share the clock). A burst is pushed either in a step of the instance (an item of its worker,
+as a handler or a timer pushes: its batch goes when the step ends) or from a thread of its
+own (as a ``run()`` script pushes: its batch goes at its deadline, by the flusher). Rounds
+alternate batches on and off (``batching`` of the domain), so drifts of the machine hit both.
 
     python tools/bench/burst_latency.py [--bursts 40] [--rounds 3] [--json FILE]
 """
@@ -52,7 +54,8 @@ def receiver(batching: bool) -> None:
     session.close()
 
 
-def measure(session: object, batching: bool, size: int, bursts: int) -> dict[str, float]:
+def measure(session: object, batching: bool, size: int, bursts: int,
+            in_step: bool) -> dict[str, float]:
     peer = subprocess.Popen([sys.executable, __file__, "--receiver", str(int(batching))],
                             stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
     assert peer.stdin is not None and peer.stdout is not None
@@ -67,9 +70,16 @@ def measure(session: object, batching: bool, size: int, bursts: int) -> dict[str
         source: BenchSource = runtime.component  # type: ignore[assignment]
         time.sleep(0.5)  # the sink's subscription reaches the source
         push = source.pose.push
-        for _ in range(bursts):
+
+        def burst() -> None:
             for _ in range(size):
                 push(Pose(stamp=time.time(), x=1.0, y=2.0, theta=0.5))
+
+        for _ in range(bursts):
+            if in_step:
+                runtime.executor.submit(burst)
+            else:
+                burst()
             time.sleep(0.02)
         batches = runtime.counters.batches
         peer.stdin.write("\n")
@@ -101,25 +111,27 @@ def main() -> None:
     session = open_session(Domain())
     rows = []
     try:
-        for size in SIZES:
+        for size, in_step in [(size, where) for where in (True, False) for size in SIZES]:
             runs: dict[bool, list[dict[str, float]]] = {True: [], False: []}
             for _ in range(args.rounds):
                 for batching in (True, False):
-                    runs[batching].append(measure(session, batching, size, args.bursts))
-            row: dict[str, object] = {"burst": size}
+                    runs[batching].append(measure(session, batching, size, args.bursts,
+                                                  in_step))
+            row: dict[str, object] = {"burst": size, "pushed": "step" if in_step else "thread"}
             for batching, label in ((True, "batches"), (False, "alone")):
                 for key in ("median_us", "p99_us", "max_us", "batches"):
                     row[f"{label}_{key}"] = round(statistics.median(
                         run[key] for run in runs[batching]), 1)
             rows.append(row)
-            print(f"measured bursts of {size}", file=sys.stderr, flush=True)
+            print(f"measured bursts of {size}, {row['pushed']}", file=sys.stderr, flush=True)
     finally:
         session.close()
     print(f"machine: {machine()}")
-    print(f"{'burst':>6} | {'batches: median':>15} {'p99':>8} {'max':>8} {'samples':>8} | "
+    print(f"{'burst':>6} {'from':>6} | {'batches: median':>15} {'p99':>8} {'max':>8}"
+          f" {'samples':>8} | "
           f"{'alone: median':>13} {'p99':>8} {'max':>8}   (age on arrival, us)")
     for row in rows:
-        print(f"{row['burst']:>6} | {row['batches_median_us']:>15,.0f}"
+        print(f"{row['burst']:>6} {row['pushed']:>6} | {row['batches_median_us']:>15,.0f}"
               f" {row['batches_p99_us']:>8,.0f} {row['batches_max_us']:>8,.0f}"
               f" {row['batches_batches']:>8,.0f} | "
               f"{row['alone_median_us']:>13,.0f} {row['alone_p99_us']:>8,.0f}"
