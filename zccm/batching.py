@@ -4,12 +4,12 @@ A Zenoh put from Python costs more than a small message's typed push does in all
 source that pushes in a burst spends most of its time in puts. A ``Batcher`` puts a push
 alone unless it comes in a burst: the port's last ``RUN`` pushes each within ``WINDOW_NS``
 of the one before (a lone message, the latency case, and a short burst are never held
-back). Such a push opens a batch, which is put when it is full, at the port's next push past its deadline, when the
-instance's step that pushed it ends (a handler's wake, a timer firing, a call: before the
-call's reply), or by the ``Flusher`` thread at its deadline (``WINDOW_NS`` after it opened)
-for pushes outside a step (a ``run()`` script, a thread of the component's own). Large
-messages are never batched. Order is kept: a message put alone first puts the batch before
-it, and one lock orders the sender's puts with the flusher's.
+back). Such a push opens a batch, which is put when it is full, at the port's next push
+past its deadline, when the instance's step that pushed it ends (a handler's wake, a timer
+firing, a call: before the call's reply), or by the ``Flusher`` thread at its deadline
+(``WINDOW_NS`` after it opened) for pushes outside a step (a ``run()`` script, a thread of
+the component's own). Large messages are never batched. Order is kept: a message put alone
+first puts the batch before it, and one lock orders the sender's puts with the flusher's.
 
 The wire form: encoding ``zccm/batch;<the message's own encoding>``, payload the records
 one after another, each ``<u32 attachment length><u32 payload length>`` then the message's

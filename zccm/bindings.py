@@ -88,9 +88,9 @@ class Publisher:
         self._publisher = session.declare_publisher(
             key, encoding=zenoh.Encoding(encoding), congestion_control=BLOCK)
         self.shared = shared
-        self._batcher = (Batcher(self._publisher.put, encoding, flusher, counters)
-                         if flusher is not None and shared is None else None)
-        self.send = self._sender(self._publisher, cls, now, counters, shared, self._batcher)
+        self.batcher = (Batcher(self._publisher.put, encoding, flusher, counters)
+                        if flusher is not None and shared is None else None)
+        self.send = self._sender(self._publisher, cls, now, counters, shared, self.batcher)
 
     @staticmethod
     def _sender(publisher: zenoh.Publisher, cls: type[Message], now: Callable[[], float] | None,
@@ -124,12 +124,9 @@ class Publisher:
         send.checks_type = True  # type: ignore[attr-defined]  # OutPort calls it directly
         return send
 
-    def flush(self) -> None:
-        if self._batcher is not None:
-            self._batcher.flush()
-
     def undeclare(self) -> None:
-        self.flush()  # what is held for a batch goes before the publisher
+        if self.batcher is not None:  # what is held for a batch goes before the publisher
+            self.batcher.flush()
         self._publisher.undeclare()
 
 
@@ -241,10 +238,11 @@ class Subscription:
         bare_blob = blob is not None and cls.__header_model__ is None
         skip, live, active = ENVELOPE.size, LIVE_STATES, State.ACTIVE
 
-        def handle(key_expr: Any, payload: bytes, attachment: bytes | None) -> None:
+        def handle(sample: zenoh.Sample, payload: bytes, attachment: bytes | None) -> None:
+            """The sample only names the key of a drop: its key is not built otherwise."""
             state = host.state  # an enum's hash is Python code: ACTIVE is checked first
             if state is not active and state not in live:
-                drop(str(key_expr), f"instance is {host.state.value}")
+                drop(str(sample.key_expr), f"instance is {host.state.value}")
                 return
             if bare_blob:
                 message = assemble({blob: payload})
@@ -252,7 +250,7 @@ class Subscription:
                 try:
                     message = decode(payload, attachment[skip:] if attachment else b"")
                 except DecodeError as exc:
-                    drop(str(key_expr), f"invalid {port.type_name}: {exc}")
+                    drop(str(sample.key_expr), f"invalid {port.type_name}: {exc}")
                     return
             counters.received += 1
             try:
@@ -264,7 +262,7 @@ class Subscription:
 
         def one(sample: zenoh.Sample) -> None:
             attachment = None if bare_blob else sample.attachment
-            handle(sample.key_expr, sample.payload.to_bytes(),
+            handle(sample, sample.payload.to_bytes(),
                    attachment.to_bytes() if attachment is not None else None)
 
         def several(sample: zenoh.Sample) -> None:
@@ -277,7 +275,7 @@ class Subscription:
                 counters.superseded += len(records) - 1
                 records = records[-1:]
             for attachment, payload in records:
-                handle(sample.key_expr, payload, attachment)
+                handle(sample, payload, attachment)
 
         def deliver(sample: zenoh.Sample) -> None:
             encoding = sample.encoding

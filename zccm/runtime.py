@@ -73,6 +73,7 @@ class InstanceRuntime:
         self.configured = False  # configure() completed: remove() has something to undo
         self._outputs: list[Publisher] = []
         senders, invokers = self._bind_outputs()
+        self._batchers = [p.batcher for p in self._outputs if p.batcher is not None]
         self.context = HostedContext(self, out_dir, senders=senders, invokers=invokers)
         self.executor = Executor(spec.name, self.context.lock, clock, self.context.stop,
                                  self.counters, self.fail, self.flush_outputs)
@@ -166,8 +167,8 @@ class InstanceRuntime:
 
     def flush_outputs(self) -> None:
         """Put the batches this instance's pushes opened: a step of it has ended."""
-        for publisher in self._outputs:
-            publisher.flush()
+        for batcher in self._batchers:
+            batcher.flush()
 
     # -- lifecycle -----------------------------------------------------------------------
     def transition(self, transition: Transition) -> State:
