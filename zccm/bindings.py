@@ -137,13 +137,18 @@ class Querier:
                  facet: str) -> None:
         self.session = session
         self.deployment, self.instance, self.facet = deployment, instance, facet
+        self._keys: dict[str, str] = {}
 
     def invoke(self, operation: Operation, request: bytes, timeout: float) -> bytes:
-        key = keys.operation(self.deployment, self.instance, self.facet, operation.name)
+        key = self._keys.get(operation.name)
+        if key is None:
+            key = self._keys[operation.name] = keys.operation(
+                self.deployment, self.instance, self.facet, operation.name)
         started = time.monotonic()
         for reply in self.session.get(key, payload=request, encoding=JSON, timeout=timeout):
-            if reply.ok is not None:
-                return reply.ok.payload.to_bytes()
+            ok = reply.ok
+            if ok is not None:
+                return ok.payload.to_bytes()
             raw = reply.err.payload.to_bytes()
             error = protocol.error_of(raw)
             if error is None:  # not the provider's: Zenoh's own word, a timeout

@@ -139,24 +139,31 @@ class InstanceRuntime:
         return inputs
 
     def _server_of(self, facet: Facet[Any]) -> Callable[[Operation, zenoh.Query], None]:
+        """The path of every call, with its lookups done once: each step on it is paid
+        again on a core that has just woken, several times its warm cost."""
+        methods = {name: getattr(self.component, facet.method_name(name))
+                   for name in facet.type.operations()}
+        active, counters = State.ACTIVE, self.counters
+
         def serve(operation: Operation, query: zenoh.Query) -> None:
-            self.counters.calls += 1
+            counters.calls += 1
             if not protocol.names_one_key(query):
                 return
-            if self.state not in LIVE_STATES:
-                protocol.refuse(query, "NotActive", f"{self.spec.name} is {self.state.value}")
+            state = self.state  # an enum's hash is Python code: ACTIVE is checked first
+            if state is not active and state not in LIVE_STATES:
+                protocol.refuse(query, "NotActive", f"{self.spec.name} is {state.value}")
                 return
+            request = query.payload
             try:
                 arguments = operation.decode_call(
-                    query.payload.to_bytes() if query.payload is not None else b"")
+                    request.to_bytes() if request is not None else b"")
             except ValueError as exc:
                 protocol.refuse(query, "InvalidArguments", str(exc))
                 return
-            method = getattr(self.component, facet.method_name(operation.name))
             try:
-                payload = operation.result.dump_json(method(**arguments))
+                payload = operation.result.dump_json(methods[operation.name](**arguments))
             except Exception as exc:
-                self.counters.errors += 1
+                counters.errors += 1
                 self.flush_outputs()
                 protocol.refuse(query, type(exc).__name__, str(exc))
                 return
