@@ -143,6 +143,10 @@ class InstanceRuntime:
         again on a core that has just woken, several times its warm cost."""
         methods = {name: getattr(self.component, facet.method_name(name))
                    for name in facet.type.operations()}
+        # a call names one key, its operation's: the reply goes on that key, built once
+        replies = {name: zenoh.KeyExpr(keys.operation(self.plan.name, self.spec.name,
+                                                      facet.name, name))
+                   for name in facet.type.operations()}
         active, counters = State.ACTIVE, self.counters
 
         def serve(operation: Operation, query: zenoh.Query) -> None:
@@ -168,7 +172,7 @@ class InstanceRuntime:
                 protocol.refuse(query, type(exc).__name__, str(exc))
                 return
             self.flush_outputs()  # what the call pushed goes before its reply
-            query.reply(query.key_expr, payload, encoding=JSON)
+            query.reply(replies[operation.name], payload, encoding=JSON)
 
         return serve
 
