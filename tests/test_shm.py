@@ -11,7 +11,7 @@ import zenoh
 from zenoh import shm as zshm
 
 from zccm import Component, EventSource, Message, shm
-from zccm.container import Container
+from zccm.container import Container, hosts_frame_sinks
 from zccm.domain import Domain, load_domain, open_session
 from zccm.executor import Counters
 from zccm.lifecycle import Transition
@@ -204,3 +204,9 @@ def test_a_frame_bound_that_names_no_attribute_is_refused_with_the_class() -> No
     with pytest.raises(TypeError, match="Blind: source 'frame' has max_bytes='frame_size'"):
         class Blind(Component):
             frame = EventSource(Frame, max_bytes="frame_size")
+
+
+def test_only_a_container_that_receives_frames_tunes_its_heap() -> None:
+    plan = load_plan(PLANS / "frames.yaml")
+    assert hosts_frame_sinks(plan, "viewer")  # the checker's sink takes frames
+    assert not hosts_frame_sinks(plan, "camera_pc")  # the painter only sends them

@@ -23,7 +23,6 @@ import zenoh
 from . import keys, protocol
 from .batching import Flusher
 from .clock import Clock, SimClock, WallClock
-from .component import Component
 from .domain import Domain, open_session
 from .errors import DecodeError, PlanError, ZccmError
 from .lifecycle import LIVE_STATES, State, Transition
@@ -78,7 +77,7 @@ class Container:
             n for n in plan.nodes if n == node or domain.listens_here(n)
         ) if domain.shared_memory else frozenset()
         self.flusher = Flusher() if domain.batching else None
-        if any(_takes_frames(plan.instances[n].cls) for n in instances or plan.instances_on(node)):
+        if hosts_frame_sinks(plan, node, instances):  # done already by `zccm container`
             reuse_freed_frames()
         self.out_dir = out_dir
         self.stopped = threading.Event()
@@ -182,9 +181,11 @@ class Container:
             self.flusher.close()
 
 
-def _takes_frames(cls: type[Component]) -> bool:
+def hosts_frame_sinks(plan: Plan, node: str, instances: list[str] | None = None) -> bool:
+    """Whether a container of ``node`` (or of these instances) receives frames."""
     return any(isinstance(port, EventSink) and port.type.__blob_field__ is not None
-               for port in cls.ports().values())
+               for name in instances or plan.instances_on(node)
+               for port in plan.instances[name].cls.ports().values())
 
 
 def _retire(runtime: InstanceRuntime) -> None:
@@ -224,6 +225,8 @@ def main() -> int:
     stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())
+    if hosts_frame_sinks(plan, assignment.node, assignment.instances):
+        reuse_freed_frames()  # before the session's threads: shm.reuse_freed_frames says why
     try:
         session = open_session(domain, assignment.node)
     except ZccmError as exc:

@@ -31,7 +31,7 @@ THRESHOLD = 64 * 1024  # smaller payloads cost more to place in the pool than to
 PATIENCE = 1.0  # s a full pool is waited on (sinks still hold the frames) before the network
 POLL = 0.0002  # s between tries on a full pool: at 1 ms a 5K stream lost a quarter of its rate
 POLICY = shm.GarbageCollect(shm.Defragment())
-M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3  # mallopt's parameters (malloc.h)
+M_TRIM_THRESHOLD, M_MMAP_THRESHOLD, M_ARENA_MAX = -1, -3, -8  # mallopt's (malloc.h)
 MMAP_THRESHOLD = 256 << 20  # blocks below it come from the heap, freed ones reused
 PAGE = 4096
 
@@ -126,13 +126,20 @@ def reuse_freed_frames() -> None:
     """Keep freed frame buffers in the heap for the next frame, in a process that receives
     frames: glibc maps every block above 32 MiB afresh and unmaps it when freed, so each 5K
     frame (44 MB) paid 11,000 page faults on arrival. Measured: a 5K frame's copy out of the
-    pool from 29.5 ms to 10.9 ms (tools/bench/frame_copy.py)."""
+    pool from 29.5 ms to 10.9 ms (tools/bench/frame_copy.py).
+
+    Threads share glibc's main heap, too: a thread of its own arena keeps its blocks in
+    heaps of at most 64 MiB, each unmapped once empty, so a sink's pump that landed in one
+    took every frame in fresh memory again (5K at 55-61 frames/s instead of 140-150, in about
+    half of the benchmark's rounds). A thread keeps the arena of its first allocation, so
+    this is called before the process opens its session, whose threads come first."""
     try:
         libc = ctypes.CDLL("libc.so.6")
     except OSError:  # not glibc: nothing to tune
         return
     libc.mallopt(M_MMAP_THRESHOLD, MMAP_THRESHOLD)
     libc.mallopt(M_TRIM_THRESHOLD, 2 * MMAP_THRESHOLD)
+    libc.mallopt(M_ARENA_MAX, 1)
 
 
 def _mib(size: int) -> str:

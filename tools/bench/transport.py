@@ -129,14 +129,14 @@ def raw_payload(case: Case) -> bytes:
 # -- the receiving process ---------------------------------------------------------------
 def receiver(mode: str, case_index: int, expected: int, echo: bool) -> None:
     case = CASES[case_index]
+    if (mode == "raw" and case.tuned) or (mode == "zccm" and case.port == "image"):
+        reuse_freed_frames()  # before the session, as `zccm container` does for frame sinks
     session = open_session(bench_domain())
     counter = Counter()
     counter.expected = expected
     entities: list[object] = []
     container = None
     if mode == "raw":
-        if case.tuned:
-            reuse_freed_frames()
         echo_pub = session.declare_publisher("bench/raw/echo", congestion_control=BLOCK)
 
         def on_sample(sample: zenoh.Sample) -> None:
