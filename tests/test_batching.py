@@ -24,7 +24,7 @@ from zccm.lifecycle import Transition
 from zccm.plan import load_plan
 from zccm.recording import Recorder
 
-from .conftest import PLANS, wait_for
+from .conftest import PLANS, Processes, read_launch, wait_for
 
 MESSAGE = "application/json;demo_components.Count"
 BATCH = f"zccm/batch;{MESSAGE}"
@@ -238,3 +238,17 @@ def test_what_a_step_pushed_goes_when_the_step_ends(
     finally:
         receiver.shutdown()
         sender.shutdown()
+
+
+def test_a_launch_reports_the_batches_its_sources_sent(procs: Processes,
+                                                      tmp_path: Path) -> None:
+    """Two container processes: bursts of 1000 twice a second, counted end to end."""
+    result = procs.run("launch", str(PLANS / "burst.yaml"), "--out", str(tmp_path),
+                       "--duration", "2", "--set", "burster.every=2")
+    assert result.returncode == 0, result.stderr
+    counters = read_launch(tmp_path)["instances"]
+    burster, tally = counters["burster"]["counters"], counters["tally"]["counters"]
+    assert burster["sent"] >= 1000 and burster["batches"] > 0
+    assert tally["received"] >= 1000 and tally["dropped"] == 0
+    summary = next(line for line in result.stderr.splitlines() if line.startswith("burster"))
+    assert f"batches={burster['batches']}" in summary

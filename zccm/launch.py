@@ -325,6 +325,8 @@ class Launcher:
                     f" restarts={t.restarts}")
             if c.get("shm_sent") or c.get("shm_fallbacks"):
                 line += f" shm={c.get('shm_sent', 0)} shm_fallbacks={c.get('shm_fallbacks', 0)}"
+            if c.get("batches"):  # samples that carried several of its messages
+                line += f" batches={c['batches']}"
             if t.result is not None:
                 text = json.dumps(t.result)
                 line += f" result={text if len(text) < 200 else text[:197] + '...'}"

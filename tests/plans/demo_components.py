@@ -329,10 +329,20 @@ class FrameChecker(Component):
 
 
 class Burster(Component):
-    """Pushes as fast as it can, when the test says: the source of batches."""
+    """Pushes as fast as it can, when the test says or, with ``every``, that often (a burst
+    of ``burst`` counts a firing): the source of batches."""
+
+    class Attributes(Component.Attributes):
+        every: float = 0.0  # Hz; 0: only when the test calls burst()
+        burst: int = 1000
 
     count = EventSource(Count)
     frame = EventSource(Frame)
+
+    @periodic("every")
+    def fire(self) -> None:
+        if self.attributes.every:
+            self.burst(self.attributes.burst)
 
     def burst(self, messages: int, frame_bytes: int = 0) -> None:
         """Counts 1..messages, or, with ``frame_bytes``, frames numbered by their width."""
