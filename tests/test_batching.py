@@ -244,7 +244,7 @@ def test_a_launch_reports_the_batches_its_sources_sent(procs: Processes,
                                                       tmp_path: Path) -> None:
     """Two container processes: bursts of 1000 twice a second, counted end to end."""
     result = procs.run("launch", str(PLANS / "burst.yaml"), "--out", str(tmp_path),
-                       "--duration", "2", "--set", "burster.every=2")
+                       "--duration", "2", "--set", "burster.every=2", "--set", "burster.burst=1000")
     assert result.returncode == 0, result.stderr
     counters = read_launch(tmp_path)["instances"]
     burster, tally = counters["burster"]["counters"], counters["tally"]["counters"]

@@ -329,19 +329,19 @@ class FrameChecker(Component):
 
 
 class Burster(Component):
-    """Pushes as fast as it can, when the test says or, with ``every``, that often (a burst
-    of ``burst`` counts a firing): the source of batches."""
+    """Pushes as fast as it can, when the test says or, with ``burst``, that many counts
+    ``every`` times a second: the source of batches."""
 
     class Attributes(Component.Attributes):
-        every: float = 0.0  # Hz; 0: only when the test calls burst()
-        burst: int = 1000
+        every: float = 1.0  # Hz
+        burst: int = 0  # 0: only when the test calls burst()
 
     count = EventSource(Count)
     frame = EventSource(Frame)
 
     @periodic("every")
     def fire(self) -> None:
-        if self.attributes.every:
+        if self.attributes.burst:
             self.burst(self.attributes.burst)
 
     def burst(self, messages: int, frame_bytes: int = 0) -> None:
