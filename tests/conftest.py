@@ -14,6 +14,12 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+import zenoh
+
+from zccm.container import Container
+from zccm.domain import Domain, open_session
+from zccm.lifecycle import Transition
+from zccm.plan import Plan
 
 ROOT = Path(__file__).resolve().parent.parent
 PLANS = Path(__file__).resolve().parent / "plans"
@@ -116,3 +122,41 @@ def wait_for(predicate, timeout: float = 15.0, poll: float = 0.1):
             return value
         time.sleep(poll)
     raise AssertionError("condition not met in time")
+
+
+@pytest.fixture
+def sessions(domain_port: int, monkeypatch: pytest.MonkeyPatch
+             ) -> Iterator[tuple[zenoh.Session, zenoh.Session]]:
+    """Two Zenoh sessions of one host over loopback, as two containers' processes have: the
+    second finds the port taken and connects to the first."""
+    monkeypatch.setenv("ZCCM_PORT", str(domain_port))
+    first = open_session(Domain())
+    second = open_session(Domain())
+    yield first, second
+    second.close()
+    first.close()
+
+
+@contextlib.contextmanager
+def two_nodes(sessions: tuple[zenoh.Session, zenoh.Session], plan: Plan, nodes: tuple[str, str],
+              out: Path, domain: Domain, sink_keys: list[str]
+              ) -> Iterator[tuple[Container, Container]]:
+    """The containers of a plan's two nodes on the two sessions, every instance active (the
+    second node's first), once the first session sees a subscriber of each key; both shut
+    down on leaving, also when the test fails."""
+    containers: list[Container] = []
+    try:
+        for session, node in zip(sessions, nodes, strict=True):
+            containers.append(Container(session, plan, node, out, domain=domain))
+        for container in reversed(containers):
+            for runtime in container.runtimes.values():
+                runtime.transition(Transition.CONFIGURE)
+                runtime.transition(Transition.ACTIVATE)
+        for key in sink_keys:
+            probe = sessions[0].declare_publisher(key)
+            wait_for(lambda p=probe: p.matching_status.matching)
+            probe.undeclare()
+        yield containers[0], containers[1]
+    finally:
+        for container in reversed(containers):
+            container.shutdown()

@@ -6,6 +6,7 @@ import json
 import threading
 import time
 from collections.abc import Iterator
+from contextlib import AbstractContextManager
 from pathlib import Path
 from typing import Any
 
@@ -16,15 +17,14 @@ from mcap.reader import make_reader
 from zccm import batching
 from zccm.batching import Batcher, Flusher, pack_batch, unbatched, unpack_batch
 from zccm.container import Container
-from zccm.domain import Domain, open_session
+from zccm.domain import Domain
 from zccm.errors import DecodeError
 from zccm.executor import Counters
 from zccm.introspect import echo
-from zccm.lifecycle import Transition
 from zccm.plan import load_plan
 from zccm.recording import Recorder
 
-from .conftest import PLANS, Processes, read_launch, wait_for
+from .conftest import PLANS, Processes, read_launch, two_nodes, wait_for
 
 MESSAGE = "application/json;demo_components.Count"
 BATCH = f"zccm/batch;{MESSAGE}"
@@ -127,38 +127,16 @@ def test_a_cut_batch_is_refused_saying_where() -> None:
 
 
 # -- a burst between two containers ------------------------------------------------------
-@pytest.fixture
-def sessions(domain_port: int, monkeypatch: pytest.MonkeyPatch
-             ) -> Iterator[tuple[zenoh.Session, zenoh.Session]]:
-    monkeypatch.setenv("ZCCM_PORT", str(domain_port))
-    first = open_session(Domain())
-    second = open_session(Domain())
-    yield first, second
-    second.close()
-    first.close()
-
-
-def deploy(sessions: tuple[zenoh.Session, zenoh.Session], tmp_path: Path,
-           domain: Domain) -> tuple[Container, Container]:
-    plan = load_plan(PLANS / "burst.yaml")
-    sender = Container(sessions[0], plan, "sender", tmp_path, domain=domain)
-    receiver = Container(sessions[1], plan, "receiver", tmp_path, domain=domain)
-    for container in (receiver, sender):
-        for runtime in container.runtimes.values():
-            runtime.transition(Transition.CONFIGURE)
-            runtime.transition(Transition.ACTIVATE)
-    for port in ("count", "frame"):
-        probe = sessions[0].declare_publisher(f"zccm/burst/tally/{port}")
-        wait_for(lambda p=probe: p.matching_status.matching)  # type: ignore[misc]
-        probe.undeclare()
-    return sender, receiver
+def burst_deployed(sessions: tuple[zenoh.Session, zenoh.Session], tmp_path: Path,
+                   domain: Domain) -> AbstractContextManager[tuple[Container, Container]]:
+    return two_nodes(sessions, load_plan(PLANS / "burst.yaml"), ("sender", "receiver"),
+                     tmp_path, domain, ["zccm/burst/tally/count", "zccm/burst/tally/frame"])
 
 
 @pytest.mark.parametrize("batches", [True, False])
 def test_a_burst_arrives_whole_and_in_order(sessions: tuple[zenoh.Session, zenoh.Session],
                                             tmp_path: Path, batches: bool) -> None:
-    sender, receiver = deploy(sessions, tmp_path, Domain(batching=batches))
-    try:
+    with burst_deployed(sessions, tmp_path, Domain(batching=batches)) as (sender, receiver):
         burster = sender.runtimes["burster"]
         tally: Any = receiver.runtimes["tally"].component
         burster.component.burst(5000)  # type: ignore[attr-defined]
@@ -169,48 +147,39 @@ def test_a_burst_arrives_whole_and_in_order(sessions: tuple[zenoh.Session, zenoh
         assert (burster.counters.batches > 0) == batches
         assert burster.counters.sent == 5500
         assert receiver.runtimes["tally"].counters.received == 5500
-    finally:
-        receiver.shutdown()
-        sender.shutdown()
 
 
 def test_a_latest_only_sink_takes_the_newest_of_a_batch(
         sessions: tuple[zenoh.Session, zenoh.Session], tmp_path: Path) -> None:
-    sender, receiver = deploy(sessions, tmp_path, Domain())
-    try:
+    with burst_deployed(sessions, tmp_path, Domain()) as (sender, receiver):
         sender.runtimes["burster"].component.burst(5000)  # type: ignore[attr-defined]
         laggard = receiver.runtimes["laggard"]
         heard: list[int] = laggard.component.heard  # type: ignore[attr-defined]
         wait_for(lambda: heard and heard[-1] == 5000)
         assert heard == sorted(heard) and len(heard) < 5000
         assert len(heard) + laggard.counters.superseded == 5000
-    finally:
-        receiver.shutdown()
-        sender.shutdown()
 
 
 def test_a_recording_and_echo_hold_every_message_of_a_batch(
         sessions: tuple[zenoh.Session, zenoh.Session], tmp_path: Path) -> None:
-    sender, receiver = deploy(sessions, tmp_path, Domain())
-    recorder = Recorder(sessions[1], tmp_path / "burst.mcap", "burst")
-    recorder.start()
     echoed = tmp_path / "echo.jsonl"
-    try:
-        time.sleep(0.3)  # the recorder's subscription reaches the sender
-        with echoed.open("w") as out:
-            listening = threading.Thread(target=echo, args=(
-                sessions[1], "zccm/burst/burster/count", 3000, out, 20.0))
-            listening.start()
-            time.sleep(0.3)
-            sender.runtimes["burster"].component.burst(3000)  # type: ignore[attr-defined]
-            listening.join(30)
-        tally: Any = receiver.runtimes["tally"].component
-        wait_for(lambda: len(tally.counts) == 3000)
-        assert sender.runtimes["burster"].counters.batches > 0
-    finally:
-        stats = recorder.stop()
-        receiver.shutdown()
-        sender.shutdown()
+    with burst_deployed(sessions, tmp_path, Domain()) as (sender, receiver):
+        recorder = Recorder(sessions[1], tmp_path / "burst.mcap", "burst")
+        recorder.start()
+        try:
+            time.sleep(0.3)  # the recorder's subscription reaches the sender
+            with echoed.open("w") as out:
+                listening = threading.Thread(target=echo, args=(
+                    sessions[1], "zccm/burst/burster/count", 3000, out, 20.0))
+                listening.start()
+                time.sleep(0.3)
+                sender.runtimes["burster"].component.burst(3000)  # type: ignore[attr-defined]
+                listening.join(30)
+            tally: Any = receiver.runtimes["tally"].component
+            wait_for(lambda: len(tally.counts) == 3000)
+            assert sender.runtimes["burster"].counters.batches > 0
+        finally:
+            stats = recorder.stop()
     lines = [json.loads(line) for line in echoed.read_text().splitlines()]
     assert [line["data"]["n"] for line in lines] == list(range(1, 3001))
     assert [line["seq"] for line in lines] == list(range(1, 3001))
@@ -226,18 +195,14 @@ def test_what_a_step_pushed_goes_when_the_step_ends(
         sessions: tuple[zenoh.Session, zenoh.Session], tmp_path: Path,
         monkeypatch: pytest.MonkeyPatch) -> None:
     """With a deadline of a minute, only the end of the worker's item can have put them."""
-    sender, receiver = deploy(sessions, tmp_path, Domain())
-    monkeypatch.setattr(batching, "WINDOW_NS", 60 * 10**9)
-    try:
+    with burst_deployed(sessions, tmp_path, Domain()) as (sender, receiver):
+        monkeypatch.setattr(batching, "WINDOW_NS", 60 * 10**9)
         burster = sender.runtimes["burster"]
         tally: Any = receiver.runtimes["tally"].component
         burster.executor.submit(burster.component.burst, 100)  # type: ignore[attr-defined]
         wait_for(lambda: len(tally.counts) == 100, timeout=10.0)
         assert tally.counts == list(range(1, 101))
         assert burster.counters.batches == 1  # the first RUN alone, the others in one batch
-    finally:
-        receiver.shutdown()
-        sender.shutdown()
 
 
 def test_a_launch_reports_the_batches_its_sources_sent(procs: Processes,

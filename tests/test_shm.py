@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import logging
-from collections.abc import Iterator
+from contextlib import AbstractContextManager
 from pathlib import Path
 
 import pytest
@@ -12,12 +12,11 @@ from zenoh import shm as zshm
 
 from zccm import Component, EventSource, Message, shm
 from zccm.container import Container, hosts_frame_sinks
-from zccm.domain import Domain, load_domain, open_session
+from zccm.domain import Domain, load_domain
 from zccm.executor import Counters
-from zccm.lifecycle import Transition
 from zccm.plan import load_plan
 
-from .conftest import PLANS, wait_for
+from .conftest import PLANS, two_nodes, wait_for
 
 MIB = 1 << 20
 
@@ -91,37 +90,17 @@ def test_only_nodes_listening_on_this_machine_share_its_memory(tmp_path: Path) -
 
 
 # -- two containers of one host ----------------------------------------------------------
-@pytest.fixture
-def sessions(domain_port: int, monkeypatch: pytest.MonkeyPatch
-             ) -> Iterator[tuple[zenoh.Session, zenoh.Session]]:
-    monkeypatch.setenv("ZCCM_PORT", str(domain_port))
-    first = open_session(Domain())
-    second = open_session(Domain())  # finds the port taken and connects to the first
-    yield first, second
-    second.close()
-    first.close()
-
-
-def deploy(sessions: tuple[zenoh.Session, zenoh.Session], tmp_path: Path,
-           domain: Domain) -> tuple[Container, Container]:
+def frames_deployed(sessions: tuple[zenoh.Session, zenoh.Session], tmp_path: Path,
+                    domain: Domain) -> AbstractContextManager[tuple[Container, Container]]:
     plan = load_plan(PLANS / "frames.yaml", ["painter.width=1280", "painter.height=720"])
-    camera = Container(sessions[0], plan, "camera_pc", tmp_path, domain=domain)
-    viewer = Container(sessions[1], plan, "viewer", tmp_path, domain=domain)
-    for container in (viewer, camera):
-        for runtime in container.runtimes.values():
-            runtime.transition(Transition.CONFIGURE)
-            runtime.transition(Transition.ACTIVATE)
-    probe = sessions[0].declare_publisher("zccm/frames/painter/frame")
-    wait_for(lambda: probe.matching_status.matching)  # the sink is known to the source's side
-    probe.undeclare()
-    return camera, viewer
+    return two_nodes(sessions, plan, ("camera_pc", "viewer"), tmp_path, domain,
+                     ["zccm/frames/painter/frame"])
 
 
 @pytest.mark.parametrize("shared", [True, False])
 def test_frames_cross_containers_whole_and_in_order(
         sessions: tuple[zenoh.Session, zenoh.Session], tmp_path: Path, shared: bool) -> None:
-    camera, viewer = deploy(sessions, tmp_path, Domain(shared_memory=shared))
-    try:
+    with frames_deployed(sessions, tmp_path, Domain(shared_memory=shared)) as (camera, viewer):
         painter = camera.runtimes["painter"]
         checker = viewer.runtimes["checker"].component
         for level in range(40):
@@ -134,17 +113,13 @@ def test_frames_cross_containers_whole_and_in_order(
         assert (pool is not None) == shared
         if pool is not None:
             assert pool.chunk == 1280 * 720 * 3  # from the plan's attributes
-    finally:
-        viewer.shutdown()
-        camera.shutdown()
 
 
 def test_a_frame_above_the_declared_size_still_arrives_through_a_larger_pool(
         sessions: tuple[zenoh.Session, zenoh.Session], tmp_path: Path) -> None:
     """The first frame, from the outgrown pool, arrives too: dropping that pool lost it in
     about one run of ten."""
-    camera, viewer = deploy(sessions, tmp_path, Domain())
-    try:
+    with frames_deployed(sessions, tmp_path, Domain()) as (camera, viewer):
         painter = camera.runtimes["painter"]
         checker = viewer.runtimes["checker"].component
         painter.component.paint(1)  # type: ignore[attr-defined]
@@ -152,9 +127,6 @@ def test_a_frame_above_the_declared_size_still_arrives_through_a_larger_pool(
         wait_for(lambda: len(checker.levels) == 2)  # type: ignore[attr-defined]
         assert checker.levels == [1, 2]  # type: ignore[attr-defined]
         assert (painter.counters.shm_sent, painter.counters.shm_fallbacks) == (2, 0)
-    finally:
-        viewer.shutdown()
-        camera.shutdown()
 
 
 def test_a_domain_file_without_nodes_is_the_embedded_domain_with_its_settings(

@@ -15,8 +15,8 @@ The wire form: encoding ``zccm/batch;<the message's own encoding>``, payload the
 one after another, each ``<u32 attachment length><u32 payload length>`` then the message's
 attachment (its envelope and header) and its payload. Every reader of data keys in zccm
 (sinks, recording, the live view, ``echo``, ``hz``) splits a batch back into the messages it
-holds with ``unbatched``; a domain's ``batching: false`` turns batches off for readers that
-cannot.
+holds with ``unbatched`` (``messages_of`` a sample); a domain's ``batching: false`` turns
+batches off for readers that cannot.
 """
 
 from __future__ import annotations
@@ -29,9 +29,13 @@ import struct
 import threading
 import time
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 from .errors import DecodeError
 from .executor import Counters
+
+if TYPE_CHECKING:
+    import zenoh
 
 BATCH_ENCODING = "zccm/batch"
 RECORD = struct.Struct("<II")  # attachment length, payload length
@@ -88,6 +92,13 @@ def unbatched(encoding: str, payload: bytes,
     if inner is None:
         return [(encoding, payload, attachment)]
     return [(inner, body, head) for head, body in unpack_batch(payload)]
+
+
+def messages_of(sample: zenoh.Sample) -> list[tuple[str, bytes, bytes | None]]:
+    """``unbatched`` of a Zenoh sample, for the tools that read data keys."""
+    attachment = sample.attachment
+    return unbatched(str(sample.encoding), sample.payload.to_bytes(),
+                     attachment.to_bytes() if attachment is not None else None)
 
 
 class Batcher:

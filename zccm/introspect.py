@@ -17,7 +17,7 @@ from pydantic import ValidationError
 
 from . import keys, protocol
 from .admin import find_instance, info, live_instances
-from .batching import unbatched
+from .batching import messages_of
 from .errors import AdminError, DecodeError, zenoh_reason
 from .message import (
     Envelope,
@@ -98,7 +98,7 @@ def echo(session: zenoh.Session, target: str, count: int | None, out: TextIO,
                     return 1
                 continue
             try:
-                messages = _messages(sample)
+                messages = messages_of(sample)
             except DecodeError as exc:
                 print(f"{sample.key_expr}: a batch that does not split: {exc}", file=sys.stderr)
                 continue
@@ -109,13 +109,6 @@ def echo(session: zenoh.Session, target: str, count: int | None, out: TextIO,
     finally:
         subscriber.undeclare()
     return 0
-
-
-def _messages(sample: zenoh.Sample) -> list[tuple[str, bytes, bytes | None]]:
-    """The messages of one sample: itself, or those of a batch (zccm/batching.py)."""
-    attachment = sample.attachment
-    return unbatched(str(sample.encoding), sample.payload.to_bytes(),
-                     attachment.to_bytes() if attachment is not None else None)
 
 
 def _describe(key: str, encoding: str, payload: bytes, head: bytes | None) -> dict[str, Any]:
@@ -138,7 +131,7 @@ def hz(session: zenoh.Session, target: str, duration: float | None, out: TextIO,
 
     def on_sample(sample: zenoh.Sample) -> None:
         try:
-            messages = len(_messages(sample))
+            messages = len(messages_of(sample))
         except DecodeError:  # a batch that does not split: it came, as one
             messages = 1
         now = time.monotonic()

@@ -25,7 +25,7 @@ import zenoh
 from mcap.writer import CompressionType, Writer
 
 from . import foxglove, keys
-from .batching import unbatched
+from .batching import messages_of
 from .errors import DecodeError
 from .mcapfile import RecordingError
 from .message import Envelope, message_type, split_encoding
@@ -182,10 +182,8 @@ class Recorder:
         key = str(sample.key_expr)
         if not selected(key, self.topics, self.exclude):
             return
-        attachment = sample.attachment
         try:
-            messages = unbatched(str(sample.encoding), sample.payload.to_bytes(),
-                                 attachment.to_bytes() if attachment is not None else None)
+            messages = messages_of(sample)
         except DecodeError:
             self.stats.undecodable += 1
             return

@@ -21,7 +21,7 @@ from typing import Any
 import zenoh
 
 from . import foxglove, keys
-from .batching import unbatched
+from .batching import messages_of
 from .errors import DecodeError, SetupError
 from .message import Envelope
 from .plan import Plan
@@ -99,10 +99,8 @@ class LiveView:
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
         """Each message of a batch (zccm/batching.py) is logged as if it came alone."""
-        attachment = sample.attachment
         try:
-            messages = unbatched(str(sample.encoding), sample.payload.to_bytes(),
-                                 attachment.to_bytes() if attachment is not None else None)
+            messages = messages_of(sample)
         except DecodeError:
             self.undecodable += 1
             return
