@@ -57,7 +57,7 @@ def flusher() -> Iterator[Flusher]:
 
 def test_a_burst_goes_alone_at_first_then_in_one_batch(flusher: Flusher) -> None:
     wire, counters = Wire(), Counters()
-    batcher = Batcher(wire.put, MESSAGE, flusher, counters)
+    batcher = Batcher(wire.put, MESSAGE, flusher, counters, [])
     start = time.time_ns() + 200_000_000  # the batch's deadline 0.2 s ahead, for the test
     batcher.push(b"0", b"e0", start)
     assert wire.samples == [(b"0", b"e0", None)]  # put before push returned: no wait
@@ -77,7 +77,7 @@ def test_a_burst_goes_alone_at_first_then_in_one_batch(flusher: Flusher) -> None
 
 def test_pushes_a_window_apart_are_never_batched(flusher: Flusher) -> None:
     wire, counters = Wire(), Counters()
-    batcher = Batcher(wire.put, MESSAGE, flusher, counters)
+    batcher = Batcher(wire.put, MESSAGE, flusher, counters, [])
     for n in range(5):
         batcher.push(b"x", b"e", n * batching.WINDOW_NS)
     assert [encoding for _, _, encoding in wire.samples] == [None] * 5
@@ -87,7 +87,7 @@ def test_pushes_a_window_apart_are_never_batched(flusher: Flusher) -> None:
 def test_a_full_batch_goes_at_once_and_a_large_message_after_what_it_held(
         flusher: Flusher) -> None:
     wire = Wire()
-    batcher = Batcher(wire.put, MESSAGE, flusher, Counters())
+    batcher = Batcher(wire.put, MESSAGE, flusher, Counters(), [])
     clock = iter(range(10**6, 10**9, 100))  # 0.1 us apart
     for n in range(batching.RUN + batching.MOST_RECORDS):
         batcher.push(b"%d" % n, b"e", next(clock))
@@ -103,7 +103,7 @@ def test_a_full_batch_goes_at_once_and_a_large_message_after_what_it_held(
 
 def test_closing_the_flusher_puts_what_is_held_and_later_pushes_go_alone() -> None:
     wire, flusher = Wire(), Flusher()
-    batcher = Batcher(wire.put, MESSAGE, flusher, Counters())
+    batcher = Batcher(wire.put, MESSAGE, flusher, Counters(), [])
     now = time.time_ns() + 10**9  # deadlines a second away: only the close can put them
     sent = [b"%d" % n for n in range(batching.RUN + 5)]
     for n, payload in enumerate(sent):
@@ -114,6 +114,86 @@ def test_closing_the_flusher_puts_what_is_held_and_later_pushes_go_alone() -> No
     batcher.push(b"later", b"e", now + len(sent) * 1000)
     assert wire.messages() == [*sent, b"later"]
     assert wire.samples[-1] == (b"later", b"e", None)
+
+
+def test_the_end_of_a_step_puts_the_batches_it_opened(flusher: Flusher) -> None:
+    wire, opened = Wire(), []
+    batcher = Batcher(wire.put, MESSAGE, flusher, Counters(), opened)
+    now = time.time_ns() + 10**9  # a deadline a second away: only the step's end puts it
+    sent = [b"%d" % n for n in range(batching.RUN + 3)]
+    for n, payload in enumerate(sent):
+        batcher.push(payload, b"e", now + n * 1000)
+    assert opened == [batcher] and len(wire.samples) == batching.RUN
+    batching.flush_opened(opened)
+    assert opened == [] and wire.messages() == sent
+    for n in range(3 * batching.MOST_RECORDS):  # batches opened outside a step, put full
+        batcher.push(b"more", b"e", now + (len(sent) + n) * 1000)
+    assert opened == [batcher]  # listed once, however many batches it opened
+
+
+def test_a_lone_push_waits_for_the_batch_being_put_before_it(flusher: Flusher) -> None:
+    """The lone push takes no lock when nothing is held; a batch on its way is still held."""
+    wire, putting, release = Wire(), threading.Event(), threading.Event()
+
+    def slow_put(payload: bytes, attachment: bytes | None = None,
+                 encoding: str | None = None) -> None:
+        if encoding is not None:  # the batch: stays in its put until released
+            putting.set()
+            release.wait(5)
+        wire.put(payload, attachment, encoding)
+
+    batcher = Batcher(slow_put, MESSAGE, flusher, Counters(), [])
+    now = time.time_ns() + 10**9
+    for n in range(batching.RUN + 3):
+        batcher.push(b"%d" % n, b"e", now + n * 1000)
+    flushing = threading.Thread(target=batcher.flush)
+    flushing.start()
+    assert putting.wait(5)
+    lone = threading.Thread(target=batcher.push, args=(b"lone", b"e", now + 10**9))
+    lone.start()
+    lone.join(0.2)
+    assert lone.is_alive()  # waiting its turn
+    release.set()
+    flushing.join(5)
+    lone.join(5)
+    assert wire.messages() == [b"%d" % n for n in range(batching.RUN + 3)] + [b"lone"]
+
+
+class Looks:
+    """A flusher that only notes when it was asked to look."""
+
+    def __init__(self) -> None:
+        self.asked: list[int] = []
+
+    def due(self, batcher: Batcher, at: int) -> bool:
+        self.asked.append(at)
+        return True
+
+
+def test_a_sender_that_puts_its_own_batches_is_looked_at_less_often() -> None:
+    wire, looks = Wire(), Looks()
+    batcher = Batcher(wire.put, MESSAGE, looks, Counters(), [])  # type: ignore[arg-type]
+    clock = iter(range(10**9, 10**12, 1000))  # 1 us apart: one long burst
+    for _ in range(batching.RUN + 1):
+        batcher.push(b"x", b"e", next(clock))
+    assert len(looks.asked) == 1  # armed once, with the first batch's deadline
+    waits = []
+    for _ in range(8):  # the sender puts each batch itself, then opens the next
+        batcher.flush()
+        now = next(clock)
+        batcher.push(b"x", b"e", now)
+        waits.append(batcher.on_timer(now) - now)  # type: ignore[operator]
+    assert waits[:3] == [2 * batching.WINDOW_NS, 4 * batching.WINDOW_NS,
+                         8 * batching.WINDOW_NS]
+    assert waits[-1] == batching.LONGEST_LOOK_NS
+    assert len(looks.asked) == 1  # no batch of the burst asked again
+    held = len(wire.messages())
+    quiet = 10**12 + batching.LONGEST_LOOK_NS  # the sender went quiet: its batch is put
+    assert batcher.on_timer(quiet) is None and len(wire.messages()) == held + 1
+    later = [quiet + 1000 * n for n in range(1, batching.RUN + 2)]
+    for at in later:  # a later burst is looked at from its first batch's deadline on
+        batcher.push(b"y", b"e", at)
+    assert looks.asked[1:] == [later[-1] + batching.WINDOW_NS]
 
 
 def test_a_cut_batch_is_refused_saying_where() -> None:

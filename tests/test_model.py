@@ -100,3 +100,14 @@ def test_an_unconnected_receptacle_raises_not_connected() -> None:
     assert not caller.arithmetic.connected
     with pytest.raises(NotConnected, match="receptacle 'arithmetic'"):
         caller.arithmetic.add(1, 2)
+
+
+def test_a_port_used_before_the_component_is_initialised_says_so() -> None:
+    class Early(Talker):
+        def __init__(self) -> None:
+            self.count.push(Count(n=0))  # before super().__init__ bound the port
+
+    with pytest.raises(AttributeError, match=r"Early\.count: the port is bound in "
+                                             r"Component\.__init__"):
+        Early()
+    assert isinstance(Talker.count, EventSource)  # on the class, the declaration

@@ -83,12 +83,14 @@ class Publisher:
 
     def __init__(self, session: zenoh.Session, key: str, cls: type[Message],
                  now: Callable[[], float] | None, counters: Counters,
-                 shared: SharedMemory | None = None, flusher: Flusher | None = None) -> None:
+                 shared: SharedMemory | None = None, flusher: Flusher | None = None,
+                 opened: list[Batcher] | None = None) -> None:
         encoding = cls.wire_encoding()
         self._publisher = session.declare_publisher(
             key, encoding=zenoh.Encoding(encoding), congestion_control=BLOCK)
         self.shared = shared
-        self.batcher = (Batcher(self._publisher.put, encoding, flusher, counters)
+        self.batcher = (Batcher(self._publisher.put, encoding, flusher, counters,
+                                opened if opened is not None else [])
                         if flusher is not None and shared is None else None)
         self.send = self._sender(self._publisher, cls, now, counters, shared, self.batcher)
 
@@ -200,6 +202,7 @@ class Subscription:
     def _pump(self, channel: Any, deliver: Callable[[zenoh.Sample], None],
               lock: threading.Lock, slot: int, flush: Callable[[], None]) -> None:
         counters, latest_only, reach = self.counters, self.port.latest_only, self.reach
+        acquire, release = lock.acquire, lock.release  # half a with block's cost, per wake
         try:
             sample = None
             while True:
@@ -213,12 +216,16 @@ class Subscription:
                     while (newer := channel.try_recv()) is not None:
                         counters.superseded += messages_in(sample)
                         sample = newer
-                    with lock:
+                    acquire()
+                    try:
                         deliver(sample)
+                    finally:
+                        release()
                     flush()
                     sample = channel.try_recv()
                     continue
-                with lock:
+                acquire()
+                try:
                     deliver(sample)
                     for _ in range(BATCH):  # what queued meanwhile, without waking again
                         sample = channel.try_recv()
@@ -227,6 +234,8 @@ class Subscription:
                         deliver(sample)
                     else:
                         sample = channel.try_recv()
+                finally:
+                    release()
                 flush()
         except zenoh.ZError:  # the subscriber was undeclared: the instance is closing
             return

@@ -135,14 +135,15 @@ class Component:
         self.attributes = attributes
         self.context = context or Context(name=type(self).__name__)
         self.log = logging.getLogger(f"zccm.{self.context.name}")
-        self._bindings: dict[str, Any] = {}
+        # What a port is on this instance goes in its __dict__, where an attribute lookup
+        # finds it before the port's descriptor: no Python call per push.
         for name, port in self.__ports__.items():
             if isinstance(port, EventSource):
-                self._bindings[name] = OutPort(port, self.context.sender(port))
+                self.__dict__[name] = OutPort(port, self.context.sender(port))
             elif isinstance(port, Receptacle):
-                self._bindings[name] = ReceptacleProxy(port, self.context.invoker(port))
+                self.__dict__[name] = ReceptacleProxy(port, self.context.invoker(port))
             else:
-                self._bindings[name] = port
+                self.__dict__[name] = port
 
     # -- introspection -------------------------------------------------------------------
     @classmethod

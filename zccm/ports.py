@@ -45,9 +45,11 @@ class Port:
         return self.type.type_name()
 
     def __get__(self, obj: Component | None, owner: type) -> Any:
+        """Reached on an instance only before ``Component.__init__`` bound the port."""
         if obj is None:
             return self
-        return obj._bindings[self.name]
+        raise AttributeError(f"{type(obj).__name__}.{self.name}: the port is bound in"
+                             " Component.__init__, which has not run yet")
 
 
 class EventSource(Port, Generic[M]):

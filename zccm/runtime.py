@@ -19,7 +19,7 @@ from typing import Any
 import zenoh
 
 from . import keys, protocol
-from .batching import Flusher
+from .batching import Batcher, Flusher, flush_opened
 from .bindings import BLOB_DEPTH, JSON, DropLog, FacetServer, Publisher, Querier, Subscription
 from .clock import Clock, SimClock, WallClock
 from .component import Component, Context
@@ -72,8 +72,8 @@ class InstanceRuntime:
         self.last_error = ""
         self.configured = False  # configure() completed: remove() has something to undo
         self._outputs: list[Publisher] = []
+        self._opened: list[Batcher] = []  # the publishers with a batch open
         senders, invokers = self._bind_outputs()
-        self._batchers = [p.batcher for p in self._outputs if p.batcher is not None]
         self.context = HostedContext(self, out_dir, senders=senders, invokers=invokers)
         self.executor = Executor(spec.name, self.context.lock, clock, self.context.stop,
                                  self.counters, self.fail, self.flush_outputs)
@@ -102,7 +102,8 @@ class InstanceRuntime:
                 key = keys.data(plan.name, name, port.name)
                 now = None if isinstance(self.clock, WallClock) else self.clock.now
                 publisher = Publisher(self.session, key, port.type, now, self.counters,
-                                      self._shared_memory(key, port), self.flusher)
+                                      self._shared_memory(key, port), self.flusher,
+                                      self._opened)
                 self._outputs.append(publisher)
                 senders[port.name] = publisher.send
             elif isinstance(port, Receptacle):
@@ -178,8 +179,7 @@ class InstanceRuntime:
 
     def flush_outputs(self) -> None:
         """Put the batches this instance's pushes opened: a step of it has ended."""
-        for batcher in self._batchers:
-            batcher.flush()
+        flush_opened(self._opened)
 
     # -- lifecycle -----------------------------------------------------------------------
     def transition(self, transition: Transition) -> State:

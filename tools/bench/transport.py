@@ -37,7 +37,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -233,31 +233,36 @@ class Sender:
         key = "bench/raw/data" if self.mode == "raw" else f"zccm/bench/sink/{case.port}"
         _await_match(self.session, key)
 
-    def send(self, case: Case, count: int) -> None:
+    def sender(self, case: Case) -> Callable[[], None]:
+        """One message's send, its payload or message made beforehand: what is timed is
+        the transport, not making the message."""
         if self.mode == "raw" and self.provider is not None:
             payload, put, size, alloc = raw_payload(case), self.publisher.put, case.size, \
                 self.provider.alloc
-            for _ in range(count):
+
+            def send_frame() -> None:
                 chunk = alloc(size, WAIT)
                 chunk[0:size] = payload
                 put(chunk)
-        elif self.mode == "raw":
+            return send_frame
+        if self.mode == "raw":
             payload, put = raw_payload(case), self.publisher.put
-            for _ in range(count):
-                put(payload)
-        else:
-            port = getattr(self.source, case.port)
-            message = message_for(case)
-            for _ in range(count):
-                port.push(message)
+            return lambda: put(payload)
+        push, message = getattr(self.source, case.port).push, message_for(case)
+        return lambda: push(message)
+
+    def send(self, case: Case, count: int) -> None:
+        send = self.sender(case)
+        for _ in range(count):
+            send()
 
     def round_trips(self, case: Case, count: int) -> list[float]:
-        times = []
+        times, send, returned = [], self.sender(case), self.returned
         for _ in range(count):
-            self.returned.clear()
+            returned.clear()
             started = time.perf_counter()
-            self.send(case, 1)
-            if not self.returned.wait(10):
+            send()
+            if not returned.wait(10):
                 raise RuntimeError("echo lost")
             times.append(time.perf_counter() - started)
         return times
