@@ -6,9 +6,10 @@ alone unless it comes in a burst: the port's last ``RUN`` pushes each within ``W
 of the one before (a lone message, the latency case, and a short burst are never held
 back). Such a push opens a batch, which is put when it is full, at the port's next push
 past its deadline, when the instance's step that pushed it ends (a handler's wake, a timer
-firing, a call: before the call's reply), or by the ``Flusher`` thread at its deadline
-(``WINDOW_NS`` after it opened) for pushes outside a step (a ``run()`` script, a thread of
-the component's own). Large messages are never batched. Order is kept: a message put alone
+firing, a call: before the call's reply), or by the ``Flusher`` thread for pushes outside a
+step (a ``run()`` script, a thread of the component's own): at its deadline (``WINDOW_NS``
+after it opened), or up to ``LONGEST_LOOK_NS`` later while the sender keeps putting its own
+batches (``Batcher.on_timer``). Large messages are never batched. Order is kept: a message put alone
 first puts the batch before it, and one lock orders the sender's puts with the flusher's.
 
 The wire form: encoding ``zccm/batch;<the message's own encoding>``, payload the records
@@ -71,7 +72,7 @@ def pack_batch(records: list[tuple[bytes, bytes]]) -> bytes:
 
 def unpack_batch(raw: bytes) -> list[tuple[bytes, bytes]]:
     """The (attachment, payload) of each message; DecodeError names where it is cut."""
-    records, offset, end, head = [], 0, len(raw), RECORD.size
+    records, offset, end, head = [], 0, len(raw), RECORD_SIZE
     while offset < end:
         if end - offset < head:
             raise DecodeError(f"batch cut inside the record header at byte {offset}")
@@ -101,6 +102,17 @@ def messages_of(sample: zenoh.Sample) -> list[tuple[str, bytes, bytes | None]]:
     attachment = sample.attachment
     return unbatched(str(sample.encoding), sample.payload.to_bytes(),
                      attachment.to_bytes() if attachment is not None else None)
+
+
+def message_count(sample: zenoh.Sample) -> int:
+    """How many messages a sample holds: one, or those of a batch (a cut one counts as one,
+    as it came)."""
+    if inner_encoding(str(sample.encoding)) is None:
+        return 1
+    try:
+        return len(unpack_batch(sample.payload.to_bytes()))
+    except DecodeError:
+        return 1
 
 
 class Batcher:
@@ -182,8 +194,8 @@ class Batcher:
 
     def flush(self) -> None:
         """Put what is held now: a step of the instance ended, or the publisher closes."""
-        if not self._records:  # the common case, without the lock: a push that is adding
-            return  # one meanwhile has its own deadline with the flusher
+        if not self._records:  # the common case, without the lock: a batch a push opens
+            return  # meanwhile is armed with the flusher
         with self._lock:
             if self._records:
                 self._flush()
@@ -207,10 +219,10 @@ def flush_opened(opened: list[Batcher]) -> None:
 
 
 class Flusher:
-    """The thread that puts a batch at its deadline when its source has gone quiet; one per
-    container. It holds one look per batcher with a batch open (``Batcher.on_timer``). A
-    look may wait for the interpreter's switch interval (5 ms) when the sending thread
-    keeps Python busy without pushing again."""
+    """The thread that puts a batch when its source has gone quiet; one per container. It
+    holds one look per batcher with a batch open (``Batcher.on_timer``). A look may wait for
+    the interpreter's switch interval (5 ms) when the sending thread keeps Python busy
+    without pushing again."""
 
     def __init__(self) -> None:
         self._due: list[tuple[int, int, Batcher]] = []  # (look at, ns; tie-break; batcher)

@@ -25,7 +25,14 @@ from typing import Any, Protocol
 import zenoh
 
 from . import keys, protocol
-from .batching import Batcher, Flusher, batch_encoding, inner_encoding, unpack_batch
+from .batching import (
+    Batcher,
+    Flusher,
+    batch_encoding,
+    inner_encoding,
+    message_count,
+    unpack_batch,
+)
 from .errors import (
     CallTimeout,
     DecodeError,
@@ -162,16 +169,6 @@ class Querier:
         raise CallTimeout(f"{key}: no reply within {timeout:g} s")
 
 
-def messages_in(sample: zenoh.Sample) -> int:
-    """How many messages a sample holds: one, or those of a batch (a cut one counts as one)."""
-    if inner_encoding(str(sample.encoding)) is None:
-        return 1
-    try:
-        return len(unpack_batch(sample.payload.to_bytes()))
-    except DecodeError:
-        return 1
-
-
 class Subscription:
     """One event sink: its own key and each connected source's, each with a channel and a
     pump. Declared before the component exists; ``start`` gives it the handler."""
@@ -214,7 +211,7 @@ class Subscription:
                         reach.sink_busy(slot)
                 if latest_only:
                     while (newer := channel.try_recv()) is not None:
-                        counters.superseded += messages_in(sample)
+                        counters.superseded += message_count(sample)
                         sample = newer
                     acquire()
                     try:

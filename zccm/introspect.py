@@ -17,7 +17,7 @@ from pydantic import ValidationError
 
 from . import keys, protocol
 from .admin import find_instance, info, live_instances
-from .batching import messages_of
+from .batching import message_count, messages_of
 from .errors import AdminError, DecodeError, zenoh_reason
 from .message import (
     Envelope,
@@ -130,11 +130,7 @@ def hz(session: zenoh.Session, target: str, duration: float | None, out: TextIO,
     reported = 0.0  # the newest arrival the last report saw
 
     def on_sample(sample: zenoh.Sample) -> None:
-        try:
-            messages = len(messages_of(sample))
-        except DecodeError:  # a batch that does not split: it came, as one
-            messages = 1
-        now = time.monotonic()
+        now, messages = time.monotonic(), message_count(sample)
         with lock:
             arrivals.extend([now] * messages)
 

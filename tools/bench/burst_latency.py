@@ -5,7 +5,7 @@ pushes bursts of poses back to back, each stamped with the wall time of its push
 sleeps 20 ms between bursts; the sink notes each pose's age on arrival (the two processes
 share the clock). A burst is pushed either in a step of the instance (an item of its worker,
 as a handler or a timer pushes: its batch goes when the step ends) or from a thread of its
-own (as a ``run()`` script pushes: its batch goes at its deadline, by the flusher). Rounds
+own (as a ``run()`` script pushes: its batch goes by the container's flusher). Rounds
 alternate batches on and off (``batching`` of the domain), so drifts of the machine hit both.
 
     python tools/bench/burst_latency.py [--bursts 40] [--rounds 3] [--json FILE]
