@@ -70,9 +70,7 @@ class Explorer(Component):
         return np.mean([o.s for o in list(self.recent)], axis=0)
 
     def run(self) -> None:
-        while not self.requested.wait(0.1):
-            if self.stopping:
-                return
+        self.wait_for(self.requested.is_set, poll=0.1)  # on the deployment clock: in step
         method = ExplorationMethod(self, self.attributes, report=lambda text, done, total:
                                    self.progress(done, total, text))
         virtual, data = method.run()

@@ -1,8 +1,8 @@
 # The thesis's Matlab experiment with sensor map H1 = (x, y, theta): simulated Pioneer with no
 # velocity limits and no noise, explored from the origin, then controlled to it from
-# (-2, 0.5, pi/4). Simulated time runs at 10x wall speed.
+# (-2, 0.5, pi/4). Simulated time runs as fast as the instances go.
 name: thesis-h1
-clock: {source: pioneer, rate: 10, step: 0.01}
+clock: {source: pioneer, rate: max, step: 0.01}
 instances:
   pioneer: {type: PioneerSim, node: robot}
   odometry: {type: Odometry, node: robot}

@@ -3,7 +3,7 @@
 # instead of a chart learned from the sensors. No exploration. Seed 004's poles are
 # --set controller.poles=[-3,-3].
 name: thesis-h1-known
-clock: {source: pioneer, rate: 10, step: 0.01}
+clock: {source: pioneer, rate: max, step: 0.01}
 instances:
   pioneer: {type: PioneerSim, node: robot}
   odometry: {type: Odometry, node: robot}

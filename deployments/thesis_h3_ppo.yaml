@@ -3,7 +3,7 @@
 # training (sim/steering_env.py). Needs the baselines extra and a policy trained on H3:
 #   python tools/compare_baselines.py   (writes out/baselines/policies/ppo-converged-H3-seed0.zip)
 name: thesis-h3-ppo
-clock: {source: pioneer, rate: 10, step: 0.01}
+clock: {source: pioneer, rate: max, step: 0.01}
 instances:
   pioneer: {type: PioneerSim, node: robot}
   sensor: {type: SensorMap, node: robot, attributes: {map: H3}}

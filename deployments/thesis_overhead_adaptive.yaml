@@ -3,7 +3,7 @@
 # (320, 240). The AdaptiveCameraController estimates the scale as the robot drives and
 # controls on the unicycle's chart; the goal is the image point where the robot starts.
 name: thesis-overhead-adaptive
-clock: {source: pioneer, rate: 10, step: 0.01}
+clock: {source: pioneer, rate: max, step: 0.01}
 instances:
   pioneer: {type: PioneerSim, node: robot}
   sensor:

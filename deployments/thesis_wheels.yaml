@@ -1,8 +1,8 @@
 # The thesis's extension (slide 39): unequal wheel radii, R = r_l / r_r = 1.5, so both inputs
 # move every axis; R = 1.8 by `--set pioneer.wheel_radius_ratio=1.8`. Sensor map H1, start
-# (-2, 0.5, pi/4), simulated time at 10x wall speed.
+# (-2, 0.5, pi/4), simulated time as fast as the instances go.
 name: thesis-wheels
-clock: {source: pioneer, rate: 10, step: 0.01}
+clock: {source: pioneer, rate: max, step: 0.01}
 instances:
   # axle 2.0: the slide's matrix exactly ((R +- 1)/2 entries); a real 0.33 m axle makes the
   # same R a far stronger curve.

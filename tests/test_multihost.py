@@ -145,8 +145,8 @@ def test_an_outage_shorter_than_the_lease_is_invisible(lab: Lab, tmp_path: Path)
              if line.startswith("clock ")]
     during = [t for when, t in clock if cut + 0.5 <= when <= restored]
     after = [t for when, t in clock if when > restored]
-    # the source waits for the station's containers: sim time stands still (at 10x wall
-    # speed it would have run 35 s on), then goes on once the link is back
+    # the source waits for the station's containers: sim time stands still (unpaced, it
+    # would have run on by tens of seconds), then goes on once the link is back
     assert during and max(during) - min(during) <= 0.1, during
     assert after and max(after) > max(during) + 1.0, (during[-1], after[-1])
     moved = next(when for when, t in clock if when > restored and t > max(during) + 0.01)

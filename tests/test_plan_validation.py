@@ -252,12 +252,30 @@ def test_clock_lead_must_span_two_steps(tmp_path: Path) -> None:
         """
     [problem] = problems_of(tmp_path, plan)
     assert ":2:" in problem and "clock.lead" in problem
-    assert "lead 0.01 s must be at least two steps (0.02 s)" in problem
+    assert "lead 0.01 s must be 0 (exact), at least two steps (0.02 s)" in problem
     path = tmp_path / "plan.yaml"
     clock = load_plan(path, ["clock.lead=null", "clock.rate=7"]).clock
     assert clock is not None and clock.lead is None and clock.rate == 7
     [problem] = problems_of(tmp_path, plan, ["clock.lead=0.001"])
     assert problem.startswith("--set clock.lead:") and "at least two steps" in problem
+
+
+def test_clock_rate_max_runs_unpaced_and_needs_a_lockstep(tmp_path: Path) -> None:
+    plan = """
+        name: p
+        clock: {source: a, rate: max, step: 0.001}
+        instances:
+          a: {type: "demo_components:Talker"}
+        """
+    (tmp_path / "plan.yaml").write_text(dedent(plan).lstrip())  # no tick bound unpaced
+    clock = load_plan(tmp_path / "plan.yaml", []).clock
+    assert clock is not None and clock.rate is None and clock.lead == 0.05
+    exact = load_plan(tmp_path / "plan.yaml", ["clock.lead=0"]).clock
+    assert exact is not None and exact.lead == 0
+    [problem] = problems_of(tmp_path, plan, ["clock.lead=null"])
+    assert "a free-running clock (lead: null) needs a rate" in problem
+    [problem] = problems_of(tmp_path, plan, ["clock.rate=fast"])
+    assert problem.startswith("--set clock.rate:")
 
 
 def test_set_overrides_are_validated_like_the_file(tmp_path: Path) -> None:

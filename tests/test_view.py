@@ -63,10 +63,15 @@ def _listening(port: int) -> bool:
 
 def test_a_launch_serves_its_own_run(procs: Processes, tmp_path: Path) -> None:
     port = free_port()
-    procs.start("launch", str(PLANS / "services.yaml"), "--out", str(tmp_path), "--view",
-                "--view-port", str(port))
+    launch = procs.start("launch", str(PLANS / "services.yaml"), "--out", str(tmp_path),
+                         "--view", "--view-port", str(port))
     wait_for(lambda: _listening(port))
-    _, channel, message = asyncio.run(first_message(port, "talker/count"))
+    try:
+        _, channel, message = asyncio.run(first_message(port, "talker/count"))
+    except TimeoutError:
+        launch.terminate()
+        said = launch.communicate(timeout=20)[1]
+        raise AssertionError(f"no message in 20 s; the launch said:\n{said[-3000:]}") from None
     assert channel["topic"] == "zccm/services/talker/count"
     assert channel["schemaName"] == "demo_components.Count"  # the launcher imports the type
     assert message["text"] == "hello"

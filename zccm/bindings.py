@@ -25,6 +25,7 @@ from typing import Any, Protocol
 import zenoh
 
 from . import keys, protocol
+from .audience import Audience
 from .batching import (
     Batcher,
     Flusher,
@@ -42,9 +43,10 @@ from .errors import (
     zenoh_reason,
 )
 from .executor import Counters, OnError
+from .handover import LocalSink, deliver_held, enlist, hand_over
 from .interface import Operation
 from .lifecycle import LIVE_STATES, State
-from .lockstep import Reach
+from .lockstep import Activity
 from .message import ENVELOPE, Message, split_encoding
 from .ports import EventSink, Facet, wrong_type
 from .shm import SharedMemory
@@ -91,24 +93,44 @@ class Publisher:
     def __init__(self, session: zenoh.Session, key: str, cls: type[Message],
                  now: Callable[[], float] | None, counters: Counters,
                  shared: SharedMemory | None = None, flusher: Flusher | None = None,
-                 opened: list[Batcher] | None = None) -> None:
+                 opened: list[Batcher] | None = None, fanout: dict[str, int] | None = None,
+                 busy: Activity | None = None) -> None:
+        """``fanout``: the sinks of this launch in other containers wired to the source, by
+        node, each of which takes every push once (what the lockstep counts as sent,
+        ``deliveries``). ``local``: the sinks in this container, handed every push
+        directly (zccm/handover.py); the container fills it in once they exist."""
         encoding = cls.wire_encoding()
+        self.fanout = fanout or {}
+        self.local: list[LocalSink] = []
+        self._sequence = itertools.count(1)
         self._publisher = session.declare_publisher(
             key, encoding=zenoh.Encoding(encoding), congestion_control=BLOCK)
+        self.audience = Audience(self._publisher)
         self.shared = shared
-        self.batcher = (Batcher(self._publisher.put, encoding, flusher, counters,
+        self.batcher = (Batcher(self.audience.put, encoding, flusher, counters,
                                 opened if opened is not None else [])
                         if flusher is not None and shared is None else None)
-        self.send = self._sender(self._publisher, cls, now, counters, shared, self.batcher)
+        self.send = self._sender(self._publisher, self.audience, cls, now, counters, shared,
+                                 self.batcher, self._sequence, self.local, busy)
+
+    def deliveries(self) -> dict[str, int]:
+        """Pushes so far times the fan-out, by node: the count is read off the sequence
+        itself (its repr, ``count(N)``), so the hot path pays nothing for it."""
+        if not self.fanout:
+            return {}
+        pushes = int(repr(self._sequence)[6:-1]) - 1
+        return {node: pushes * sinks for node, sinks in self.fanout.items()}
 
     @staticmethod
-    def _sender(publisher: zenoh.Publisher, cls: type[Message], now: Callable[[], float] | None,
+    def _sender(publisher: zenoh.Publisher, audience: Audience, cls: type[Message],
+                now: Callable[[], float] | None,
                 counters: Counters, shared: SharedMemory | None,
-                batcher: Batcher | None) -> Callable[[Message], None]:
+                batcher: Batcher | None, sequence: itertools.count[int],
+                local: list[LocalSink], busy: Activity | None) -> Callable[[Message], None]:
         """The hot path, as a closure over its locals: the type check, the envelope's struct
         (message.ENVELOPE) packed inline, and for a bare blob its bytes taken as they are."""
-        sequence, pack, wall = itertools.count(1), ENVELOPE.pack, time.time_ns
-        put, push = publisher.put, batcher.push if batcher is not None else None
+        pack, wall = ENVELOPE.pack, time.time_ns
+        put, push = audience.put, batcher.push if batcher is not None else None
         load = shared.load if shared is not None else None
         blob = cls.__blob_field__ if cls.__header_model__ is None else None
         port = str(publisher.key_expr).rpartition("/")[2]
@@ -129,6 +151,8 @@ class Publisher:
                 put(payload if load is None else load(payload),
                     attachment=envelope + header if header else envelope)
             counters.sent += 1
+            if local:
+                hand_over(local, message, busy)
 
         send.checks_type = True  # type: ignore[attr-defined]  # OutPort calls it directly
         return send
@@ -136,6 +160,7 @@ class Publisher:
     def undeclare(self) -> None:
         if self.batcher is not None:  # what is held for a batch goes before the publisher
             self.batcher.flush()
+        self.audience.undeclare()
         self._publisher.undeclare()
 
 
@@ -175,9 +200,12 @@ class Subscription:
 
     def __init__(self, session: zenoh.Session, name: str, port: EventSink[Any],
                  sources: list[str], counters: Counters, drop: DropLog,
-                 reach: Reach | None) -> None:
-        self.name, self.port, self.counters, self.drop, self.reach = (
-            name, port, counters, drop, reach)
+                 activity: Activity | None, counted: int = 0) -> None:
+        """``sources``: the sink's own key first, then its connections' keys, of which the
+        last ``counted`` are sources of this launch: what the lockstep counts as taken."""
+        self.name, self.port, self.counters, self.drop, self.activity = (
+            name, port, counters, drop, activity)
+        self._counted = set(range(len(sources) - counted, len(sources)))
         depth = BLOB_DEPTH if port.type.__blob_field__ else EVENT_DEPTH
         self._subscribers = [session.declare_subscriber(key, zenoh.handlers.FifoChannel(depth))
                              for key in sources]
@@ -188,34 +216,42 @@ class Subscription:
         """``host.state`` is read for every event: only a live instance handles one.
         ``flush`` puts the batches the handlers' pushes opened, after each wake."""
         deliver = self._delivery(handler, host, fail)
-        for subscriber in self._subscribers:
-            slot = self.reach.add_sink() if self.reach is not None else -1
+        for index, subscriber in enumerate(self._subscribers):
             pump = threading.Thread(target=self._pump, args=(subscriber.handler, deliver, lock,
-                                                             slot, flush),
+                                                             index in self._counted, flush),
                                     name=f"zccm-{self.name}-{self.port.name}", daemon=True)
             self._pumps.append(pump)
             pump.start()
 
-    def _pump(self, channel: Any, deliver: Callable[[zenoh.Sample], None],
-              lock: threading.Lock, slot: int, flush: Callable[[], None]) -> None:
-        counters, latest_only, reach = self.counters, self.port.latest_only, self.reach
+    def _pump(self, channel: Any, deliver: Callable[[zenoh.Sample], int],
+              lock: threading.Lock, counted: bool, flush: Callable[[], None]) -> None:
+        """Wakes on a sample and delivers until the channel is empty: with an ``activity``,
+        that span is work in hand, and what it took is reported as it goes idle."""
+        counters, latest_only, activity = self.counters, self.port.latest_only, self.activity
         acquire, release = lock.acquire, lock.release  # half a with block's cost, per wake
+        enlist()
+        if activity is not None:
+            activity.enter()  # balanced by the leave before the first wait
         try:
             sample = None
+            taken = 0
             while True:
                 if sample is None:
-                    if reach is not None:  # all that was sent is handled
-                        reach.sink_empty(slot)
+                    if activity is not None:  # all that was sent is handled
+                        activity.leave(taken if counted else 0)
+                    taken = 0
                     sample = channel.recv()
-                    if reach is not None:
-                        reach.sink_busy(slot)
+                    if activity is not None:
+                        activity.enter()
                 if latest_only:
                     while (newer := channel.try_recv()) is not None:
-                        counters.superseded += message_count(sample)
+                        skipped = message_count(sample)
+                        counters.superseded += skipped
+                        taken += skipped
                         sample = newer
                     acquire()
                     try:
-                        deliver(sample)
+                        taken += deliver(sample)
                     finally:
                         release()
                     flush()
@@ -223,18 +259,20 @@ class Subscription:
                     continue
                 acquire()
                 try:
-                    deliver(sample)
+                    taken += deliver(sample)
                     for _ in range(BATCH):  # what queued meanwhile, without waking again
                         sample = channel.try_recv()
                         if sample is None:
                             break
-                        deliver(sample)
+                        taken += deliver(sample)
                     else:
                         sample = channel.try_recv()
                 finally:
                     release()
                 flush()
         except zenoh.ZError:  # the subscriber was undeclared: the instance is closing
+            if activity is not None and sample is not None:
+                activity.leave(taken if counted else 0)
             return
 
     def _delivery(self, handler: Callable[[Any], None], host: Lifecycle,
@@ -271,40 +309,41 @@ class Subscription:
             except Exception as exc:
                 fail(exc, f"handler of sink '{port.name}'")
 
-        def one(sample: zenoh.Sample) -> None:
+        def one(sample: zenoh.Sample) -> int:
             attachment = None if bare_blob else sample.attachment
             handle(sample, sample.payload.to_bytes(),
                    attachment.to_bytes() if attachment is not None else None)
+            return 1
 
-        def several(sample: zenoh.Sample) -> None:
+        def several(sample: zenoh.Sample) -> int:
             try:
                 records = unpack_batch(sample.payload.to_bytes())
             except DecodeError as exc:
                 drop(str(sample.key_expr), f"invalid batch of {port.type_name}: {exc}")
-                return
+                return 1
+            count = len(records)
             if port.latest_only:
-                counters.superseded += len(records) - 1
+                counters.superseded += count - 1
                 records = records[-1:]
             for attachment, payload in records:
                 handle(sample, payload, attachment)
+            return count
 
-        def deliver(sample: zenoh.Sample) -> None:
+        def deliver(sample: zenoh.Sample) -> int:
+            """Handles the sample; how many messages it held (what the lockstep counts)."""
             encoding = sample.encoding
             if encoding == expected:
-                one(sample)
-            elif encoding == batched:
-                several(sample)
-            else:
-                text = str(encoding)
-                inner = inner_encoding(text)
-                if not self._former_name(inner if inner is not None else text):
-                    drop(str(sample.key_expr), f"message type "
-                         f"'{split_encoding(inner or text)[1]}', port '{port.name}' takes "
-                         f"'{port.type_name}'")
-                elif inner is None:
-                    one(sample)
-                else:
-                    several(sample)
+                return one(sample)
+            if encoding == batched:
+                return several(sample)
+            text = str(encoding)
+            inner = inner_encoding(text)
+            if not self._former_name(inner if inner is not None else text):
+                drop(str(sample.key_expr), f"message type "
+                     f"'{split_encoding(inner or text)[1]}', port '{port.name}' takes "
+                     f"'{port.type_name}'")
+                return message_count(sample)
+            return one(sample) if inner is None else several(sample)
 
         return deliver
 
@@ -345,26 +384,33 @@ class FacetServer:
         self._pumps: list[threading.Thread] = []
 
     def start(self, serve: Callable[[Operation, zenoh.Query], None], lock: threading.Lock,
-              fail: OnError) -> None:
+              fail: OnError, activity: Activity | None = None) -> None:
+        """With an ``activity``, a call is work in hand while it is served."""
         for operation, queryable in self._queryables.items():
             pump = threading.Thread(target=self._pump, args=(
-                queryable.handler, operation, serve, lock, fail),
+                queryable.handler, operation, serve, lock, fail, activity),
                 name=f"zccm-{self.name}.{operation.name}", daemon=True)
             self._pumps.append(pump)
             pump.start()
 
     @staticmethod
     def _pump(channel: Any, operation: Operation, serve: Callable[[Operation, zenoh.Query], None],
-              lock: threading.Lock, fail: OnError) -> None:
+              lock: threading.Lock, fail: OnError, activity: Activity | None) -> None:
+        enlist()
         try:
             while True:
                 query = channel.recv()
+                if activity is not None:
+                    activity.enter()
                 try:
                     with lock:
                         serve(operation, query)
                 except Exception as exc:
                     fail(exc, f"call of '{operation.name}'")
                 del query  # its final reply goes when the last reference does
+                deliver_held()  # out of the lock: what the call pushed to this container
+                if activity is not None:
+                    activity.leave()
         except zenoh.ZError:  # the queryable was undeclared: the instance is closing
             return
 

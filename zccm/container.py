@@ -26,8 +26,8 @@ from .clock import Clock, SimClock, WallClock
 from .domain import Domain, open_session
 from .errors import DecodeError, PlanError, ZccmError
 from .lifecycle import LIVE_STATES, State, Transition
-from .lockstep import PATIENCE, ClockDriver, ClockFollower
-from .plan import Plan, plan_from_document
+from .lockstep import PATIENCE, Activity, ClockDriver, ClockFollower
+from .plan import Endpoint, Plan, plan_from_document
 from .ports import EventSink
 from .protocol import Ack, Assignment, ClockCommand, ContainerReady, LogEvent, StateReply
 from .runtime import InstanceRuntime
@@ -67,8 +67,9 @@ class LogPublisher(logging.Handler):
 class Container:
     def __init__(self, session: zenoh.Session, plan: Plan, node: str, out_dir: Path,
                  instances: list[str] | None = None, patience: float = PATIENCE,
-                 domain: Domain | None = None) -> None:
-        """``domain``: where the plan's nodes are, for shared memory; None, the embedded one."""
+                 domain: Domain | None = None, absent: list[str] | None = None) -> None:
+        """``domain``: where the plan's nodes are, for shared memory; None, the embedded one.
+        ``absent``: the plan's instances no container of this launch runs."""
         self.session = session
         self.plan = plan
         self.node = node
@@ -82,21 +83,32 @@ class Container:
         self.out_dir = out_dir
         self.stopped = threading.Event()
         self._lock = threading.Lock()
-        self.clock: Clock = SimClock() if plan.clock else WallClock()
+        self.absent = frozenset(absent or ())
         self._entities: list[Any] = []
         self.runtimes: dict[str, InstanceRuntime] = {}
         self.follower: ClockFollower | None = None
         self.driver: ClockDriver | None = None
+        self.activity: Activity | None = None
+        self.clock: Clock
         if plan.clock is not None:
-            assert isinstance(self.clock, SimClock)
-            self.follower = ClockFollower(session, plan.name, node, plan.clock, self.clock,
-                                          self._reaches)
-        for name in instances or plan.instances_on(node):
+            clock = self.clock = SimClock(sleepers_last=plan.clock.lead == 0)
+            if plan.clock.lead is not None:
+                self.activity = clock.busy = Activity(clock)
+            self.follower = ClockFollower(session, plan.name, node, plan.clock, clock,
+                                          self.activity)
+        else:
+            self.clock = WallClock()
+        hosted = instances or plan.instances_on(node)
+        # handed over only in lockstep, where the clock waits for the sink anyway; on a
+        # wall clock a slow sink must not hold up its source (nor skip less, latest-only)
+        self.nearby = frozenset(hosted) if self.activity is not None else frozenset()
+        for name in hosted:
             self.runtimes[name] = self._instance(name)
             self._entities.append(session.declare_queryable(
                 keys.admin(plan.name, name, "restart"), self._on_restart))
+        self._link()
         if plan.clock and plan.clock.source in self.runtimes:
-            self.driver = ClockDriver(session, plan.name, plan.clock, patience)
+            self.driver = ClockDriver(session, plan.name, plan.clock, patience, self.follower)
             self._entities.append(session.declare_queryable(
                 keys.clock_control(plan.name), self._on_clock_control))
         self._entities.append(session.declare_queryable(
@@ -108,13 +120,20 @@ class Container:
             keys.container_alive(plan.name, node, str(os.getpid()))))
 
     def _instance(self, name: str, restarts: int = 0) -> InstanceRuntime:
-        on_reach = self.follower.report if self.follower and self.follower.lockstep else None
         return InstanceRuntime(self.session, self.plan, self.plan.instances[name], self.clock,
-                               self.out_dir, restarts=restarts, on_reach=on_reach,
-                               shared_nodes=self.shared_nodes, flusher=self.flusher)
+                               self.out_dir, restarts=restarts, activity=self.activity,
+                               shared_nodes=self.shared_nodes, flusher=self.flusher,
+                               absent=self.absent, nearby=self.nearby)
 
-    def _reaches(self) -> list[Any]:
-        return [r.reach for r in list(self.runtimes.values()) if r.reach is not None]
+    def _link(self) -> None:
+        """Connect each source to the sinks of this container it feeds (zccm/handover.py)."""
+        for name, runtime in list(self.runtimes.items()):
+            for port, publisher in runtime.publishers.items():
+                publisher.local[:] = [
+                    self.runtimes[sink.instance].local_sinks[sink.port]
+                    for sink in self.plan.events.get(Endpoint(name, port), [])
+                    if sink.instance in self.runtimes
+                    and sink.port in self.runtimes[sink.instance].local_sinks]
 
     def _on_clock_control(self, query: zenoh.Query) -> None:
         assert self.driver is not None
@@ -149,6 +168,7 @@ class Container:
                 _retire(old)
                 fresh = self._instance(name, restarts=old.restarts + 1)
                 self.runtimes[name] = fresh
+                self._link()
                 fresh.transition(Transition.CONFIGURE)
                 fresh.transition(Transition.ACTIVATE)
             except Exception as exc:
@@ -234,7 +254,8 @@ def main() -> int:
         return 1
     try:
         container = Container(session, plan, assignment.node, Path(assignment.out_dir),
-                              assignment.instances, patience=domain.patience, domain=domain)
+                              assignment.instances, patience=domain.patience, domain=domain,
+                              absent=assignment.absent)
         ready = ContainerReady(ready=assignment.node, instances=list(container.runtimes))
         print(ready.encode()[0].decode(), flush=True)
         while not (stop.is_set() or container.stopped.is_set()):

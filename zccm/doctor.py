@@ -61,7 +61,8 @@ def doctor(domain_file: str | None, out: TextIO, version: str) -> int:
         report(True, f"live: {len(live)} instances"
                + (f" in {', '.join(deployments)}" if deployments else ""))
         for name, tick in sorted(_clocks(session).items()):
-            report(True, f"clock of {name}: t = {tick.t:.3f} s, rate {tick.rate:g}x")
+            pace = "as fast as it goes" if tick.rate is None else f"rate {tick.rate:g}x"
+            report(True, f"clock of {name}: t = {tick.t:.3f} s, {pace}")
     finally:
         session.close()
     return 1 if failed else 0

@@ -10,8 +10,13 @@ exception is ``run()``, which runs on its own thread without the lock because it
 waits: what it does to the instance (``finish``, a failure) is queued to the worker, and it
 takes ``Component.exclusive()`` itself to touch what handlers touch.
 
-Timers run on threads of their own that only wait on the deployment clock and queue a
-firing; a firing still queued when the next is due is counted as an overrun, not queued twice.
+Timers on the wall clock run on threads of their own that only wait and queue a firing; on
+a simulated clock the tick that reaches a timer's deadline queues its firing itself, with no
+thread between (zccm/clock.py's ``call_at``). A firing still queued when the next is due is
+counted as an overrun, not queued twice.
+
+With a ``busy`` count (the lockstep's, zccm/lockstep.py), every queued item is work in hand
+from its submission until it has run and its batches are put.
 """
 
 from __future__ import annotations
@@ -24,8 +29,9 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from .clock import Clock
+from .clock import Busy, Clock, SimClock
 from .errors import Stopped
+from .handover import enlist
 
 if TYPE_CHECKING:
     from .component import Component
@@ -53,10 +59,12 @@ class Counters:
 class Executor:
     def __init__(self, name: str, lock: threading.Lock, clock: Clock, stop: threading.Event,
                  counters: Counters, on_error: OnError,
-                 after_each: Callable[[], None] = lambda: None) -> None:
+                 after_each: Callable[[], None] = lambda: None,
+                 busy: Busy | None = None) -> None:
         """``after_each``: run after every item, out of the lock (the runtime puts the
         batches the item's pushes opened, zccm/batching.py)."""
         self.name = name
+        self.busy = busy
         self.after_each = after_each
         self.lock = lock
         self.clock = clock
@@ -67,13 +75,42 @@ class Executor:
             queue.SimpleQueue())
         self._worker = threading.Thread(target=self._serve, name=f"zccm-{name}", daemon=True)
         self._activity: list[threading.Thread] = []
+        self._timers: list[list[int]] = []  # on a simulated clock: each timer's next call
+        self._pending = 0  # items queued or running
+        self._pending_lock = threading.Lock()
+        self._running = False  # the worker is running an item
 
     def start(self) -> None:
         self._worker.start()
 
     # -- queued work ---------------------------------------------------------------------
     def submit(self, fn: Callable[..., Any], *args: Any) -> None:
+        if self.busy is not None:
+            self.busy.enter()
+        with self._pending_lock:
+            self._pending += 1
         self._work.put((fn, args))
+
+    def run_soon(self, fn: Callable[[], None]) -> None:
+        """A timer's firing: on the thread of the clock's driver, with nothing queued or
+        running, at once (a thread wake less on every step of a simulation); else queued."""
+        clock = self.clock
+        if not (isinstance(clock, SimClock) and clock.inline_here() and self._pending == 0
+                and self.lock.acquire(blocking=False)):
+            self.submit(fn)
+            return
+        if self.busy is not None:
+            self.busy.enter()
+        enlist()
+        try:
+            fn()
+        except Exception as exc:
+            self.on_error(exc, getattr(fn, "__name__", str(fn)))
+        finally:
+            self.lock.release()
+        self.after_each()
+        if self.busy is not None:
+            self.busy.leave()
 
     def call(self, fn: Callable[..., Any], *args: Any, timeout: float = 60.0) -> Any:
         """Run fn on the worker and wait for its result (or its exception)."""
@@ -96,6 +133,7 @@ class Executor:
         return value
 
     def _serve(self) -> None:
+        enlist()
         while (item := self._work.get()) is not None:
             fn, args = item
             try:
@@ -104,6 +142,10 @@ class Executor:
             except Exception as exc:
                 self.on_error(exc, getattr(fn, "__name__", str(fn)))
             self.after_each()
+            with self._pending_lock:
+                self._pending -= 1
+            if self.busy is not None:
+                self.busy.leave()
             # A held zenoh.Query is only finalised when the last reference goes.
             del item, fn, args
 
@@ -120,6 +162,10 @@ class Executor:
         """Start the component's timers and its ``run()`` script (after activation)."""
         self.stop.clear()
         for method, rate in type(component).__periodic__.items():
+            if isinstance(self.clock, SimClock):
+                self._schedule(self.clock, component, getattr(component, method), rate,
+                               is_active)
+                continue
             self._activity.append(threading.Thread(
                 target=self._tick, args=(component, getattr(component, method), rate, is_active),
                 name=f"zccm-{self.name}-{method}", daemon=True))
@@ -133,9 +179,11 @@ class Executor:
     def stop_activity(self) -> None:
         """Stop timers and ``run()``: they see ``stop`` at their next wait."""
         self.stop.set()
-        wake = getattr(self.clock, "wake", None)
-        if wake:
-            wake()
+        if isinstance(self.clock, SimClock):
+            for timer in self._timers:
+                self.clock.cancel(timer[0])
+            self._timers = []
+            self.clock.wake()
         current = threading.current_thread()
         for thread in self._activity:
             if thread is not current:
@@ -160,11 +208,38 @@ class Executor:
             else:
                 pending.set()
                 self.submit(fire)
-            period = _period(component, rate)
-            deadline += period
-            now = self.clock.now()
-            if deadline < now - period:
-                deadline = now + period
+            deadline = _next_deadline(deadline, _period(component, rate), self.clock.now())
+
+    def _schedule(self, clock: SimClock, component: Component, method: Callable[[], None],
+                  rate: float | str, is_active: Callable[[], bool]) -> None:
+        """A timer as callbacks of the simulated clock, each setting the next."""
+        pending = threading.Event()
+        stop, timer = self.stop, [-1]
+        deadline = clock.now() + _period(component, rate)
+
+        def fire() -> None:  # a finished instance's work is done: its timers stop
+            pending.clear()
+            if is_active() and not stop.is_set():
+                method()
+
+        fire.__name__ = f"timer {method.__name__}()"
+
+        def due() -> None:
+            nonlocal deadline
+            while not stop.is_set():
+                if pending.is_set():
+                    self.counters.overruns += 1
+                else:
+                    pending.set()
+                    self.run_soon(fire)
+                now = clock.now()
+                deadline = _next_deadline(deadline, _period(component, rate), now)
+                if deadline > now:
+                    timer[0] = clock.call_at(deadline, due)
+                    return
+
+        timer[0] = clock.call_at(deadline, due)
+        self._timers.append(timer)
 
     def _run_script(self, run: Callable[[], None]) -> None:
         try:
@@ -173,6 +248,17 @@ class Executor:
             pass
         except Exception as exc:
             self.submit(self.on_error, exc, "run()")
+        finally:
+            release = getattr(self.clock, "release_thread", None)
+            if release is not None:
+                release()
+
+
+def _next_deadline(deadline: float, period: float, now: float) -> float:
+    """One period on; a timer more than a period behind goes on from now instead of
+    firing the periods it missed."""
+    deadline += period
+    return now + period if deadline < now - period else deadline
 
 
 def _period(component: Component, rate: float | str) -> float:

@@ -155,7 +155,7 @@ class Launcher:
         return Assignment(node=node, plan=self.plan.document, source=str(self.plan.source),
                           search_path=str(self.plan.source.parent.resolve()),
                           domain=self.domain.model_dump(), out_dir=str(self.out_dir.resolve()),
-                          instances=instances,
+                          instances=instances, absent=sorted(self.replaced),
                           launcher=keys.launch_claim(self.plan.name, node, self.claim_id))
 
     def _start_hosts(self) -> None:

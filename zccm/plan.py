@@ -39,20 +39,33 @@ MAX_TICKS_PER_SECOND = 20_000
 
 
 class ClockEntry(BaseModel):
+    """The deployment clock (zccm/lockstep.py). ``rate``: simulated seconds per wall second,
+    or ``max`` (also null): as fast as the instances go. ``lead``: seconds of the window the
+    clock may run ahead of the slowest instance (0.05, the default), 0 for the exact
+    lockstep (the same run at any rate and load, about half as fast), or null for a
+    free-running clock."""
+
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
     source: str
-    rate: float = Field(1.0, gt=0)
+    rate: float | None = Field(1.0, gt=0)
     step: float = Field(0.01, gt=0)
-    # simulated seconds the clock may run ahead of the slowest instance; null: free-running
-    lead: float | None = Field(0.05, gt=0)
+    lead: float | None = Field(0.05, ge=0)
+
+    @field_validator("rate", mode="before")
+    @classmethod
+    def max_is_unpaced(cls, rate: Any) -> Any:
+        return None if rate == "max" else rate
 
     @field_validator("lead")
     @classmethod
     def lead_spans_steps(cls, lead: float | None, info: ValidationInfo) -> float | None:
         step = info.data.get("step")
-        if lead is not None and step is not None and lead < 2 * step:
-            raise ValueError(f"lead {lead:g} s must be at least two steps ({2 * step:g} s),"
-                             " or null for a free-running clock")
+        if lead and step is not None and lead < 2 * step:
+            raise ValueError(f"lead {lead:g} s must be 0 (exact), at least two steps"
+                             f" ({2 * step:g} s), or null for a free-running clock")
+        if lead is None and "rate" in info.data and info.data["rate"] is None:
+            raise ValueError("a free-running clock (lead: null) needs a rate: at rate max"
+                             " nothing would hold it back")
         return lead
 
     @field_validator("step")
@@ -62,7 +75,7 @@ class ClockEntry(BaseModel):
         rate = info.data.get("rate")
         if rate is not None and rate / step > MAX_TICKS_PER_SECOND:
             raise ValueError(f"step {step:g} s at rate {rate:g} is {rate / step:.0f} ticks per"
-                             f" wall second; at most {MAX_TICKS_PER_SECOND}")
+                             f" wall second; at most {MAX_TICKS_PER_SECOND} (or rate: max)")
         return step
 
 

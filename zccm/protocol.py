@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from typing import Any, Literal, TypeVar
 
 import zenoh
+from pydantic import Field
 
 from . import foxglove, keys
 from .errors import AdminError, zenoh_reason
@@ -49,6 +50,7 @@ class Assignment(Message):
     domain: dict[str, Any]
     out_dir: str
     instances: list[str] | None = None  # None: every instance of the node
+    absent: list[str] = Field(default_factory=list)  # instances a replay stands in for
     launcher: str | None = None  # the liveliness key of the launcher's claim on this node
 
 
@@ -165,11 +167,14 @@ class LogEvent(Message):
 
 # -- the deployment clock ----------------------------------------------------------------
 class ClockTick(Message):
-    """The deployment clock: simulated seconds since the clock started."""
+    """The deployment clock: simulated seconds since the clock started, and the rate it is
+    paced at (None: as fast as the instances go)."""
 
     __type_name__ = "zccm.ClockTick"
     t: float
-    rate: float
+    rate: float | None
+    wake: bool = False  # the exact lockstep's second word on t: wake the sleepers of t
+    followers: list[str] | None = None  # exact: the containers the clock waits for
 
 
 class ClockCommand(Message):
@@ -182,10 +187,21 @@ class ClockCommand(Message):
 
 
 class ClockReached(Message):
-    """The sim time up to which every instance of one container has handled its work."""
+    """Where one container is on the deployment clock (zccm/lockstep.py): its time, whether
+    all its work is done (else the sim time it went busy), the earliest instant it has
+    something due, and the deliveries it has sent and taken so far. ``n`` orders a
+    container's reports, 0 for one of an older release; ``waking``: it has threads that
+    sleep until t, to be woken once the instant's events are all handled."""
 
     __type_name__ = "zccm.ClockReached"
     t: float
+    idle: bool = True
+    since: float = 0.0
+    next: float | None = None
+    sent: dict[str, int] = Field(default_factory=dict)  # deliveries sent, by the sink's node
+    received: int = Field(0, ge=0)
+    waking: bool = False  # threads sleep until t and are not woken yet
+    n: int = Field(0, ge=0)
 
 
 # -- the list of control keys ------------------------------------------------------------

@@ -21,13 +21,14 @@ import zenoh
 from . import keys, protocol
 from .batching import Batcher, Flusher, flush_opened
 from .bindings import BLOB_DEPTH, JSON, DropLog, FacetServer, Publisher, Querier, Subscription
-from .clock import Clock, SimClock, WallClock
+from .clock import Clock, WallClock
 from .component import Component, Context
 from .errors import DeviceError, LifecycleError
 from .executor import Counters, Executor, format_failure
+from .handover import LocalSink, deliver_held
 from .interface import Operation
 from .lifecycle import LIVE_STATES, State, Transition, target_of
-from .lockstep import Reach
+from .lockstep import Activity
 from .plan import Endpoint, InstanceSpec, Plan
 from .ports import EventSink, EventSource, Facet, Receptacle
 from .protocol import AdminEvent
@@ -57,14 +58,23 @@ class HostedContext(Context):
 class InstanceRuntime:
     def __init__(self, session: zenoh.Session, plan: Plan, spec: InstanceSpec, clock: Clock,
                  out_dir: Path, restarts: int = 0,
-                 on_reach: Callable[[], None] | None = None,
+                 activity: Activity | None = None,
                  shared_nodes: frozenset[str] = frozenset(),
-                 flusher: Flusher | None = None) -> None:
-        """``on_reach``: told when the instance gets further through the ticks (lockstep).
+                 flusher: Flusher | None = None,
+                 absent: frozenset[str] = frozenset(),
+                 nearby: frozenset[str] = frozenset()) -> None:
+        """``activity``: the container's work in hand, for the lockstep clock.
         ``shared_nodes``: the plan's nodes whose containers share memory with this one.
-        ``flusher``: the container's, for batches of pushes in a burst; None, no batches."""
+        ``flusher``: the container's, for batches of pushes in a burst; None, no batches.
+        ``absent``: the plan's instances no container of this launch runs (a replay stands
+        in for them): the lockstep counts no delivery to or from them.
+        ``nearby``: the instances of this container, whose events are handed over directly
+        (zccm/handover.py): the container links them once both ends exist."""
         self.session, self.plan, self.spec, self.clock = session, plan, spec, clock
         self.shared_nodes, self.flusher = shared_nodes, flusher
+        self.activity, self.absent, self.nearby = activity, absent, nearby
+        self.publishers: dict[str, Publisher] = {}
+        self.local_sinks: dict[str, LocalSink] = {}
         self.state = State.CREATED
         self.counters = Counters()
         self.restarts = restarts
@@ -76,17 +86,17 @@ class InstanceRuntime:
         senders, invokers = self._bind_outputs()
         self.context = HostedContext(self, out_dir, senders=senders, invokers=invokers)
         self.executor = Executor(spec.name, self.context.lock, clock, self.context.stop,
-                                 self.counters, self.fail, self.flush_outputs)
-        self.reach = (Reach(clock, self.executor.submit, on_reach)
-                      if on_reach is not None and isinstance(clock, SimClock) else None)
+                                 self.counters, self.fail, self.flush_outputs, activity)
         self._inputs = self._bind_inputs()
         self.component: Component = spec.cls(spec.attributes, self.context)
+        self._bind_local_sinks()
         for binding in self._inputs:
             if isinstance(binding, Subscription):
                 handler = getattr(self.component, binding.port.handler_name)
                 binding.start(handler, self.context.lock, self, self.fail, self.flush_outputs)
             else:
-                binding.start(self._server_of(binding.port), self.context.lock, self.fail)
+                binding.start(self._server_of(binding.port), self.context.lock, self.fail,
+                              activity)
         self.servant = Servant(session, self)
         self._token: Any = session.liveliness().declare_token(
             keys.alive(plan.name, spec.node, spec.name))
@@ -101,10 +111,19 @@ class InstanceRuntime:
             if isinstance(port, EventSource):
                 key = keys.data(plan.name, name, port.name)
                 now = None if isinstance(self.clock, WallClock) else self.clock.now
+                sinks = [sink for sink in plan.events.get(Endpoint(name, port.name), [])
+                         if sink.instance not in self.absent | self.nearby]
+                fanout: dict[str, int] = {}
+                for sink in sinks:
+                    node = plan.instances[sink.instance].node
+                    fanout[node] = fanout.get(node, 0) + 1
                 publisher = Publisher(self.session, key, port.type, now, self.counters,
                                       self._shared_memory(key, port), self.flusher,
-                                      self._opened)
+                                      self._opened, fanout=fanout, busy=self.activity)
                 self._outputs.append(publisher)
+                self.publishers[port.name] = publisher
+                if self.activity is not None:
+                    self.activity.add_sender(publisher)
                 senders[port.name] = publisher.send
             elif isinstance(port, Receptacle):
                 provider = plan.facets.get(Endpoint(name, port.name))
@@ -130,14 +149,32 @@ class InstanceRuntime:
         inputs: list[Subscription | FacetServer] = []
         for port in self.spec.cls.ports().values():
             if isinstance(port, EventSink):
-                sources = [keys.data(plan.name, s.instance, s.port)
-                           for s in plan.sources_of(Endpoint(name, port.name))]
+                wired = [s for s in plan.sources_of(Endpoint(name, port.name))
+                         if s.instance not in self.nearby]
+                sources = [keys.data(plan.name, s.instance, s.port) for s in wired
+                           if s.instance in self.absent]
+                sources += [keys.data(plan.name, s.instance, s.port) for s in wired
+                            if s.instance not in self.absent]
                 inputs.append(Subscription(self.session, name, port,
                                            [keys.data(plan.name, name, port.name), *sources],
-                                           self.counters, drops, self.reach))
+                                           self.counters, drops, self.activity,
+                                           counted=len(sources) - sum(
+                                               s.instance in self.absent for s in wired)))
             elif isinstance(port, Facet):
                 inputs.append(FacetServer(self.session, plan.name, name, port))
         return inputs
+
+    def _bind_local_sinks(self) -> None:
+        """A hand-over for each sink with a source in this container."""
+        for port in self.spec.cls.ports().values():
+            if isinstance(port, EventSink) and any(
+                    s.instance in self.nearby
+                    for s in self.plan.sources_of(Endpoint(self.spec.name, port.name))):
+                self.local_sinks[port.name] = LocalSink(
+                    keys.data(self.plan.name, self.spec.name, port.name),
+                    getattr(self.component, port.handler_name), self.context.lock, self,
+                    self.counters, self.drops, self.fail, lambda: flush_opened(self._opened),
+                    port.name)
 
     def _server_of(self, facet: Facet[Any]) -> Callable[[Operation, zenoh.Query], None]:
         """The path of every call, with its lookups done once: each step on it is paid
@@ -169,17 +206,19 @@ class InstanceRuntime:
                 payload = operation.result.dump_json(methods[operation.name](**arguments))
             except Exception as exc:
                 counters.errors += 1
-                self.flush_outputs()
+                flush_opened(self._opened)
                 protocol.refuse(query, type(exc).__name__, str(exc))
                 return
-            self.flush_outputs()  # what the call pushed goes before its reply
+            flush_opened(self._opened)  # what the call pushed goes before its reply
             query.reply(replies[operation.name], payload, encoding=JSON)
 
         return serve
 
     def flush_outputs(self) -> None:
-        """Put the batches this instance's pushes opened: a step of it has ended."""
+        """A step of this instance has ended, out of its lock: put the batches its pushes
+        opened, and hand over what went to this container's sinks."""
         flush_opened(self._opened)
+        deliver_held()
 
     # -- lifecycle -----------------------------------------------------------------------
     def transition(self, transition: Transition) -> State:
@@ -243,8 +282,9 @@ class InstanceRuntime:
         if self._token is None:
             return
         self.executor.stop_activity()
-        if self.reach is not None:
-            self.reach.closed = True
+        if self.activity is not None:
+            for publisher in self._outputs:
+                self.activity.retire_sender(publisher)
         for binding in [*self._outputs, *self._inputs, self.servant]:
             binding.undeclare()
         self._token.undeclare()
