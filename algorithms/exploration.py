@@ -16,18 +16,11 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Protocol
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict
 
-from .time_axis import chained_step
-
-
-class Probe(Protocol):
-    def move(self, u1: float, u2: float, duration: float) -> None: ...
-
-    def observe(self) -> np.ndarray: ...
+from .time_axis import Probe, chained_step
 
 
 class ExplorationConfig(BaseModel):

@@ -15,8 +15,10 @@ unsettled (a chart that read tau too large) goes back to settle once.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from itertools import pairwise
+from typing import Protocol
 
 import numpy as np
 
@@ -60,6 +62,31 @@ class TimeAxisLaw:
             if abs(zeta3) > tolerance:
                 last_outside = k * step
         return last_outside
+
+
+class Probe(Protocol):
+    """What the method drives: an input applied for a duration, and the sensor read."""
+
+    def move(self, u1: float, u2: float, duration: float) -> None: ...
+
+    def observe(self) -> np.ndarray: ...
+
+
+def drive_to_origin(probe: Probe, chart: Callable[[np.ndarray], np.ndarray],
+                    law: TimeAxisLaw, mixing: np.ndarray, moves: int = 500,
+                    period: float = 0.02, within: float = 0.03) -> bool:
+    """The law in closed loop straight on a probe, a move of ``period`` per observation and
+    the last one the |tau| left; whether it got within ``within`` of tau = 0 in ``moves``.
+    The method without the framework: what the tests and the speed bench compare against."""
+    for _ in range(moves):
+        chained = chart(probe.observe())
+        drive, turn = law(chained)
+        u1, u2 = mixing @ np.array([drive, turn])
+        if abs(chained[0]) < within:
+            probe.move(u1, u2, abs(chained[0]))
+            return True
+        probe.move(u1, u2, period)
+    return False
 
 
 @dataclass

@@ -129,19 +129,30 @@ def test_exact_jumps_to_the_next_instant_anything_is_due_on_the_same_floats() ->
     assert len(published) <= 8  # then a step per tick: 0.257 stays the next due
 
 
-def test_rate_max_does_not_wait_for_the_wall() -> None:
-    stop = threading.Event()
+class CountedStop(threading.Event):
+    """A stop flag that counts the pacer's waits on it: its only way to wait for the wall."""
+
+    waits = 0
+
+    def wait(self, timeout: float | None = None) -> bool:
+        self.waits += 1
+        return super().wait(timeout)
+
+
+def test_rate_max_never_waits_for_the_wall() -> None:
     published: list[float] = []
+    for rate, stop in ((None, CountedStop()), (1000.0, CountedStop())):
+        def publish(t: float, stop: CountedStop = stop) -> None:
+            published.append(t)
+            if len(published) % 200 == 0:
+                stop.set()
 
-    def publish(t: float) -> None:
-        published.append(t)
-        if len(published) == 5000:
-            stop.set()
-
-    began = time.monotonic()
-    TickPacer(0.01, rate=None).run(publish, stop)
-    assert len(published) == 5000
-    assert time.monotonic() - began < 50 / 10  # 50 s of sim time, far under any rate's 10x
+        TickPacer(0.01, rate=rate).run(publish, stop)
+        if rate is None:
+            assert stop.waits == 0
+        else:
+            assert stop.waits > 0  # paced, the same loop does wait
+    assert len(published) == 400
 
 
 def test_a_pacer_refuses_a_rate_that_is_not_positive() -> None:

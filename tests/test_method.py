@@ -7,7 +7,7 @@ import pytest
 
 from zccm.algorithms.exploration import ExplorationConfig, ExplorationMethod, fit_sweep
 from zccm.algorithms.rbf import RbfMap, fit, fit_errors
-from zccm.algorithms.time_axis import Approach, TimeAxisLaw, chained_step
+from zccm.algorithms.time_axis import Approach, TimeAxisLaw, chained_step, drive_to_origin
 from zccm.sim.kinematics import MOBILESIM_LIMITS, PIONEER_LIMITS, DriveModel, Robot, arc
 from zccm.sim.sensors import SensorMapError, SensorModel
 
@@ -147,15 +147,8 @@ def test_h1_end_to_end_without_zenoh() -> None:
     s, z = data.arrays(for_fit=True)
     model = fit(s, z)
     assert fit_errors(model, s, z)[0] <= 0.014
-    law = TimeAxisLaw()
     probe.robot.teleport(np.array([-2.0, 0.5, np.pi / 4]))
-    for _ in range(500):
-        chained = model(probe.observe())
-        u1, u2 = law(chained)
-        if abs(chained[0]) < 0.03:
-            probe.move(u1, u2, abs(chained[0]))
-            break
-        probe.move(u1, u2, 0.02)
+    assert drive_to_origin(probe, model, TimeAxisLaw(), np.eye(2))
     assert np.hypot(*probe.robot.pose[:2]) <= 0.0114
 
 
@@ -170,16 +163,8 @@ def test_decoupling_finds_the_input_mix_of_unequal_wheels() -> None:
     assert len(data.stage) <= 179
     s, z = data.arrays(for_fit=True)
     phi = fit(s, z)
-    law = TimeAxisLaw()
     probe.robot.teleport(np.array([-2.0, 0.5, np.pi / 4]))
-    for _ in range(500):
-        chained = phi(probe.observe())
-        drive, turn = law(chained)
-        u1, u2 = virtual.mixing @ np.array([drive, turn])
-        if abs(chained[0]) < 0.03:
-            probe.move(u1, u2, abs(chained[0]))
-            break
-        probe.move(u1, u2, 0.02)
+    assert drive_to_origin(probe, phi, TimeAxisLaw(), virtual.mixing)
     assert np.hypot(*probe.robot.pose[:2]) < 0.01
 
 

@@ -266,7 +266,8 @@ def test_strangers_are_kept_out_and_the_run_next_to_them_succeeds(lab: Lab,
                       for node in ("robot", "station")}
     for node, lines in hosts.managers.items():
         lines.wait(f"node manager '{node}' ready", timeout=20)
-    launcher, out = hosts.launch(DEPLOYMENTS / "thesis_h1.yaml")
+    # paced, so the run still lives through the strangers' tries (unpaced it ends in ~20 s)
+    launcher, out = hosts.launch(DEPLOYMENTS / "thesis_h1.yaml", "--set", "clock.rate=5")
     launcher.wait("instances active", timeout=60)
     no_certificate = certs / "no_certificate.yaml"
     no_certificate.write_text(hosts.domain.read_text().replace("certificates: .", "")

@@ -1,5 +1,8 @@
 """The H1 experiment on a loaded machine: with the clock's lead, and with the clock free.
 
+The lead rows run at the plan's rate (max); a free clock needs a rate, and runs at 10x, the
+rate the plan had before it ran unpaced.
+
 Processes that spin on the CPU (80 % duty, raised priority where allowed) share the machine
 with the launch, as other jobs share a CI machine. Without load, an H1 run is also measured
 as the baseline of the same invocation.
@@ -41,7 +44,8 @@ def measure(lead: str, hogs: int, out: Path, port: int) -> tuple[float, float, f
     for spinner in spinners:
         spinner.start()
     try:
-        report, wall = launch(PLAN, [f"clock.lead={lead}"], out, port)
+        rate = ["clock.rate=10"] if lead == "null" else []
+        report, wall = launch(PLAN, [f"clock.lead={lead}", *rate], out, port)
     finally:
         stop.set()
         for spinner in spinners:

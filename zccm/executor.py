@@ -78,7 +78,6 @@ class Executor:
         self._timers: list[list[int]] = []  # on a simulated clock: each timer's next call
         self._pending = 0  # items queued or running
         self._pending_lock = threading.Lock()
-        self._running = False  # the worker is running an item
 
     def start(self) -> None:
         self._worker.start()

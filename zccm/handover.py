@@ -25,16 +25,11 @@ import threading
 from collections.abc import Callable
 from typing import Any, Protocol
 
+from .clock import Busy
 from .errors import Stopped
 from .lifecycle import LIVE_STATES, State
 
 _held = threading.local()
-
-
-class Busy(Protocol):
-    def enter(self) -> None: ...
-
-    def leave(self, received: int = 0) -> None: ...
 
 
 class Host(Protocol):

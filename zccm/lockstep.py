@@ -186,10 +186,6 @@ class ClockFollower:
         if activity is not None:
             activity.on_idle = self.report
 
-    @property
-    def lockstep(self) -> bool:
-        return self.spec.lead is not None
-
     def _on_tick(self, sample: zenoh.Sample) -> None:
         try:
             tick = ClockTick.decode(sample.payload.to_bytes())

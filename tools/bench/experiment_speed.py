@@ -34,7 +34,7 @@ import numpy as np
 from zccm.algorithms.beacon import BeaconFinder
 from zccm.algorithms.exploration import ExplorationConfig, ExplorationMethod
 from zccm.algorithms.rbf import fit, fit_errors
-from zccm.algorithms.time_axis import TimeAxisLaw
+from zccm.algorithms.time_axis import TimeAxisLaw, drive_to_origin
 from zccm.components.images import decode, encode
 from zccm.sim.camera import PinholeCamera
 from zccm.sim.kinematics import DriveModel, Robot
@@ -154,18 +154,8 @@ def in_process(case: Case, every_step: bool) -> dict[str, Any]:
     virtual, data = ExplorationMethod(probe, ExplorationConfig(**case.config)).run()
     s, z = data.arrays(for_fit=True)
     model = fit(s, z)
-    law = TimeAxisLaw()
     probe.teleport(START.copy())
-    converged = False
-    for _ in range(2000):
-        chained = model(probe.observe())
-        drive, turn = law(chained)
-        u1, u2 = virtual.mixing @ np.array([drive, turn])
-        if abs(chained[0]) < 0.03:
-            probe.move(u1, u2, abs(chained[0]))
-            converged = True
-            break
-        probe.move(u1, u2, 0.02)
+    converged = drive_to_origin(probe, model, TimeAxisLaw(), virtual.mixing, moves=2000)
     distance = float(np.hypot(*probe.robot.pose[:2]))
     return {"wall_s": time.perf_counter() - started, "steps": probe.steps,
             "observations": len(data.stage), "fit_max_error": fit_errors(model, s, z)[0],
