@@ -34,7 +34,6 @@ from typing import Literal
 from pydantic import Field, field_validator
 
 from zccm import Component, DeviceError, EventSink, EventSource, Facet
-from zccm.clock import SimClock
 from zccm.interfaces.thesis import (
     MotionDone,
     Pose2D,
@@ -43,6 +42,7 @@ from zccm.interfaces.thesis import (
     VelocityCommand,
     WheelTicks,
 )
+from zccm.model.clock import SimClock
 from zccm.sim.arcos import (
     ANGLE_UNIT,
     CONFIG_PACKET,

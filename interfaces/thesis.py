@@ -6,7 +6,8 @@ from typing import Any
 
 from pydantic import ConfigDict
 
-from zccm import Interface, Message, foxglove
+from zccm import Interface, Message
+from zccm.model import foxglove
 
 
 class Pose2D(Message):

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
-from zccm import Message, foxglove
+from zccm import Message
+from zccm.model import foxglove
 
 
 class Image(Message):

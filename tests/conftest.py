@@ -16,10 +16,10 @@ from pathlib import Path
 import pytest
 import zenoh
 
-from zccm.container import Container
-from zccm.domain import Domain, open_session
-from zccm.lifecycle import Transition
-from zccm.plan import Plan
+from zccm.deploy.domain import Domain, open_session
+from zccm.deploy.plan import Plan
+from zccm.model.lifecycle import Transition
+from zccm.runtime.container import Container
 
 ROOT = Path(__file__).resolve().parent.parent
 PLANS = Path(__file__).resolve().parent / "plans"

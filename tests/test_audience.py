@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import zenoh
 
-from zccm.audience import Audience
+from zccm.runtime.audience import Audience
 
 from .conftest import wait_for
 

@@ -14,15 +14,15 @@ import pytest
 import zenoh
 from mcap.reader import make_reader
 
-from zccm import batching
-from zccm.batching import Batcher, Flusher, pack_batch, unbatched, unpack_batch
-from zccm.container import Container
-from zccm.domain import Domain
+from zccm.cli.introspect import echo
+from zccm.data.recording import Recorder
+from zccm.deploy.domain import Domain
+from zccm.deploy.plan import load_plan
 from zccm.errors import DecodeError
-from zccm.executor import Counters
-from zccm.introspect import echo
-from zccm.plan import load_plan
-from zccm.recording import Recorder
+from zccm.runtime import batching
+from zccm.runtime.batching import Batcher, Flusher, pack_batch, unbatched, unpack_batch
+from zccm.runtime.container import Container
+from zccm.runtime.executor import Counters
 
 from .conftest import PLANS, Processes, read_launch, two_nodes, wait_for
 

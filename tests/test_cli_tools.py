@@ -93,7 +93,7 @@ def test_version_interfaces_and_completion(procs: Processes) -> None:
 
 
 def test_list_options_leave_the_positionals_alone() -> None:
-    from zccm.cli import parser
+    from zccm.cli.main import parser
 
     args = parser().parse_args(["replay", "--topics", "camera/*", "run.mcap", "--replace",
                                 "camera,detector", "--replace", "mapper"])

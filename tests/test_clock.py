@@ -10,9 +10,9 @@ from pathlib import Path
 
 import pytest
 
-from zccm.clock import SimClock
-from zccm.lockstep import Activity, Followers, TickPacer, missing, quiet
-from zccm.protocol import ClockReached
+from zccm.model.clock import SimClock
+from zccm.runtime.lockstep import Activity, Followers, TickPacer, missing, quiet
+from zccm.wire.protocol import ClockReached
 
 from .conftest import PLANS, Processes
 

@@ -7,9 +7,9 @@ from pathlib import Path
 
 import pytest
 
-from zccm.display import Display
-from zccm.domain import load_domain
+from zccm.deploy.domain import load_domain
 from zccm.errors import PlanError
+from zccm.launch.console import Display
 
 from .conftest import ROOT
 

@@ -13,9 +13,9 @@ from typing import Any
 import jsonschema
 import pytest
 
-from zccm import foxglove
-from zccm.message import known_message_types, message_type
-from zccm.recording import BLOB_SCHEMA, WRAPPED_SCHEMA
+from zccm.data.recording import BLOB_SCHEMA, WRAPPED_SCHEMA
+from zccm.model import foxglove
+from zccm.model.message import known_message_types, message_type
 
 TYPES = ("object", "array", "string", "number", "integer", "boolean")
 
@@ -97,9 +97,9 @@ def test_component_logs_are_published_as_foxglove_logs() -> None:
     import logging
     from types import SimpleNamespace
 
-    from zccm.clock import WallClock
-    from zccm.container import LogPublisher
-    from zccm.protocol import LogEvent
+    from zccm.model.clock import WallClock
+    from zccm.runtime.container import LogPublisher
+    from zccm.wire.protocol import LogEvent
 
     puts: list[tuple[str, bytes]] = []
     session = SimpleNamespace(put=lambda key, payload, encoding: puts.append((key, payload)))

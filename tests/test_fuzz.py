@@ -13,10 +13,10 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from zccm.domain import load_domain
+from zccm.deploy.domain import load_domain
+from zccm.deploy.plan import check
+from zccm.deploy.yamlsrc import parse
 from zccm.errors import PlanError
-from zccm.plan import check
-from zccm.yamlsrc import parse
 
 EXAMPLES = int(os.environ.get("ZCCM_FUZZ_EXAMPLES", "150"))
 FUZZ = settings(max_examples=EXAMPLES, deadline=None,

@@ -6,8 +6,8 @@ from __future__ import annotations
 import threading
 from typing import Any
 
-from zccm.handover import LocalSink, deliver_held, enlist, hand_over
-from zccm.lifecycle import State
+from zccm.model.lifecycle import State
+from zccm.runtime.handover import LocalSink, deliver_held, enlist, hand_over
 
 
 class Host:

@@ -13,8 +13,8 @@ from pathlib import Path
 import pytest
 from mcap.writer import CompressionType, Writer
 
-from zccm.cli import main
-from zccm.mcapfile import summarise
+from zccm.cli.main import main
+from zccm.data.mcapfile import summarise
 
 from .conftest import PLANS, ROOT, Processes, read_launch, wait_for
 
@@ -196,7 +196,7 @@ def test_a_chunk_cut_in_the_middle_gives_back_its_complete_messages(
 
 
 def test_every_cut_of_a_real_recording_reads_and_recovers(tmp_path: Path) -> None:
-    from zccm.mcapfile import RecordingError, recover
+    from zccm.data.mcapfile import RecordingError, recover
 
     data = (ROOT / "tests/data/recorded_v0_1.mcap").read_bytes()
     previous = 0
@@ -254,9 +254,9 @@ def test_the_clock_ignores_strangers_and_garbage(procs: Processes, tmp_path: Pat
                                                  domain_port: int,
                                                  monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("ZCCM_PORT", str(domain_port))
-    from zccm.domain import Domain, open_session
+    from zccm.deploy.domain import Domain, open_session
     from zccm.errors import AdminError
-    from zccm.protocol import Ack, ClockCommand, ClockReached, ask
+    from zccm.wire.protocol import Ack, ClockCommand, ClockReached, ask
 
     launch = procs.start("launch", str(PLANS / "lockstep.yaml"), "--out", str(tmp_path),
                          "--duration", "4", "--set", "straggler.work=0")
@@ -288,9 +288,9 @@ def test_the_clock_ignores_strangers_and_garbage(procs: Processes, tmp_path: Pat
 def test_wildcard_admin_queries_never_act(procs: Processes, tmp_path: Path, domain_port: int,
                                           monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("ZCCM_PORT", str(domain_port))
-    from zccm.domain import Domain, open_session, settle
+    from zccm.deploy.domain import Domain, open_session, settle
     from zccm.errors import AdminError
-    from zccm.protocol import StateReply, ask
+    from zccm.wire.protocol import StateReply, ask
 
     launch = procs.start("launch", str(PLANS / "services.yaml"), "--out", str(tmp_path))
     session = open_session(Domain())
@@ -340,10 +340,10 @@ def test_pub_says_when_the_sink_dropped_the_message(procs: Processes, tmp_path: 
 def test_the_supervisor_knows_when_a_launch_cannot_finish() -> None:
     import io
 
-    from zccm.display import Display
-    from zccm.plan import load_plan
-    from zccm.protocol import AdminEvent
-    from zccm.supervisor import Supervisor
+    from zccm.deploy.plan import load_plan
+    from zccm.launch.console import Display
+    from zccm.launch.supervisor import Supervisor
+    from zccm.wire.protocol import AdminEvent
 
     plan = load_plan(PLANS / "lockstep.yaml")
     names = plan.start_order()
@@ -390,7 +390,7 @@ def test_the_robot_stops_when_its_commander_host_goes(procs: Processes, tmp_path
                                                       domain_port: int,
                                                       monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("ZCCM_PORT", str(domain_port))
-    from zccm.domain import Domain, open_session
+    from zccm.deploy.domain import Domain, open_session
 
     launch = procs.start("launch", str(PLANS / "watchdog.yaml"), "--out", str(tmp_path))
     session = open_session(Domain())

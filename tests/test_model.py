@@ -7,8 +7,8 @@ import pytest
 from demo_components import Arithmetic, Caller, Count, Frame, Talker
 from zccm import Component, EventSink, EventSource, Facet, Interface, Message
 from zccm.errors import LifecycleError, NotConnected
-from zccm.lifecycle import State, Transition, target_of
-from zccm.message import DecodeError, Envelope, describe_payload
+from zccm.model.lifecycle import State, Transition, target_of
+from zccm.model.message import DecodeError, Envelope, describe_payload
 
 
 def test_json_message_round_trip() -> None:

@@ -117,8 +117,8 @@ def finished(lines: Lines, timeout: float) -> int:
 # on the robot's host, beside the clock's source: the newest tick, every 0.1 s of wall time
 CLOCK_PROBE = """
 import sys, threading, time
-from zccm.domain import load_domain, open_session
-from zccm.protocol import ClockTick
+from zccm.deploy.domain import load_domain, open_session
+from zccm.wire.protocol import ClockTick
 session, latest = open_session(load_domain(sys.argv[1])), [0.0]
 def tick(sample):
     latest[0] = ClockTick.decode(sample.payload.to_bytes()).t
@@ -247,7 +247,7 @@ def test_the_robot_stops_within_its_watchdog_when_the_commander_host_is_cut(
 
 def test_strangers_are_kept_out_and_the_run_next_to_them_succeeds(lab: Lab,
                                                                   tmp_path: Path) -> None:
-    from zccm.certs import issue
+    from zccm.security.certs import issue
 
     lab.host("stranger")
     (tmp_path / "plain").mkdir()
@@ -302,7 +302,7 @@ def test_strangers_are_kept_out_and_the_run_next_to_them_succeeds(lab: Lab,
         assert "Traceback" not in result.stderr and "published" not in result.stderr
     assert "cannot reach the domain" in refusals["no certificate: list"].stderr
     # a node manager assignment from the station's identity gets no answer
-    start = ("import sys; from zccm.domain import load_domain, open_session\n"
+    start = ("import sys; from zccm.deploy.domain import load_domain, open_session\n"
              "s = open_session(load_domain(sys.argv[1]))\n"
              "r = list(s.get('zccm/@node/robot/start', payload=b'{}', timeout=3))\n"
              "print(len(r)); s.close()")

@@ -9,8 +9,8 @@ from textwrap import dedent
 
 import pytest
 
+from zccm.deploy.plan import load_plan
 from zccm.errors import PlanError
-from zccm.plan import load_plan
 
 from .conftest import ROOT
 

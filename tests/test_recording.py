@@ -13,9 +13,9 @@ import jsonschema
 import numpy as np
 from mcap.reader import make_reader
 
-from zccm.domain import load_domain, open_session
-from zccm.mcapfile import summarise as contents
-from zccm.replay import Player
+from zccm.data.mcapfile import summarise as contents
+from zccm.data.replay import Player
+from zccm.deploy.domain import load_domain, open_session
 from zccm.sim.camera import PinholeCamera
 from zccm.sim.render import Renderer
 
@@ -75,8 +75,8 @@ def test_every_recorded_message_matches_its_channels_schema(procs: Processes,
     info = procs.run("info", str(recording))
     assert "foxglove.CompressedImage" in info.stdout and "complete" in info.stdout
     assert "compression zstd" in info.stdout and "MB" in info.stdout
-    assert "[zccm.plan]" not in info.stdout and "--plan shows it" in info.stdout
-    assert "[zccm.plan]" in procs.run("info", str(recording), "--plan").stdout
+    assert "[zccm.deploy.plan]" not in info.stdout and "--plan shows it" in info.stdout
+    assert "[zccm.deploy.plan]" in procs.run("info", str(recording), "--plan").stdout
     summary = json.loads(procs.run("info", str(recording), "--json").stdout)
     assert summary["complete"] and summary["compression"] == "zstd"
     assert {c["topic"]: c["count"] for c in summary["channels"]}[
@@ -245,7 +245,7 @@ def test_replay_options_select_remap_and_loop(tmp_path: Path, domain_port: int,
 
 def test_a_recording_splits_by_duration_and_ends_each_file(tmp_path: Path, domain_port: int,
                                                            monkeypatch) -> None:
-    from zccm.recording import Recorder
+    from zccm.data.recording import Recorder
 
     monkeypatch.setenv("ZCCM_PORT", str(domain_port))
     session = open_session(load_domain(None))
@@ -274,7 +274,7 @@ def test_replay_paces_by_log_time_or_by_the_messages_stamps(domain_port: int,
                                                            monkeypatch) -> None:
     """The release-0.1 camera run's clock ran at 2x: its poses of the first 2 s hold 1.02 s
     of log time and 1.95 s of stamps, so paced by their stamps they take twice as long."""
-    from zccm.replay import stamp_ns
+    from zccm.data.replay import stamp_ns
 
     old = Path(__file__).parent / "data" / "recorded_v0_1.mcap"
     monkeypatch.setenv("ZCCM_PORT", str(domain_port))

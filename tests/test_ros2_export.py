@@ -8,7 +8,7 @@ from pathlib import Path
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-from zccm.ros2export import msgdef
+from zccm.data.ros2export import msgdef
 
 from .conftest import ROOT, Processes
 

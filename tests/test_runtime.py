@@ -11,15 +11,15 @@ import pytest
 import zenoh
 
 from zccm import Component, Facet, Interface, Message
-from zccm.clock import WallClock
-from zccm.container import Container
-from zccm.domain import Domain, open_session
+from zccm.deploy.domain import Domain, open_session
+from zccm.deploy.plan import load_plan
 from zccm.errors import AdminError, RemoteError
-from zccm.executor import Counters, Executor
-from zccm.lifecycle import State, Transition
-from zccm.message import Envelope, message_type
-from zccm.plan import load_plan
-from zccm.protocol import AttributeValues, InstanceInfo, StateReply, ask
+from zccm.model.clock import WallClock
+from zccm.model.lifecycle import State, Transition
+from zccm.model.message import Envelope, message_type
+from zccm.runtime.container import Container
+from zccm.runtime.executor import Counters, Executor
+from zccm.wire.protocol import AttributeValues, InstanceInfo, StateReply, ask
 
 from .conftest import PLANS, wait_for
 

@@ -10,11 +10,12 @@ import pytest
 import zenoh
 from zenoh import shm as zshm
 
-from zccm import Component, EventSource, Message, shm
-from zccm.container import Container, hosts_frame_sinks
-from zccm.domain import Domain, load_domain
-from zccm.executor import Counters
-from zccm.plan import load_plan
+from zccm import Component, EventSource, Message
+from zccm.deploy.domain import Domain, load_domain
+from zccm.deploy.plan import load_plan
+from zccm.runtime import shm
+from zccm.runtime.container import Container, hosts_frame_sinks
+from zccm.runtime.executor import Counters
 
 from .conftest import PLANS, two_nodes, wait_for
 

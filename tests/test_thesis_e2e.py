@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from zccm.mcapfile import summarise
+from zccm.data.mcapfile import summarise
 
 from .conftest import ROOT, Processes
 

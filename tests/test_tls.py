@@ -97,7 +97,7 @@ nodes:
 
 def test_a_router_with_tls_and_the_plans_rules_carries_the_run_and_keeps_strangers_out(
         procs: Processes, tmp_path: Path) -> None:
-    from zccm.certs import issue
+    from zccm.security.certs import issue
 
     plain = tmp_path / "plain.yaml"
     plain.write_text(f"""

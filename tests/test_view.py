@@ -82,7 +82,7 @@ def test_a_launch_serves_its_own_run(procs: Processes, tmp_path: Path) -> None:
 
 
 def test_the_shipped_layout_names_the_camera_plans_keys() -> None:
-    from zccm.plan import load_plan
+    from zccm.deploy.plan import load_plan
 
     from .conftest import ROOT
 

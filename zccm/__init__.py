@@ -1,6 +1,11 @@
 """zccm: typed components on Eclipse Zenoh, in the spirit of the CORBA Component Model."""
 
-from .component import Component, Context, periodic
+from zccm.model.component import Component, Context, periodic
+from zccm.model.interface import Interface
+from zccm.model.lifecycle import State
+from zccm.model.message import Message
+from zccm.model.ports import EventSink, EventSource, Facet, Receptacle
+
 from .errors import (
     CallError,
     CallTimeout,
@@ -14,10 +19,6 @@ from .errors import (
     Stopped,
     ZccmError,
 )
-from .interface import Interface
-from .lifecycle import State
-from .message import Message
-from .ports import EventSink, EventSource, Facet, Receptacle
 
 __all__ = [
     "CallError",

@@ -28,10 +28,10 @@ sys.path[:0] = [str(HERE), str(HERE.parent)]
 from bench_components import BenchSink, BenchSource, Pose  # noqa: E402
 from transport import machine  # noqa: E402
 
-from zccm.container import Container  # noqa: E402
-from zccm.domain import Domain, open_session  # noqa: E402
-from zccm.lifecycle import Transition  # noqa: E402
-from zccm.plan import load_plan  # noqa: E402
+from zccm.deploy.domain import Domain, open_session  # noqa: E402
+from zccm.deploy.plan import load_plan  # noqa: E402
+from zccm.model.lifecycle import Transition  # noqa: E402
+from zccm.runtime.container import Container  # noqa: E402
 
 PLAN = HERE / "transport_plan.yaml"
 SIZES = (1, 10, 100, 1000)

@@ -4,7 +4,7 @@
 
 1. ``to_bytes`` of a 5120x2880x3 frame held in a shared-memory chunk, timed in a fresh
    process with glibc's defaults and in one tuned as a zccm container that receives frames
-   (``zccm.shm.reuse_freed_frames``); the median of N frames after the first.
+   (``zccm.runtime.shm.reuse_freed_frames``); the median of N frames after the first.
 2. Plain ``put`` of 1, 10 and 20 MiB payloads between two sessions with Zenoh's default
    settings: whether each arrived as shared memory (Zenoh's transport pool, 16 MiB by
    default) or over the network. Nothing says which, except the receiver's ``as_shm``.
@@ -25,7 +25,7 @@ TIME_COPY = """
 import json, statistics, sys, time, zenoh
 from zenoh import shm
 if sys.argv[1] == "tuned":
-    from zccm.shm import reuse_freed_frames
+    from zccm.runtime.shm import reuse_freed_frames
     reuse_freed_frames()
 size, frames = int(sys.argv[2]), int(sys.argv[3])
 provider = shm.ShmProvider.default_backend(size * 3 + 4096 * 4)

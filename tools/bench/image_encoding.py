@@ -23,8 +23,8 @@ from foxglove_schemas_protobuf.RawImage_pb2 import RawImage
 from google.protobuf import descriptor_pb2
 from mcap.writer import CompressionType, Writer
 
-from zccm import foxglove
 from zccm.components.images import encode
+from zccm.model import foxglove
 from zccm.sim.camera import PinholeCamera
 from zccm.sim.render import Renderer
 

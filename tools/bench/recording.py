@@ -29,8 +29,8 @@ ROOT = Path(__file__).resolve().parent.parent.parent
 PUBLISHER = r'''
 import json, sys, time
 import numpy as np
-from zccm.domain import load_domain, open_session
-from zccm.message import Envelope
+from zccm.deploy.domain import load_domain, open_session
+from zccm.model.message import Envelope
 from zccm.components.images import encode
 from zccm.sim.camera import PinholeCamera
 from zccm.sim.render import Renderer
@@ -62,7 +62,7 @@ session.close()
 
 LISTENER = r'''
 import json, sys, time
-from zccm.domain import load_domain, open_session
+from zccm.deploy.domain import load_domain, open_session
 arrivals = []
 session = open_session(load_domain(None))
 subscriber = session.declare_subscriber("zccm/bench/sensor/**", lambda s: arrivals.append(
@@ -95,7 +95,7 @@ def main() -> None:
     recorder.send_signal(signal.SIGINT)
     recorder.wait(60)
     sys.path.insert(0, str(ROOT))
-    from zccm.mcapfile import summarise as contents
+    from zccm.data.mcapfile import summarise as contents
 
     found = contents(out)
     recorded = {c.topic.rsplit("/", 2)[-2]: c.count for c in found.channels.values()}
@@ -114,8 +114,8 @@ def replay_timing(path: Path, env: dict[str, str]) -> dict[str, float]:
     """The player in this process, the subscriber in another (so neither waits for the
     other's GIL); both read the system's monotonic clock."""
     os.environ.update(env)
-    from zccm.domain import load_domain, open_session
-    from zccm.replay import Player
+    from zccm.data.replay import Player
+    from zccm.deploy.domain import load_domain, open_session
 
     listener = subprocess.Popen([sys.executable, "-c", LISTENER], env=env, text=True,
                                 stdin=subprocess.PIPE, stdout=subprocess.PIPE)

@@ -25,8 +25,8 @@ ROOT = Path(__file__).resolve().parent.parent.parent
 PUBLISHER = r'''
 import sys, time
 import numpy as np
-from zccm.domain import load_domain, open_session
-from zccm.message import Envelope
+from zccm.deploy.domain import load_domain, open_session
+from zccm.model.message import Envelope
 from zccm.interfaces.vision import Image
 import zenoh
 count = int(sys.argv[1])

@@ -63,7 +63,7 @@ def established_tcp(pid: int | str = "self") -> int:
 
 def worker(domain_file: str, node: str, seconds: float, rate: float, settle: float) -> None:
     """One node process: publish stamped samples, time everyone else's."""
-    from zccm.domain import load_domain, open_session
+    from zccm.deploy.domain import load_domain, open_session
 
     session = open_session(load_domain(domain_file), node)
     latencies: list[float] = []

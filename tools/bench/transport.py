@@ -7,7 +7,7 @@ bytes, and in the subscriber callback take them out (``to_bytes``). zccm does wh
 component does: typed push (envelope, sequence number, type in the encoding), executor hop,
 decode and type check, handler call.
 
-The shared-memory rows (``transport: shm``) compare zccm's frame path (zccm/shm.py) with raw
+The shared-memory rows (``transport: shm``) compare zccm's frame path (zccm/runtime/shm.py) with raw
 Zenoh shared memory doing the least it can: a provider with the same pool, one allocation and
 one copy in per frame, ``to_bytes`` out. The other rows (``transport: network``) turn zccm's
 pools off and leave Zenoh's defaults to both sides: Zenoh's own pool then carries payloads
@@ -49,12 +49,12 @@ from bench_components import BenchSink, BenchSource, Blob, Counter, Image, Pose 
 from under_load import spin  # noqa: E402
 from zenoh import shm  # noqa: E402
 
-from zccm.bindings import BLOB_DEPTH  # noqa: E402
-from zccm.container import Container  # noqa: E402
-from zccm.domain import Domain, open_session  # noqa: E402
-from zccm.lifecycle import Transition  # noqa: E402
-from zccm.plan import load_plan  # noqa: E402
-from zccm.shm import reuse_freed_frames  # noqa: E402
+from zccm.deploy.domain import Domain, open_session  # noqa: E402
+from zccm.deploy.plan import load_plan  # noqa: E402
+from zccm.model.lifecycle import Transition  # noqa: E402
+from zccm.runtime.bindings import BLOB_DEPTH  # noqa: E402
+from zccm.runtime.container import Container  # noqa: E402
+from zccm.runtime.shm import reuse_freed_frames  # noqa: E402
 
 PLAN = HERE / "transport_plan.yaml"
 BLOCK = zenoh.CongestionControl.BLOCK

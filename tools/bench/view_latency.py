@@ -28,7 +28,7 @@ ROOT = Path(__file__).resolve().parent.parent.parent
 KEY = "zccm/bench/pinger/ping"
 PUBLISHER = r'''
 import json, sys, time
-from zccm.domain import load_domain, open_session
+from zccm.deploy.domain import load_domain, open_session
 seconds, rate = float(sys.argv[1]), float(sys.argv[2])
 session = open_session(load_domain(None))
 publisher = session.declare_publisher(sys.argv[3], encoding="application/json;bench.Ping")
@@ -41,7 +41,7 @@ session.close()
 '''
 RAW = r'''
 import json, sys, time
-from zccm.domain import load_domain, open_session
+from zccm.deploy.domain import load_domain, open_session
 latencies = []
 session = open_session(load_domain(None))
 session.declare_subscriber(sys.argv[2], lambda s: latencies.append(

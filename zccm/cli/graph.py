@@ -1,0 +1,49 @@
+"""`zccm graph`: a plan's component graph as Graphviz DOT (PNG or SVG when `dot` is here)."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+from pathlib import Path
+
+from zccm.deploy.plan import Plan
+
+
+def to_dot(plan: Plan) -> str:
+    lines = [f'digraph "{plan.name}" {{', "  rankdir=LR;",
+             '  node [shape=box, style="rounded,filled", fillcolor="#eef3fb",'
+             ' fontname="Helvetica"];',
+             '  edge [fontname="Helvetica", fontsize=10];']
+    for node in plan.nodes:
+        lines.append(f'  subgraph "cluster_{node}" {{')
+        lines.append(f'    label="node {node}"; style=dashed; color="#8899aa";')
+        for name in plan.instances_on(node):
+            spec = plan.instances[name]
+            lines.append(f'    "{name}" [label="{name}\\n{spec.type}"];')
+        lines.append("  }")
+    for source, sinks in plan.events.items():
+        for sink in sinks:
+            lines.append(f'  "{source.instance}" -> "{sink.instance}" '
+                         f'[label="{source.port} -> {sink.port}"];')
+    for user, provider in plan.facets.items():
+        lines.append(f'  "{user.instance}" -> "{provider.instance}" [style=dashed, '
+                     f'arrowhead=odot, color="#aa5500", label="{user.port} uses {provider.port}"];')
+    lines.append("}")
+    return "\n".join(lines) + "\n"
+
+
+def render(dot: str, output: Path) -> str:
+    """Write DOT, or PNG/SVG through graphviz; returns what was written."""
+    suffix = output.suffix.lower().lstrip(".")
+    if suffix in ("dot", "gv", ""):
+        output.write_text(dot)
+        return str(output)
+    if suffix not in ("png", "svg", "pdf"):
+        raise ValueError(f"{output}: unknown format '{suffix}' (use .dot, .png, .svg or .pdf)")
+    exe = shutil.which("dot")
+    if exe is None:
+        fallback = output.with_suffix(".dot")
+        fallback.write_text(dot)
+        raise FileNotFoundError(f"graphviz 'dot' is not installed; wrote DOT to {fallback}")
+    subprocess.run([exe, f"-T{suffix}", "-o", str(output)], input=dot.encode(), check=True)
+    return str(output)

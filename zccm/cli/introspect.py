@@ -1,0 +1,368 @@
+"""What `zccm list/ports/echo/hz/pub/call/config` do, on one session of the domain."""
+
+from __future__ import annotations
+
+import itertools
+import json
+import queue
+import re
+import sys
+import threading
+import time
+from collections import deque
+from typing import Any, TextIO
+
+import zenoh
+from pydantic import ValidationError
+
+from zccm.deploy.yamlsrc import parse_value
+from zccm.errors import AdminError, DecodeError, zenoh_reason
+from zccm.model.message import (
+    Envelope,
+    describe_payload,
+    known_message_types,
+    message_type,
+    short_reason,
+    split_encoding,
+)
+from zccm.runtime.batching import message_count, messages_of
+from zccm.wire import keys, protocol
+from zccm.wire.admin import find_instance, info, live_instances
+from zccm.wire.protocol import AttributeValues, InstanceInfo
+
+
+def list_instances(session: zenoh.Session, out: TextIO) -> int:
+    rows = []
+    for live in live_instances(session):
+        try:
+            details = info(session, live, timeout=2.0)
+            rows.append((live.deployment, live.node, live.instance, details.type,
+                         details.state))
+        except AdminError:
+            rows.append((live.deployment, live.node, live.instance, "?", "unreachable"))
+    _table(out, ("DEPLOYMENT", "NODE", "INSTANCE", "TYPE", "STATE"), rows)
+    if not rows:
+        print("no live instances", file=out)
+    managers = node_managers(session)
+    if managers:
+        print(f"node managers: {', '.join(managers)}", file=out)
+    return 0
+
+
+def node_managers(session: zenoh.Session) -> list[str]:
+    found = set()
+    for reply in session.liveliness().get(keys.node_alive("*"), timeout=1.0):
+        if reply.ok is not None:
+            found.add(keys.node_of_manager(str(reply.ok.key_expr)))
+    return sorted(found)
+
+
+def show_ports(session: zenoh.Session, name: str, out: TextIO) -> int:
+    details = info(session, find_instance(session, name))
+    rows = []
+    for port in details.ports:
+        links = port.operations if port.kind == "facet" else port.links
+        rows.append((port.name, port.kind, port.type, ", ".join(links) or "-"))
+    _table(out, ("PORT", "KIND", "TYPE", "CONNECTED / OPERATIONS"), rows)
+    counters = " ".join(f"{k}={v}" for k, v in details.counters.items())
+    print(f"\n{details.deployment}/{details.instance} on {details.node}:"
+          f" {details.state}, restarts={details.restarts}, {counters}", file=out)
+    return 0
+
+
+def resolve_key(session: zenoh.Session, target: str) -> str:
+    """A full key expression as it is, or ``INSTANCE.PORT`` looked up among live instances."""
+    if keys.is_key_expression(target):
+        return target
+    instance, dot, port = target.rpartition(".")
+    if not dot:
+        raise AdminError(f"'{target}': expected a key expression or INSTANCE.PORT")
+    live = find_instance(session, instance)
+    return keys.data(live.deployment, live.instance, port)
+
+
+def echo(session: zenoh.Session, target: str, count: int | None, out: TextIO,
+         timeout: float | None = None) -> int:
+    key = resolve_key(session, target)
+    samples: queue.SimpleQueue[zenoh.Sample] = queue.SimpleQueue()
+    subscriber = session.declare_subscriber(key, samples.put)
+    seen = 0
+    deadline = None if timeout is None else time.monotonic() + timeout
+    try:
+        while count is None or seen < count:
+            try:
+                sample = samples.get(timeout=0.2)
+            except queue.Empty:
+                if deadline is not None and time.monotonic() > deadline:
+                    print(f"nothing on {key} within {timeout:g} s", file=sys.stderr)
+                    return 1
+                continue
+            try:
+                messages = messages_of(sample)
+            except DecodeError as exc:
+                print(f"{sample.key_expr}: a batch that does not split: {exc}", file=sys.stderr)
+                continue
+            for encoding, payload, head in messages[:None if count is None else count - seen]:
+                print(json.dumps(_describe(str(sample.key_expr), encoding, payload, head)),
+                      file=out, flush=True)
+                seen += 1
+    finally:
+        subscriber.undeclare()
+    return 0
+
+
+def _describe(key: str, encoding: str, payload: bytes, head: bytes | None) -> dict[str, Any]:
+    envelope = Envelope.unpack(head)
+    known = envelope.seq > 0
+    return {"key": key, "type": split_encoding(encoding)[1],
+            "seq": envelope.seq if known else None,
+            "stamp": envelope.stamp_ns / 1e9 if known else None,
+            "data": describe_payload(encoding, payload, envelope.header)}
+
+
+def hz(session: zenoh.Session, target: str, duration: float | None, out: TextIO,
+       every: float = 1.0, window: int = 10000) -> int:
+    """The rate over the last ``window`` messages, reported every ``every`` s, as ros2
+    topic hz does (its -w is a number of messages too)."""
+    key = resolve_key(session, target)
+    arrivals: deque[float] = deque(maxlen=window)
+    lock = threading.Lock()
+    reported = 0.0  # the newest arrival the last report saw
+
+    def on_sample(sample: zenoh.Sample) -> None:
+        now, messages = time.monotonic(), message_count(sample)
+        with lock:
+            arrivals.extend([now] * messages)
+
+    subscriber = session.declare_subscriber(key, on_sample)
+    started = time.monotonic()
+    try:
+        while duration is None or time.monotonic() - started < duration:
+            time.sleep(every)
+            with lock:
+                recent = list(arrivals)
+            if len(recent) < 2 or recent[-1] == reported:
+                print(f"{key}: no {'new ' if recent else ''}messages", file=out, flush=True)
+                continue
+            reported = recent[-1]
+            gaps = [b - a for a, b in itertools.pairwise(recent)]
+            mean = sum(gaps) / len(gaps)
+            spread = (sum((g - mean) ** 2 for g in gaps) / len(gaps)) ** 0.5
+            print(f"{key}: {1 / mean:.2f} Hz  (window {len(recent)} msgs: min gap"
+                  f" {min(gaps) * 1e3:.2f} ms, max {max(gaps) * 1e3:.2f} ms, std dev"
+                  f" {spread * 1e3:.2f} ms)", file=out, flush=True)
+    finally:
+        subscriber.undeclare()
+    return 0
+
+
+DROP_PATIENCE = 1.0  # s pub watches the receiving instance for a drop of what it sent
+TYPE_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_.:-]{0,199}$")
+
+
+MATCH_PATIENCE = 2.0  # s a publication waits to see a subscriber
+
+
+def pub(session: zenoh.Session, target: str, text: str, type_name: str | None, count: int,
+        rate: float, out: TextIO) -> int:
+    """Publish a JSON message, checked: against its class where this host can import it,
+    and, on a port of a live instance, by whether that instance dropped it."""
+    key = resolve_key(session, target)
+    try:
+        data = json.loads(text)
+    except ValueError as exc:
+        raise AdminError(f"payload is not JSON: {exc}") from None
+    if type_name is not None and not TYPE_NAME.match(type_name):
+        raise AdminError(f"--type {type_name[:40]!r}: a type name is letters, digits, '.', "
+                         "'_', ':' and '-', at most 200 of them")
+    type_name = type_name or _port_type(session, key)
+    cls = message_type(type_name)
+    if cls is not None:
+        if cls.__blob_field__:
+            raise AdminError(f"{type_name} carries raw bytes; it cannot be published from JSON")
+        try:
+            cls.model_validate(data)
+        except ValidationError as exc:
+            raise AdminError(f"not a valid {type_name}: {short_reason(exc)}") from None
+    receiver = keys.split_data_key(key)
+    before = _receipt(session, receiver)
+    encoding = zenoh.Encoding(f"application/json;{type_name}")
+    publisher = session.declare_publisher(key, encoding=encoding,
+                                          congestion_control=zenoh.CongestionControl.BLOCK)
+    deadline = time.monotonic() + MATCH_PATIENCE  # subscribers' declarations, on their way
+    while not publisher.matching_status.matching and time.monotonic() < deadline:
+        time.sleep(0.05)
+    if not publisher.matching_status.matching:
+        publisher.undeclare()
+        raise AdminError(f"nobody may receive on {key}: no subscriber in reach declares it"
+                         " (nothing reads it, or this identity may not publish there)")
+    payload = json.dumps(data).encode()
+    for seq in range(1, count + 1):
+        publisher.put(payload, attachment=Envelope(time.time_ns(), time.time_ns(), seq).pack())
+        if seq < count:
+            time.sleep(1.0 / rate)
+    time.sleep(0.1)
+    publisher.undeclare()
+    if receiver is not None:
+        _confirm(session, receiver, before, count, key)
+    print(f"published {count} x {type_name} on {key}", file=out)
+    return 0
+
+
+def _confirm(session: zenoh.Session, receiver: tuple[str, str, str],
+             before: tuple[int, int, str] | None, count: int, key: str) -> None:
+    """That the instance whose port ``key`` is took what was sent, or why it did not."""
+    instance = receiver[1]
+    if before is None:
+        raise AdminError(f"sent {count} on {key}, but {instance} does not answer (not live, or this"
+                         " identity may not ask it), so nothing confirms they arrived (in a"
+                         " locked-down domain only the operator may ask)")
+    after = before
+    deadline = time.monotonic() + DROP_PATIENCE  # a busy sink handles it a little later
+    while time.monotonic() < deadline:
+        time.sleep(0.1)
+        after = _receipt(session, receiver) or after
+        if after[1] > before[1]:
+            raise AdminError(f"{instance} dropped {after[1] - before[1]} of {count}: {after[2]}")
+        if after[0] - before[0] >= count:
+            return
+    if after[0] == before[0]:
+        raise AdminError(f"{instance} received none of the {count} sent on {key}: the domain's "
+                         "access rules keep this identity from publishing there")
+
+
+def _receipt(session: zenoh.Session,
+             receiver: tuple[str, str, str] | None) -> tuple[int, int, str] | None:
+    """(received, dropped, last drop's reason) of the instance a port key belongs to, if it
+    answers."""
+    if receiver is None:
+        return None
+    try:
+        details = protocol.ask(session, keys.admin(receiver[0], receiver[1], "info"),
+                               InstanceInfo, timeout=2.0)
+    except AdminError:
+        return None
+    counters = details.counters
+    return counters.get("received", 0), counters.get("dropped", 0), details.last_drop
+
+
+def _port_type(session: zenoh.Session, key: str) -> str:
+    parts = keys.split_data_key(key)
+    if parts is None:
+        raise AdminError(f"{key}: not a port key; give --type")
+    deployment, instance, port = parts
+    details = protocol.ask(session, keys.admin(deployment, instance, "info"), InstanceInfo,
+                           timeout=2.0)
+    for entry in details.ports:
+        if entry.name == port and entry.kind in ("source", "sink"):
+            return entry.type
+    raise AdminError(f"{deployment}/{instance} has no event port '{port}'")
+
+
+def call(session: zenoh.Session, target: str, text: str, timeout: float, out: TextIO) -> int:
+    path, _, op = target.rpartition(".")
+    instance, _, facet = path.rpartition(".")
+    if not instance or not facet or not op:
+        raise AdminError(f"'{target}': expected INSTANCE.FACET.OPERATION")
+    try:
+        arguments = json.loads(text or "{}")
+    except ValueError as exc:
+        raise AdminError(f"arguments are not JSON: {exc}") from None
+    live = find_instance(session, instance)
+    key = keys.operation(live.deployment, live.instance, facet, op)
+    for reply in session.get(key, payload=json.dumps(arguments).encode(), timeout=timeout):
+        if reply.ok is None:
+            raw = reply.err.payload.to_bytes()
+            error = protocol.error_of(raw)
+            raise AdminError(f"{error.type}: {error.message}" if error
+                             else f"{key}: {zenoh_reason(raw.decode('utf-8', 'replace'))}")
+        print(json.dumps(json.loads(reply.ok.payload.to_bytes())), file=out)
+        return 0
+    raise AdminError(f"no answer on {key} (is {instance} providing facet '{facet}'?)")
+
+
+def config(session: zenoh.Session, action: str, name: str, attr: str | None,
+           value: str | None, out: TextIO) -> int:
+    live = find_instance(session, name)
+    if action == "get":
+        attributes = protocol.ask(session, keys.admin(live.deployment, live.instance, "get"),
+                                  AttributeValues).values
+        if attr is None:
+            print(json.dumps(attributes, indent=2), file=out)
+        elif attr not in attributes:
+            raise AdminError(f"{name} has no attribute '{attr}' (has: {', '.join(attributes)})")
+        else:
+            print(json.dumps(attributes[attr]), file=out)
+        return 0
+    if attr is None or value is None:
+        raise AdminError("config set needs INSTANCE ATTR VALUE")
+    try:
+        parsed = parse_value(value)
+    except ValueError as exc:
+        raise AdminError(f"{attr}: {exc}") from None
+    updated = protocol.ask(session, keys.admin(live.deployment, live.instance, "set"),
+                           AttributeValues, AttributeValues(values={attr: parsed})).values
+    print(json.dumps({attr: updated[attr]}), file=out)
+    return 0
+
+
+def topics(session: zenoh.Session) -> dict[str, dict[str, Any]]:
+    """Every data key of the live instances: its type, who puts on it, who reads it."""
+    found: dict[str, dict[str, Any]] = {}
+    for live in live_instances(session):
+        try:
+            details = info(session, live, timeout=2.0)
+        except AdminError:
+            continue  # listed by liveliness, not answering: `zccm list` says so
+        for port in details.ports:
+            if port.kind != "source":
+                continue
+            entry = found.setdefault(port.key, {"key": port.key, "type": port.type,
+                                                "publishers": [], "subscribers": []})
+            entry["publishers"].append(f"{details.deployment}/{details.instance}.{port.name}")
+            entry["subscribers"] += [f"{details.deployment}/{link}" for link in port.links]
+    return dict(sorted(found.items()))
+
+
+def topic_list(session: zenoh.Session, out: TextIO, as_json: bool) -> int:
+    found = topics(session)
+    if as_json:
+        print(json.dumps(list(found.values()), indent=1), file=out)
+        return 0
+    _table(out, ("KEY", "TYPE", "PUBLISHERS", "SUBSCRIBERS"),
+           [(t["key"], t["type"], len(t["publishers"]), len(t["subscribers"]))
+            for t in found.values()])
+    if not found:
+        print("no live instances publish anything", file=out)
+    return 0
+
+
+def topic_info(session: zenoh.Session, target: str, out: TextIO, as_json: bool) -> int:
+    key = resolve_key(session, target)
+    found = topics(session).get(key)
+    if found is None:
+        raise AdminError(f"{target}: no live instance publishes on {key}"
+                         " (`zccm topic list` shows what is published)")
+    if as_json:
+        print(json.dumps(found, indent=1), file=out)
+        return 0
+    print(f"key: {found['key']}\ntype: {found['type']}", file=out)
+    for role in ("publishers", "subscribers"):
+        print(f"{role} ({len(found[role])}): {', '.join(found[role]) or '-'}", file=out)
+    return 0
+
+
+def interface_show(name: str, out: TextIO) -> int:
+    cls = message_type(name)
+    if cls is None:
+        known = ", ".join(known_message_types())
+        raise AdminError(f"{name}: no such message type here (known: {known})")
+    print(json.dumps(cls.model_json_schema(), indent=1), file=out)
+    return 0
+
+
+def _table(out: TextIO, header: tuple[str, ...], rows: list[tuple[Any, ...]]) -> None:
+    widths = [max(len(str(r[i])) for r in [header, *rows]) for i in range(len(header))]
+    for row in [header, *rows]:
+        print("  ".join(str(c).ljust(w) for c, w in zip(row, widths, strict=True)).rstrip(),
+              file=out)

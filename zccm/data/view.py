@@ -1,0 +1,150 @@
+"""`zccm view`: the live domain in Foxglove, over the Foxglove WebSocket protocol.
+
+foxglove-sdk serves ``foxglove.websocket.v1`` (the protocol foxglove_bridge speaks, on its port
+8765 by default); every data key of the deployment becomes a channel once its first sample
+arrives, with the schema and message form a recording of it would have (images and poses as
+Foxglove's own types, everything else shaped for Foxglove's JSON reader; zccm/data/recording.py),
+the deployment clock and admin events included. Log times are wall time, as in a recording,
+or with ``--time stamp`` each message's own stamp, the deployment clock (simulated time in
+a plan with a clock source), so Foxglove's timeline runs on the plan's time.
+
+Needs the ``view`` extra (``pip install -e '.[view]'``).
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+from typing import Any
+
+import zenoh
+
+from zccm.data.recording import ChannelInfo, channel_form, foxglove_data, foxglove_extras
+from zccm.deploy.plan import Plan
+from zccm.errors import DecodeError, SetupError
+from zccm.model import foxglove
+from zccm.model.message import Envelope
+from zccm.runtime.batching import messages_of
+from zccm.wire import keys
+
+try:
+    import foxglove as sdk
+except ImportError as exc:
+    raise SetupError(f"zccm view needs the view extra: pip install -e '.[view]' ({exc})") from None
+
+GRAPH_EVERY = 2.0  # s between the plan graph's messages, for clients that join later
+GRAPH_SCHEMA = {
+    "type": "object", "title": "zccm.PlanGraph",
+    "properties": {
+        "deployment": {"type": "string"},
+        "instances": {"type": "array", "items": {"type": "object", "properties": {
+            "name": {"type": "string"}, "type": {"type": "string"},
+            "node": {"type": "string"}}}},
+        "events": {"type": "array", "items": {"type": "object", "properties": {
+            "source": {"type": "string"},
+            "sinks": {"type": "array", "items": {"type": "string"}}}}},
+        "facets": {"type": "array", "items": {"type": "object", "properties": {
+            "user": {"type": "string"}, "provider": {"type": "string"}}}}}}
+
+
+def plan_graph(plan: Plan) -> dict[str, Any]:
+    """The plan's component graph as the live view's ``@plan`` channel carries it."""
+    return {"deployment": plan.name,
+            "instances": [{"name": n, "type": i.type, "node": i.node}
+                          for n, i in plan.instances.items()],
+            "events": [{"source": str(source), "sinks": [str(s) for s in sinks]}
+                       for source, sinks in plan.events.items()],
+            "facets": [{"user": str(user), "provider": str(provider)}
+                       for user, provider in plan.facets.items()]}
+
+
+class LiveView:
+    def __init__(self, session: zenoh.Session, deployment: str = "*", host: str = "127.0.0.1",
+                 port: int = 8765, time_of: str = "wall", plan: Plan | None = None) -> None:
+        """``time_of``: the log time of each message, "wall" (its arrival) or "stamp" (its
+        envelope's deployment-clock stamp); ``plan``: serve its graph on ``zccm/NAME/@plan``
+        (a launch knows it; `zccm view` alone does not)."""
+        self.session, self.deployment, self.by_stamp = session, deployment, time_of == "stamp"
+        self.context = sdk.Context()
+        self.server = sdk.start_server(name=f"zccm {deployment}", host=host, port=port,
+                                       context=self.context)
+        self.forms: dict[str, ChannelInfo] = {}
+        self.channels: dict[str, Any] = {}
+        self.undecodable = 0
+        self.lock = threading.Lock()
+        self.subscribers = [session.declare_subscriber(pattern, self._on_sample)
+                            for pattern in (keys.deployment_data(deployment),
+                                            keys.clock(deployment),
+                                            keys.admin_events(deployment))]
+        self.stopped = threading.Event()
+        self.graph: threading.Thread | None = None
+        if plan is not None:
+            self.graph = threading.Thread(target=self._serve_graph, args=(plan,), daemon=True,
+                                          name="zccm-view-graph")
+            self.graph.start()
+
+    def _serve_graph(self, plan: Plan) -> None:
+        channel = sdk.Channel(f"{keys.ROOT}/{plan.name}/@plan", message_encoding="json",
+                              context=self.context,
+                              schema=sdk.Schema(name="zccm.PlanGraph", encoding="jsonschema",
+                                                data=_json(GRAPH_SCHEMA)))
+        graph = _json(plan_graph(plan))
+        while not self.stopped.is_set():
+            channel.log(graph, log_time=time.time_ns())
+            self.stopped.wait(GRAPH_EVERY)
+
+    @property
+    def port(self) -> int:
+        return int(self.server.port)
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        """Each message of a batch (zccm/runtime/batching.py) is logged as if it came alone."""
+        try:
+            messages = messages_of(sample)
+        except DecodeError:
+            self.undecodable += 1
+            return
+        for encoding, payload, head in messages:
+            self._log(str(sample.key_expr), encoding, payload,
+                      Envelope.unpack(head) if head is not None else None)
+
+    def _log(self, key: str, encoding: str, payload: bytes, envelope: Envelope | None) -> None:
+        with self.lock:
+            form = self.forms.get(key)
+            if form is None:
+                form = self.forms[key] = channel_form(encoding, payload, envelope)
+                self.channels[key] = sdk.Channel(
+                    key, message_encoding="json", context=self.context,
+                    schema=sdk.Schema(name=form.schema_name, encoding="jsonschema",
+                                      data=_json(form.schema)))
+            channel = self.channels[key]
+        data = foxglove_data(form, payload, envelope)
+        if data is None:
+            self.undecodable += 1
+            return
+        now = envelope.stamp_ns if self.by_stamp and envelope is not None else time.time_ns()
+        channel.log(data, log_time=now)
+        for suffix, schema_name, shape in foxglove_extras(form, payload, envelope):
+            self._extra(f"{key}/{suffix}", schema_name).log(_json(shape), log_time=now)
+
+    def _extra(self, key: str, schema_name: str) -> Any:
+        with self.lock:
+            if key not in self.channels:
+                self.channels[key] = sdk.Channel(
+                    key, message_encoding="json", context=self.context,
+                    schema=sdk.Schema(name=schema_name, encoding="jsonschema",
+                                      data=_json(foxglove.SCHEMAS[schema_name])))
+            return self.channels[key]
+
+    def close(self) -> None:
+        self.stopped.set()
+        if self.graph is not None:
+            self.graph.join()
+        for subscriber in self.subscribers:
+            subscriber.undeclare()
+        self.server.stop()
+
+
+def _json(value: object) -> bytes:
+    return json.dumps(value).encode()

@@ -1,0 +1,322 @@
+"""Where logical nodes run, and how a process of the domain opens its Zenoh session.
+
+Without a domain file every node runs on this machine (the embedded default): Zenoh in peer
+mode on loopback, multicast scouting off, no router. The first zccm process listens on the
+well-known loopback port (7447, or ``$ZCCM_PORT``); every later one connects to it and
+listens on a port of its own, and Zenoh's gossip lets the peers find each other directly.
+"""
+
+from __future__ import annotations
+
+import ipaddress
+import json
+import os
+import re
+import socket
+import time
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import zenoh
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError
+
+from zccm.deploy.yamlsrc import Located
+from zccm.deploy.yamlsrc import load as load_yaml
+from zccm.errors import PlanError, ZccmError, reason_of, zenoh_reason
+
+DEFAULT_PORT = 7447
+OPERATOR = "operator"  # the identity of launchers and CLI tools
+ROUTER = "router"  # the identity of `zccm router`
+TLS_KEYS = (
+    "root_ca_certificate",
+    "listen_certificate",
+    "listen_private_key",
+    "connect_certificate",
+    "connect_private_key",
+)
+
+NETWORK_PROTOCOLS = ("tcp", "udp", "tls", "quic", "ws")
+HOSTNAME = re.compile(r"^(?=.{1,253}$)[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?"
+                      r"(\.[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?)*$")
+
+
+def checked_endpoint(text: str) -> str:
+    """A Zenoh endpoint ``proto/host:port`` (or ``unixsock-stream/PATH``), checked here so a
+    wrong one is a plan error with its line, not Zenoh's message at launch."""
+    proto, slash, rest = text.partition("/")
+    address = _address(rest)
+    if not slash or not address:
+        raise ValueError(f"'{text}': expected PROTOCOL/HOST:PORT, e.g. tcp/192.0.2.7:7447")
+    if proto == "unixsock-stream":
+        return text
+    if proto not in NETWORK_PROTOCOLS:
+        raise ValueError(f"'{text}': unknown protocol '{proto}' (use one of "
+                         f"{', '.join((*NETWORK_PROTOCOLS, 'unixsock-stream'))})")
+    host, colon, port = address.rpartition(":")
+    if not colon or not port.isdigit() or not 0 <= int(port) <= 65535:
+        raise ValueError(f"'{text}': '{address}' needs a port from 0 to 65535 (HOST:PORT)")
+    bare = host[1:-1] if host.startswith("[") and host.endswith("]") else host
+    try:
+        ipaddress.ip_address(bare)
+    except ValueError:
+        if bare != host or not HOSTNAME.match(host):
+            raise ValueError(f"'{text}': '{host}' is neither an IP address nor a host name"
+                             ) from None
+    return text
+
+
+def endpoint_host(endpoint: str) -> str:
+    """The host part of a checked ``proto/host:port`` endpoint."""
+    return _address(endpoint.partition("/")[2]).rpartition(":")[0]
+
+
+def _bindable(host: str) -> bool:
+    bare = host[1:-1] if host.startswith("[") else host
+    try:
+        family = socket.AF_INET6 if ":" in bare else socket.AF_INET
+        with socket.socket(family, socket.SOCK_STREAM) as probe:
+            probe.bind((bare, 0))
+        return True
+    except OSError:  # not an address of this machine, or a name that does not resolve here
+        return False
+
+
+def _address(rest: str) -> str:
+    return re.split(r"[?#]", rest, maxsplit=1)[0]
+
+
+Endpoint = Annotated[str, AfterValidator(checked_endpoint)]
+
+
+class NodeEntry(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    listen: list[Endpoint] = Field(default_factory=list)
+    connect: list[Endpoint] = Field(default_factory=list)
+
+
+class TlsEntry(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    root_ca_certificate: str | None = None
+    listen_certificate: str | None = None
+    listen_private_key: str | None = None
+    connect_certificate: str | None = None
+    connect_private_key: str | None = None
+    enable_mtls: bool = False
+    # a folder of IDENTITY.pem and IDENTITY.key: each process takes its own (a node's name,
+    # or "operator" for launch and the CLI tools), so one domain file serves every host
+    certificates: str | None = None
+
+
+class UsrPwdEntry(BaseModel):
+    """Zenoh's user/password authentication, for a domain without TLS."""
+
+    model_config = ConfigDict(extra="forbid")
+    user: str
+    password: str
+    dictionary_file: str | None = None  # user:password lines this process accepts
+
+
+class Domain(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    mode: Literal["peer", "client"] = "peer"
+    router: list[Endpoint] = Field(default_factory=list)
+    nodes: dict[str, NodeEntry] = Field(default_factory=dict)
+    tls: TlsEntry | None = None
+    # Zenoh's session lease: a host silent this long is gone (its liveliness tokens with it);
+    # a shorter outage is not seen at all. Zenoh's own default.
+    lease: float = Field(10.0, ge=1.0, le=3600.0)
+    usrpwd: UsrPwdEntry | None = None
+    # Zenoh's own access_control section, as `zccm certs` derives it from a plan
+    access_control: dict[str, Any] | None = None
+    # frames between the processes of one host go through shared memory (zccm/runtime/shm.py)
+    shared_memory: bool = True
+    # pushes in a burst travel as batches (zccm/runtime/batching.py): false for readers that take
+    # one message per sample and cannot split them
+    batching: bool = True
+    embedded: bool = True
+
+    @property
+    def patience(self) -> float:
+        """How long the clock waits for a follower that is alive but does not move."""
+        return self.lease + 2.0
+
+    @property
+    def orphan_grace(self) -> float:
+        """How long a node manager keeps a launch's containers once their launcher is gone
+        (so a launcher cut off for a while can still adopt them back)."""
+        return 2 * self.lease
+
+    def endpoints_for(self, node: str | None) -> tuple[list[str], list[str]]:
+        """(listen, connect) endpoints of a process hosting ``node`` (None: a domain tool)."""
+        if self.embedded:
+            return [f"tcp/127.0.0.1:{embedded_port()}"], []
+        entry = self.nodes.get(node) if node else None
+        if entry is None:
+            return [], [ep for n in self.nodes.values() for ep in n.listen] + list(self.router)
+        listen = [] if self.mode == "client" else list(entry.listen)
+        return listen, list(entry.connect) + list(self.router)
+
+    def is_here(self, node: str) -> bool:
+        """Whether ``node`` can run on this machine: it listens on an address of this
+        machine, or on none (a client, or a node the domain does not place)."""
+        entry = self.nodes.get(node)
+        return entry is None or not entry.listen or self.listens_here(node)
+
+    def listens_here(self, node: str) -> bool:
+        """Whether ``node`` surely runs on this machine (shared memory can reach it): the
+        domain is embedded, or the node listens on an address of this machine. A node that
+        listens nowhere could be anywhere."""
+        if self.embedded:
+            return True
+        entry = self.nodes.get(node)
+        return entry is not None and any(
+            ep.startswith("unixsock-stream/") or _bindable(endpoint_host(ep))
+            for ep in entry.listen)
+
+    def settings(self, identity: str = OPERATOR) -> dict[str, Any]:
+        settings: dict[str, Any] = {"mode": self.mode, "scouting/multicast/enabled": False,
+                                    "transport/link/tx/lease": round(self.lease * 1000),
+                                    # a blocked sender closes its link after this: not before
+                                    # the lease, or an outage Zenoh would ride out ends it
+                                    "transport/link/tx/queue/congestion_control/block/"
+                                    "wait_before_close": round(self.lease * 1e6)}
+        if not self.shared_memory:
+            settings["transport/shared_memory/enabled"] = False
+        if self.tls is not None:
+            for name in TLS_KEYS:
+                value = getattr(self.tls, name)
+                if value:
+                    settings[f"transport/link/tls/{name}"] = value
+            if self.tls.certificates:
+                for name, path in identity_files(self.tls.certificates, identity).items():
+                    settings[f"transport/link/tls/{name}"] = path
+            settings["transport/link/tls/enable_mtls"] = self.tls.enable_mtls
+        if self.usrpwd is not None:
+            settings["transport/auth/usrpwd"] = self.usrpwd.model_dump(exclude_none=True)
+        if self.access_control is not None:
+            settings["access_control"] = self.access_control
+        return settings
+
+
+def identity(node: str | None) -> str:
+    """Who a process is to the domain: its node, or the operator (``$ZCCM_IDENTITY``)."""
+    return node or os.environ.get("ZCCM_IDENTITY", OPERATOR)
+
+
+def identity_files(folder: str, name: str) -> dict[str, str]:
+    certificate, key = Path(folder) / f"{name}.pem", Path(folder) / f"{name}.key"
+    if not (certificate.exists() and key.exists()):
+        raise ZccmError(f"no certificate for '{name}' in {folder} (expected {certificate.name}"
+                        f" and {key.name}; `zccm certs` makes them)")
+    return {"listen_certificate": str(certificate), "listen_private_key": str(key),
+            "connect_certificate": str(certificate), "connect_private_key": str(key)}
+
+
+def embedded_port() -> int:
+    return int(os.environ.get("ZCCM_PORT", DEFAULT_PORT))
+
+
+def load_domain(path: Path | str | None) -> Domain:
+    if path is None:
+        return Domain()
+    located = load_yaml(path)
+    try:
+        domain = Domain.model_validate(located.data or {})
+    except ValidationError as exc:
+        raise PlanError([_problem(located, err) for err in exc.errors()]) from None
+    base = Path(path).parent
+    problems = []
+    if domain.tls is not None:
+        for name in (*TLS_KEYS, "certificates"):
+            value = getattr(domain.tls, name)
+            if value and not (base / value).exists():
+                problems.append(located.problem(("tls", name), f"file not found: {value}"))
+            elif value:
+                setattr(domain.tls, name, str((base / value).resolve()))
+    if domain.usrpwd is not None and domain.usrpwd.dictionary_file:
+        value = domain.usrpwd.dictionary_file
+        if not (base / value).exists():
+            problems.append(located.problem(("usrpwd", "dictionary_file"),
+                                            f"file not found: {value}"))
+        else:
+            domain.usrpwd.dictionary_file = str((base / value).resolve())
+    if domain.mode == "client" and not domain.router:
+        problems.append(located.problem(("mode",), "client mode needs a 'router' endpoint"))
+    if problems:
+        raise PlanError(problems)
+    # a file that places no node and names no router keeps the embedded loopback domain
+    # and only changes its settings (``shared_memory: false``, ``lease``)
+    return domain.model_copy(update={"embedded": not (domain.nodes or domain.router)})
+
+
+def _problem(located: Located, err: Any) -> str:
+    return located.problem(tuple(err["loc"]), reason_of(err))
+
+
+def config_of(settings: dict[str, Any]) -> zenoh.Config:
+    config = zenoh.Config()
+    for key, value in settings.items():
+        config.insert_json5(key, json.dumps(value))
+    return config
+
+
+JOIN_WAIT = 2.0  # s a session that joins this machine's first process waits to be linked
+
+
+def open_session(domain: Domain, node: str | None = None) -> zenoh.Session:
+    """Open this process's one Zenoh session in the domain.
+
+    The first process of a node takes the node's listen endpoints; later ones (more
+    containers, tools) find them taken, listen on a free port of the same address instead
+    and connect to the first one.
+    """
+    listen, connect = domain.endpoints_for(node)
+    base = domain.settings(identity(node))
+    who = f"node {node}" if node else "this tool"
+    joining = False  # a process of this machine holds the endpoint: it answers at once
+    if listen:
+        try:
+            return zenoh.open(config_of(base | {"listen/endpoints": listen,
+                                              "connect/endpoints": connect}))
+        except zenoh.ZError as exc:
+            if "in use" not in str(exc):
+                hint = (f" (the domain file places {who} on another machine)"
+                        if node and not domain.is_here(node) else "")
+                raise ZccmError(f"{who}: cannot listen on {', '.join(listen)}: "
+                                f"{zenoh_reason(exc)}{hint}") from None
+        connect = connect + listen
+        listen = [_any_port(ep) for ep in listen]
+        joining = True
+    try:
+        session = zenoh.open(config_of(base | {"listen/endpoints": listen,
+                                             "connect/endpoints": connect}))
+    except zenoh.ZError as exc:
+        raise ZccmError(f"{who}: cannot open a Zenoh session (listen {listen or 'none'}, "
+                        f"connect {connect or 'none'}): {zenoh_reason(exc)}") from None
+    if joining:  # linked before the first question: a launcher asked too early saw nobody
+        deadline = time.monotonic() + JOIN_WAIT
+        while not list(session.info.peers_zid()) and time.monotonic() < deadline:
+            time.sleep(0.005)
+    return session
+
+
+def settle(session: zenoh.Session, timeout: float = 2.0, quiet: float = 0.2) -> None:
+    """Wait until gossip stops adding peers, so a tool sees the whole domain at once.
+
+    Peers do not route for each other: a tool that asks before it is linked to a container
+    would not hear that container's answers.
+    """
+    deadline = time.monotonic() + timeout
+    count, stable_since = -1, time.monotonic()
+    while time.monotonic() < deadline:
+        now_count = len(list(session.info.peers_zid()))
+        if now_count != count:
+            count, stable_since = now_count, time.monotonic()
+        elif count > 0 and time.monotonic() - stable_since >= quiet:
+            return
+        time.sleep(0.03)
+
+
+def _any_port(endpoint: str) -> str:
+    head, _, _ = endpoint.rpartition(":")
+    return f"{head}:0"

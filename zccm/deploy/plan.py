@@ -1,0 +1,434 @@
+"""Deployment plans: the YAML file, every check that can run before launch, and the result.
+
+A plan names instances (type, logical node, attributes, restart policy) and connections
+(event source -> sinks, receptacle -> facet). ``load_plan`` returns a checked ``Plan`` or
+raises ``PlanError`` with every problem found, each naming file, line and key.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator
+
+from zccm.deploy import registry
+from zccm.deploy.yamlsrc import KeyPath, Located, dotted, parse_value
+from zccm.deploy.yamlsrc import load as load_yaml
+from zccm.errors import PlanError, reason_of
+from zccm.model.component import Component
+from zccm.model.ports import EventSink, EventSource, Facet, Port, Receptacle
+from zccm.wire import keys
+
+RestartPolicy = Literal["never", "on-failure", "always"]
+DEFAULT_NODE = "main"
+
+
+class InstanceEntry(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    type: str
+    node: str = DEFAULT_NODE
+    attributes: dict[str, Any] = Field(default_factory=dict)
+    restart: RestartPolicy = "never"
+    max_restarts: int = Field(3, ge=0)
+    backoff: float = Field(0.5, ge=0)
+    finite: bool | None = None
+
+
+MAX_TICKS_PER_SECOND = 20_000
+
+
+class ClockEntry(BaseModel):
+    """The deployment clock (zccm/runtime/lockstep.py). ``rate``: simulated seconds per wall second,
+    or ``max`` (also null): as fast as the instances go. ``lead``: seconds of the window the
+    clock may run ahead of the slowest instance (0.05, the default), 0 for the exact
+    lockstep (the same run at any rate and load, about half as fast), or null for a
+    free-running clock."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    source: str
+    rate: float | None = Field(1.0, gt=0)
+    step: float = Field(0.01, gt=0)
+    lead: float | None = Field(0.05, ge=0)
+
+    @field_validator("rate", mode="before")
+    @classmethod
+    def max_is_unpaced(cls, rate: Any) -> Any:
+        return None if rate == "max" else rate
+
+    @field_validator("lead")
+    @classmethod
+    def lead_spans_steps(cls, lead: float | None, info: ValidationInfo) -> float | None:
+        step = info.data.get("step")
+        if lead and step is not None and lead < 2 * step:
+            raise ValueError(f"lead {lead:g} s must be 0 (exact), at least two steps"
+                             f" ({2 * step:g} s), or null for a free-running clock")
+        if lead is None and "rate" in info.data and info.data["rate"] is None:
+            raise ValueError("a free-running clock (lead: null) needs a rate: at rate max"
+                             " nothing would hold it back")
+        return lead
+
+    @field_validator("step")
+    @classmethod
+    def ticks_a_machine_can_send(cls, step: float, info: ValidationInfo) -> float:
+        """rate / step ticks go out per wall second: a bound keeps a typo from flooding."""
+        rate = info.data.get("rate")
+        if rate is not None and rate / step > MAX_TICKS_PER_SECOND:
+            raise ValueError(f"step {step:g} s at rate {rate:g} is {rate / step:.0f} ticks per"
+                             f" wall second; at most {MAX_TICKS_PER_SECOND} (or rate: max)")
+        return step
+
+
+class PlanEntry(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    name: str
+    description: str = ""
+    clock: ClockEntry | None = None
+    instances: dict[str, InstanceEntry] = Field(min_length=1)
+    connections: list[dict[str, Any]] = Field(default_factory=list)
+
+
+@dataclass
+class InstanceSpec:
+    name: str
+    type: str
+    cls: type[Component]
+    node: str
+    attributes: dict[str, Any]
+    restart: RestartPolicy
+    max_restarts: int
+    backoff: float
+    finite: bool
+
+
+@dataclass(frozen=True)
+class Endpoint:
+    instance: str
+    port: str
+
+    def __str__(self) -> str:
+        return f"{self.instance}.{self.port}"
+
+
+@dataclass
+class Plan:
+    name: str
+    source: Path
+    document: dict[str, Any]
+    instances: dict[str, InstanceSpec]
+    events: dict[Endpoint, list[Endpoint]]
+    facets: dict[Endpoint, Endpoint]
+    clock: ClockEntry | None
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def nodes(self) -> list[str]:
+        return sorted({spec.node for spec in self.instances.values()})
+
+    def instances_on(self, node: str) -> list[str]:
+        return [name for name, spec in self.instances.items() if spec.node == node]
+
+    def sources_of(self, sink: Endpoint) -> list[Endpoint]:
+        return [src for src, sinks in self.events.items() if sink in sinks]
+
+    def start_order(self) -> list[str]:
+        """Providers before their users; sinks before their sources where no cycle forbids.
+
+        Activating a sink before its source means no early event meets an inactive
+        receiver; an event cycle is broken at the first instance in plan order.
+        """
+        hard: dict[str, set[str]] = {name: set() for name in self.instances}
+        soft: dict[str, set[str]] = {name: set() for name in self.instances}
+        for user, provider in self.facets.items():
+            if user.instance != provider.instance:
+                hard[user.instance].add(provider.instance)
+        for source, sinks in self.events.items():
+            soft[source.instance] |= {s.instance for s in sinks} - {source.instance}
+        order: list[str] = []
+        pending = list(self.instances)
+        while pending:
+            placed = set(order)
+            ready = ([n for n in pending if hard[n] | soft[n] <= placed]
+                     or [n for n in pending if hard[n] <= placed] or pending)
+            order.append(ready[0])
+            pending.remove(ready[0])
+        return order
+
+
+def apply_overrides(located: Located, overrides: list[str]) -> tuple[list[str], set[KeyPath]]:
+    """Apply ``INSTANCE.ATTR=VALUE`` settings; returns problems and the paths they set.
+
+    ``clock.FIELD=VALUE`` sets the plan's clock (rate, step, lead) unless an instance is
+    named ``clock``.
+    """
+    problems: list[str] = []
+    touched: set[KeyPath] = set()
+    data = located.data if isinstance(located.data, dict) else {}
+    instances = data.get("instances")
+    for item in overrides:
+        target, eq, text = item.partition("=")
+        instance, dot, attr = target.partition(".")
+        if not eq or not dot or not attr:
+            problems.append(f"--set {item}: expected INSTANCE.ATTR=VALUE")
+            continue
+        if instance == "clock" and isinstance(data.get("clock"), dict) and not (
+                isinstance(instances, dict) and "clock" in instances):
+            try:
+                data["clock"][attr] = parse_value(text)
+            except ValueError as exc:
+                problems.append(f"--set {item}: {exc}")
+                continue
+            touched.add(("clock", attr))
+            continue
+        if not isinstance(instances, dict) or not isinstance(instances.get(instance), dict):
+            known = ", ".join(instances) if isinstance(instances, dict) else "none"
+            problems.append(f"--set {item}: no instance '{instance}' in the plan (have: {known})")
+            continue
+        try:
+            value = parse_value(text)
+        except ValueError as exc:
+            problems.append(f"--set {item}: {exc}")
+            continue
+        attributes = instances[instance].setdefault("attributes", {})
+        *parents, leaf = attr.split(".")
+        walked: list[str] = []
+        for part in parents:
+            walked.append(part)
+            attributes = attributes.setdefault(part, {})
+            if not isinstance(attributes, dict):
+                break
+        if not isinstance(attributes, dict):
+            where = ".".join([instance, *walked]) if walked else f"{instance}.attributes"
+            problems.append(f"--set {item}: {where} is a value, not a mapping of attributes")
+            continue
+        attributes[leaf] = value
+        touched.add(("instances", instance, "attributes", *attr.split(".")))
+    return problems, touched
+
+
+def load_plan(path: Path | str, overrides: list[str] | None = None) -> Plan:
+    path = Path(path)
+    located = load_yaml(path)
+    registry.add_search_path(path.parent)
+    problems, touched = apply_overrides(located, overrides or [])
+    if problems:
+        raise PlanError(problems)
+    return check(located, touched)
+
+
+def plan_from_document(document: dict[str, Any], source: str, search_path: Path) -> Plan:
+    """Rebuild a checked plan inside a container from the document the launcher sent."""
+    registry.add_search_path(search_path)
+    located = Located(source, document)
+    return check(located, set())
+
+
+def check(located: Located, touched: set[KeyPath]) -> Plan:
+    problems: list[str] = []
+    data = located.data
+    if not isinstance(data, dict):
+        raise PlanError([located.problem((), "a plan is a mapping with name, instances, ...")])
+    try:
+        entry = PlanEntry.model_validate(data)
+    except ValidationError as exc:
+        raise PlanError(_validation_problems(located, (), exc, touched)) from None
+    if not keys.is_valid_name(entry.name):
+        problems.append(located.problem(("name",), f"'{entry.name}' is not a valid name"
+                                        " (letters, digits, '_' and '-')"))
+    specs = _check_instances(located, entry, touched, problems)
+    events, facets = _check_connections(located, entry, specs, problems)
+    if entry.clock and entry.clock.source not in entry.instances:
+        problems.append(located.problem(
+            ("clock", "source"), f"no instance '{entry.clock.source}' to be the clock source"))
+    plan = Plan(entry.name, Path(located.source), data, specs, events, facets, entry.clock)
+    _check_call_cycles(located, plan, problems)
+    _note_unbound_receptacles(located, plan)
+    if problems:
+        raise PlanError(problems)
+    return plan
+
+
+def _validation_problems(located: Located, prefix: KeyPath, exc: ValidationError,
+                         touched: set[KeyPath]) -> list[str]:
+    problems = []
+    for err in exc.errors():
+        path = (*prefix, *err["loc"])
+        message = reason_of(err)
+        if err["type"] not in ("extra_forbidden", "missing") and "input" in err and not \
+                isinstance(err["input"], dict):
+            message += f" (got {err['input']!r})"
+        origin = next((t for t in touched if path[: len(t)] == t), None)
+        if origin is not None:
+            target = origin if origin[0] == "clock" else origin[1:2] + origin[3:]
+            problems.append(f"--set {dotted(target)}: {message}")
+        else:
+            problems.append(located.problem(path, message))
+    return problems
+
+
+def _check_instances(located: Located, entry: PlanEntry, touched: set[KeyPath],
+                     problems: list[str]) -> dict[str, InstanceSpec]:
+    specs: dict[str, InstanceSpec] = {}
+    for name, inst in entry.instances.items():
+        base: KeyPath = ("instances", name)
+        if not keys.is_valid_name(name):
+            problems.append(located.problem(base, f"'{name}' is not a valid instance name"))
+        if not keys.is_valid_name(inst.node):
+            problems.append(located.problem((*base, "node"),
+                                            f"'{inst.node}' is not a valid node name"))
+        try:
+            cls = registry.resolve(inst.type)
+        except registry.UnknownType as exc:
+            problems.append(located.problem((*base, "type"), str(exc)))
+            continue
+        try:
+            attributes = cls.Attributes.model_validate(inst.attributes)
+        except ValidationError as exc:
+            problems += _validation_problems(located, (*base, "attributes"), exc, touched)
+            continue
+        meaning = cls.attribute_problems(attributes)
+        for attr, message in meaning:
+            path = (*base, "attributes", attr)
+            problems.append(f"--set {name}.{attr}: {message}" if path in touched
+                            else located.problem(path, message))
+        if meaning:
+            continue
+        specs[name] = InstanceSpec(
+            name, inst.type, cls, inst.node, attributes.model_dump(mode="json"), inst.restart,
+            inst.max_restarts, inst.backoff, cls.finite if inst.finite is None else inst.finite,
+        )
+    return specs
+
+
+def _endpoint(located: Located, path: KeyPath, text: Any, specs: dict[str, InstanceSpec],
+              instances: dict[str, InstanceEntry], kinds: tuple[type[Port], ...], role: str,
+              problems: list[str]) -> tuple[Endpoint, Port] | None:
+    if not isinstance(text, str) or "." not in text:
+        problems.append(located.problem(path, f"expected INSTANCE.PORT, got {text!r}"))
+        return None
+    instance, _, port_name = text.partition(".")
+    if instance not in instances:
+        problems.append(located.problem(path, f"dangling connection: no instance '{instance}'"
+                                        f" (have: {', '.join(instances)})"))
+        return None
+    spec = specs.get(instance)
+    if spec is None:  # its type did not resolve; already reported
+        return None
+    port = spec.cls.ports().get(port_name)
+    if port is None:
+        have = ", ".join(f"{n} ({p.kind})" for n, p in spec.cls.ports().items()) or "no ports"
+        problems.append(located.problem(path,
+                                        f"{spec.type} has no port '{port_name}' (has: {have})"))
+        return None
+    if not isinstance(port, kinds):
+        wanted = " or ".join(k.kind for k in kinds)
+        problems.append(located.problem(path, f"'{text}' is a {port.kind}; {role} needs {wanted}"))
+        return None
+    return Endpoint(instance, port_name), port
+
+
+def _check_connections(
+    located: Located, entry: PlanEntry, specs: dict[str, InstanceSpec], problems: list[str]
+) -> tuple[dict[Endpoint, list[Endpoint]], dict[Endpoint, Endpoint]]:
+    events: dict[Endpoint, list[Endpoint]] = {}
+    facets: dict[Endpoint, Endpoint] = {}
+    sink_sources: dict[Endpoint, list[tuple[Endpoint, str]]] = {}
+    for i, conn in enumerate(entry.connections):
+        path: KeyPath = ("connections", i)
+        if not isinstance(conn, dict):
+            problems.append(located.problem(path, "expected {from: A.PORT, to: B.PORT}"
+                                            " or {uses: A.RECEPTACLE, provides: B.FACET}"))
+            continue
+        shape = set(conn)
+        if shape == {"from", "to"}:
+            found = _endpoint(located, (*path, "from"), conn["from"], specs, entry.instances,
+                              (EventSource,), "'from'", problems)
+            targets = conn["to"] if isinstance(conn["to"], list) else [conn["to"]]
+            for j, target in enumerate(targets):
+                tpath = (*path, "to", j) if isinstance(conn["to"], list) else (*path, "to")
+                sink = _endpoint(located, tpath, target, specs, entry.instances, (EventSink,),
+                                 "'to'", problems)
+                if found is None or sink is None:
+                    continue
+                (src, src_port), (dst, dst_port) = found, sink
+                if src_port.type_name != dst_port.type_name:
+                    others = [str(e) for e, s in sink_sources.get(dst, [])]
+                    also = f" (it also receives from {', '.join(others)})" if others else ""
+                    problems.append(located.problem(
+                        tpath, f"type mismatch: {src} sends {src_port.type_name},"
+                        f" {dst} expects {dst_port.type_name}{also}"))
+                    continue
+                if dst in events.get(src, []):
+                    problems.append(located.problem(tpath, f"duplicate connection {src} -> {dst}"))
+                    continue
+                events.setdefault(src, []).append(dst)
+                sink_sources.setdefault(dst, []).append((src, src_port.type_name))
+        elif shape == {"uses", "provides"}:
+            user = _endpoint(located, (*path, "uses"), conn["uses"], specs, entry.instances,
+                             (Receptacle,), "'uses'", problems)
+            provider = _endpoint(located, (*path, "provides"), conn["provides"], specs,
+                                 entry.instances, (Facet,), "'provides'", problems)
+            if user is None or provider is None:
+                continue
+            (rec, rec_port), (fac, fac_port) = user, provider
+            if rec_port.type_name != fac_port.type_name:
+                problems.append(located.problem(
+                    (*path, "provides"), f"interface mismatch: {rec} uses {rec_port.type_name},"
+                    f" {fac} provides {fac_port.type_name}"))
+                continue
+            if rec in facets:
+                problems.append(located.problem(
+                    (*path, "uses"), f"receptacle {rec} is already bound to {facets[rec]}"))
+                continue
+            facets[rec] = fac
+        else:
+            problems.append(located.problem(
+                path, f"unknown connection shape with keys {sorted(shape)}: expected"
+                " {from, to} or {uses, provides}"))
+    return events, facets
+
+
+def _check_call_cycles(located: Located, plan: Plan, problems: list[str]) -> None:
+    """Each instance serves calls on one thread, so a cycle of calls can deadlock."""
+    bound: dict[str, list[Endpoint]] = {}
+    for user in plan.facets:
+        bound.setdefault(user.instance, []).append(user)
+    reported: set[frozenset[Endpoint]] = set()
+
+    def walk(instance: str, via: list[Endpoint], on_path: list[str]) -> None:
+        for receptacle in bound.get(instance, []):
+            target = plan.facets[receptacle].instance
+            chain = [*via, receptacle]
+            if target not in on_path:
+                walk(target, chain, [*on_path, target])
+                continue
+            cycle = chain[on_path.index(target):]
+            if frozenset(cycle) in reported:
+                continue
+            reported.add(frozenset(cycle))
+            steps = ", ".join(f"{r} -> {plan.facets[r]}" for r in cycle)
+            problems.append(located.problem(
+                ("connections", _connection_index(plan, cycle[0])),
+                f"cycle of synchronous facet calls: {steps}"
+                " (each instance serves calls on one thread, so this can deadlock)"))
+
+    for instance in bound:
+        walk(instance, [], [instance])
+
+
+def _connection_index(plan: Plan, user: Endpoint) -> int:
+    for i, conn in enumerate(plan.document.get("connections", [])):
+        if isinstance(conn, dict) and conn.get("uses") == str(user):
+            return i
+    return 0
+
+
+def _note_unbound_receptacles(located: Located, plan: Plan) -> None:
+    for name, spec in plan.instances.items():
+        for port in spec.cls.ports().values():
+            if (isinstance(port, Receptacle) and not port.optional
+                    and Endpoint(name, port.name) not in plan.facets):
+                plan.warnings.append(located.problem(
+                    ("instances", name), f"receptacle {name}.{port.name} is not connected;"
+                    " calls through it will raise NotConnected"))

@@ -1,0 +1,156 @@
+"""YAML that remembers where each value came from, so errors can name file, line and key.
+
+Plans and domains are small hand-written files, so the loader is bounded where YAML is not:
+a file of at most ``MAX_BYTES``, nesting at most ``MAX_DEPTH`` deep, and at most
+``MAX_VALUES`` values once aliases are expanded (a nine-level "billion laughs" is refused, an
+anchor reused for a few instances is fine). Whatever is wrong is a ``PlanError`` naming the
+file and line, never a traceback.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from zccm.errors import PlanError
+
+KeyPath = tuple[str | int, ...]
+MAX_BYTES = 1 << 20
+MAX_DEPTH = 64
+MAX_VALUES = 100_000
+
+
+@dataclass
+class Located:
+    """A parsed document plus the (line, column) of every key path in it."""
+
+    source: str
+    data: Any
+    marks: dict[KeyPath, tuple[int, int]] = field(default_factory=dict)
+
+    def where(self, path: KeyPath) -> str:
+        """``file:line:col`` of the deepest part of ``path`` that is in the document."""
+        for end in range(len(path), -1, -1):
+            mark = self.marks.get(tuple(path[:end]))
+            if mark:
+                return f"{self.source}:{mark[0]}:{mark[1]}"
+        return self.source
+
+    def problem(self, path: KeyPath, message: str) -> str:
+        key = dotted(path)
+        return f"{self.where(path)}: {key + ': ' if key else ''}{message}"
+
+
+def dotted(path: KeyPath) -> str:
+    out = ""
+    for part in path:
+        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
+    return out
+
+
+def load(path: Path | str) -> Located:
+    path = Path(path)
+    try:
+        if path.is_dir():
+            raise PlanError([f"{path}: is a folder, not a YAML file"])
+        if path.stat().st_size > MAX_BYTES:
+            raise PlanError([f"{path}: {path.stat().st_size} bytes; a plan or domain file"
+                             f" has at most {MAX_BYTES}"])
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise PlanError([f"{path}: cannot read: {exc.strerror}"]) from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = raw[:exc.start].count(b"\n") + 1
+        raise PlanError([f"{path}:{line}: not UTF-8 text (byte {exc.start} is "
+                         f"0x{raw[exc.start]:02x})"]) from None
+    return parse(text, str(path))
+
+
+class _Budget:
+    """How many more values the document may expand to."""
+
+    def __init__(self) -> None:
+        self.left = MAX_VALUES
+
+
+def parse(text: str, source: str) -> Located:
+    if len(text) > MAX_BYTES:
+        raise PlanError([f"{source}: {len(text)} characters; at most {MAX_BYTES}"])
+    loader = None
+    try:
+        loader = yaml.SafeLoader(text)
+        node = loader.get_single_node()
+        located = Located(source, None)
+        problems: list[str] = []
+        if node is not None:
+            located.data = _build(node, (), located, loader, problems, _Budget())
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark
+        where = f"{source}:{mark.line + 1}:{mark.column + 1}" if mark else source
+        raise PlanError([f"{where}: invalid YAML: {exc.problem}"]) from None
+    except yaml.reader.ReaderError as exc:
+        line = text[:exc.position].count("\n") + 1
+        raise PlanError([f"{source}:{line}: invalid YAML: character {exc.character!r} is not"
+                         " allowed"]) from None
+    except yaml.YAMLError as exc:
+        raise PlanError([f"{source}: invalid YAML: {exc}"]) from None
+    except RecursionError:
+        raise PlanError([f"{source}: nested deeper than {MAX_DEPTH} levels"]) from None
+    finally:
+        if loader is not None:
+            loader.dispose()
+    if problems:
+        raise PlanError(problems)
+    return located
+
+
+def _build(node: yaml.Node, path: KeyPath, out: Located, loader: yaml.SafeLoader,
+           problems: list[str], budget: _Budget) -> Any:
+    where = f"{out.source}:{node.start_mark.line + 1}:{node.start_mark.column + 1}"
+    budget.left -= 1
+    if budget.left < 0:
+        raise PlanError([f"{where}: the document expands to more than {MAX_VALUES} values"
+                         " (aliases of aliases?)"])
+    if len(path) > MAX_DEPTH:
+        raise PlanError([f"{where}: nested deeper than {MAX_DEPTH} levels"])
+    out.marks[path] = (node.start_mark.line + 1, node.start_mark.column + 1)
+    if isinstance(node, yaml.MappingNode):
+        result: dict[Any, Any] = {}
+        for key_node, value_node in node.value:
+            if not isinstance(key_node, yaml.ScalarNode):
+                problems.append(f"{out.source}:{key_node.start_mark.line + 1}:"
+                                f"{key_node.start_mark.column + 1}: {dotted(path) or 'key'}:"
+                                " a mapping key must be a plain value, not a list or mapping")
+                continue
+            key = loader.construct_object(key_node, deep=True)
+            child = (*path, key)
+            if key in result:
+                first = out.marks[child][0]
+                problems.append(
+                    f"{out.source}:{key_node.start_mark.line + 1}:{key_node.start_mark.column + 1}:"
+                    f" {dotted(child)}: duplicate key (first defined on line {first})"
+                )
+                continue
+            out.marks[child] = (key_node.start_mark.line + 1, key_node.start_mark.column + 1)
+            result[key] = _build(value_node, child, out, loader, problems, budget)
+            out.marks[child] = (key_node.start_mark.line + 1, key_node.start_mark.column + 1)
+        return result
+    if isinstance(node, yaml.SequenceNode):
+        return [_build(item, (*path, i), out, loader, problems, budget)
+                for i, item in enumerate(node.value)]
+    return loader.construct_object(node, deep=True)
+
+
+def parse_value(text: str) -> Any:
+    """A --set value: YAML, so `3`, `[1, 2]` and `H1` all mean what they look like; bounded
+    like a file."""
+    try:
+        return parse(text, "value").data
+    except PlanError as exc:
+        reason = exc.problems[0].split(": ", 1)[-1]
+        raise ValueError(f"not valid YAML: {reason}") from None

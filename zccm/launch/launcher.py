@@ -1,0 +1,362 @@
+"""`zccm launch`: start a plan's containers, bring its instances up, shut them down.
+
+The launcher is the plan's execution manager. It starts one container per logical node
+(through that node's manager when one is running, as a child process otherwise),
+configures and activates the instances in dependency order, starts the deployment clock
+once every instance of the plan is active, hands over to the supervisor (zccm/launch/supervisor.py)
+until the run is over, then passivates and removes everything and ends every container it
+started.
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, TypeVar
+
+import zenoh
+
+from zccm.deploy.domain import Domain, open_session, settle
+from zccm.deploy.plan import Plan
+from zccm.errors import AdminError, DecodeError, LaunchError
+from zccm.launch.console import Display
+from zccm.launch.hosts import ContainerWatch, LocalHost, RemoteHost
+from zccm.launch.supervisor import Supervisor, Tracked
+from zccm.model.lifecycle import LIVE_STATES, State
+from zccm.model.message import Message
+from zccm.wire import keys, protocol
+from zccm.wire.admin import live_instances
+from zccm.wire.protocol import AdminEvent, Assignment, ClockCommand, CountersReply, StateReply
+
+if TYPE_CHECKING:
+    from zccm.data.recording import Recorder
+    from zccm.data.view import LiveView
+
+START_TIMEOUT = 30.0
+NODE_MANAGER_WAIT = 0.5  # s to look for the node manager of a node that may run here
+M = TypeVar("M", bound=Message)
+
+
+class Launcher:
+    def __init__(self, plan: Plan, domain: Domain, out_dir: Path, nodes: list[str] | None = None,
+                 duration: float | None = None, display: Display | None = None,
+                 record: Callable[[zenoh.Session], Recorder] | None = None,
+                 replaced: set[str] | None = None,
+                 on_active: Callable[[Launcher], None] | None = None,
+                 view: Callable[[zenoh.Session], LiveView] | None = None) -> None:
+        """``record`` makes the recorder that runs from before the first message to the end,
+        ``view`` the live view that serves it for as long;
+        ``replaced`` instances are not started (a replay stands in for them) and
+        ``on_active`` is called once the rest is active and the clock started."""
+        self.plan = plan
+        self.domain = domain
+        self.lease = domain.lease
+        self.out_dir = out_dir
+        self.nodes = nodes or plan.nodes
+        unknown = set(self.nodes) - set(plan.nodes)
+        if unknown:
+            raise LaunchError(f"plan {plan.name} has no node {', '.join(sorted(unknown))}"
+                              f" (nodes: {', '.join(plan.nodes)})")
+        self.duration = duration
+        self.display = display or Display()
+        self.replaced = replaced or set()
+        unknown = self.replaced - set(plan.instances)
+        if unknown:
+            raise LaunchError(f"plan {plan.name} has no instance {', '.join(sorted(unknown))}")
+        self.record, self.on_active, self.view = record, on_active, view
+        self.recorder: Recorder | None = None
+        self.viewer: LiveView | None = None
+        self.names = [n for n in plan.start_order() if plan.instances[n].node in self.nodes
+                      and n not in self.replaced]
+        self.supervisor = Supervisor(plan, self.names, self, self.display)
+        self.tracked = self.supervisor.tracked
+        self.hosts: dict[str, LocalHost | RemoteHost] = {}
+        self.remote_nodes: set[str] = set()  # started by a node manager: never here instead
+        self.claim_id = ""
+        self.watch: ContainerWatch | None = None
+        self.stop = threading.Event()
+        self.interrupted = False
+        self.session: zenoh.Session | None = None
+
+    # -- the whole run -------------------------------------------------------------------
+    def run(self) -> int:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self._on_signal)
+        self.out_dir.mkdir(parents=True, exist_ok=True)
+        self.session = open_session(self.domain)
+        try:
+            self.claim_id, self._claims = claim(self.session, self.plan, self.nodes)
+        except LaunchError:
+            self.session.close()
+            raise
+        self.watch = ContainerWatch(self.session, self.plan.name)
+        if self.record is not None:
+            self.recorder = self.record(self.session)
+            self.recorder.start()
+        if self.view is not None:
+            self.viewer = self.view(self.session)
+            self.display.line(f"live view: ws://127.0.0.1:{self.viewer.port} (Foxglove)")
+        subscriber = self.session.declare_subscriber(
+            keys.admin_events(self.plan.name), self._on_event)
+        started = time.monotonic()
+        try:
+            self._start_hosts()
+            self.await_alive(set(self.names))
+            self.bring_up(self.names)
+            self.display.line(f"{self.plan.name}: {len(self.names)} instances active on "
+                              f"{', '.join(self.nodes)} in {time.monotonic() - started:.2f} s")
+            self._start_clock()
+            if self.on_active is not None:
+                self.on_active(self)
+            self.supervisor.run(self.duration, self.stop)
+        except LaunchError as exc:
+            self.display.line(f"error: {exc}")
+            self._shutdown()
+            self._end_session(subscriber)
+            return 1
+        self._shutdown()
+        self._end_session(subscriber)
+        self._summary()
+        failed = [t for t in self.tracked.values() if t.state == State.ERROR.value]
+        code = 130 if self.interrupted else (1 if failed else 0)
+        self._write_report(code, time.monotonic() - started)
+        return code
+
+    def _end_session(self, subscriber: zenoh.Subscriber[Any]) -> None:
+        subscriber.undeclare()
+        if self.watch is not None:
+            self.watch.close()
+        if self.recorder is not None:
+            stats = self.recorder.stop()
+            files = ", ".join(str(f) for f in stats.files)
+            skipped = f" ({stats.undecodable} did not decode)" if stats.undecodable else ""
+            self.display.line(f"recorded {stats.written} messages to {files}{skipped}")
+        if self.viewer is not None:
+            self.viewer.close()
+        assert self.session is not None
+        self.session.close()
+
+    def _on_signal(self, *_: Any) -> None:
+        self.interrupted = True
+        self.stop.set()
+
+    def _on_event(self, sample: zenoh.Sample) -> None:
+        try:
+            self.supervisor.events.put(AdminEvent.decode(sample.payload.to_bytes()))
+        except DecodeError:  # an event we cannot read is not a reason to stop supervising
+            return
+
+    # -- starting ------------------------------------------------------------------------
+    def assignment(self, node: str, instances: list[str] | None = None) -> Assignment:
+        return Assignment(node=node, plan=self.plan.document, source=str(self.plan.source),
+                          search_path=str(self.plan.source.parent.resolve()),
+                          domain=self.domain.model_dump(), out_dir=str(self.out_dir.resolve()),
+                          instances=instances, absent=sorted(self.replaced),
+                          launcher=keys.launch_claim(self.plan.name, node, self.claim_id))
+
+    def _start_hosts(self) -> None:
+        assert self.session is not None
+        for node in self.nodes:
+            hosted = [n for n in self.names if self.plan.instances[n].node == node]
+            if hosted:
+                self.start_host(node, hosted if self.replaced else None)
+
+    def start_host(self, node: str, instances: list[str] | None = None) -> None:
+        assert self.session is not None and self.watch is not None
+        placed_here = self.domain.is_here(node)
+        # a node placed elsewhere, or once started by a node manager, has only its node
+        # manager: wait for it as long as a slow link may take to come up
+        here = placed_here and node not in self.remote_nodes
+        wait = NODE_MANAGER_WAIT if here else self.domain.lease
+        if (RemoteHost.answers(self.session, node, wait) if here
+                else RemoteHost.available(self.session, node, wait)):
+            host: LocalHost | RemoteHost = RemoteHost(self.session, node, self.watch)
+            self.remote_nodes.add(node)
+            self.display.line(f"{node}: started by its node manager")
+        elif node in self.remote_nodes:
+            raise LaunchError(f"the node manager of {node} does not answer (waited {wait:g} s)")
+        elif not placed_here:
+            raise LaunchError(f"node {node}: no node manager answered within {wait:g} s, and "
+                              f"its address ({', '.join(self.domain.nodes[node].listen)}) is "
+                              f"not on this machine: run `zccm node {node} --domain FILE` on "
+                              "its host")
+        else:
+            host = LocalHost(node, self.display.line)
+        try:
+            host.start(self.assignment(node, instances))
+        except (AdminError, OSError) as exc:
+            raise LaunchError(f"cannot start node {node}: {exc}") from None
+        self.hosts[node] = host
+
+    def await_alive(self, names: set[str], timeout: float = START_TIMEOUT) -> None:
+        assert self.session is not None
+        deadline = time.monotonic() + timeout
+        while True:
+            alive = {i.instance for i in live_instances(self.session, self.plan.name, 0.5)}
+            if names <= alive:
+                return
+            dead = [n for n, h in self.hosts.items() if not h.alive()]
+            if dead or time.monotonic() > deadline or self.stop.is_set():
+                missing = ", ".join(sorted(names - alive))
+                why = f"container of {', '.join(dead)} exited" if dead else "timed out"
+                raise LaunchError(f"instances never came up ({why}): {missing}")
+            time.sleep(0.02)
+
+    def _admin(self, name: str, op: str, reply: type[M], timeout: float = 60.0) -> M:
+        assert self.session is not None
+        return protocol.ask(self.session, keys.admin(self.plan.name, name, op), reply,
+                            timeout=timeout)
+
+    def bring_up(self, names: list[str]) -> None:
+        for op in ("configure", "activate"):
+            for name in names:
+                try:
+                    self.tracked[name].state = self._admin(name, op, StateReply).state
+                except AdminError as exc:
+                    raise LaunchError(f"{name}: {op} failed: {exc}") from None
+
+    def restart_instance(self, name: str) -> StateReply:
+        return self._admin(name, "restart", StateReply)
+
+    def state_of(self, name: str) -> StateReply:
+        return self._admin(name, "state", StateReply, timeout=5.0)
+
+    def _clock(self, action: str, timeout: float, followers: list[str] | None = None) -> None:
+        assert self.session is not None
+        protocol.ask(self.session, keys.clock_control(self.plan.name), protocol.Ack,
+                     ClockCommand(action=action, followers=followers), timeout=timeout)
+
+    def _start_clock(self) -> None:
+        clock = self.plan.clock
+        if clock is None or clock.source not in self.tracked:
+            return
+        others = [n for n in self.plan.instances if n not in self.tracked
+                  and n not in self.replaced]
+        if others:
+            self.display.line(f"clock waits for instances on other nodes: {', '.join(others)}")
+            while not self.stop.is_set() and not self._all_live(others):
+                time.sleep(0.1)
+        # the clock waits for the containers started here; with other launchers' parts
+        # of the plan, for those that answer when it starts
+        followers = None if others else [f"{node}/{host.pid}"
+                                         for node, host in self.hosts.items()]
+        try:
+            self._clock("start", timeout=10.0, followers=followers)
+        except AdminError as exc:  # started by someone else first, or its source is gone
+            raise LaunchError(f"cannot start the clock of {self.plan.name}: {exc}") from None
+
+    def _all_live(self, names: list[str]) -> bool:
+        for name in names:
+            try:
+                if self._admin(name, "state", StateReply, timeout=1.0).state not in LIVE_STATES:
+                    return False
+            except AdminError:
+                return False
+        return True
+
+    # -- stopping ------------------------------------------------------------------------
+    def _shutdown(self) -> None:
+        """Stop the clock, passivate in reverse start order, then remove.
+
+        With simulated time stopped first, nothing periodic runs while the instances go
+        passive one by one; the summary keeps the states seen before shutdown. An instance
+        that does not answer is said so and asked nothing more (its container is ended with
+        the rest), so a stuck one costs one timeout, not one per request.
+        """
+        if self.plan.clock is not None and self.plan.clock.source in self.tracked:
+            self._shutdown_step("clock", lambda: self._clock("stop", timeout=2.0))
+        reachable = [n for n in self.names
+                     if self.plan.instances[n].node not in self.supervisor.unreachable]
+        silent: set[str] = set()
+        for name in reversed(reachable):
+            if self.tracked[name].state in LIVE_STATES and not self._shutdown_step(
+                    name, lambda n=name: self._admin(n, "passivate", StateReply, timeout=10.0)):
+                silent.add(name)
+        for name in reachable:
+            if name in silent:
+                continue
+            tracked = self.tracked[name]
+
+            def collect(n: str = name, t: Tracked = tracked) -> None:
+                t.counters = self._admin(n, "counters", CountersReply, timeout=2.0).counters
+                self._admin(n, "remove", StateReply, timeout=10.0)
+
+            self._shutdown_step(name, collect)
+        for host in self.hosts.values():
+            host.stop()
+
+    def _shutdown_step(self, what: str, step: Callable[[], object]) -> bool:
+        try:
+            step()
+            return True
+        except AdminError as exc:
+            self.display.line(f"shutdown: {what}: {exc}")
+            return False
+
+    def _write_report(self, code: int, seconds: float) -> None:
+        """``launch.json`` in the results folder: what every instance ended as."""
+        instances = {
+            name: {"type": self.plan.instances[name].type, "node": self.plan.instances[name].node,
+                   "state": t.state, "restarts": t.restarts, "counters": t.counters,
+                   "result": t.result, "error": t.text}
+            for name, t in self.tracked.items()
+        }
+        report = {"deployment": self.plan.name, "nodes": self.nodes, "exit_code": code,
+                  "wall_time_s": round(seconds, 3), "interrupted": self.interrupted,
+                  "reason": self.supervisor.reason, "instances": instances}
+        partial = set(self.nodes) != set(self.plan.nodes)
+        name = f"launch-{'-'.join(self.nodes)}.json" if partial else "launch.json"
+        (self.out_dir / name).write_text(json.dumps(report, indent=2))
+
+    def _summary(self) -> None:
+        width = max((len(n) for n in self.names), default=8)
+        type_width = max((len(self.plan.instances[n].type) for n in self.names), default=8)
+        for name in self.names:
+            t = self.tracked[name]
+            spec = self.plan.instances[name]
+            c = t.counters
+            line = (f"{name:<{width}}  {spec.type:<{type_width}}  {spec.node:<8} {t.state:<9}"
+                    f" in={c.get('received', 0)} out={c.get('sent', 0)}"
+                    f" dropped={c.get('dropped', 0)} errors={c.get('errors', 0)}"
+                    f" restarts={t.restarts}")
+            if c.get("shm_sent") or c.get("shm_fallbacks"):
+                line += f" shm={c.get('shm_sent', 0)} shm_fallbacks={c.get('shm_fallbacks', 0)}"
+            if c.get("batches"):  # samples that carried several of its messages
+                line += f" batches={c['batches']}"
+            if t.result is not None:
+                text = json.dumps(t.result)
+                line += f" result={text if len(text) < 200 else text[:197] + '...'}"
+            if t.text:
+                line += f" ({t.text})"
+            self.display.line(line)
+
+
+def claim(session: zenoh.Session, plan: Plan, nodes: list[str]) -> tuple[str, list[Any]]:
+    """Refuse to bring up a node of a deployment that is live, or that another launcher
+    is bringing up: of two launchers, the one that started first goes on. Returns the
+    claim's name and the liveliness tokens that hold it while the launch runs (node
+    managers stop the containers of a launcher whose tokens are gone)."""
+    mine = f"{time.time_ns():020d}_{session.info.zid()}"
+    tokens = [session.liveliness().declare_token(keys.launch_claim(plan.name, node, mine))
+              for node in nodes]
+    if list(session.info.peers_zid()):  # alone, there is nobody to ask
+        settle(session, timeout=1.0, quiet=0.1)
+    running = [i for i in live_instances(session, plan.name, 0.5) if i.node in nodes]
+    earlier = []
+    for reply in session.liveliness().get(keys.launch_claims(plan.name), timeout=0.5):
+        if reply.ok is not None:
+            node, other = keys.parse_launch_claim(str(reply.ok.key_expr))
+            if node in nodes and other < mine:
+                earlier.append(node)
+    if running or earlier:
+        for token in tokens:
+            token.undeclare()
+        what = (", ".join(sorted(f"{i.instance} on {i.node}" for i in running))
+                or f"being launched on {', '.join(sorted(set(earlier)))}")
+        raise LaunchError(f"deployment {plan.name} is already live ({what}); stop that "
+                          "launch first, or rename this plan")
+    return mine, tokens

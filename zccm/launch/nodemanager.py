@@ -1,0 +1,160 @@
+"""`zccm node NAME`: the daemon of one host, starting that node's containers on request.
+
+A launcher anywhere in the domain sends it an ``Assignment`` (``start``), asks whether the
+container lives (``status``) and ends it (``stop``). The daemon owns its containers: when it
+stops, they stop; and when the launcher of a container is gone (its claim's liveliness
+ended: it exited without stopping them, or its host was silent for the lease) for the
+domain's ``orphan_grace``, it stops that container, so no launch leaves one running.
+"""
+
+from __future__ import annotations
+
+import logging
+import signal
+import sys
+import threading
+import time
+
+import zenoh
+
+from zccm.deploy.domain import Domain, open_session
+from zccm.errors import DecodeError
+from zccm.launch.hosts import LocalHost
+from zccm.wire import keys, protocol
+from zccm.wire.protocol import Ack, Assignment, ContainerHandle, ContainerStatus
+
+log = logging.getLogger("zccm.node")
+
+
+class NodeManager:
+    def __init__(self, session: zenoh.Session, node: str, orphan_grace: float = 10.0) -> None:
+        self.session = session
+        self.node = node
+        self.orphan_grace = orphan_grace
+        self.containers: dict[str, LocalHost] = {}
+        self._launcher_of: dict[str, tuple[str | None, float]] = {}  # handle -> claim, start
+        self._claims_seen: set[str] = set()
+        self._claims_gone: dict[str, float] = {}
+        self._lock = threading.Lock()
+        self._claims = session.liveliness().declare_subscriber(
+            keys.launch_claim("*", node, "*"), self._on_claim, history=True)
+        self._entities = [
+            session.declare_queryable(keys.node_manager(node, op), handler)
+            for op, handler in (("start", self._on_start), ("status", self._on_status),
+                                ("stop", self._on_stop))
+        ]
+        self._token = session.liveliness().declare_token(keys.node_alive(node))
+
+    def _on_start(self, query: zenoh.Query) -> None:
+        if not protocol.names_one_key(query):
+            return
+        try:
+            assignment = protocol.request_of(query, Assignment)
+        except DecodeError as exc:
+            protocol.refuse(query, "InvalidAssignment", str(exc))
+            return
+        if assignment.node != self.node:
+            protocol.refuse(query, "InvalidAssignment",
+                            f"this is node '{self.node}', not '{assignment.node}'")
+            return
+        host = LocalHost(self.node, lambda line: print(line, file=sys.stderr, flush=True))
+        host.start(assignment)
+        assert host.process is not None
+        handle = str(host.process.pid)
+        with self._lock:
+            self.containers[handle] = host
+            self._launcher_of[handle] = (assignment.launcher, time.monotonic())
+        log.info("%s: started container %s for %s", self.node, handle,
+                 assignment.plan.get("name"))
+        protocol.answer(query, ContainerHandle(handle=handle))
+
+    def _handle_of(self, query: zenoh.Query) -> ContainerHandle | None:
+        if not protocol.names_one_key(query):
+            return None
+        try:
+            return protocol.request_of(query, ContainerHandle)
+        except DecodeError as exc:
+            protocol.refuse(query, "InvalidRequest", str(exc))
+            return None
+
+    def _on_status(self, query: zenoh.Query) -> None:
+        request = self._handle_of(query)
+        if request is None:
+            return
+        host = self.containers.get(request.handle)
+        protocol.answer(query, ContainerStatus(alive=bool(host and host.alive()),
+                                               exit_code=host.exit_code() if host else None))
+
+    def _on_stop(self, query: zenoh.Query) -> None:
+        request = self._handle_of(query)
+        if request is None:
+            return
+        with self._lock:
+            host = self.containers.pop(request.handle, None)
+            self._launcher_of.pop(request.handle, None)
+
+        def stop() -> None:
+            if host is not None:
+                host.stop(request.grace)
+            protocol.answer(query, Ack(done=host is not None))
+
+        threading.Thread(target=stop, daemon=True).start()
+
+    def _on_claim(self, sample: zenoh.Sample) -> None:
+        claim = str(sample.key_expr)
+        with self._lock:
+            if sample.kind == zenoh.SampleKind.PUT:
+                self._claims_seen.add(claim)
+                self._claims_gone.pop(claim, None)
+            else:
+                self._claims_gone[claim] = time.monotonic()
+
+    def reap(self) -> None:
+        """Stop the containers whose launcher has been gone for ``orphan_grace``."""
+        now = time.monotonic()
+        orphans = []
+        with self._lock:
+            for handle, (claim, started) in list(self._launcher_of.items()):
+                if claim is None:
+                    continue
+                gone = self._claims_gone.get(claim)
+                if gone is None and claim not in self._claims_seen:
+                    gone = started  # its launcher vanished before it was seen
+                if gone is not None and now - gone > self.orphan_grace:
+                    orphans.append((handle, self.containers.pop(handle, None), now - gone))
+                    del self._launcher_of[handle]
+        for handle, host, silent in orphans:
+            if host is not None and host.alive():
+                log.warning("%s: stopping container %s: its launcher has been gone for %.1f s",
+                            self.node, handle, silent)
+                host.stop()
+
+    def close(self) -> None:
+        self._claims.undeclare()
+        with self._lock:
+            hosts = list(self.containers.values())
+            self.containers.clear()
+        for host in hosts:
+            host.stop()
+        for entity in self._entities:
+            entity.undeclare()
+        self._token.undeclare()
+
+
+def serve(node: str, domain: Domain) -> int:
+    logging.basicConfig(level=logging.INFO, stream=sys.stderr,
+                        format="%(levelname)s %(name)s: %(message)s")
+    stop = threading.Event()
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, lambda *_: stop.set())
+    session = open_session(domain, node)
+    manager = NodeManager(session, node, domain.orphan_grace)
+    print(f"node manager '{node}' ready", file=sys.stderr, flush=True)
+    try:
+        while not stop.is_set():
+            stop.wait(0.5)
+            manager.reap()
+    finally:
+        manager.close()
+        session.close()
+    return 0

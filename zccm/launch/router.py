@@ -1,0 +1,43 @@
+"""`zccm router`: a Zenoh router for a larger domain, with the domain's TLS and access rules.
+
+A domain file that lists ``router`` endpoints puts the router there; nodes and tools then
+connect to it (``mode: client`` sends everything through it, ``mode: peer`` also links the
+peers to each other). The router's own identity, for the certificates and the access rules,
+is ``router``. The Python binding opens the session in router mode, so no zenohd is needed.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+
+import zenoh
+
+from zccm.deploy.domain import ROUTER, Domain, config_of
+from zccm.errors import UsageError, ZccmError, zenoh_reason
+
+
+def serve(domain: Domain, listen: list[str]) -> int:
+    endpoints = listen or list(domain.router)
+    if not endpoints:
+        raise UsageError("zccm router: the domain file lists no 'router' endpoint; "
+                         "give one there or with --listen ENDPOINT")
+    settings = domain.settings(ROUTER) | {"mode": "router", "listen/endpoints": endpoints,
+                                          "connect/endpoints": []}
+    try:
+        session = zenoh.open(config_of(settings))
+    except zenoh.ZError as exc:
+        raise ZccmError(f"router: cannot listen on {', '.join(endpoints)}: "
+                        f"{zenoh_reason(exc)}") from None
+    stop = threading.Event()
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, lambda *_: stop.set())
+    print(f"router ready on {', '.join(endpoints)} ({session.info.zid()})", file=sys.stderr,
+          flush=True)
+    try:
+        while not stop.wait(0.5):
+            pass
+    finally:
+        session.close()
+    return 0

@@ -1,0 +1,300 @@
+"""Supervision of a launched plan: what each instance is doing, restart policies, and the loss
+of a container, until the launch is over (a duration, a stop, every finite instance settled).
+
+The launcher (zccm/launch/launcher.py) brings the plan up and down; between the two it hands over to
+``Supervisor.run``, which reads the instances' admin events and acts on them:
+``restart: never | on-failure | always`` with ``max_restarts`` and a doubling ``backoff``;
+a container that ended is started again with the instances whose policy allows it.
+
+A launch with finite instances ends as soon as it can no longer finish (``blocked``): a
+finite instance in error for good, an instance it depends on (through its sinks' sources
+or its receptacles' providers, transitively) in error for good or lost with its container,
+or the clock's source lost. A launch without finite instances says what it lost and goes on.
+
+A container elsewhere that is no longer alive (hosts.py) has either ended (its node manager
+says so) or its host is unreachable. An unreachable node's instances wait for it, for the
+adoption window, if their restart policy allows: when its container is seen again it is
+adopted back into the run; when only its node manager is, a new container is started. With
+``restart: never``, or after the window, they are in error for good, and a container that
+comes back is stopped.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import queue
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+from zccm.deploy.plan import Plan
+from zccm.errors import AdminError, LaunchError
+from zccm.launch.console import Display
+from zccm.model.lifecycle import State
+from zccm.wire.protocol import AdminEvent, StateReply
+
+UNREACHABLE = "unreachable"  # a tracked state of its own: not an error until given up on
+
+
+@dataclass
+class Unreachable:
+    """A node whose container's host went silent for the lease, since ``since``."""
+
+    host: Any
+    since: float
+    names: list[str]
+    adopt: bool  # every instance on it may restart: wait for it and take it back
+
+
+@dataclass
+class Tracked:
+    """What the launcher knows of one instance, from its events and answers."""
+
+    name: str
+    state: str = "starting"
+    restarts: int = 0
+    next_restart: float | None = None
+    result: Any = None
+    text: str = ""
+    counters: dict[str, int] = field(default_factory=dict)
+
+
+class BringUp(Protocol):
+    """What the supervisor needs of the launcher to put a lost container back."""
+
+    hosts: dict[str, Any]
+    lease: float
+
+    def restart_instance(self, name: str) -> StateReply: ...
+
+    def state_of(self, name: str) -> StateReply: ...
+
+    def start_host(self, node: str, instances: list[str] | None = None) -> None: ...
+
+    def await_alive(self, names: set[str]) -> None: ...
+
+    def bring_up(self, names: list[str]) -> None: ...
+
+
+class Supervisor:
+    def __init__(self, plan: Plan, names: list[str], launcher: BringUp,
+                 display: Display) -> None:
+        self.plan = plan
+        self.names = names
+        self.launcher = launcher
+        self.display = display
+        self.tracked = {name: Tracked(name) for name in names}
+        self.events: queue.SimpleQueue[AdminEvent] = queue.SimpleQueue()
+        self.reason = ""  # why the launch ended before its finite instances finished
+        self.needs = _upstream(plan)
+        self.unreachable: dict[str, Unreachable] = {}
+
+    def run(self, duration: float | None, stop: threading.Event) -> None:
+        """Until ``duration`` has passed, ``stop`` is set, or every finite instance settled."""
+        deadline = None if duration is None else time.monotonic() + duration
+        finite = [n for n in self.names if self.plan.instances[n].finite]
+        last_host_check = time.monotonic()
+        while not stop.is_set():
+            with contextlib.suppress(queue.Empty):
+                self.handle(self.events.get(timeout=0.1))
+            now = time.monotonic()
+            self._restart_due(now)
+            if now - last_host_check > 0.5:
+                self._check_hosts()
+                last_host_check = now
+            if deadline is not None and now >= deadline:
+                self.display.line(f"{self.plan.name}: duration of {duration:g} s reached")
+                return
+            if finite and all(self.tracked[n].state == State.FINISHED.value for n in finite):
+                return
+            if finite and (reason := self.blocked(finite)):
+                self.reason = reason
+                self.display.line(f"{self.plan.name}: cannot finish: {reason}")
+                return
+
+    def _gone(self, name: str) -> bool:
+        """In error, or lost with its container, with no restart to come."""
+        tracked = self.tracked.get(name)
+        return (tracked is not None and tracked.state == State.ERROR.value
+                and tracked.next_restart is None)
+
+    def blocked(self, finite: list[str]) -> str:
+        """Why the finite instances can no longer all finish; empty while they can."""
+        clock = self.plan.clock
+        if clock is not None and self._gone(clock.source):
+            return (f"{clock.source}, the clock's source, is gone "
+                    f"({self.tracked[clock.source].text}): simulated time has stopped")
+        for name in finite:
+            if self.tracked[name].state == State.FINISHED.value:
+                continue
+            if self._gone(name):
+                return f"{name} is in error ({self.tracked[name].text})"
+            gone = sorted(n for n in self.needs[name] if self._gone(n))
+            if gone:
+                return (f"{name} depends on {', '.join(gone)}, in error for good "
+                        f"({self.tracked[gone[0]].text})")
+        return ""
+
+    def handle(self, event: AdminEvent) -> None:
+        tracked = self.tracked.get(event.instance)
+        if tracked is None:
+            return
+        if event.kind == "progress":
+            self.display.progress(event.instance, event.done or 0, event.total or 0, event.text)
+            return
+        if event.kind != "state" or event.state is None:
+            return
+        tracked.state = event.state
+        policy = self.plan.instances[event.instance].restart
+        if event.state == State.FINISHED.value:
+            tracked.result = event.result
+            self.display.end_progress(event.instance)
+            self.display.line(f"{event.instance}: finished")
+            if policy == "always":
+                self._schedule_restart(tracked)
+        elif event.state == State.ERROR.value:
+            tracked.text = event.text
+            self.display.line(f"{event.instance}: error: {event.text}")
+            if policy != "never":
+                self._schedule_restart(tracked)
+
+    def _schedule_restart(self, tracked: Tracked) -> None:
+        spec = self.plan.instances[tracked.name]
+        if tracked.restarts >= spec.max_restarts:
+            self.display.line(f"{tracked.name}: not restarted again"
+                              f" ({tracked.restarts} of max_restarts {spec.max_restarts} used)")
+            tracked.next_restart = None
+            return
+        tracked.next_restart = time.monotonic() + spec.backoff * (2 ** tracked.restarts)
+
+    def _restart_due(self, now: float) -> None:
+        for tracked in self.tracked.values():
+            if tracked.next_restart is None or tracked.next_restart > now:
+                continue
+            tracked.next_restart = None
+            tracked.restarts += 1
+            try:
+                tracked.state = self.launcher.restart_instance(tracked.name).state
+                self.display.line(f"{tracked.name}: restarted ({tracked.restarts}), "
+                                  f"{tracked.state}")
+            except AdminError as exc:
+                self.display.line(f"{tracked.name}: restart failed: {exc}")
+                self._schedule_restart(tracked)
+
+    def _check_hosts(self) -> None:
+        hosts = self.launcher.hosts
+        for node, host in list(hosts.items()):
+            if host.alive():
+                continue
+            del hosts[node]
+            lost = [n for n in self.names if self.plan.instances[n].node == node]
+            status = host.status()
+            if status is None:
+                self._unreachable(node, host, lost)
+                continue
+            self.display.line(f"{node}: container ended (exit code {status.exit_code});"
+                              f" lost {', '.join(lost)}")
+            for name in lost:
+                self._lose(name, f"its container on {node} ended")
+            again = [n for n in lost if self._may_restart(n)]
+            if again:
+                self._restart_container(node, again)
+        for node, gone in list(self.unreachable.items()):
+            self._follow_unreachable(node, gone)
+
+    def _may_restart(self, name: str) -> bool:
+        spec = self.plan.instances[name]
+        return spec.restart != "never" and self.tracked[name].restarts < spec.max_restarts
+
+    def _lose(self, name: str, why: str, state: str = State.ERROR.value) -> None:
+        self.tracked[name].state = state
+        self.tracked[name].text = why
+        self.tracked[name].next_restart = None
+
+    def adoption_window(self) -> float:
+        """How long an unreachable node is waited for: its node manager keeps the container
+        for the orphan grace (two leases) after losing the launcher; then a new one starts."""
+        return 3 * self.launcher.lease
+
+    def _unreachable(self, node: str, host: Any, lost: list[str]) -> None:
+        adopt = all(self._may_restart(n) for n in lost)
+        then = (f"waiting up to {self.adoption_window():g} s for it to come back" if adopt
+                else "restart: never, so they are in error for good")
+        self.display.line(f"{node}: unreachable: no word from its host for the domain's lease"
+                          f" ({self.launcher.lease:g} s); lost {', '.join(lost)}; {then}")
+        for name in lost:
+            self._lose(name, f"{node} unreachable", UNREACHABLE if adopt else State.ERROR.value)
+        self.unreachable[node] = Unreachable(host, time.monotonic(), lost, adopt)
+
+    def _follow_unreachable(self, node: str, gone: Unreachable) -> None:
+        waited = time.monotonic() - gone.since
+        if gone.host.alive():  # its container is seen again
+            del self.unreachable[node]
+            if gone.adopt:
+                self._adopt(node, gone, waited)
+            else:
+                gone.host.stop()
+                self.display.line(f"{node}: reachable again after {waited:.1f} s; its container"
+                                  " stopped (its instances are not restarted)")
+            return
+        if not gone.adopt:
+            return
+        status = gone.host.status(timeout=0.5)
+        if status is not None and not status.alive:  # the manager is back, the container not
+            del self.unreachable[node]
+            self.display.line(f"{node}: reachable again after {waited:.1f} s without its "
+                              "container; starting a new one")
+            self._restart_container(node, gone.names)
+        elif waited > self.adoption_window():
+            gone.adopt = False  # kept: a container that comes back later is stopped
+            self.display.line(f"{node}: still unreachable after {waited:.0f} s; its instances "
+                              "are in error for good")
+            for name in gone.names:
+                self._lose(name, f"{node} unreachable for {waited:.0f} s")
+
+    def _adopt(self, node: str, gone: Unreachable, waited: float) -> None:
+        states = []
+        for name in gone.names:
+            self.tracked[name].restarts += 1
+            try:
+                self.tracked[name].state = self.launcher.state_of(name).state
+                self.tracked[name].text = ""
+            except AdminError as exc:
+                self._lose(name, f"adopted back from {node}, but it does not answer: {exc}")
+            states.append(f"{name} {self.tracked[name].state}")
+        self.launcher.hosts[node] = gone.host
+        self.display.line(f"{node}: reachable again after {waited:.1f} s; its container is "
+                          f"adopted back ({', '.join(states)})")
+
+    def _restart_container(self, node: str, names: list[str]) -> None:
+        for name in names:
+            self.tracked[name].restarts += 1
+        try:
+            self.launcher.start_host(node, names)
+            self.launcher.await_alive(set(names))
+            self.launcher.bring_up(names)
+            self.display.line(f"{node}: container restarted with {', '.join(names)}")
+        except LaunchError as exc:
+            self.display.line(f"{node}: restart failed: {exc}")
+
+
+def _upstream(plan: Plan) -> dict[str, set[str]]:
+    """For each instance, every instance it takes events or calls from, transitively."""
+    direct: dict[str, set[str]] = {name: set() for name in plan.instances}
+    for source, sinks in plan.events.items():
+        for sink in sinks:
+            direct[sink.instance].add(source.instance)
+    for user, provider in plan.facets.items():
+        direct[user.instance].add(provider.instance)
+    closed: dict[str, set[str]] = {}
+    for name in plan.instances:
+        seen: set[str] = set()
+        pending = list(direct[name])
+        while pending:
+            other = pending.pop()
+            if other not in seen and other != name:
+                seen.add(other)
+                pending.extend(direct[other])
+        closed[name] = seen
+    return closed

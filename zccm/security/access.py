@@ -1,0 +1,131 @@
+"""The plan as the domain's access policy: Zenoh access-control rules derived from who hosts what.
+
+Every process of the domain applies the same rules to the peers it is linked to, each known
+by its certificate's common name: a node by its name, the operator (launch, record, every
+CLI tool) as ``operator``. What comes *from* a node is allowed only on its own keys: puts on
+the outputs of the instances placed on it, subscriptions to what they read, the queryables
+of their facets and admin servants, calls to the facets they use, their liveliness tokens.
+What goes *to* a node is what it asked for: the data it reads and the answers to its calls
+(declarations carry no data and go to everyone). Admin operations, node-manager assignments,
+container control, clock control and event injection (a put on a sink's own key, which
+``zccm pub`` uses) are the operator's alone. Anyone else is denied everything.
+
+Zenoh's ``*`` and ``**`` never match a chunk that starts with ``@``, so the operator's keys
+are the data keys and every pattern of ``protocol.CONTROL``, one shape at a time.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from zccm.deploy.domain import OPERATOR, ROUTER
+from zccm.deploy.plan import Endpoint, Plan
+from zccm.model.ports import EventSink, EventSource, Facet, Receptacle
+from zccm.wire import keys
+from zccm.wire.protocol import CONTROL
+
+ALL_MESSAGES = ["put", "delete", "declare_subscriber", "query", "declare_queryable", "reply",
+                "liveliness_token", "declare_liveliness_subscriber", "liveliness_query"]
+DECLARATIONS = ["declare_subscriber", "declare_queryable", "declare_liveliness_subscriber",
+                "liveliness_query"]
+
+
+@dataclass
+class NodeKeys:
+    """The keys one node's processes use, by what they do with them."""
+
+    publishes: set[str] = field(default_factory=set)
+    reads: set[str] = field(default_factory=set)
+    serves: set[str] = field(default_factory=set)
+    calls: set[str] = field(default_factory=set)
+    tokens: set[str] = field(default_factory=set)
+    watches: set[str] = field(default_factory=set)
+
+
+def node_keys(plan: Plan, node: str) -> NodeKeys:
+    name = plan.name
+    used = NodeKeys(
+        tokens={keys.alive(name, node, "*"), keys.container_alive(name, node),
+                keys.node_alive(node)},
+        serves={keys.container_control(name, node, "*"), keys.node_manager(node, "*"),
+                keys.clock_reached(name, f"{node}/*")},
+        publishes={keys.clock_reached(name, f"{node}/*")},
+        reads={keys.clock(name)},
+        watches={keys.launch_claim("*", node, "*")},  # its node manager serves any plan
+    )
+    for instance in plan.instances_on(node):
+        spec = plan.instances[instance]
+        used.serves.add(keys.admin(name, instance, "*"))
+        used.publishes.add(keys.admin_events(name, instance))
+        for port in spec.cls.ports().values():
+            if isinstance(port, EventSource):
+                used.publishes.add(keys.data(name, instance, port.name))
+            elif isinstance(port, EventSink):
+                used.reads.add(keys.data(name, instance, port.name))
+                used.reads.update(keys.data(name, s.instance, s.port)
+                                  for s in plan.sources_of(Endpoint(instance, port.name)))
+            elif isinstance(port, Facet):
+                used.serves.add(keys.operation(name, instance, port.name, "*"))
+            elif isinstance(port, Receptacle):
+                provider = plan.facets.get(Endpoint(instance, port.name))
+                if provider is not None:
+                    used.calls.add(keys.operation(name, provider.instance, provider.port, "*"))
+    if plan.clock is not None and plan.instances[plan.clock.source].node == node:
+        used.publishes.add(keys.clock(name))
+        used.serves.add(keys.clock_control(name))
+        used.reads.add(keys.clock_reached(name))
+        used.calls.add(keys.clock_reached(name))
+        used.watches.add(keys.container_alive(name))
+    return used
+
+
+def _rule(rule_id: str, flow: str, messages: list[str], key_exprs: set[str]) -> dict[str, Any]:
+    return {"id": rule_id, "permission": "allow", "flows": [flow], "messages": messages,
+            "key_exprs": sorted(key_exprs)}
+
+
+def operator_keys() -> list[str]:
+    """Every key shape of every deployment: the data, every control key, and the one
+    queryable an instance's admin servant declares for all its operations."""
+    return sorted({keys.deployment_data(), keys.admin("*", "*", "*"),
+                   *(control.pattern for control in CONTROL)})
+
+
+def access_rules(plan: Plan, router: bool = False) -> dict[str, Any]:
+    """Zenoh's ``access_control`` section for a domain that runs ``plan``.
+
+    A router forwards for everyone and applies these rules itself to each sender, so the
+    processes linked to it take from it whatever it passes on."""
+    trusted = [OPERATOR, ROUTER] if router else [OPERATOR]
+    rules = [{"id": OPERATOR, "permission": "allow", "flows": ["ingress", "egress"],
+              "messages": ALL_MESSAGES, "key_exprs": operator_keys()}]
+    subjects = [{"id": name, "cert_common_names": [name]} for name in trusted]
+    policies = [{"id": OPERATOR, "rules": [OPERATOR], "subjects": trusted}]
+    for node in plan.nodes:
+        used = node_keys(plan, node)
+        # from the node: what it does itself; to the node: what it asked for
+        from_node = [
+            _rule(f"{node} publishes", "ingress", ["put", "delete"], used.publishes),
+            _rule(f"{node} reads", "ingress", ["declare_subscriber"], used.reads),
+            _rule(f"{node} serves", "ingress", ["declare_queryable", "reply"], used.serves),
+            _rule(f"{node} calls", "ingress", ["query"], used.calls),
+            _rule(f"{node} lives", "ingress", ["liveliness_token"], used.tokens),
+            _rule(f"{node} watches", "ingress", ["declare_liveliness_subscriber",
+                                                 "liveliness_query"], used.watches),
+        ]
+        to_node = [
+            _rule(f"to {node}: what it reads", "egress", ["put", "delete"], used.reads),
+            _rule(f"to {node}: answers to its calls", "egress", ["reply"], used.calls),
+            _rule(f"to {node}: calls to it", "egress", ["query"], used.serves),
+            _rule(f"to {node}: who it watches", "egress", ["liveliness_token"], used.watches),
+            # who subscribes, serves or watches carries no data, and a tool's declarations
+            # are wide (zccm/DEPLOYMENT/**): Zenoh allows a key only inside a rule's keys
+            _rule(f"to {node}: declarations", "egress", DECLARATIONS, set(operator_keys())),
+        ]
+        granted = [r for r in from_node + to_node if r["key_exprs"]]
+        rules.extend(granted)
+        subjects.append({"id": node, "cert_common_names": [node]})
+        policies.append({"id": node, "rules": [r["id"] for r in granted], "subjects": [node]})
+    return {"enabled": True, "default_permission": "deny", "rules": rules,
+            "subjects": subjects, "policies": policies}

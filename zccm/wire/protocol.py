@@ -1,0 +1,302 @@
+"""The control plane: every message that launchers, node managers, containers and instances
+exchange besides the components' own data, and the one list of the keys they travel on.
+
+Each message is a ``Message`` with one encoder and one decoder (its own ``encode``/``decode``);
+``ask`` sends a request and decodes the reply or the error, ``answer`` and ``refuse`` are what
+a queryable sends back. ``CONTROL`` lists every control key with who serves it and what it
+carries, so access rules can be derived from one place.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Literal, TypeVar
+
+import zenoh
+from pydantic import Field
+
+from zccm.errors import AdminError, zenoh_reason
+from zccm.model import foxglove
+from zccm.model.message import DecodeError, Message
+from zccm.wire import keys
+
+M = TypeVar("M", bound=Message)
+
+
+# -- replies common to every request -----------------------------------------------------
+class ErrorReply(Message):
+    """A request that was refused or failed: the error's type name and message."""
+
+    __type_name__ = "zccm.ErrorReply"
+    type: str
+    message: str = ""
+
+
+class Ack(Message):
+    """A request that needs no answer but that it was done."""
+
+    __type_name__ = "zccm.Ack"
+    done: bool = True
+
+
+# -- node managers and containers --------------------------------------------------------
+class Assignment(Message):
+    """What a container is to host: the checked plan, its node, the domain, where to write."""
+
+    __type_name__ = "zccm.Assignment"
+    node: str
+    plan: dict[str, Any]
+    source: str
+    search_path: str
+    domain: dict[str, Any]
+    out_dir: str
+    instances: list[str] | None = None  # None: every instance of the node
+    absent: list[str] = Field(default_factory=list)  # instances a replay stands in for
+    launcher: str | None = None  # the liveliness key of the launcher's claim on this node
+
+
+class ContainerReady(Message):
+    """The container's first line on stdout, once its instances exist."""
+
+    __type_name__ = "zccm.ContainerReady"
+    ready: str
+    instances: list[str]
+
+
+class ContainerHandle(Message):
+    """Names one container a node manager started; ``grace`` for a stop."""
+
+    __type_name__ = "zccm.ContainerHandle"
+    handle: str
+    grace: float = 5.0
+
+
+class ContainerStatus(Message):
+    __type_name__ = "zccm.ContainerStatus"
+    alive: bool
+    exit_code: int | None = None
+
+
+# -- the admin facet of an instance ------------------------------------------------------
+class StateReply(Message):
+    __type_name__ = "zccm.StateReply"
+    state: str
+    restarts: int = 0
+
+
+class CountersReply(Message):
+    __type_name__ = "zccm.CountersReply"
+    counters: dict[str, int]
+
+
+class AttributeValues(Message):
+    """Attribute values by name: the reply of ``get``, the request and reply of ``set``."""
+
+    __type_name__ = "zccm.AttributeValues"
+    values: dict[str, Any]
+
+
+class PortInfo(Message):
+    __type_name__ = "zccm.PortInfo"
+    name: str
+    kind: str
+    type: str
+    key: str
+    links: list[str] = []  # sinks of a source, sources of a sink, provider of a receptacle
+    operations: list[str] = []
+    encoding: str = ""
+    json_schema: dict[str, Any] = {}
+
+
+class InstanceInfo(Message):
+    __type_name__ = "zccm.InstanceInfo"
+    deployment: str
+    instance: str
+    node: str
+    type: str
+    cls: str
+    state: str
+    restarts: int
+    counters: dict[str, int]
+    ports: list[PortInfo]
+    attributes: dict[str, Any]
+    last_error: str = ""
+    last_drop: str = ""  # the key and reason of the last sample it dropped
+    result: Any = None
+
+
+class AdminEvent(Message):
+    """State changes, progress and results that an instance announces."""
+
+    __type_name__ = "zccm.AdminEvent"
+    instance: str
+    node: str
+    kind: str
+    state: str | None = None
+    done: float | None = None
+    total: float | None = None
+    text: str = ""
+    result: Any = None
+
+
+class LogEvent(Message):
+    """One record of a component's logger, published beside its admin events (kind ``log``)
+    so that recordings and the live view hold the logs as Foxglove's Log."""
+
+    __type_name__ = "zccm.LogEvent"
+    stamp: float  # the deployment clock
+    level: str  # DEBUG, INFO, WARNING, ERROR, CRITICAL
+    logger: str
+    message: str
+    file: str = ""
+    line: int = 0
+
+    def to_foxglove(self) -> tuple[str, dict[str, Any]]:
+        return "foxglove.Log", {"timestamp": foxglove.timestamp(self.stamp),
+                                "level": foxglove.LOG_LEVELS.get(self.level, 0),
+                                "message": self.message, "name": self.logger,
+                                "file": self.file, "line": self.line,
+                                **foxglove.exact_stamp(self.stamp)}
+
+    @classmethod
+    def from_foxglove(cls, shape: dict[str, Any]) -> LogEvent:
+        levels = {number: name for name, number in foxglove.LOG_LEVELS.items()}
+        return cls(stamp=foxglove.stamp_of(shape), level=levels.get(shape["level"], "NOTSET"),
+                   logger=shape["name"], message=shape["message"], file=shape["file"],
+                   line=shape["line"])
+
+
+# -- the deployment clock ----------------------------------------------------------------
+class ClockTick(Message):
+    """The deployment clock: simulated seconds since the clock started, and the rate it is
+    paced at (None: as fast as the instances go)."""
+
+    __type_name__ = "zccm.ClockTick"
+    t: float
+    rate: float | None
+    wake: bool = False  # the exact lockstep's second word on t: wake the sleepers of t
+    followers: list[str] | None = None  # exact: the containers the clock waits for
+
+
+class ClockCommand(Message):
+    """Start or stop the ticks; ``followers``: the containers (``node/pid``) the clock waits
+    for, None to wait for those that answer when it starts."""
+
+    __type_name__ = "zccm.ClockCommand"
+    action: Literal["start", "stop"]
+    followers: list[str] | None = None
+
+
+class ClockReached(Message):
+    """Where one container is on the deployment clock (zccm/runtime/lockstep.py): its time, whether
+    all its work is done (else the sim time it went busy), the earliest instant it has
+    something due, and the deliveries it has sent and taken so far. ``n`` orders a
+    container's reports, 0 for one of an older release; ``waking``: it has threads that
+    sleep until t, to be woken once the instant's events are all handled."""
+
+    __type_name__ = "zccm.ClockReached"
+    t: float
+    idle: bool = True
+    since: float = 0.0
+    next: float | None = None
+    sent: dict[str, int] = Field(default_factory=dict)  # deliveries sent, by the sink's node
+    received: int = Field(0, ge=0)
+    waking: bool = False  # threads sleep until t and are not woken yet
+    n: int = Field(0, ge=0)
+
+
+# -- the list of control keys ------------------------------------------------------------
+@dataclass(frozen=True)
+class ControlKey:
+    """One key of the control plane: its pattern, who serves it, what it carries."""
+
+    pattern: str
+    served_by: Literal["instance", "container", "clock source", "node manager", "launcher"]
+    request: type[Message] | None
+    reply: type[Message] | None  # None: a publication, not a query
+    operator_only: bool  # changes the deployment; everything else only reads it
+
+
+ADMIN_READS = {"info": InstanceInfo, "state": StateReply, "counters": CountersReply,
+               "get": AttributeValues}
+ADMIN_WRITES = {"set": AttributeValues, "configure": StateReply, "activate": StateReply,
+                "passivate": StateReply, "remove": StateReply, "restart": StateReply}
+
+CONTROL: list[ControlKey] = [
+    *(ControlKey(keys.admin("*", "*", op), "instance", None, reply, False)
+      for op, reply in ADMIN_READS.items()),
+    *(ControlKey(keys.admin("*", "*", op), "container" if op == "restart" else "instance",
+                 AttributeValues if op == "set" else None, reply, True)
+      for op, reply in ADMIN_WRITES.items()),
+    ControlKey(keys.admin_events("*"), "instance", None, None, False),
+    ControlKey(keys.alive_pattern(), "instance", None, None, False),
+    ControlKey(keys.container_control("*", "*", "shutdown"), "container", None, Ack, True),
+    ControlKey(keys.container_alive("*"), "container", None, None, False),
+    ControlKey(keys.clock("*"), "clock source", None, None, False),
+    ControlKey(keys.clock_control("*"), "clock source", ClockCommand, Ack, True),
+    ControlKey(keys.clock_reached("*", "**"), "container", None, ClockReached, False),
+    ControlKey(keys.node_manager("*", "start"), "node manager", Assignment, ContainerHandle,
+               True),
+    ControlKey(keys.node_manager("*", "status"), "node manager", ContainerHandle,
+               ContainerStatus, False),
+    ControlKey(keys.node_manager("*", "stop"), "node manager", ContainerHandle, Ack, True),
+    ControlKey(keys.node_alive("*"), "node manager", None, None, False),
+    ControlKey(keys.launch_claims("*"), "launcher", None, None, True),
+]
+
+
+# -- sending and answering ---------------------------------------------------------------
+def encoding_of(cls: type[Message]) -> zenoh.Encoding:
+    return zenoh.Encoding(cls.wire_encoding())
+
+
+def error_of(raw: bytes) -> ErrorReply | None:
+    """The error a zccm server sent; None for anything else (Zenoh's own timeout text)."""
+    try:
+        return ErrorReply.decode(raw)
+    except DecodeError:
+        return None
+
+
+def ask(session: zenoh.Session, key: str, reply_type: type[M], request: Message | None = None,
+        timeout: float = 10.0) -> M:
+    """One query, its reply decoded; AdminError names the key for a refusal or no answer."""
+    payload = request.encode()[0] if request is not None else b""
+    for reply in session.get(key, payload=payload, timeout=timeout):
+        if reply.ok is not None:
+            try:
+                return reply_type.decode(reply.ok.payload.to_bytes())
+            except DecodeError as exc:
+                raise AdminError(f"{key}: the reply is not a {reply_type.type_name()}: "
+                                 f"{exc}") from None
+        raw = reply.err.payload.to_bytes()
+        error = error_of(raw)
+        if error is None:
+            raise AdminError(f"{key}: {zenoh_reason(raw.decode('utf-8', 'replace'))}")
+        raise AdminError(f"{error.type}: {error.message}")
+    raise AdminError(f"no answer on {key}")
+
+
+def answer(query: zenoh.Query, message: Message, key: str | None = None) -> None:
+    """Reply on the query's key, or on ``key`` where the query was a pattern."""
+    query.reply(key or query.key_expr, message.encode()[0], encoding=encoding_of(type(message)))
+
+
+def refuse(query: zenoh.Query, kind: str, text: str) -> None:
+    query.reply_err(ErrorReply(type=kind, message=text).encode()[0],
+                    encoding=encoding_of(ErrorReply))
+
+
+def names_one_key(query: zenoh.Query) -> bool:
+    """A request that changes something must name one key: a pattern could reach every
+    instance, container or node. Refuses the query and returns False if it does not."""
+    if keys.is_concrete(str(query.key_expr)):
+        return True
+    refuse(query, "NotOneKey", f"{query.key_expr}: this request changes something; name one"
+                               " key, not a pattern")
+    return False
+
+
+def request_of(query: zenoh.Query, cls: type[M]) -> M:
+    """The query's payload as ``cls``; DecodeError if it is not one."""
+    return cls.decode(query.payload.to_bytes() if query.payload is not None else b"")
