@@ -35,7 +35,7 @@ test: $(STAMP)
 
 # the plan and domain loaders under a long fuzz run (make test runs a short one)
 fuzz: $(STAMP)
-	ZCCM_FUZZ_EXAMPLES=20000 $(BIN)/python -m pytest -q tests/test_fuzz.py
+	ZCCM_FUZZ_EXAMPLES=20000 $(BIN)/python -m pytest -q tests/zccm/deploy/test_fuzz.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

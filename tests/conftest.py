@@ -147,7 +147,7 @@ def two_nodes(sessions: tuple[zenoh.Session, zenoh.Session], plan: Plan, nodes: 
     containers: list[Container] = []
     try:
         for session, node in zip(sessions, nodes, strict=True):
-            containers.append(Container(session, plan, node, out, domain=domain))
+            containers.append(Container(session, plan.part(node), out, domain=domain))
         for container in reversed(containers):
             for runtime in container.runtimes.values():
                 runtime.transition(Transition.CONFIGURE)

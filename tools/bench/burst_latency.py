@@ -39,7 +39,7 @@ SIZES = (1, 10, 100, 1000)
 
 def receiver(batching: bool) -> None:
     session = open_session(Domain())
-    container = Container(session, load_plan(PLAN), "rx", Path("/tmp"),
+    container = Container(session, load_plan(PLAN).part("rx"), Path("/tmp"),
                           domain=Domain(batching=batching))
     runtime = container.runtimes["sink"]
     runtime.transition(Transition.CONFIGURE)
@@ -59,7 +59,7 @@ def measure(session: object, batching: bool, size: int, bursts: int,
     peer = subprocess.Popen([sys.executable, __file__, "--receiver", str(int(batching))],
                             stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
     assert peer.stdin is not None and peer.stdout is not None
-    container = Container(session, load_plan(PLAN), "tx", Path("/tmp"),  # type: ignore[arg-type]
+    container = Container(session, load_plan(PLAN).part("tx"), Path("/tmp"),  # type: ignore[arg-type]
                           domain=Domain(batching=batching))
     try:
         if peer.stdout.readline().strip() != "ready":

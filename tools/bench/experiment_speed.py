@@ -10,7 +10,7 @@ both results (observations, fit error, final distance), which agree when both su
 ``--set`` passes overrides to every launch (``--set clock.lead=0``: the exact lockstep).
 
 Two in-process baselines are timed: ``direct`` reads the sensor only when the method asks
-(tests/test_method.py's probe), ``stepped`` evaluates it at every step as the SensorMap
+(tests/thesis/test_method.py's probe), ``stepped`` evaluates it at every step as the SensorMap
 component does; the ratio is taken against ``stepped``, the same work the plan does.
 """
 

@@ -154,7 +154,8 @@ def receiver(mode: str, case_index: int, expected: int, echo: bool) -> None:
         probe_key = "bench/raw/echo"
     else:
         plan = load_plan(PLAN, [f"sink.echo={str(echo).lower()}"])
-        container = Container(session, plan, "rx", Path("/tmp"), domain=container_domain(case))
+        container = Container(session, plan.part("rx"), Path("/tmp"),
+                              domain=container_domain(case))
         runtime = container.runtimes["sink"]
         runtime.transition(Transition.CONFIGURE)
         sink: BenchSink = runtime.component  # type: ignore[assignment]
@@ -221,7 +222,7 @@ class Sender:
                              if case.shm else None)
         else:
             plan = load_plan(PLAN)
-            self.container = Container(session, plan, "tx", Path("/tmp"),
+            self.container = Container(session, plan.part("tx"), Path("/tmp"),
                                        domain=container_domain(case))
             runtime = self.container.runtimes["source"]
             runtime.transition(Transition.CONFIGURE)

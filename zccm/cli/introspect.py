@@ -20,14 +20,13 @@ from zccm.errors import AdminError, DecodeError, zenoh_reason
 from zccm.model.message import (
     Envelope,
     describe_payload,
-    known_message_types,
     message_type,
     short_reason,
     split_encoding,
 )
-from zccm.runtime.batching import message_count, messages_of
 from zccm.wire import keys, protocol
 from zccm.wire.admin import find_instance, info, live_instances
+from zccm.wire.batch import message_count, messages_of
 from zccm.wire.protocol import AttributeValues, InstanceInfo
 
 
@@ -355,7 +354,7 @@ def topic_info(session: zenoh.Session, target: str, out: TextIO, as_json: bool) 
 def interface_show(name: str, out: TextIO) -> int:
     cls = message_type(name)
     if cls is None:
-        known = ", ".join(known_message_types())
+        known = ", ".join(protocol.known_message_types())
         raise AdminError(f"{name}: no such message type here (known: {known})")
     print(json.dumps(cls.model_json_schema(), indent=1), file=out)
     return 0

@@ -461,7 +461,7 @@ def cmd_topic(session: zenoh.Session, args: argparse.Namespace) -> int:
 
 def cmd_interface(args: argparse.Namespace) -> int:
     from zccm.cli.introspect import interface_show
-    from zccm.model.message import known_message_types
+    from zccm.wire.protocol import known_message_types
 
     if args.action == "list":
         print("\n".join(known_message_types()))

@@ -29,8 +29,8 @@ from zccm.errors import DecodeError
 from zccm.model import foxglove
 from zccm.model.message import Envelope, message_type, split_encoding
 from zccm.model.message import Message as ZccmMessage
-from zccm.runtime.batching import messages_of
 from zccm.wire import keys
+from zccm.wire.batch import messages_of
 
 COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
                "none": CompressionType.NONE}
@@ -178,7 +178,7 @@ class Recorder:
             self._open()
 
     def _write(self, sample: zenoh.Sample, received_ns: int) -> None:
-        """One message per MCAP record: a batch (zccm/runtime/batching.py) is written as the
+        """One message per MCAP record: a batch (zccm/wire/batch.py) is written as the
         messages it holds."""
         key = str(sample.key_expr)
         if not selected(key, self.topics, self.exclude):

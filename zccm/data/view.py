@@ -25,8 +25,8 @@ from zccm.deploy.plan import Plan
 from zccm.errors import DecodeError, SetupError
 from zccm.model import foxglove
 from zccm.model.message import Envelope
-from zccm.runtime.batching import messages_of
 from zccm.wire import keys
+from zccm.wire.batch import messages_of
 
 try:
     import foxglove as sdk
@@ -99,7 +99,7 @@ class LiveView:
         return int(self.server.port)
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
-        """Each message of a batch (zccm/runtime/batching.py) is logged as if it came alone."""
+        """Each message of a batch (zccm/wire/batch.py) is logged as if it came alone."""
         try:
             messages = messages_of(sample)
         except DecodeError:

@@ -7,86 +7,22 @@ raises ``PlanError`` with every problem found, each naming file, line and key.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator
+from pydantic import ValidationError
 
 from zccm.deploy import registry
+from zccm.deploy.entries import ClockEntry, InstanceEntry, PlanEntry, RestartPolicy
+from zccm.deploy.wiring import Link, NodePart, Wiring
 from zccm.deploy.yamlsrc import KeyPath, Located, dotted, parse_value
 from zccm.deploy.yamlsrc import load as load_yaml
 from zccm.errors import PlanError, reason_of
 from zccm.model.component import Component
 from zccm.model.ports import EventSink, EventSource, Facet, Port, Receptacle
 from zccm.wire import keys
-
-RestartPolicy = Literal["never", "on-failure", "always"]
-DEFAULT_NODE = "main"
-
-
-class InstanceEntry(BaseModel):
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
-    type: str
-    node: str = DEFAULT_NODE
-    attributes: dict[str, Any] = Field(default_factory=dict)
-    restart: RestartPolicy = "never"
-    max_restarts: int = Field(3, ge=0)
-    backoff: float = Field(0.5, ge=0)
-    finite: bool | None = None
-
-
-MAX_TICKS_PER_SECOND = 20_000
-
-
-class ClockEntry(BaseModel):
-    """The deployment clock (zccm/runtime/lockstep.py). ``rate``: simulated seconds per wall second,
-    or ``max`` (also null): as fast as the instances go. ``lead``: seconds of the window the
-    clock may run ahead of the slowest instance (0.05, the default), 0 for the exact
-    lockstep (the same run at any rate and load, about half as fast), or null for a
-    free-running clock."""
-
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
-    source: str
-    rate: float | None = Field(1.0, gt=0)
-    step: float = Field(0.01, gt=0)
-    lead: float | None = Field(0.05, ge=0)
-
-    @field_validator("rate", mode="before")
-    @classmethod
-    def max_is_unpaced(cls, rate: Any) -> Any:
-        return None if rate == "max" else rate
-
-    @field_validator("lead")
-    @classmethod
-    def lead_spans_steps(cls, lead: float | None, info: ValidationInfo) -> float | None:
-        step = info.data.get("step")
-        if lead and step is not None and lead < 2 * step:
-            raise ValueError(f"lead {lead:g} s must be 0 (exact), at least two steps"
-                             f" ({2 * step:g} s), or null for a free-running clock")
-        if lead is None and "rate" in info.data and info.data["rate"] is None:
-            raise ValueError("a free-running clock (lead: null) needs a rate: at rate max"
-                             " nothing would hold it back")
-        return lead
-
-    @field_validator("step")
-    @classmethod
-    def ticks_a_machine_can_send(cls, step: float, info: ValidationInfo) -> float:
-        """rate / step ticks go out per wall second: a bound keeps a typo from flooding."""
-        rate = info.data.get("rate")
-        if rate is not None and rate / step > MAX_TICKS_PER_SECOND:
-            raise ValueError(f"step {step:g} s at rate {rate:g} is {rate / step:.0f} ticks per"
-                             f" wall second; at most {MAX_TICKS_PER_SECOND} (or rate: max)")
-        return step
-
-
-class PlanEntry(BaseModel):
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
-    name: str
-    description: str = ""
-    clock: ClockEntry | None = None
-    instances: dict[str, InstanceEntry] = Field(min_length=1)
-    connections: list[dict[str, Any]] = Field(default_factory=list)
 
 
 @dataclass
@@ -155,6 +91,39 @@ class Plan:
             pending.remove(ready[0])
         return order
 
+    def wiring(self, instance: str) -> Wiring:
+        """What ``instance`` needs of the plan to run: the far end of each of its ports."""
+        spec = self.instances[instance]
+
+        def link(end: Endpoint) -> Link:
+            node = self.instances[end.instance].node
+            return Link(instance=end.instance, port=end.port, node=node)
+
+        sinks, sources, providers, facets = {}, {}, {}, []
+        for port in spec.cls.ports().values():
+            here = Endpoint(instance, port.name)
+            if isinstance(port, EventSource):
+                sinks[port.name] = [link(s) for s in self.events.get(here, [])]
+            elif isinstance(port, EventSink):
+                sources[port.name] = [link(s) for s in self.sources_of(here)]
+            elif isinstance(port, Receptacle) and here in self.facets:
+                providers[port.name] = link(self.facets[here])
+            elif isinstance(port, Facet):
+                facets.append(port.name)
+        return Wiring(deployment=self.name, instance=instance, node=spec.node, type=spec.type,
+                      attributes=spec.attributes, sinks=sinks, sources=sources,
+                      providers=providers, facets=facets)
+
+    def part(self, node: str, instances: list[str] | None = None,
+             absent: Iterable[str] = ()) -> NodePart:
+        """What the container of ``node`` hosts (all its instances, or these), in start
+        order; ``absent``: instances no container of this launch runs."""
+        hosted = set(instances or self.instances_on(node))
+        clock_node = self.instances[self.clock.source].node if self.clock else None
+        return NodePart(deployment=self.name, node=node, nodes=self.nodes, clock=self.clock,
+                        clock_node=clock_node, absent=sorted(absent),
+                        instances=[self.wiring(n) for n in self.start_order() if n in hosted])
+
 
 def apply_overrides(located: Located, overrides: list[str]) -> tuple[list[str], set[KeyPath]]:
     """Apply ``INSTANCE.ATTR=VALUE`` settings; returns problems and the paths they set.
@@ -215,13 +184,6 @@ def load_plan(path: Path | str, overrides: list[str] | None = None) -> Plan:
     if problems:
         raise PlanError(problems)
     return check(located, touched)
-
-
-def plan_from_document(document: dict[str, Any], source: str, search_path: Path) -> Plan:
-    """Rebuild a checked plan inside a container from the document the launcher sent."""
-    registry.add_search_path(search_path)
-    located = Located(source, document)
-    return check(located, set())
 
 
 def check(located: Located, touched: set[KeyPath]) -> Plan:

@@ -152,10 +152,10 @@ class Launcher:
 
     # -- starting ------------------------------------------------------------------------
     def assignment(self, node: str, instances: list[str] | None = None) -> Assignment:
-        return Assignment(node=node, plan=self.plan.document, source=str(self.plan.source),
+        part = self.plan.part(node, instances, absent=self.replaced)
+        return Assignment(node=node, part=part.model_dump(mode="json"),
                           search_path=str(self.plan.source.parent.resolve()),
                           domain=self.domain.model_dump(), out_dir=str(self.out_dir.resolve()),
-                          instances=instances, absent=sorted(self.replaced),
                           launcher=keys.launch_claim(self.plan.name, node, self.claim_id))
 
     def _start_hosts(self) -> None:

@@ -65,7 +65,7 @@ class NodeManager:
             self.containers[handle] = host
             self._launcher_of[handle] = (assignment.launcher, time.monotonic())
         log.info("%s: started container %s for %s", self.node, handle,
-                 assignment.plan.get("name"))
+                 assignment.part.get("deployment"))
         protocol.answer(query, ContainerHandle(handle=handle))
 
     def _handle_of(self, query: zenoh.Query) -> ContainerHandle | None:

@@ -188,12 +188,10 @@ def message_type(name: str) -> type[Message] | None:
     return _BY_WIRE_NAME.get(name)
 
 
-def known_message_types() -> list[str]:
-    """The wire names of every message type the framework and the installed interface
-    modules define."""
-    from zccm.wire import protocol  # noqa: F401  (the framework's own: admin events, clock ticks)
-
-    message_type("")  # loads the interface modules
+def registered_message_types() -> list[str]:
+    """The wire names of the message types defined so far, after loading the interface
+    modules (zccm.wire.protocol's ``known_message_types`` adds the framework's own)."""
+    message_type("")
     return sorted(_BY_WIRE_NAME)
 
 

@@ -16,12 +16,11 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any, Generic, TypeVar
 
+from pydantic import BaseModel
+
 from zccm.errors import NotConnected
 from zccm.model.interface import Interface, Operation
 from zccm.model.message import Message
-
-if TYPE_CHECKING:
-    from zccm.model.component import Component
 
 M = TypeVar("M", bound=Message)
 F = TypeVar("F", bound=Callable[..., Any])
@@ -44,7 +43,7 @@ class Port:
     def type_name(self) -> str:
         return self.type.type_name()
 
-    def __get__(self, obj: Component | None, owner: type) -> Any:
+    def __get__(self, obj: object | None, owner: type) -> Any:
         """Reached on an instance only before ``Component.__init__`` bound the port."""
         if obj is None:
             return self
@@ -66,9 +65,9 @@ class EventSource(Port, Generic[M]):
         super().__init__(type_)
         self.max_bytes = max_bytes
 
-    def declared_bytes(self, component: Component) -> int | None:
+    def declared_bytes(self, attributes: BaseModel) -> int | None:
         if isinstance(self.max_bytes, str):
-            return int(getattr(component.attributes, self.max_bytes))
+            return int(getattr(attributes, self.max_bytes))
         return self.max_bytes
 
     if TYPE_CHECKING:

@@ -37,19 +37,14 @@ from zccm.model.lifecycle import LIVE_STATES, State
 from zccm.model.message import ENVELOPE, Message, split_encoding
 from zccm.model.ports import EventSink, Facet, wrong_type
 from zccm.runtime.audience import Audience
-from zccm.runtime.batching import (
-    Batcher,
-    Flusher,
-    batch_encoding,
-    inner_encoding,
-    message_count,
-    unpack_batch,
-)
-from zccm.runtime.executor import Counters, OnError
+from zccm.runtime.batching import Batcher, Flusher
+from zccm.runtime.counters import Counters
+from zccm.runtime.executor import OnError
 from zccm.runtime.handover import LocalSink, deliver_held, enlist, hand_over
 from zccm.runtime.lockstep import Activity
 from zccm.runtime.shm import SharedMemory
 from zccm.wire import keys, protocol
+from zccm.wire.batch import batch_encoding, inner_encoding, message_count, unpack_batch
 
 log = logging.getLogger("zccm.bindings")
 BLOCK = zenoh.CongestionControl.BLOCK

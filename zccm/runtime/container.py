@@ -20,10 +20,12 @@ from typing import Any
 
 import zenoh
 
+from zccm.deploy import registry
 from zccm.deploy.domain import Domain, open_session
-from zccm.deploy.plan import Endpoint, Plan, plan_from_document
-from zccm.errors import DecodeError, PlanError, ZccmError
+from zccm.deploy.wiring import NodePart
+from zccm.errors import DecodeError, UnknownType, ZccmError
 from zccm.model.clock import Clock, SimClock, WallClock
+from zccm.model.component import Component
 from zccm.model.lifecycle import LIVE_STATES, State, Transition
 from zccm.model.ports import EventSink
 from zccm.runtime.batching import Flusher
@@ -56,7 +58,7 @@ class LogPublisher(logging.Handler):
                              logger=record.name, message=record.getMessage(),
                              file=record.pathname, line=record.lineno)
             self.container.session.put(
-                keys.admin_events(self.container.plan.name, instance, "log"),
+                keys.admin_events(self.container.part.deployment, instance, "log"),
                 event.encode()[0], encoding=protocol.encoding_of(LogEvent))
         except Exception:  # a closed session at shutdown: the record is on stderr anyway
             pass
@@ -65,62 +67,65 @@ class LogPublisher(logging.Handler):
 
 
 class Container:
-    def __init__(self, session: zenoh.Session, plan: Plan, node: str, out_dir: Path,
-                 instances: list[str] | None = None, patience: float = PATIENCE,
-                 domain: Domain | None = None, absent: list[str] | None = None) -> None:
+    """The instances of one node's part of a plan, over one session: it builds them, links
+    those that hand events over, follows (or drives) the deployment clock, restarts an
+    instance on request and retires them all at shutdown."""
+
+    def __init__(self, session: zenoh.Session, part: NodePart, out_dir: Path, *,
+                 patience: float = PATIENCE, domain: Domain | None = None) -> None:
         """``domain``: where the plan's nodes are, for shared memory; None, the embedded one.
-        ``absent``: the plan's instances no container of this launch runs."""
+        The component types of ``part`` must import here (``component_types``)."""
         self.session = session
-        self.plan = plan
-        self.node = node
+        self.part = part
+        node, deployment, clock_entry = part.node, part.deployment, part.clock
         domain = domain or Domain()
         self.shared_nodes = frozenset(
-            n for n in plan.nodes if n == node or domain.listens_here(n)
+            n for n in part.nodes if n == node or domain.listens_here(n)
         ) if domain.shared_memory else frozenset()
         self.flusher = Flusher() if domain.batching else None
-        if hosts_frame_sinks(plan, node, instances):  # done already by `zccm container`
-            reuse_freed_frames()
+        self.types = component_types(part)
         self.out_dir = out_dir
         self.stopped = threading.Event()
         self._lock = threading.Lock()
-        self.absent = frozenset(absent or ())
+        self.absent = frozenset(part.absent)
         self._entities: list[Any] = []
         self.runtimes: dict[str, InstanceRuntime] = {}
         self.follower: ClockFollower | None = None
         self.driver: ClockDriver | None = None
         self.activity: Activity | None = None
         self.clock: Clock
-        if plan.clock is not None:
-            clock = self.clock = SimClock(sleepers_last=plan.clock.lead == 0)
-            if plan.clock.lead is not None:
+        if clock_entry is not None:
+            clock = self.clock = SimClock(sleepers_last=clock_entry.lead == 0)
+            if clock_entry.lead is not None:
                 self.activity = clock.busy = Activity(clock)
-            self.follower = ClockFollower(session, plan.name, node, plan.clock, clock,
+            self.follower = ClockFollower(session, deployment, node, clock_entry, clock,
                                           self.activity)
         else:
             self.clock = WallClock()
-        hosted = instances or plan.instances_on(node)
+        hosted = [w.instance for w in part.instances]
         # handed over only in lockstep, where the clock waits for the sink anyway; on a
         # wall clock a slow sink must not hold up its source (nor skip less, latest-only)
         self.nearby = frozenset(hosted) if self.activity is not None else frozenset()
         for name in hosted:
             self.runtimes[name] = self._instance(name)
             self._entities.append(session.declare_queryable(
-                keys.admin(plan.name, name, "restart"), self._on_restart))
+                keys.admin(deployment, name, "restart"), self._on_restart))
         self._link()
-        if plan.clock and plan.clock.source in self.runtimes:
-            self.driver = ClockDriver(session, plan.name, plan.clock, patience, self.follower)
+        if clock_entry and clock_entry.source in self.runtimes:
+            self.driver = ClockDriver(session, deployment, clock_entry, patience, self.follower)
             self._entities.append(session.declare_queryable(
-                keys.clock_control(plan.name), self._on_clock_control))
+                keys.clock_control(deployment), self._on_clock_control))
         self._entities.append(session.declare_queryable(
-            keys.container_control(plan.name, node, "shutdown"), self._on_shutdown))
+            keys.container_control(deployment, node, "shutdown"), self._on_shutdown))
         self.logs = LogPublisher(self)
         logging.getLogger("zccm").addHandler(self.logs)
         # last, once everything it serves exists: what "this container is alive" means
         self._entities.append(session.liveliness().declare_token(
-            keys.container_alive(plan.name, node, str(os.getpid()))))
+            keys.container_alive(deployment, node, str(os.getpid()))))
 
     def _instance(self, name: str, restarts: int = 0) -> InstanceRuntime:
-        return InstanceRuntime(self.session, self.plan, self.plan.instances[name], self.clock,
+        wiring = self.part.wiring(name)
+        return InstanceRuntime(self.session, wiring, self.types[wiring.type], self.clock,
                                self.out_dir, restarts=restarts, activity=self.activity,
                                shared_nodes=self.shared_nodes, flusher=self.flusher,
                                absent=self.absent, nearby=self.nearby)
@@ -128,11 +133,11 @@ class Container:
     def _link(self) -> None:
         """Connect each source to the sinks of this container it feeds
         (zccm/runtime/handover.py)."""
-        for name, runtime in list(self.runtimes.items()):
+        for runtime in list(self.runtimes.values()):
             for port, publisher in runtime.publishers.items():
                 publisher.local[:] = [
                     self.runtimes[sink.instance].local_sinks[sink.port]
-                    for sink in self.plan.events.get(Endpoint(name, port), [])
+                    for sink in runtime.wiring.sinks_of(port)
                     if sink.instance in self.runtimes
                     and sink.port in self.runtimes[sink.instance].local_sinks]
 
@@ -148,8 +153,8 @@ class Container:
         if command.action == "stop":
             self.driver.stop.set()
         elif self.driver.started:
-            protocol.refuse(query, "ClockRunning", f"the clock of {self.plan.name} is already "
-                            "running; one driver per deployment")
+            protocol.refuse(query, "ClockRunning", f"the clock of {self.part.deployment} is"
+                            " already running; one driver per deployment")
             return
         else:
             self.driver.start(command.followers)
@@ -187,7 +192,7 @@ class Container:
         """Passivate and remove every instance (reverse start order), then close."""
         if self.driver is not None:
             self.driver.close()
-        order = [n for n in reversed(self.plan.start_order()) if n in self.runtimes]
+        order = [w.instance for w in reversed(self.part.instances)]
         logging.getLogger("zccm").removeHandler(self.logs)
         with self._lock:
             for name in order:
@@ -202,11 +207,16 @@ class Container:
             self.flusher.close()
 
 
-def hosts_frame_sinks(plan: Plan, node: str, instances: list[str] | None = None) -> bool:
-    """Whether a container of ``node`` (or of these instances) receives frames."""
+def component_types(part: NodePart) -> dict[str, type[Component]]:
+    """The class of each type the part names. The launcher found them all, so a type that
+    does not import here is a host without the plan's code (UnknownType says which)."""
+    return {w.type: registry.resolve(w.type) for w in part.instances}
+
+
+def receives_frames(types: dict[str, type[Component]]) -> bool:
+    """Whether any of these types has a sink of frames (a blob message type)."""
     return any(isinstance(port, EventSink) and port.type.__blob_field__ is not None
-               for name in instances or plan.instances_on(node)
-               for port in plan.instances[name].cls.ports().values())
+               for cls in types.values() for port in cls.ports().values())
 
 
 def _retire(runtime: InstanceRuntime) -> None:
@@ -216,7 +226,7 @@ def _retire(runtime: InstanceRuntime) -> None:
         if runtime.state is not State.REMOVED:
             runtime.transition(Transition.REMOVE)
     except Exception as exc:  # an instance that fails to stop must not keep the others alive
-        log.warning("%s: did not stop cleanly: %s", runtime.spec.name, exc)
+        log.warning("%s: did not stop cleanly: %s", runtime.wiring.instance, exc)
         runtime.close()
 
 
@@ -237,16 +247,21 @@ def main() -> int:
     try:
         assignment = Assignment.decode(sys.stdin.read().encode())
         domain = Domain.model_validate(assignment.domain)
-        plan = plan_from_document(assignment.plan, assignment.source,
-                                  Path(assignment.search_path))
-    except (DecodeError, ValueError, PlanError) as exc:  # started by hand, with a bad stdin
+        part = NodePart.model_validate(assignment.part)
+    except (DecodeError, ValueError) as exc:  # started by hand, with a bad stdin
         print(f"error: `zccm container` reads the assignment its launcher sends: {exc}",
               file=sys.stderr, flush=True)
+        return 2
+    registry.add_search_path(Path(assignment.search_path))
+    try:
+        types = component_types(part)
+    except UnknownType as exc:  # this host lacks the plan's code
+        print(f"error: node {part.node}: {exc}", file=sys.stderr, flush=True)
         return 2
     stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())
-    if hosts_frame_sinks(plan, assignment.node, assignment.instances):
+    if receives_frames(types):
         reuse_freed_frames()  # before the session's threads: shm.reuse_freed_frames says why
     try:
         session = open_session(domain, assignment.node)
@@ -254,9 +269,8 @@ def main() -> int:
         print(f"error: {exc}", file=sys.stderr, flush=True)
         return 1
     try:
-        container = Container(session, plan, assignment.node, Path(assignment.out_dir),
-                              assignment.instances, patience=domain.patience, domain=domain,
-                              absent=assignment.absent)
+        container = Container(session, part, Path(assignment.out_dir),
+                              patience=domain.patience, domain=domain)
         ready = ContainerReady(ready=assignment.node, instances=list(container.runtimes))
         print(ready.encode()[0].decode(), flush=True)
         while not (stop.is_set() or container.stopped.is_set()):

@@ -26,7 +26,6 @@ import queue
 import threading
 import traceback
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from zccm.errors import Stopped
@@ -35,25 +34,10 @@ from zccm.runtime.handover import enlist
 
 if TYPE_CHECKING:
     from zccm.model.component import Component
+    from zccm.runtime.counters import Counters
 
 log = logging.getLogger("zccm.executor")
 OnError = Callable[[BaseException, str], None]
-
-
-@dataclass
-class Counters:
-    """What an instance did; plain ints, since the delivery path adds to them per event."""
-
-    received: int = 0
-    sent: int = 0
-    dropped: int = 0
-    errors: int = 0
-    calls: int = 0
-    overruns: int = 0
-    superseded: int = 0  # events a latest-only sink skipped for a newer one
-    shm_sent: int = 0  # payloads put through shared memory (zccm/runtime/shm.py)
-    shm_fallbacks: int = 0  # large payloads that went over the network instead, and why
-    batches: int = 0  # samples that carried several of the sent messages (zccm/runtime/batching.py)
 
 
 class Executor:

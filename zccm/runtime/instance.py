@@ -18,7 +18,7 @@ from typing import Any
 
 import zenoh
 
-from zccm.deploy.plan import Endpoint, InstanceSpec, Plan
+from zccm.deploy.wiring import Wiring
 from zccm.errors import DeviceError, LifecycleError
 from zccm.model.clock import Clock, WallClock
 from zccm.model.component import Component, Context
@@ -35,7 +35,8 @@ from zccm.runtime.bindings import (
     Querier,
     Subscription,
 )
-from zccm.runtime.executor import Counters, Executor, format_failure
+from zccm.runtime.counters import Counters
+from zccm.runtime.executor import Executor, format_failure
 from zccm.runtime.handover import LocalSink, deliver_held
 from zccm.runtime.lockstep import Activity
 from zccm.runtime.servant import Servant
@@ -51,8 +52,7 @@ class HostedContext(Context):
     """The context of a hosted instance: finishing and progress go to its runtime."""
 
     def __init__(self, runtime: InstanceRuntime, out_dir: Path, **transport: Any) -> None:
-        spec = runtime.spec
-        super().__init__(spec.name, spec.node, runtime.plan.name, runtime.clock, out_dir,
+        super().__init__(runtime.name, runtime.node, runtime.deployment, runtime.clock, out_dir,
                          **transport)
         self.runtime = runtime
 
@@ -64,8 +64,11 @@ class HostedContext(Context):
 
 
 class InstanceRuntime:
-    def __init__(self, session: zenoh.Session, plan: Plan, spec: InstanceSpec, clock: Clock,
-                 out_dir: Path, restarts: int = 0,
+    """One live instance: its component, the bindings of its ports from its wiring, its
+    executor and admin servant, and its lifecycle; the container owns one per instance."""
+
+    def __init__(self, session: zenoh.Session, wiring: Wiring, cls: type[Component],
+                 clock: Clock, out_dir: Path, *, restarts: int = 0,
                  activity: Activity | None = None,
                  shared_nodes: frozenset[str] = frozenset(),
                  flusher: Flusher | None = None,
@@ -78,7 +81,8 @@ class InstanceRuntime:
         in for them): the lockstep counts no delivery to or from them.
         ``nearby``: the instances of this container, whose events are handed over directly
         (zccm/runtime/handover.py): the container links them once both ends exist."""
-        self.session, self.plan, self.spec, self.clock = session, plan, spec, clock
+        self.session, self.wiring, self.cls, self.clock = session, wiring, cls, clock
+        self.name, self.node, self.deployment = wiring.instance, wiring.node, wiring.deployment
         self.shared_nodes, self.flusher = shared_nodes, flusher
         self.activity, self.absent, self.nearby = activity, absent, nearby
         self.publishers: dict[str, Publisher] = {}
@@ -93,10 +97,10 @@ class InstanceRuntime:
         self._opened: list[Batcher] = []  # the publishers with a batch open
         senders, invokers = self._bind_outputs()
         self.context = HostedContext(self, out_dir, senders=senders, invokers=invokers)
-        self.executor = Executor(spec.name, self.context.lock, clock, self.context.stop,
+        self.executor = Executor(self.name, self.context.lock, clock, self.context.stop,
                                  self.counters, self.fail, self.flush_outputs, activity)
         self._inputs = self._bind_inputs()
-        self.component: Component = spec.cls(spec.attributes, self.context)
+        self.component: Component = cls(wiring.attributes, self.context)
         self._bind_local_sinks()
         for binding in self._inputs:
             if isinstance(binding, Subscription):
@@ -107,24 +111,21 @@ class InstanceRuntime:
                               activity)
         self.servant = Servant(session, self)
         self._token: Any = session.liveliness().declare_token(
-            keys.alive(plan.name, spec.node, spec.name))
+            keys.alive(self.deployment, self.node, self.name))
         self.executor.start()
         self.announce("state", state=self.state.value)
 
     # -- bindings ------------------------------------------------------------------------
     def _bind_outputs(self) -> tuple[dict[str, Callable[[Any], None]], dict[str, Any]]:
-        plan, name = self.plan, self.spec.name
         senders, invokers = {}, {}
-        for port in self.spec.cls.ports().values():
+        for port in self.cls.ports().values():
             if isinstance(port, EventSource):
-                key = keys.data(plan.name, name, port.name)
+                key = keys.data(self.deployment, self.name, port.name)
                 now = None if isinstance(self.clock, WallClock) else self.clock.now
-                sinks = [sink for sink in plan.events.get(Endpoint(name, port.name), [])
-                         if sink.instance not in self.absent | self.nearby]
                 fanout: dict[str, int] = {}
-                for sink in sinks:
-                    node = plan.instances[sink.instance].node
-                    fanout[node] = fanout.get(node, 0) + 1
+                for sink in self.wiring.sinks_of(port.name):
+                    if sink.instance not in self.absent | self.nearby:
+                        fanout[sink.node] = fanout.get(sink.node, 0) + 1
                 publisher = Publisher(self.session, key, port.type, now, self.counters,
                                       self._shared_memory(key, port), self.flusher,
                                       self._opened, fanout=fanout, busy=self.activity)
@@ -134,52 +135,50 @@ class InstanceRuntime:
                     self.activity.add_sender(publisher)
                 senders[port.name] = publisher.send
             elif isinstance(port, Receptacle):
-                provider = plan.facets.get(Endpoint(name, port.name))
+                provider = self.wiring.providers.get(port.name)
                 if provider is not None:
-                    invokers[port.name] = Querier(self.session, plan.name, provider.instance,
-                                                  provider.port).invoke
+                    invokers[port.name] = Querier(self.session, self.deployment,
+                                                  provider.instance, provider.port).invoke
         return senders, invokers
 
     def _shared_memory(self, key: str, port: EventSource[Any]) -> SharedMemory | None:
         """A pool for a frame source with a sink in another process of this host (another
         node's container; one of its own container gets the frame without any copy)."""
-        sinks = self.plan.events.get(Endpoint(self.spec.name, port.name), [])
-        nearby = self.shared_nodes - {self.spec.node}
+        nearby = self.shared_nodes - {self.node}
         if port.type.__blob_field__ is None or not any(
-                self.plan.instances[sink.instance].node in nearby for sink in sinks):
+                sink.node in nearby for sink in self.wiring.sinks_of(port.name)):
             return None
         return SharedMemory(key, BLOB_DEPTH + 2, self.counters,
-                            lambda: port.declared_bytes(self.component))
+                            lambda: port.declared_bytes(self.component.attributes))
 
     def _bind_inputs(self) -> list[Subscription | FacetServer]:
-        plan, name = self.plan, self.spec.name
+        deployment, name = self.deployment, self.name
         drops = self.drops = DropLog(name, self.counters)
         inputs: list[Subscription | FacetServer] = []
-        for port in self.spec.cls.ports().values():
+        for port in self.cls.ports().values():
             if isinstance(port, EventSink):
-                wired = [s for s in plan.sources_of(Endpoint(name, port.name))
+                wired = [s for s in self.wiring.sources_of(port.name)
                          if s.instance not in self.nearby]
-                sources = [keys.data(plan.name, s.instance, s.port) for s in wired
+                sources = [keys.data(deployment, s.instance, s.port) for s in wired
                            if s.instance in self.absent]
-                sources += [keys.data(plan.name, s.instance, s.port) for s in wired
+                sources += [keys.data(deployment, s.instance, s.port) for s in wired
                             if s.instance not in self.absent]
                 inputs.append(Subscription(self.session, name, port,
-                                           [keys.data(plan.name, name, port.name), *sources],
+                                           [keys.data(deployment, name, port.name), *sources],
                                            self.counters, drops, self.activity,
                                            counted=len(sources) - sum(
                                                s.instance in self.absent for s in wired)))
             elif isinstance(port, Facet):
-                inputs.append(FacetServer(self.session, plan.name, name, port))
+                inputs.append(FacetServer(self.session, deployment, name, port))
         return inputs
 
     def _bind_local_sinks(self) -> None:
         """A hand-over for each sink with a source in this container."""
-        for port in self.spec.cls.ports().values():
+        for port in self.cls.ports().values():
             if isinstance(port, EventSink) and any(
-                    s.instance in self.nearby
-                    for s in self.plan.sources_of(Endpoint(self.spec.name, port.name))):
+                    s.instance in self.nearby for s in self.wiring.sources_of(port.name)):
                 self.local_sinks[port.name] = LocalSink(
-                    keys.data(self.plan.name, self.spec.name, port.name),
+                    keys.data(self.deployment, self.name, port.name),
                     getattr(self.component, port.handler_name), self.context.lock, self,
                     self.counters, self.drops, self.fail, lambda: flush_opened(self._opened),
                     port.name)
@@ -190,7 +189,7 @@ class InstanceRuntime:
         methods = {name: getattr(self.component, facet.method_name(name))
                    for name in facet.type.operations()}
         # a call names one key, its operation's: the reply goes on that key, built once
-        replies = {name: zenoh.KeyExpr(keys.operation(self.plan.name, self.spec.name,
+        replies = {name: zenoh.KeyExpr(keys.operation(self.deployment, self.name,
                                                       facet.name, name))
                    for name in facet.type.operations()}
         active, counters = State.ACTIVE, self.counters
@@ -201,7 +200,7 @@ class InstanceRuntime:
                 return
             state = self.state  # an enum's hash is Python code: ACTIVE is checked first
             if state is not active and state not in LIVE_STATES:
-                protocol.refuse(query, "NotActive", f"{self.spec.name} is {state.value}")
+                protocol.refuse(query, "NotActive", f"{self.name} is {state.value}")
                 return
             request = query.payload
             try:
@@ -221,6 +220,13 @@ class InstanceRuntime:
             query.reply(replies[operation.name], payload, encoding=JSON)
 
         return serve
+
+    def submit(self, work: Callable[..., None], *args: Any) -> None:
+        self.executor.submit(work, *args)
+
+    @property
+    def last_drop(self) -> str:
+        return self.drops.last
 
     def flush_outputs(self) -> None:
         """A step of this instance has ended, out of its lock: put the batches its pushes
@@ -250,7 +256,7 @@ class InstanceRuntime:
                 self.configured = True
         except Exception as exc:
             self.fail(exc, f"{transition.value}()")
-            raise LifecycleError(f"{self.spec.name}: {transition.value}() raised "
+            raise LifecycleError(f"{self.name}: {transition.value}() raised "
                                  f"{self.last_error}") from None
         self._set_state(target)
         if transition is Transition.ACTIVATE:
@@ -269,9 +275,9 @@ class InstanceRuntime:
         self.counters.errors += 1
         self.last_error = f"{type(exc).__name__}: {exc}"
         if isinstance(exc, DeviceError):
-            log.error("%s: %s: %s", self.spec.name, where, exc)
+            log.error("%s: %s: %s", self.name, where, exc)
         else:
-            log.error("%s: %s raised %s\n%s", self.spec.name, where, self.last_error,
+            log.error("%s: %s raised %s\n%s", self.name, where, self.last_error,
                       format_failure(exc))
         self.executor.stop_activity()
         self._set_state(State.ERROR, text=f"{where}: {self.last_error}")
@@ -281,8 +287,8 @@ class InstanceRuntime:
         self.announce("state", state=state.value, text=text, result=result)
 
     def announce(self, kind: str, **fields: Any) -> None:
-        event = AdminEvent(instance=self.spec.name, node=self.spec.node, kind=kind, **fields)
-        self.session.put(keys.admin_events(self.plan.name, self.spec.name, kind),
+        event = AdminEvent(instance=self.name, node=self.node, kind=kind, **fields)
+        self.session.put(keys.admin_events(self.deployment, self.name, kind),
                          event.encode()[0], encoding=ADMIN_EVENT)
 
     def close(self) -> None:

@@ -35,7 +35,7 @@ from typing import Any, Protocol
 
 import zenoh
 
-from zccm.deploy.plan import ClockEntry
+from zccm.deploy.entries import ClockEntry
 from zccm.errors import DecodeError
 from zccm.model.clock import SimClock
 from zccm.runtime.audience import Audience

@@ -10,15 +10,18 @@ container's (it replaces the instance) and is not answered here.
 from __future__ import annotations
 
 import dataclasses
-from typing import TYPE_CHECKING, Any
+from collections.abc import Callable
+from typing import Any, Protocol
 
 import zenoh
 
-from zccm.deploy.plan import Endpoint
+from zccm.deploy.wiring import Wiring
 from zccm.errors import DecodeError, LifecycleError
-from zccm.model.lifecycle import Transition
+from zccm.model.component import Component
+from zccm.model.lifecycle import State, Transition
 from zccm.model.message import short_reason
 from zccm.model.ports import EventSink, EventSource, Facet, Receptacle
+from zccm.runtime.counters import Counters
 from zccm.wire import keys, protocol
 from zccm.wire.protocol import (
     ADMIN_READS,
@@ -30,25 +33,49 @@ from zccm.wire.protocol import (
     StateReply,
 )
 
-if TYPE_CHECKING:
-    from zccm.runtime.instance import InstanceRuntime
-
 TRANSITIONS = {t.value: t for t in Transition}
 WRITES = {"set", *TRANSITIONS}
 
 
+class Served(Protocol):
+    """What the servant reads of its instance, and what it asks the instance to do."""
+
+    wiring: Wiring
+    cls: type[Component]
+    component: Component
+    state: State
+    restarts: int
+    counters: Counters
+    last_error: str
+    result: Any
+
+    @property
+    def last_drop(self) -> str: ...
+
+    def submit(self, work: Callable[..., None], *args: Any) -> None:
+        """Queue ``work`` to the instance's worker, where it holds the instance's lock."""
+
+    def fail(self, exc: BaseException, where: str) -> None: ...
+
+    def run_transition(self, transition: Transition) -> State: ...
+
+
 class Servant:
-    def __init__(self, session: zenoh.Session, runtime: InstanceRuntime) -> None:
+    """Serves the admin key of one instance: reads on Zenoh's thread, writes queued to
+    the instance's worker."""
+
+    def __init__(self, session: zenoh.Session, runtime: Served) -> None:
         self.runtime = runtime
         self._ports: list[PortInfo] | None = None
         self._queryable = session.declare_queryable(
-            keys.admin(runtime.plan.name, runtime.spec.name, "*"), self._on_query)
+            keys.admin(runtime.wiring.deployment, runtime.wiring.instance, "*"),
+            self._on_query)
 
     def _on_query(self, query: zenoh.Query) -> None:
         """A read may name many instances (each answers on its own key); a write one."""
         _, op = keys.admin_op(str(query.key_expr))
         runtime = self.runtime
-        own = keys.admin(runtime.plan.name, runtime.spec.name, op)
+        own = keys.admin(runtime.wiring.deployment, runtime.wiring.instance, op)
         if op == "state":
             protocol.answer(query, StateReply(state=runtime.state.value,
                                               restarts=runtime.restarts), own)
@@ -67,37 +94,37 @@ class Servant:
         elif not protocol.names_one_key(query):
             return
         elif op == "set":
-            runtime.executor.submit(self._set, query)
+            runtime.submit(self._set, query)
         else:
-            runtime.executor.submit(self._transition, query, TRANSITIONS[op])
+            runtime.submit(self._transition, query, TRANSITIONS[op])
 
     def _attributes(self) -> dict[str, Any]:
         return self.runtime.component.attributes.model_dump(mode="json")
 
     def info(self) -> InstanceInfo:
-        runtime, spec = self.runtime, self.runtime.spec
+        runtime, wiring = self.runtime, self.runtime.wiring
         if self._ports is None:
             self._ports = self._describe_ports()
         return InstanceInfo(
-            deployment=runtime.plan.name, instance=spec.name, node=spec.node, type=spec.type,
-            cls=spec.cls.type_name(), state=runtime.state.value, restarts=runtime.restarts,
-            counters=dataclasses.asdict(runtime.counters), ports=self._ports,
-            attributes=self._attributes(), last_error=runtime.last_error,
-            last_drop=runtime.drops.last, result=runtime.result)
+            deployment=wiring.deployment, instance=wiring.instance, node=wiring.node,
+            type=wiring.type, cls=runtime.cls.type_name(), state=runtime.state.value,
+            restarts=runtime.restarts, counters=dataclasses.asdict(runtime.counters),
+            ports=self._ports, attributes=self._attributes(), last_error=runtime.last_error,
+            last_drop=runtime.last_drop, result=runtime.result)
 
     def _describe_ports(self) -> list[PortInfo]:
-        plan, name = self.runtime.plan, self.runtime.spec.name
+        wiring = self.runtime.wiring
         described = []
-        for port in self.runtime.spec.cls.ports().values():
-            here = Endpoint(name, port.name)
+        for port in self.runtime.cls.ports().values():
             entry: dict[str, Any] = {"name": port.name, "kind": port.kind,
                                      "type": port.type_name,
-                                     "key": keys.data(plan.name, name, port.name)}
+                                     "key": keys.data(wiring.deployment, wiring.instance,
+                                                      port.name)}
             if isinstance(port, EventSink):
-                entry["links"] = [str(s) for s in plan.sources_of(here)]
+                entry["links"] = [str(s) for s in wiring.sources_of(port.name)]
             if isinstance(port, EventSource):
-                entry["links"] = [str(s) for s in plan.events.get(here, [])]
-            if isinstance(port, Receptacle) and (bound := plan.facets.get(here)):
+                entry["links"] = [str(s) for s in wiring.sinks_of(port.name)]
+            if isinstance(port, Receptacle) and (bound := wiring.providers.get(port.name)):
                 entry["links"] = [str(bound)]
             if isinstance(port, Facet):
                 entry["operations"] = list(port.type.operations())

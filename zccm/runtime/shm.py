@@ -24,7 +24,7 @@ from collections.abc import Callable
 import zenoh
 from zenoh import shm
 
-from zccm.runtime.executor import Counters
+from zccm.runtime.counters import Counters
 
 log = logging.getLogger("zccm.shm")
 THRESHOLD = 64 * 1024  # smaller payloads cost more to place in the pool than to send

@@ -20,8 +20,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from zccm.deploy.domain import OPERATOR, ROUTER
-from zccm.deploy.plan import Endpoint, Plan
-from zccm.model.ports import EventSink, EventSource, Facet, Receptacle
+from zccm.deploy.plan import Plan
+from zccm.deploy.wiring import NodePart
 from zccm.wire import keys
 from zccm.wire.protocol import CONTROL
 
@@ -43,8 +43,9 @@ class NodeKeys:
     watches: set[str] = field(default_factory=set)
 
 
-def node_keys(plan: Plan, node: str) -> NodeKeys:
-    name = plan.name
+def node_keys(part: NodePart) -> NodeKeys:
+    """The keys the processes of one node use, from its part of the plan."""
+    name, node = part.deployment, part.node
     used = NodeKeys(
         tokens={keys.alive(name, node, "*"), keys.container_alive(name, node),
                 keys.node_alive(node)},
@@ -54,24 +55,18 @@ def node_keys(plan: Plan, node: str) -> NodeKeys:
         reads={keys.clock(name)},
         watches={keys.launch_claim("*", node, "*")},  # its node manager serves any plan
     )
-    for instance in plan.instances_on(node):
-        spec = plan.instances[instance]
+    for wiring in part.instances:
+        instance = wiring.instance
         used.serves.add(keys.admin(name, instance, "*"))
         used.publishes.add(keys.admin_events(name, instance))
-        for port in spec.cls.ports().values():
-            if isinstance(port, EventSource):
-                used.publishes.add(keys.data(name, instance, port.name))
-            elif isinstance(port, EventSink):
-                used.reads.add(keys.data(name, instance, port.name))
-                used.reads.update(keys.data(name, s.instance, s.port)
-                                  for s in plan.sources_of(Endpoint(instance, port.name)))
-            elif isinstance(port, Facet):
-                used.serves.add(keys.operation(name, instance, port.name, "*"))
-            elif isinstance(port, Receptacle):
-                provider = plan.facets.get(Endpoint(instance, port.name))
-                if provider is not None:
-                    used.calls.add(keys.operation(name, provider.instance, provider.port, "*"))
-    if plan.clock is not None and plan.instances[plan.clock.source].node == node:
+        used.publishes.update(keys.data(name, instance, port) for port in wiring.sinks)
+        for port, sources in wiring.sources.items():
+            used.reads.add(keys.data(name, instance, port))
+            used.reads.update(keys.data(name, s.instance, s.port) for s in sources)
+        used.serves.update(keys.operation(name, instance, port, "*") for port in wiring.facets)
+        used.calls.update(keys.operation(name, provider.instance, provider.port, "*")
+                          for provider in wiring.providers.values())
+    if part.clock_node == node:
         used.publishes.add(keys.clock(name))
         used.serves.add(keys.clock_control(name))
         used.reads.add(keys.clock_reached(name))
@@ -103,7 +98,7 @@ def access_rules(plan: Plan, router: bool = False) -> dict[str, Any]:
     subjects = [{"id": name, "cert_common_names": [name]} for name in trusted]
     policies = [{"id": OPERATOR, "rules": [OPERATOR], "subjects": trusted}]
     for node in plan.nodes:
-        used = node_keys(plan, node)
+        used = node_keys(plan.part(node))
         # from the node: what it does itself; to the node: what it asked for
         from_node = [
             _rule(f"{node} publishes", "ingress", ["put", "delete"], used.publishes),

@@ -17,7 +17,7 @@ from pydantic import Field
 
 from zccm.errors import AdminError, zenoh_reason
 from zccm.model import foxglove
-from zccm.model.message import DecodeError, Message
+from zccm.model.message import DecodeError, Message, registered_message_types
 from zccm.wire import keys
 
 M = TypeVar("M", bound=Message)
@@ -41,17 +41,15 @@ class Ack(Message):
 
 # -- node managers and containers --------------------------------------------------------
 class Assignment(Message):
-    """What a container is to host: the checked plan, its node, the domain, where to write."""
+    """What a container is to host: its node's part of the checked plan (a
+    zccm.deploy.wiring.NodePart), the domain, where to write."""
 
     __type_name__ = "zccm.Assignment"
     node: str
-    plan: dict[str, Any]
-    source: str
-    search_path: str
+    part: dict[str, Any]
+    search_path: str  # the plan's folder, where its module:Class types are found
     domain: dict[str, Any]
     out_dir: str
-    instances: list[str] | None = None  # None: every instance of the node
-    absent: list[str] = Field(default_factory=list)  # instances a replay stands in for
     launcher: str | None = None  # the liveliness key of the launcher's claim on this node
 
 
@@ -300,3 +298,9 @@ def names_one_key(query: zenoh.Query) -> bool:
 def request_of(query: zenoh.Query, cls: type[M]) -> M:
     """The query's payload as ``cls``; DecodeError if it is not one."""
     return cls.decode(query.payload.to_bytes() if query.payload is not None else b"")
+
+
+def known_message_types() -> list[str]:
+    """The wire names of every message type: the framework's own (this module's) and those
+    of the installed interface modules."""
+    return registered_message_types()

@@ -9,10 +9,9 @@ from textwrap import dedent
 
 import pytest
 
+from tests.conftest import ROOT
 from zccm.deploy.plan import load_plan
 from zccm.errors import PlanError
-
-from .conftest import ROOT
 
 
 def problems_of(tmp_path: Path, text: str, overrides: list[str] | None = None) -> list[str]:

@@ -8,9 +8,8 @@ from pathlib import Path
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
+from tests.conftest import ROOT, Processes
 from zccm.data.ros2export import msgdef
-
-from .conftest import ROOT, Processes
 
 OLD = ROOT / "tests" / "data" / "recorded_v0_1.mcap"  # a camera run of release 0.1
 

@@ -10,14 +10,13 @@ import pytest
 import zenoh
 from zenoh import shm as zshm
 
+from tests.conftest import PLANS, two_nodes, wait_for
 from zccm import Component, EventSource, Message
 from zccm.deploy.domain import Domain, load_domain
 from zccm.deploy.plan import load_plan
 from zccm.runtime import shm
-from zccm.runtime.container import Container, hosts_frame_sinks
-from zccm.runtime.executor import Counters
-
-from .conftest import PLANS, two_nodes, wait_for
+from zccm.runtime.container import Container, component_types, receives_frames
+from zccm.runtime.counters import Counters
 
 MIB = 1 << 20
 
@@ -146,7 +145,7 @@ def test_a_sink_in_the_same_container_gets_the_frame_without_a_pool(
                                                                     "node: camera_pc"))
     (tmp_path / "demo_components.py").write_text((PLANS / "demo_components.py").read_text())
     plan = load_plan(one_node)
-    container = Container(sessions[0], plan, "camera_pc", tmp_path)
+    container = Container(sessions[0], plan.part("camera_pc"), tmp_path)
     try:
         assert container.runtimes["painter"]._outputs[0].shared is None
     finally:
@@ -181,5 +180,5 @@ def test_a_frame_bound_that_names_no_attribute_is_refused_with_the_class() -> No
 
 def test_only_a_container_that_receives_frames_tunes_its_heap() -> None:
     plan = load_plan(PLANS / "frames.yaml")
-    assert hosts_frame_sinks(plan, "viewer")  # the checker's sink takes frames
-    assert not hosts_frame_sinks(plan, "camera_pc")  # the painter only sends them
+    assert receives_frames(component_types(plan.part("viewer")))  # the checker's sink
+    assert not receives_frames(component_types(plan.part("camera_pc")))  # the painter sends

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from .conftest import PLANS, Processes, free_port, wait_for
+from tests.conftest import PLANS, Processes, free_port, wait_for
 
 pytest.importorskip("foxglove", reason="the view extra is not installed: pip install -e "
                     "'.[view]'")
@@ -82,9 +82,8 @@ def test_a_launch_serves_its_own_run(procs: Processes, tmp_path: Path) -> None:
 
 
 def test_the_shipped_layout_names_the_camera_plans_keys() -> None:
+    from tests.conftest import ROOT
     from zccm.deploy.plan import load_plan
-
-    from .conftest import ROOT
 
     layout = json.loads((ROOT / "deployments" / "foxglove_layout.json").read_text())
     plan = load_plan(ROOT / "deployments" / "thesis_camera.yaml")

@@ -10,11 +10,10 @@ from pathlib import Path
 
 import pytest
 
+from tests.conftest import PLANS, Processes
 from zccm.model.clock import SimClock
 from zccm.runtime.lockstep import Activity, Followers, TickPacer, missing, quiet
 from zccm.wire.protocol import ClockReached
-
-from .conftest import PLANS, Processes
 
 
 def idle(t: float, **fields: object) -> ClockReached:

@@ -13,10 +13,9 @@ from pathlib import Path
 import pytest
 from mcap.writer import CompressionType, Writer
 
+from tests.conftest import PLANS, ROOT, Processes, read_launch, wait_for
 from zccm.cli.main import main
 from zccm.data.mcapfile import summarise
-
-from .conftest import PLANS, ROOT, Processes, read_launch, wait_for
 
 GOOD_PLAN = """name: hostile
 instances:

@@ -14,17 +14,17 @@ import pytest
 import zenoh
 from mcap.reader import make_reader
 
+from tests.conftest import PLANS, Processes, read_launch, two_nodes, wait_for
 from zccm.cli.introspect import echo
 from zccm.data.recording import Recorder
 from zccm.deploy.domain import Domain
 from zccm.deploy.plan import load_plan
 from zccm.errors import DecodeError
 from zccm.runtime import batching
-from zccm.runtime.batching import Batcher, Flusher, pack_batch, unbatched, unpack_batch
+from zccm.runtime.batching import Batcher, Flusher
 from zccm.runtime.container import Container
-from zccm.runtime.executor import Counters
-
-from .conftest import PLANS, Processes, read_launch, two_nodes, wait_for
+from zccm.runtime.counters import Counters
+from zccm.wire.batch import pack_batch, unbatched, unpack_batch
 
 MESSAGE = "application/json;demo_components.Count"
 BATCH = f"zccm/batch;{MESSAGE}"

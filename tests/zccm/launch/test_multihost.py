@@ -15,7 +15,7 @@ from typing import IO
 
 import pytest
 
-from .conftest import PLANS, ROOT, ZCCM
+from tests.conftest import PLANS, ROOT, ZCCM
 
 sys.path.insert(0, str(ROOT / "tools"))
 from netlab import Lab, can_make_namespaces

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .conftest import ROOT, Processes, read_launch
+from tests.conftest import ROOT, Processes, read_launch
 
 
 def test_hello_deployment(procs: Processes, tmp_path: Path) -> None:

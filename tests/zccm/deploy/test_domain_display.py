@@ -7,11 +7,10 @@ from pathlib import Path
 
 import pytest
 
+from tests.conftest import ROOT
 from zccm.deploy.domain import load_domain
 from zccm.errors import PlanError
 from zccm.launch.console import Display
-
-from .conftest import ROOT
 
 
 def test_the_shipped_domain_file_loads() -> None:

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from .conftest import PLANS, Processes, free_port, read_launch
+from tests.conftest import PLANS, Processes, free_port, read_launch
 
 pytestmark = pytest.mark.skipif(shutil.which("openssl") is None, reason="needs openssl")
 

@@ -18,9 +18,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tests.conftest import PLANS, ROOT, Processes, free_port, read_launch
 from zccm.sim.kinematics import arc
-
-from .conftest import PLANS, ROOT, Processes, free_port, read_launch
 
 PLAN = PLANS / "arcos_drive.yaml"
 MOVES = [(0.3, 0.0, 1.0), (0.0, 0.5, 1.0), (0.2, 0.2, 1.55)]

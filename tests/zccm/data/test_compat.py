@@ -7,7 +7,7 @@ import json
 import signal
 from pathlib import Path
 
-from .conftest import PLANS, ROOT, Processes, read_launch, wait_for
+from tests.conftest import PLANS, ROOT, Processes, read_launch, wait_for
 
 OLD = ROOT / "tests" / "data" / "recorded_v0_1.mcap"
 

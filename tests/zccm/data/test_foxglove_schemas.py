@@ -15,7 +15,8 @@ import pytest
 
 from zccm.data.recording import BLOB_SCHEMA, WRAPPED_SCHEMA
 from zccm.model import foxglove
-from zccm.model.message import known_message_types, message_type
+from zccm.model.message import message_type
+from zccm.wire.protocol import known_message_types
 
 TYPES = ("object", "array", "string", "number", "integer", "boolean")
 

@@ -6,7 +6,7 @@ import json
 import signal
 from pathlib import Path
 
-from .conftest import PLANS, Processes, processes_with_env, read_launch, wait_for
+from tests.conftest import PLANS, Processes, processes_with_env, read_launch, wait_for
 
 
 def test_events_and_facet_calls_cross_containers(procs: Processes, tmp_path: Path,
@@ -148,7 +148,7 @@ def test_a_bad_override_is_refused_before_launch(procs: Processes, tmp_path: Pat
 
 def test_two_node_managers_run_one_plan(procs: Processes, tmp_path: Path,
                                         domain_port: int) -> None:
-    from .conftest import free_port
+    from tests.conftest import free_port
 
     robot, station = free_port(), free_port()
     domain = tmp_path / "domain.yaml"

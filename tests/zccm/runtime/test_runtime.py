@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 import zenoh
 
+from tests.conftest import PLANS, wait_for
 from zccm import Component, Facet, Interface, Message
 from zccm.deploy.domain import Domain, open_session
 from zccm.deploy.plan import load_plan
@@ -18,10 +19,9 @@ from zccm.model.clock import WallClock
 from zccm.model.lifecycle import State, Transition
 from zccm.model.message import Envelope, message_type
 from zccm.runtime.container import Container
-from zccm.runtime.executor import Counters, Executor
+from zccm.runtime.counters import Counters
+from zccm.runtime.executor import Executor
 from zccm.wire.protocol import AttributeValues, InstanceInfo, StateReply, ask
-
-from .conftest import PLANS, wait_for
 
 
 @pytest.fixture
@@ -35,7 +35,7 @@ def session(domain_port: int, monkeypatch: pytest.MonkeyPatch) -> Iterator[zenoh
 def running(session: zenoh.Session, plan_name: str, tmp_path: Path,
             overrides: list[str] | None = None) -> Container:
     plan = load_plan(PLANS / plan_name, overrides or [])
-    container = Container(session, plan, plan.nodes[0], tmp_path)
+    container = Container(session, plan.part(plan.nodes[0]), tmp_path)
     for transition in (Transition.CONFIGURE, Transition.ACTIVATE):
         for name in plan.start_order():
             container.runtimes[name].transition(transition)

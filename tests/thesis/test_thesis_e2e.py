@@ -5,9 +5,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from tests.conftest import ROOT, Processes
 from zccm.data.mcapfile import summarise
-
-from .conftest import ROOT, Processes
 
 
 def test_h1_experiment_reproduces_the_thesis(procs: Processes, tmp_path: Path) -> None:

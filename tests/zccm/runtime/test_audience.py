@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import zenoh
 
+from tests.conftest import wait_for
 from zccm.runtime.audience import Audience
-
-from .conftest import wait_for
 
 
 def test_puts_reach_a_subscriber_that_comes_and_none_once_it_goes(

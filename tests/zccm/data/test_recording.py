@@ -13,13 +13,13 @@ import jsonschema
 import numpy as np
 from mcap.reader import make_reader
 
+from tests.conftest import PLANS, ROOT, Processes, wait_for
 from zccm.data.mcapfile import summarise as contents
 from zccm.data.replay import Player
 from zccm.deploy.domain import load_domain, open_session
 from zccm.sim.camera import PinholeCamera
 from zccm.sim.render import Renderer
 
-from .conftest import PLANS, Processes, wait_for
 from .test_foxglove_schemas import violations
 
 
@@ -276,7 +276,7 @@ def test_replay_paces_by_log_time_or_by_the_messages_stamps(domain_port: int,
     of log time and 1.95 s of stamps, so paced by their stamps they take twice as long."""
     from zccm.data.replay import stamp_ns
 
-    old = Path(__file__).parent / "data" / "recorded_v0_1.mcap"
+    old = ROOT / "tests" / "data" / "recorded_v0_1.mcap"
     monkeypatch.setenv("ZCCM_PORT", str(domain_port))
     session = open_session(load_domain(None))
     took = {}

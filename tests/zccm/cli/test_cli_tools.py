@@ -6,7 +6,7 @@ import json
 import signal
 from pathlib import Path
 
-from .conftest import PLANS, Processes, wait_for
+from tests.conftest import PLANS, Processes, wait_for
 
 
 def test_tools_on_a_running_plan(procs: Processes, tmp_path: Path) -> None:

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from .conftest import ROOT, Processes
+from tests.conftest import ROOT, Processes
 
 pytest.importorskip("stable_baselines3", reason="the baselines extra is not installed: "
                     "pip install torch==2.13.0 && pip install -e '.[baselines]'")

@@ -8,10 +8,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from tests.conftest import PLANS, ROOT, Processes, read_launch
 from zccm.sim.camera import PinholeCamera
 from zccm.sim.render import Renderer
-
-from .conftest import PLANS, ROOT, Processes, read_launch
 
 
 def test_the_camera_reads_a_video_file_into_the_detector(procs: Processes,

@@ -1,0 +1,1 @@
+"""The thesis application: its algorithms, components and whole experiments."""

@@ -1,0 +1,1 @@
+"""The framework's own tests, one folder per layer of zccm/."""
