@@ -7,13 +7,16 @@ domain is not a failure.
 
 from __future__ import annotations
 
+import sys
 import threading
 import time
-from importlib.metadata import entry_points
+from importlib.metadata import PackageNotFoundError, entry_points
+from importlib.metadata import version as installed
 from typing import TextIO
 
 import zenoh
 
+from zccm.cli.arguments import Verbs
 from zccm.deploy.domain import load_domain, open_session, settle
 from zccm.deploy.registry import GROUP as COMPONENT_GROUP
 from zccm.errors import ZccmError, zenoh_reason
@@ -22,6 +25,22 @@ from zccm.wire.admin import live_instances
 from zccm.wire.protocol import ClockTick
 
 CLOCK_PATIENCE = 1.5  # s of listening for clock ticks
+
+
+def add_verbs(verbs: Verbs) -> None:
+    verbs.add("doctor", lambda args: doctor(args.domain, sys.stdout, version()),
+              "check the installation, the domain and its clocks")
+
+
+def version() -> str:
+    def of(name: str) -> str:
+        try:
+            return installed(name)
+        except PackageNotFoundError:  # run from a source tree that was not installed
+            return "unknown"
+
+    return (f"zccm {of('zenoh-ccm')} (eclipse-zenoh {of('eclipse-zenoh')},"
+            f" Python {sys.version.split()[0]})")
 
 
 def doctor(domain_file: str | None, out: TextIO, version: str) -> int:

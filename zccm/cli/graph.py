@@ -2,11 +2,34 @@
 
 from __future__ import annotations
 
+import argparse
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
-from zccm.deploy.plan import Plan
+from zccm.cli.arguments import Verbs, output_file, plan_arguments
+from zccm.deploy.plan import Plan, load_plan
+from zccm.errors import ZccmError
+
+
+def add_verbs(verbs: Verbs) -> None:
+    p = verbs.add("graph", graph, "draw a plan's component graph (DOT, PNG, SVG)",
+                  domain=False)
+    plan_arguments(p)
+    p.add_argument("-o", "--output", help="write to FILE (.dot, .png, .svg, .pdf)")
+
+
+def graph(args: argparse.Namespace) -> int:
+    dot = to_dot(load_plan(args.plan, args.set))
+    if args.output is None:
+        sys.stdout.write(dot)
+        return 0
+    try:
+        print(f"wrote {render(dot, output_file(args.output, '-o'))}")
+    except (ValueError, FileNotFoundError, subprocess.CalledProcessError) as exc:
+        raise ZccmError(str(exc)) from None
+    return 0
 
 
 def to_dot(plan: Plan) -> str:

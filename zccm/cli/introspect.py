@@ -80,7 +80,7 @@ def resolve_key(session: zenoh.Session, target: str) -> str:
     return keys.data(live.deployment, live.instance, port)
 
 
-def echo(session: zenoh.Session, target: str, count: int | None, out: TextIO,
+def echo(session: zenoh.Session, target: str, out: TextIO, *, count: int | None = None,
          timeout: float | None = None) -> int:
     key = resolve_key(session, target)
     samples: queue.SimpleQueue[zenoh.Sample] = queue.SimpleQueue()
@@ -119,7 +119,7 @@ def _describe(key: str, encoding: str, payload: bytes, head: bytes | None) -> di
             "data": describe_payload(encoding, payload, envelope.header)}
 
 
-def hz(session: zenoh.Session, target: str, duration: float | None, out: TextIO,
+def hz(session: zenoh.Session, target: str, out: TextIO, *, duration: float | None = None,
        every: float = 1.0, window: int = 10000) -> int:
     """The rate over the last ``window`` messages, reported every ``every`` s, as ros2
     topic hz does (its -w is a number of messages too)."""
@@ -162,8 +162,8 @@ TYPE_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_.:-]{0,199}$")
 MATCH_PATIENCE = 2.0  # s a publication waits to see a subscriber
 
 
-def pub(session: zenoh.Session, target: str, text: str, type_name: str | None, count: int,
-        rate: float, out: TextIO) -> int:
+def pub(session: zenoh.Session, target: str, text: str, out: TextIO, *,
+        type_name: str | None = None, count: int = 1, rate: float = 10.0) -> int:
     """Publish a JSON message, checked: against its class where this host can import it,
     and, on a port of a live instance, by whether that instance dropped it."""
     key = resolve_key(session, target)
@@ -258,7 +258,8 @@ def _port_type(session: zenoh.Session, key: str) -> str:
     raise AdminError(f"{deployment}/{instance} has no event port '{port}'")
 
 
-def call(session: zenoh.Session, target: str, text: str, timeout: float, out: TextIO) -> int:
+def call(session: zenoh.Session, target: str, text: str, out: TextIO, *,
+         timeout: float = 5.0) -> int:
     path, _, op = target.rpartition(".")
     instance, _, facet = path.rpartition(".")
     if not instance or not facet or not op:
@@ -280,8 +281,8 @@ def call(session: zenoh.Session, target: str, text: str, timeout: float, out: Te
     raise AdminError(f"no answer on {key} (is {instance} providing facet '{facet}'?)")
 
 
-def config(session: zenoh.Session, action: str, name: str, attr: str | None,
-           value: str | None, out: TextIO) -> int:
+def config(session: zenoh.Session, action: str, name: str, out: TextIO, *,
+           attr: str | None = None, value: str | None = None) -> int:
     live = find_instance(session, name)
     if action == "get":
         attributes = protocol.ask(session, keys.admin(live.deployment, live.instance, "get"),
@@ -323,7 +324,7 @@ def topics(session: zenoh.Session) -> dict[str, dict[str, Any]]:
     return dict(sorted(found.items()))
 
 
-def topic_list(session: zenoh.Session, out: TextIO, as_json: bool) -> int:
+def topic_list(session: zenoh.Session, out: TextIO, *, as_json: bool = False) -> int:
     found = topics(session)
     if as_json:
         print(json.dumps(list(found.values()), indent=1), file=out)
@@ -336,7 +337,7 @@ def topic_list(session: zenoh.Session, out: TextIO, as_json: bool) -> int:
     return 0
 
 
-def topic_info(session: zenoh.Session, target: str, out: TextIO, as_json: bool) -> int:
+def topic_info(session: zenoh.Session, target: str, out: TextIO, *, as_json: bool = False) -> int:
     key = resolve_key(session, target)
     found = topics(session).get(key)
     if found is None:

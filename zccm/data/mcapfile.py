@@ -14,7 +14,9 @@ import os
 import struct
 from collections.abc import Iterator
 from dataclasses import dataclass
+from datetime import UTC, datetime
 from pathlib import Path
+from typing import Any
 
 from mcap.exceptions import McapError
 from mcap.records import Channel, Chunk, Footer, McapRecord, Message, Metadata, Schema
@@ -145,6 +147,11 @@ class ChannelSummary:
     first_ns: int = 0
     last_ns: int = 0
 
+    @property
+    def rate_hz(self) -> float:
+        seconds = (self.last_ns - self.first_ns) / 1e9
+        return (self.count - 1) / seconds if seconds > 0 and self.count > 1 else 0.0
+
 
 @dataclass
 class Contents:
@@ -157,6 +164,30 @@ class Contents:
     problem: str = ""
     size: int = 0  # bytes
     compression: str = ""  # of its chunks: "zstd", "lz4", "none", or several joined by "+"
+
+    @property
+    def duration_s(self) -> float:
+        return (self.end_ns - self.start_ns) / 1e9
+
+    def channel_rows(self) -> list[dict[str, Any]]:
+        """One row per channel, by topic: what `zccm info` lists."""
+        return [{"topic": c.topic, "schema": c.schema, "encoding": c.encoding,
+                 "count": c.count, "rate_hz": round(c.rate_hz, 3)}
+                for c in sorted(self.channels.values(), key=lambda c: c.topic)]
+
+    def as_json(self, *, metadata: bool = False) -> dict[str, Any]:
+        """The summary as `zccm info --json` prints it (times in UTC, ISO 8601)."""
+        return {"size_bytes": self.size, "messages": self.messages,
+                "start": utc(self.start_ns) if self.messages else None,
+                "end": utc(self.end_ns) if self.messages else None,
+                "duration_s": self.duration_s, "compression": self.compression,
+                "complete": self.complete, "problem": self.problem,
+                "channels": self.channel_rows(),
+                **({"metadata": self.metadata} if metadata else {})}
+
+
+def utc(ns: int) -> str:
+    return datetime.fromtimestamp(ns / 1e9, UTC).isoformat(timespec="milliseconds")
 
 
 def summarise(path: Path) -> Contents:

@@ -25,6 +25,7 @@ import zenoh
 from mcap.writer import CompressionType, Writer
 
 from zccm.data.mcapfile import RecordingError
+from zccm.deploy.plan import Plan
 from zccm.errors import DecodeError
 from zccm.model import foxglove
 from zccm.model.message import Envelope, message_type, split_encoding
@@ -41,6 +42,17 @@ BLOB_SCHEMA = {"type": "object", "properties": {"header": foxglove.JSON_TEXT,
                "required": ["header", "data"]}
 WRAPPED_SCHEMA = {"type": "object", "properties": {"json": foxglove.JSON_TEXT},
                   "required": ["json"]}
+
+
+def run_metadata(plan: Plan | None, domain_file: str | None) -> dict[str, str]:
+    """What a recording stores about what produced it: the plan as written and as resolved,
+    its overrides, and the domain file."""
+    meta = {"domain": Path(domain_file).read_text() if domain_file else "embedded default",
+            "overrides": json.dumps(plan.overrides if plan else [])}
+    if plan is not None:
+        meta |= {"plan_path": str(plan.source.resolve()), "plan": plan.text,
+                 "plan_resolved": json.dumps(plan.document)}
+    return meta
 
 
 def key_matches(key: str, patterns: list[str]) -> bool:
@@ -80,7 +92,7 @@ class RecordStats:
 class Recorder:
     """Subscribes to a deployment's keys (or all) and writes what arrives to MCAP files."""
 
-    def __init__(self, session: zenoh.Session, path: Path, deployment: str = "*",
+    def __init__(self, session: zenoh.Session, path: Path, *, deployment: str = "*",
                  topics: list[str] | None = None, exclude: list[str] | None = None,
                  compression: str = "zstd", split_size_mb: float | None = None,
                  split_duration: float | None = None,

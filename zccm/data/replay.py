@@ -50,7 +50,7 @@ class Sample:
 
 
 class Player:
-    def __init__(self, session: zenoh.Session | None, path: Path, rate: float = 1.0,
+    def __init__(self, session: zenoh.Session | None, path: Path, *, rate: float = 1.0,
                  topics: list[str] | None = None, exclude: list[str] | None = None,
                  start: float | None = None, end: float | None = None, loop: bool = False,
                  remap: dict[str, str] | None = None, clock: bool = False,

@@ -60,7 +60,7 @@ def plan_graph(plan: Plan) -> dict[str, Any]:
 
 
 class LiveView:
-    def __init__(self, session: zenoh.Session, deployment: str = "*", host: str = "127.0.0.1",
+    def __init__(self, session: zenoh.Session, *, deployment: str = "*", host: str = "127.0.0.1",
                  port: int = 8765, time_of: str = "wall", plan: Plan | None = None) -> None:
         """``time_of``: the log time of each message, "wall" (its arrival) or "stamp" (its
         envelope's deployment-clock stamp); ``plan``: serve its graph on ``zccm/NAME/@plan``

@@ -57,6 +57,8 @@ class Plan:
     facets: dict[Endpoint, Endpoint]
     clock: ClockEntry | None
     warnings: list[str] = field(default_factory=list)
+    text: str = ""  # the file as read, before overrides
+    overrides: list[str] = field(default_factory=list)  # the --set settings applied to it
 
     @property
     def nodes(self) -> list[str]:
@@ -183,7 +185,9 @@ def load_plan(path: Path | str, overrides: list[str] | None = None) -> Plan:
     problems, touched = apply_overrides(located, overrides or [])
     if problems:
         raise PlanError(problems)
-    return check(located, touched)
+    plan = check(located, touched)
+    plan.overrides = list(overrides or [])
+    return plan
 
 
 def check(located: Located, touched: set[KeyPath]) -> Plan:
@@ -203,7 +207,8 @@ def check(located: Located, touched: set[KeyPath]) -> Plan:
     if entry.clock and entry.clock.source not in entry.instances:
         problems.append(located.problem(
             ("clock", "source"), f"no instance '{entry.clock.source}' to be the clock source"))
-    plan = Plan(entry.name, Path(located.source), data, specs, events, facets, entry.clock)
+    plan = Plan(entry.name, Path(located.source), data, specs, events, facets, entry.clock,
+                text=located.text)
     _check_call_cycles(located, plan, problems)
     _note_unbound_receptacles(located, plan)
     if problems:

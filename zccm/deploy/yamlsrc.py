@@ -30,6 +30,7 @@ class Located:
     source: str
     data: Any
     marks: dict[KeyPath, tuple[int, int]] = field(default_factory=dict)
+    text: str = ""  # the document as read, for what a recording stores of it
 
     def where(self, path: KeyPath) -> str:
         """``file:line:col`` of the deepest part of ``path`` that is in the document."""
@@ -85,7 +86,7 @@ def parse(text: str, source: str) -> Located:
     try:
         loader = yaml.SafeLoader(text)
         node = loader.get_single_node()
-        located = Located(source, None)
+        located = Located(source, None, text=text)
         problems: list[str] = []
         if node is not None:
             located.data = _build(node, (), located, loader, problems, _Budget())

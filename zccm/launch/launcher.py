@@ -42,7 +42,8 @@ M = TypeVar("M", bound=Message)
 
 
 class Launcher:
-    def __init__(self, plan: Plan, domain: Domain, out_dir: Path, nodes: list[str] | None = None,
+    def __init__(self, plan: Plan, domain: Domain, out_dir: Path, *,
+                 nodes: list[str] | None = None,
                  duration: float | None = None, display: Display | None = None,
                  record: Callable[[zenoh.Session], Recorder] | None = None,
                  replaced: set[str] | None = None,

@@ -105,7 +105,7 @@ def test_component_logs_are_published_as_foxglove_logs() -> None:
     puts: list[tuple[str, bytes]] = []
     session = SimpleNamespace(put=lambda key, payload, encoding: puts.append((key, payload)))
     container = SimpleNamespace(session=session, runtimes={"mapper": None}, clock=WallClock(),
-                                plan=SimpleNamespace(name="demo"))
+                                part=SimpleNamespace(deployment="demo"))
     handler = LogPublisher(container)  # type: ignore[arg-type]
     logger = logging.getLogger("zccm.mapper")
     logger.addHandler(handler)

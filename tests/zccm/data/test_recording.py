@@ -75,8 +75,8 @@ def test_every_recorded_message_matches_its_channels_schema(procs: Processes,
     info = procs.run("info", str(recording))
     assert "foxglove.CompressedImage" in info.stdout and "complete" in info.stdout
     assert "compression zstd" in info.stdout and "MB" in info.stdout
-    assert "[zccm.deploy.plan]" not in info.stdout and "--plan shows it" in info.stdout
-    assert "[zccm.deploy.plan]" in procs.run("info", str(recording), "--plan").stdout
+    assert "[zccm.plan]" not in info.stdout and "--plan shows it" in info.stdout
+    assert "[zccm.plan]" in procs.run("info", str(recording), "--plan").stdout
     summary = json.loads(procs.run("info", str(recording), "--json").stdout)
     assert summary["complete"] and summary["compression"] == "zstd"
     assert {c["topic"]: c["count"] for c in summary["channels"]}[
@@ -249,7 +249,7 @@ def test_a_recording_splits_by_duration_and_ends_each_file(tmp_path: Path, domai
 
     monkeypatch.setenv("ZCCM_PORT", str(domain_port))
     session = open_session(load_domain(None))
-    recorder = Recorder(session, tmp_path / "split.mcap", "talk", split_duration=0.4,
+    recorder = Recorder(session, tmp_path / "split.mcap", deployment="talk", split_duration=0.4,
                         compression="lz4", metadata={"plan": "none"})
     recorder.start()
     try:

@@ -244,13 +244,14 @@ def test_a_recording_and_echo_hold_every_message_of_a_batch(
         sessions: tuple[zenoh.Session, zenoh.Session], tmp_path: Path) -> None:
     echoed = tmp_path / "echo.jsonl"
     with burst_deployed(sessions, tmp_path, Domain()) as (sender, receiver):
-        recorder = Recorder(sessions[1], tmp_path / "burst.mcap", "burst")
+        recorder = Recorder(sessions[1], tmp_path / "burst.mcap", deployment="burst")
         recorder.start()
         try:
             time.sleep(0.3)  # the recorder's subscription reaches the sender
             with echoed.open("w") as out:
-                listening = threading.Thread(target=echo, args=(
-                    sessions[1], "zccm/burst/burster/count", 3000, out, 20.0))
+                listening = threading.Thread(
+                    target=echo, args=(sessions[1], "zccm/burst/burster/count", out),
+                    kwargs={"count": 3000, "timeout": 20.0})
                 listening.start()
                 time.sleep(0.3)
                 sender.runtimes["burster"].component.burst(3000)  # type: ignore[attr-defined]

@@ -1,0 +1,173 @@
+"""`zccm record`, `info`, `mcap` and `replay`: runs to MCAP files, and files back to runs."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from zccm.cli.arguments import Verbs, listed, output_file, output_folder, positive, seconds
+from zccm.deploy.domain import load_domain, open_session, settle
+from zccm.errors import UsageError, ZccmError
+
+
+def add_verbs(verbs: Verbs) -> None:
+    p = verbs.add("record", record, "record a deployment's messages to MCAP")
+    p.add_argument("-o", "--output", default="recording.mcap", metavar="FILE")
+    p.add_argument("--deployment", default="*", metavar="NAME", help="default: every one")
+    p.add_argument("--topics", action="extend", type=listed, default=[], metavar="GLOB",
+                   help="a key to record (whole key, or the part after zccm/DEPLOYMENT/);"
+                   " repeatable, or A,B")
+    p.add_argument("--exclude", action="extend", type=listed, default=[], metavar="GLOB",
+                   help="repeatable, or A,B")
+    p.add_argument("--compression", default="zstd", choices=("zstd", "lz4", "none"))
+    split = p.add_mutually_exclusive_group()
+    split.add_argument("--split-size", type=positive, metavar="MB")
+    split.add_argument("--split-duration", type=positive, metavar="S")
+    p.add_argument("--duration", type=seconds, metavar="S", help="stop after S seconds")
+    p = verbs.add("info", info, "what an MCAP recording holds", domain=False)
+    p.add_argument("file")
+    p.add_argument("--plan", action="store_true", help="also print the stored plan and metadata")
+    p.add_argument("--json", action="store_true", help="the summary as one JSON object")
+    p = verbs.add("mcap", mcap, "MCAP file tools: recover IN OUT, export --ros2 IN OUT",
+                  domain=False)
+    p.add_argument("action", choices=("recover", "export"))
+    p.add_argument("input")
+    p.add_argument("output")
+    p.add_argument("--ros2", action="store_true", help="export: standard ROS 2 types (CDR)")
+    p = verbs.add("replay", replay, "publish a recording's messages on their keys")
+    p.add_argument("file")
+    p.add_argument("--rate", type=seconds, default=1.0, help="0: as fast as possible")
+    p.add_argument("--topics", action="extend", type=listed, default=[], metavar="GLOB",
+                   help="repeatable, or A,B")
+    p.add_argument("--exclude", action="extend", type=listed, default=[], metavar="GLOB",
+                   help="repeatable, or A,B")
+    p.add_argument("--start", type=seconds, metavar="S", help="seconds into the recording")
+    p.add_argument("--end", type=seconds, metavar="S")
+    p.add_argument("--loop", action="store_true")
+    p.add_argument("--remap", action="extend", type=listed, default=[], metavar="OLD=NEW",
+                   help="repeatable, or A,B")
+    p.add_argument("--clock", action="store_true", help="also publish the deployment clock")
+    p.add_argument("--timing", choices=("log", "stamp"), default="log",
+                   help="pace by the log time (wall, as recorded; default) or by each"
+                   " message's stamp (the deployment clock)")
+    p.add_argument("--replace", action="extend", type=listed, default=[], metavar="INSTANCE",
+                   help="launch the recorded plan with this instance replayed; repeatable,"
+                   " or A,B")
+    p.add_argument("--out", default="out", metavar="DIR", help="with --replace: results folder")
+    p.add_argument("--record", metavar="FILE", help="with --replace: record the new run")
+    p.add_argument("--linger", type=seconds, default=2.0, metavar="S",
+                   help="with --replace: seconds the graph runs on after the replay")
+
+
+def record(args: argparse.Namespace) -> int:
+    import signal
+    import threading
+
+    from zccm.data.recording import Recorder, run_metadata
+
+    path = output_file(args.output, "-o")
+    session = open_session(load_domain(args.domain))
+    metadata = run_metadata(None, args.domain) | {"deployment": args.deployment}
+    recorder = Recorder(session, path, deployment=args.deployment, topics=args.topics,
+                        exclude=args.exclude, compression=args.compression,
+                        split_size_mb=args.split_size, split_duration=args.split_duration,
+                        metadata=metadata)
+    done = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: done.set())
+    recorder.start()
+    print(f"recording {args.deployment} to {args.output} (Ctrl-C to finish)", file=sys.stderr)
+    done.wait(args.duration) if args.duration else done.wait()
+    stats = recorder.stop()
+    session.close()
+    print(f"recorded {stats.written} messages to {', '.join(map(str, stats.files))}",
+          file=sys.stderr)
+    if stats.undecodable:
+        print(f"skipped {stats.undecodable} messages that did not decode as their type",
+              file=sys.stderr)
+    return 0
+
+
+def info(args: argparse.Namespace) -> int:
+    from zccm.data.mcapfile import summarise, utc
+
+    found = summarise(Path(args.file))
+    channels = found.channel_rows()
+    if args.json:
+        print(json.dumps({"file": args.file, **found.as_json(metadata=args.plan)}, indent=1))
+    else:
+        state = "complete" if found.complete else f"unfinished ({found.problem or 'no footer'})"
+        print(f"{args.file}: {found.size / 1e6:.1f} MB, {found.messages} messages on"
+              f" {len(channels)} channels over {found.duration_s:.3f} s, {state}, compression"
+              f" {found.compression}")
+        if found.messages:
+            print(f"from {utc(found.start_ns)} to {utc(found.end_ns)} (log time, UTC)")
+        print(f"{'TOPIC':<52} {'SCHEMA':<34} {'COUNT':>8} {'RATE HZ':>9}")
+        for c in channels:
+            print(f"{c['topic']:<52} {c['schema']:<34} {c['count']:>8} {c['rate_hz']:>9.1f}")
+        if args.plan:
+            for name, values in sorted(found.metadata.items()):
+                for key, value in values.items():
+                    print(f"\n[{name}.{key}]\n{value.rstrip()}")
+        elif found.metadata:
+            print(f"metadata: {', '.join(sorted(found.metadata))} (--plan shows it)")
+    if not found.complete:
+        print(f"\nthe file is unfinished: `zccm mcap recover {args.file} FIXED.mcap` writes a"
+              " finished copy", file=sys.stderr)
+    return 0
+
+
+def mcap(args: argparse.Namespace) -> int:
+    if args.action == "export":
+        from zccm.data.ros2export import export
+
+        if not args.ros2:
+            raise UsageError("zccm mcap export needs --ros2 (the one format it writes)")
+        counts = export(Path(args.input), output_file(args.output, "OUT"))
+        made = ", ".join(f"{n} {t}" for t, n in sorted(counts.items())) or "no messages"
+        print(f"wrote {args.output}: {made}")
+        return 0
+    from zccm.data.mcapfile import recover
+
+    written, problem = recover(Path(args.input), output_file(args.output, "OUT"))
+    note = f" (the input {problem})" if problem else ""
+    print(f"wrote {written} messages to {args.output}{note}")
+    return 0
+
+
+def replay(args: argparse.Namespace) -> int:
+    from zccm.data.replay import Player, ReplayStats
+
+    remap = {}
+    for item in args.remap:
+        old, sep, new = item.partition("=")
+        if not sep or not old or not new:
+            raise ZccmError(f"--remap {item}: expected OLD=NEW")
+        remap[old] = new
+    playing = {"rate": args.rate, "topics": args.topics, "exclude": args.exclude,
+               "start": args.start, "end": args.end, "remap": remap, "timing": args.timing}
+    stats: ReplayStats | None
+    if args.replace:
+        from zccm.launch.replaying import replay_replacing
+
+        code, stats = replay_replacing(
+            Path(args.file), set(args.replace), domain=load_domain(args.domain),
+            out_dir=output_folder(args.out, "--out"), linger=args.linger,
+            record=output_file(args.record, "--record") if args.record else None,
+            domain_file=args.domain, **playing)
+    else:
+        code = 0
+        session = open_session(load_domain(args.domain))
+        try:
+            settle(session)
+            stats = Player(session, Path(args.file), loop=args.loop, clock=args.clock,
+                           **playing).run()
+        finally:
+            session.close()
+    if stats is not None:
+        print(f"published {stats.published} messages", file=sys.stderr)
+        for reason, skipped in stats.skipped.items():
+            print(f"skipped {skipped}: {reason}", file=sys.stderr)
+    return code
