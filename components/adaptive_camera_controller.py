@@ -22,6 +22,7 @@ from .run_control import RunControl
 
 
 class AdaptiveCameraController(RunControl):
+    attributes: Attributes
     class Attributes(RunControl.Attributes):
         v_down: bool = False  # true for a camera image's pixels (the BeaconDetector's s)
         duration: float = Field(6.0, gt=0)  # s of sim time for the reference to the goal

@@ -27,6 +27,7 @@ POLL = 0.005  # s of wall time between looks at the links
 
 
 class ArcosSim(Component):
+    attributes: Attributes
     class Attributes(Component.Attributes):
         listen: str = "tcp/127.0.0.1:8101"
         serial: str | None = None  # also serve a pseudo-terminal, linked at this path

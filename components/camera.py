@@ -18,6 +18,7 @@ from .images import encode
 
 
 class Camera(Component):
+    attributes: Attributes
     class Attributes(Component.Attributes):
         source: str = "0"
         realtime: bool = True  # files: at their frame rate

@@ -28,6 +28,7 @@ RACING = 0.02  # s: a stop this close is left in force rather than raced by the 
 
 
 class ChartController(RunControl):
+    attributes: Attributes
     class Attributes(RunControl.Attributes):
         poles: tuple[float, float] = (-5.0, -5.0)  # seed 004 places them at (-3, -3)
         speed: float = Field(1.0, gt=0)

@@ -44,6 +44,7 @@ FINAL_INTERVALS = 2.5  # or this many observation intervals, for a slow sensor
 
 
 class Controller(Component):
+    attributes: Attributes
     class Attributes(Component.Attributes):
         poles: tuple[float, float] = (-5.0, -5.0)
         speed: float = Field(1.0, gt=0)
@@ -85,7 +86,7 @@ class Controller(Component):
         self.approach = Approach(TimeAxisLaw(a.poles, a.speed, a.heading_limit), a.align_above,
                                  tau_limit=a.tau_limit)
         self.run_id, self.finishing, self.moving = run, None, None
-        self.ages: list[float] = []
+        self.ages = []
         self.mixing = np.array(self.mapping.inputs())
         self.started = self.now()
         self.deadline = self.started + (timeout or self.attributes.timeout)

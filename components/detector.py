@@ -23,6 +23,7 @@ from .images import decode, to_full_size
 
 
 class BeaconDetector(Component):
+    attributes: Attributes
     class Attributes(Component.Attributes):
         # wider JPEGs decode at 1/2, 1/4 or 1/8 of their size
         max_decode_width: int = Field(2560, gt=0)

@@ -6,6 +6,8 @@ Only this component and the simulator read the true pose: it is what the report 
 from __future__ import annotations
 
 import threading
+from functools import partial
+from typing import Any
 
 import numpy as np
 from pydantic import Field
@@ -37,6 +39,7 @@ def goal_line_crossing(before: tuple[float, float, float],
 
 
 class Experiment(Component):
+    attributes: Attributes
     class Attributes(Component.Attributes):
         starts: list[tuple[float, float, float]] = Field([(-2.0, 0.5, 0.785398)], min_length=1)
         run_timeout: float = Field(30.0, gt=0)  # s of sim time per run
@@ -100,7 +103,8 @@ class Experiment(Component):
             if not self.wait_for(lambda: self.fitted is not None and self.data is not None,
                                  timeout=a.explore_timeout):
                 raise TimeoutError("exploration and fit did not finish in time")
-        runs, paths = [], []
+        runs: list[dict[str, Any]] = []
+        paths: list[np.ndarray] = []
         for index, start in enumerate(a.starts):
             self.progress(index, len(a.starts), f"control run {index + 1}")
             self.simulator.teleport(*start)
@@ -109,8 +113,7 @@ class Experiment(Component):
             self.sleep(0.05)  # a fresh observation from the new pose
             self.recording = True
             self.control.start(index, a.run_timeout)
-            arrived = self.wait_for(lambda i=index: i in self.results or self.crossing
-                                    is not None, timeout=a.run_timeout + 5.0)
+            arrived = self.wait_for(partial(self._run_over, index), timeout=a.run_timeout + 5.0)
             if self.crossing is not None and index not in self.results:
                 self.control.end(index)
                 arrived = self.wait_for(lambda i=index: i in self.results, timeout=5.0)
@@ -135,6 +138,9 @@ class Experiment(Component):
         self.finish({"success": report["success"],
                      "fit_max_error": fit["max_error"] if fit else None,
                      "final_distances": [round(r["final_distance"], 4) for r in runs]})
+
+    def _run_over(self, index: int) -> bool:
+        return index in self.results or self.crossing is not None
 
     def _report(self, runs: list[dict]) -> dict:
         stages = self.data.stages if self.data else []

@@ -20,6 +20,7 @@ from zccm.interfaces.thesis import (
 
 
 class Explorer(Component):
+    attributes: Attributes
     class Attributes(Component.Attributes, ExplorationConfig):
         """Every setting of the exploration (ExplorationConfig), and the probe's own."""
 

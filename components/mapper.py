@@ -27,6 +27,7 @@ def time_axis(model: RbfMap, observations: np.ndarray, chained: np.ndarray,
 
 
 class Mapper(Component):
+    attributes: Attributes
     class Attributes(Component.Attributes):
         kernels_per_axis: int = Field(6, ge=2)
         sigma_scale: float = Field(1.4, gt=0)  # sigma = grid spacing x this, in scaled sensor units

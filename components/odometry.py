@@ -35,6 +35,7 @@ def grow_covariance(covariance: np.ndarray, pose: np.ndarray, left: float, right
 
 
 class Odometry(Component):
+    attributes: Attributes
     class Attributes(Component.Attributes):
         ticks_per_mm: float = Field(128.0, gt=0)
         axle: float = Field(PIONEER_AXLE, gt=0)

@@ -65,6 +65,7 @@ class TimedDrive:
 
 
 class PioneerSim(Component):
+    attributes: Attributes
     class Attributes(Component.Attributes):
         start: tuple[float, float, float] = (0.0, 0.0, 0.0)
         rate: float = 100.0  # Hz of simulated time: physics step and pose publication

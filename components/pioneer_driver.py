@@ -29,6 +29,7 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 from typing import Literal
 
 from pydantic import Field, field_validator
@@ -134,6 +135,7 @@ class OdometryTrack:
 
 
 class Pioneer(Component):
+    attributes: Attributes
     class Attributes(Component.Attributes):
         address: str = "tcp/127.0.0.1:8101"
         robot_class: str = "Pioneer"  # what SYNC2 must name (P3-DX, P3-AT, PeopleBot)
@@ -222,14 +224,16 @@ class Pioneer(Component):
         """SYNC0, SYNC1, SYNC2, then OPEN, PULSE and ENABLE 1 (the motors)."""
         a = self.attributes
         self.reader = PacketReader()
+        answer: Packet | None = None
         for sync in (SYNC0, SYNC1, SYNC2):
             link.write(frame(bytes([sync])))
-            answer = self._await(link, lambda p, s=sync: p.number == s, a.sync_timeout)
+            answer = self._await(link, partial(_numbered, sync), a.sync_timeout)
             if answer is None:
                 if sync == SYNC0:  # maybe still open from an earlier client: close it
                     link.write(command(Command.CLOSE))
                 raise HandshakeError(f"no answer to SYNC{sync} within {a.sync_timeout:g} s "
                                      "(is it a Pioneer, powered on, at this baud rate?)")
+        assert answer is not None  # SYNC2's
         name, robot_class, subclass = ([*answer.strings(), "", "", ""])[:3]
         if robot_class.lower() != a.robot_class.lower() or (
                 a.subclass is not None and subclass.lower() != a.subclass.lower()):
@@ -523,3 +527,7 @@ def at_rest(sip: Sip) -> bool:
 
 def _clamp(value: int, limit: int) -> int:
     return max(-limit, min(limit, value))
+
+
+def _numbered(number: int, packet: Packet) -> bool:
+    return packet.number == number

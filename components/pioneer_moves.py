@@ -177,7 +177,7 @@ class MoveSchedule:
 
     def due(self, now: float) -> tuple[tuple[float, float], list[MotionDone]]:
         """The speeds for ``now`` and the moves that ended by then (stamped with their end)."""
-        done = []
+        done: list[MotionDone] = []
         start = self.at = now
         while self.moves:
             move = self.moves[0]

@@ -21,6 +21,7 @@ from .run_control import RunControl
 
 
 class PolicyController(RunControl):
+    attributes: Attributes
     class Attributes(RunControl.Attributes):
         policy: Path  # a zip written by tools/compare_baselines.py (algorithms/ppo.py)
 

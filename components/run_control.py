@@ -14,6 +14,7 @@ from zccm.interfaces.thesis import Control, RunResult, VelocityCommand
 
 
 class RunControl(Component):
+    attributes: Attributes
     class Attributes(Component.Attributes):
         timeout: float = Field(30.0, gt=0)  # s of sim time, when start() gives none
 

@@ -11,6 +11,7 @@ from zccm.sim.sensors import SensorMapError, SensorModel, add_noise
 
 
 class SensorMap(Component):
+    attributes: Attributes
     class Attributes(Component.Attributes):
         map: str = "H1"  # H1, H2, H3 or "[expr, expr, expr]" in x, y, theta
         noise: float = Field(0.0, ge=0)  # std. dev., relative to max(|s_i|, noise_floor)

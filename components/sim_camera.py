@@ -35,6 +35,7 @@ def camera_model(camera: PinholeCamera, stamp: float) -> CameraModel:
 
 
 class SimCamera(Component):
+    attributes: Attributes
     class Attributes(Component.Attributes):
         width: int = Field(1920, gt=0)
         height: int = Field(1080, gt=0)

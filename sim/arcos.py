@@ -341,7 +341,7 @@ class PacketReader:
 
     def feed(self, data: bytes) -> list[Packet]:
         self.buffer += data
-        packets = []
+        packets: list[Packet] = []
         while True:
             start = self.buffer.find(HEADER)
             if start < 0:

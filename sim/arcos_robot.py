@@ -15,6 +15,7 @@ the wheels are not what the firmware assumes); the true pose stays with the simu
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -332,7 +333,7 @@ def _ramp(now: float, wanted: float, acceleration: float, deceleration: float,
     return now + float(np.clip(wanted - now, -rate * dt, rate * dt))
 
 
-_COMMANDS = {
+_COMMANDS: dict[int, Callable[[Firmware, Packet], list[bytes] | None]] = {
     Command.PULSE: Firmware._nothing,
     Command.OPEN: Firmware._nothing,
     Command.CLOSE: Firmware._close,

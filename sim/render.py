@@ -133,7 +133,7 @@ class Renderer:
             bank = self.banks[self.rng.integers(len(self.banks))]
             row = int(self.rng.integers(NOISE_ROWS))
             cv2.add(frame, bank[row:row + self.camera.height], dst=frame)
-            cv2.subtract(frame, (4 * self.noise,) * 3, dst=frame)
+            cv2.subtract(frame, (4 * self.noise,) * 3, dst=frame)  # type: ignore[call-overload]
         if self.blur > 0:
             frame = cv2.GaussianBlur(frame, (0, 0), self.blur)
         return frame

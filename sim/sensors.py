@@ -106,7 +106,7 @@ def _check(node: ast.AST, text: str) -> None:
 
 def _evaluate(node: ast.expr, scope: dict[str, np.ndarray]) -> np.ndarray:
     match node:
-        case ast.Constant(value=value):
+        case ast.Constant(value=int() | float() as value):
             return np.asarray(float(value))
         case ast.Name(id=name):
             return scope[name]

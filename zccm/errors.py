@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+from collections.abc import Mapping
 from typing import Any
 
 
@@ -79,7 +80,7 @@ class PlanError(ZccmError):
         self.problems = problems
 
 
-def reason_of(err: dict[str, Any]) -> str:
+def reason_of(err: Mapping[str, Any]) -> str:
     """One pydantic error in plain words: what a user reads after file:line: key."""
     if err["type"] == "extra_forbidden":
         return "unknown key"

@@ -24,6 +24,7 @@ from zccm.model.message import (
     short_reason,
     split_encoding,
 )
+from zccm.runtime.audience import heard
 from zccm.wire import keys, protocol
 from zccm.wire.admin import find_instance, info, live_instances
 from zccm.wire.batch import message_count, messages_of
@@ -189,9 +190,9 @@ def pub(session: zenoh.Session, target: str, text: str, out: TextIO, *,
     publisher = session.declare_publisher(key, encoding=encoding,
                                           congestion_control=zenoh.CongestionControl.BLOCK)
     deadline = time.monotonic() + MATCH_PATIENCE  # subscribers' declarations, on their way
-    while not publisher.matching_status.matching and time.monotonic() < deadline:
+    while not heard(publisher) and time.monotonic() < deadline:
         time.sleep(0.05)
-    if not publisher.matching_status.matching:
+    if not heard(publisher):
         publisher.undeclare()
         raise AdminError(f"nobody may receive on {key}: no subscriber in reach declares it"
                          " (nothing reads it, or this identity may not publish there)")
@@ -272,7 +273,7 @@ def call(session: zenoh.Session, target: str, text: str, out: TextIO, *,
     key = keys.operation(live.deployment, live.instance, facet, op)
     for reply in session.get(key, payload=json.dumps(arguments).encode(), timeout=timeout):
         if reply.ok is None:
-            raw = reply.err.payload.to_bytes()
+            raw = protocol.error_payload(reply)
             error = protocol.error_of(raw)
             raise AdminError(f"{error.type}: {error.message}" if error
                              else f"{key}: {zenoh_reason(raw.decode('utf-8', 'replace'))}")

@@ -146,7 +146,8 @@ class Player:
                                     "cannot be imported here")
                     return None
                 if kind == "foxglove":
-                    data, header = cls.from_foxglove(json.loads(data)).encode()
+                    shaped = cls.from_foxglove(json.loads(data))  # type: ignore[attr-defined]
+                    data, header = shaped.encode()
                 else:
                     data, header = cls.model_validate(
                         foxglove.from_file(json.loads(data), self._schema(schema))).encode()
@@ -186,6 +187,7 @@ class Player:
     def _publisher(self, key: str, encoding: str) -> zenoh.Publisher:
         found = self._publishers.get((key, encoding))
         if found is None:
+            assert self.session is not None, "a Player without a session only reads"
             found = self.session.declare_publisher(  # express: timing is the point here
                 key, encoding=zenoh.Encoding(encoding),
                 congestion_control=zenoh.CongestionControl.BLOCK, express=self.rate > 0)

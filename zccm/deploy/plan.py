@@ -24,12 +24,14 @@ from zccm.model.component import Component
 from zccm.model.ports import EventSink, EventSource, Facet, Port, Receptacle
 from zccm.wire import keys
 
+ComponentType = type[Component]
+
 
 @dataclass
 class InstanceSpec:
     name: str
     type: str
-    cls: type[Component]
+    cls: ComponentType
     node: str
     attributes: dict[str, Any]
     restart: RestartPolicy

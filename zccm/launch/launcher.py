@@ -15,6 +15,7 @@ import signal
 import threading
 import time
 from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeVar
 
@@ -275,7 +276,7 @@ class Launcher:
         silent: set[str] = set()
         for name in reversed(reachable):
             if self.tracked[name].state in LIVE_STATES and not self._shutdown_step(
-                    name, lambda n=name: self._admin(n, "passivate", StateReply, timeout=10.0)):
+                    name, partial(self._admin, name, "passivate", StateReply, timeout=10.0)):
                 silent.add(name)
         for name in reachable:
             if name in silent:

@@ -64,9 +64,10 @@ class Message(BaseModel):
         cls.__blob_field__ = blobs[0] if blobs else None
         cls.__header_fields__ = set(cls.model_fields) - set(blobs)
         if blobs and cls.__header_fields__:
+            header: dict[str, Any] = {n: (f.annotation, f) for n, f in cls.model_fields.items()
+                                      if n != blobs[0]}
             cls.__header_model__ = create_model(
-                f"{cls.__name__}Header", __config__=ConfigDict(extra="forbid"),
-                **{n: (f.annotation, f) for n, f in cls.model_fields.items() if n != blobs[0]})
+                f"{cls.__name__}Header", __config__=ConfigDict(extra="forbid"), **header)
 
     @classmethod
     def type_name(cls) -> str:

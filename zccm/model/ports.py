@@ -13,6 +13,7 @@ of the same name or the one decorated with ``@facet.operation("name")``.
 
 from __future__ import annotations
 
+import builtins
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any, Generic, TypeVar
 
@@ -31,19 +32,20 @@ class Port:
     """Common part of the four port kinds: a name, and the type it carries."""
 
     kind = ""
+    type: builtins.type[Message] | builtins.type[Interface]
 
-    def __init__(self, type_: type) -> None:
+    def __init__(self, type_: builtins.type[Message] | builtins.type[Interface]) -> None:
         self.type = type_
         self.name = ""
 
-    def __set_name__(self, owner: type, name: str) -> None:
+    def __set_name__(self, owner: builtins.type, name: str) -> None:
         self.name = name
 
     @property
     def type_name(self) -> str:
         return self.type.type_name()
 
-    def __get__(self, obj: object | None, owner: type) -> Any:
+    def __get__(self, obj: object | None, owner: builtins.type) -> Any:
         """Reached on an instance only before ``Component.__init__`` bound the port."""
         if obj is None:
             return self
@@ -59,8 +61,9 @@ class EventSource(Port, Generic[M]):
     """
 
     kind = "source"
+    type: builtins.type[M]
 
-    def __init__(self, type_: type[M], max_bytes: int | str | None = None) -> None:
+    def __init__(self, type_: builtins.type[M], max_bytes: int | str | None = None) -> None:
         _require(type_, Message, "EventSource")
         super().__init__(type_)
         self.max_bytes = max_bytes
@@ -72,7 +75,7 @@ class EventSource(Port, Generic[M]):
 
     if TYPE_CHECKING:
 
-        def __get__(self, obj: Any, owner: type) -> OutPort[M]: ...
+        def __get__(self, obj: Any, owner: builtins.type) -> OutPort[M]: ...
 
 
 class EventSink(Port, Generic[M]):
@@ -84,14 +87,15 @@ class EventSink(Port, Generic[M]):
     """
 
     kind = "sink"
+    type: builtins.type[M]
 
-    def __init__(self, type_: type[M], latest_only: bool = False) -> None:
+    def __init__(self, type_: builtins.type[M], latest_only: bool = False) -> None:
         _require(type_, Message, "EventSink")
         super().__init__(type_)
         self.handler_name = ""
         self.latest_only = latest_only
 
-    def __set_name__(self, owner: type, name: str) -> None:
+    def __set_name__(self, owner: builtins.type, name: str) -> None:
         super().__set_name__(owner, name)
         self.handler_name = self.handler_name or f"on_{name}"
 
@@ -105,8 +109,9 @@ class Facet(Port, Generic[I]):
     """Provides an interface; the component implements its operations as methods."""
 
     kind = "facet"
+    type: builtins.type[I]
 
-    def __init__(self, interface: type[I]) -> None:
+    def __init__(self, interface: builtins.type[I]) -> None:
         _require(interface, Interface, "Facet")
         super().__init__(interface)
         self.bound: dict[str, str] = {}  # operation -> method name, when decorated
@@ -135,8 +140,10 @@ class Receptacle(Port, Generic[I]):
     without what it is for (an experiment that does not explore)."""
 
     kind = "receptacle"
+    type: builtins.type[I]
 
-    def __init__(self, interface: type[I], timeout: float = 2.0, optional: bool = False) -> None:
+    def __init__(self, interface: builtins.type[I], timeout: float = 2.0,
+                 optional: bool = False) -> None:
         _require(interface, Interface, "Receptacle")
         super().__init__(interface)
         self.timeout = timeout
@@ -144,7 +151,7 @@ class Receptacle(Port, Generic[I]):
 
     if TYPE_CHECKING:
 
-        def __get__(self, obj: Any, owner: type) -> I: ...
+        def __get__(self, obj: Any, owner: builtins.type) -> I: ...
 
 
 def _require(type_: Any, base: type, what: str) -> None:
@@ -162,7 +169,7 @@ class OutPort(Generic[M]):
         self.port = port
         self._send = send
         if getattr(send, "checks_type", False):
-            self.push = send  # type: ignore[method-assign]
+            self.push = send  # type: ignore[method-assign, assignment]
 
     def push(self, message: M) -> None:
         if type(message) is not self.port.type:
@@ -170,7 +177,7 @@ class OutPort(Generic[M]):
         self._send(message)
 
 
-def wrong_type(port: str, carried: type[Message], message: object) -> TypeError:
+def wrong_type(port: str, carried: builtins.type[Message], message: object) -> TypeError:
     return TypeError(f"port '{port}' carries {carried.type_name()}, got {type(message).__name__}")
 
 

@@ -27,7 +27,7 @@ class Audience:
         self._publisher = publisher
         self._listener = publisher.declare_matching_listener(self._changed)
         # read after the listener is there, so a change in between is not missed
-        self.heard = publisher.matching_status.matching
+        self.heard = heard(publisher)
 
     def _changed(self, status: zenoh.MatchingStatus) -> None:
         self.heard = status.matching
@@ -38,3 +38,10 @@ class Audience:
 
     def undeclare(self) -> None:
         self._listener.undeclare()
+
+
+def heard(publisher: zenoh.Publisher) -> bool:
+    """Whether a subscriber matches the publisher's key now. (zenoh's stub types the
+    status as a bool; it is a MatchingStatus.)"""
+    status: Any = publisher.matching_status
+    return bool(status.matching)

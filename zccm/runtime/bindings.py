@@ -178,7 +178,7 @@ class Querier:
             ok = reply.ok
             if ok is not None:
                 return ok.payload.to_bytes()
-            raw = reply.err.payload.to_bytes()
+            raw = protocol.error_payload(reply)
             error = protocol.error_of(raw)
             if error is None:  # not the provider's: Zenoh's own word, a timeout
                 raise CallTimeout(f"{key}: no reply within {timeout:g} s"
@@ -271,9 +271,9 @@ class Subscription:
             return
 
     def _delivery(self, handler: Callable[[Any], None], host: Lifecycle,
-                  fail: OnError) -> Callable[[zenoh.Sample], None]:
+                  fail: OnError) -> Callable[[zenoh.Sample], int]:
         """The per-sample path, with its lookups done once: it is the hot loop. A batch
-        (zccm/runtime/batching.py) is its messages one after another, each checked as if alone."""
+        (zccm/wire/batch.py) is its messages one after another, each checked as if alone."""
         port, counters, drop = self.port, self.counters, self.drop
         cls = port.type
         expected = zenoh.Encoding(cls.wire_encoding())

@@ -43,7 +43,8 @@ def pack_batch(records: list[tuple[bytes, bytes]]) -> bytes:
 
 def unpack_batch(raw: bytes) -> list[tuple[bytes, bytes]]:
     """The (attachment, payload) of each message; DecodeError names where it is cut."""
-    records, offset, end, head = [], 0, len(raw), RECORD_SIZE
+    records: list[tuple[bytes, bytes]] = []
+    offset, end, head = 0, len(raw), RECORD_SIZE
     while offset < end:
         if end - offset < head:
             raise DecodeError(f"batch cut inside the record header at byte {offset}")

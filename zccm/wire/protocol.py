@@ -215,10 +215,12 @@ class ControlKey:
     operator_only: bool  # changes the deployment; everything else only reads it
 
 
-ADMIN_READS = {"info": InstanceInfo, "state": StateReply, "counters": CountersReply,
-               "get": AttributeValues}
-ADMIN_WRITES = {"set": AttributeValues, "configure": StateReply, "activate": StateReply,
-                "passivate": StateReply, "remove": StateReply, "restart": StateReply}
+ADMIN_READS: dict[str, type[Message]] = {
+    "info": InstanceInfo, "state": StateReply, "counters": CountersReply,
+    "get": AttributeValues}
+ADMIN_WRITES: dict[str, type[Message]] = {
+    "set": AttributeValues, "configure": StateReply, "activate": StateReply,
+    "passivate": StateReply, "remove": StateReply, "restart": StateReply}
 
 CONTROL: list[ControlKey] = [
     *(ControlKey(keys.admin("*", "*", op), "instance", None, reply, False)
@@ -256,6 +258,12 @@ def error_of(raw: bytes) -> ErrorReply | None:
         return None
 
 
+def error_payload(reply: zenoh.Reply) -> bytes:
+    """What a failed reply carries (a reply is either ok or err)."""
+    error = reply.err
+    return error.payload.to_bytes() if error is not None else b""
+
+
 def ask(session: zenoh.Session, key: str, reply_type: type[M], request: Message | None = None,
         timeout: float = 10.0) -> M:
     """One query, its reply decoded; AdminError names the key for a refusal or no answer."""
@@ -267,7 +275,7 @@ def ask(session: zenoh.Session, key: str, reply_type: type[M], request: Message 
             except DecodeError as exc:
                 raise AdminError(f"{key}: the reply is not a {reply_type.type_name()}: "
                                  f"{exc}") from None
-        raw = reply.err.payload.to_bytes()
+        raw = error_payload(reply)
         error = error_of(raw)
         if error is None:
             raise AdminError(f"{key}: {zenoh_reason(raw.decode('utf-8', 'replace'))}")
