@@ -106,7 +106,7 @@ class Experiment(Component):
         runs: list[dict[str, Any]] = []
         paths: list[np.ndarray] = []
         for index, start in enumerate(a.starts):
-            self.progress(index, len(a.starts), f"control run {index + 1}")
+            self.progress(index, len(a.starts), text=f"control run {index + 1}")
             self.simulator.teleport(*start)
             with self.lock:
                 self.trail, self.crossing = [], None
@@ -131,7 +131,7 @@ class Experiment(Component):
                          "final_chained": result.final_chained if result else None})
             with self.lock:
                 paths.append(np.array(self.trail).reshape(-1, 3))
-        self.progress(len(a.starts), len(a.starts), "report")
+        self.progress(len(a.starts), len(a.starts), text="report")
         report = self._report(runs)
         self._figures(runs, paths)
         fit = report["fit"]

@@ -73,7 +73,7 @@ class Explorer(Component):
     def run(self) -> None:
         self.wait_for(self.requested.is_set, poll=0.1)  # on the deployment clock: in step
         method = ExplorationMethod(self, self.attributes, report=lambda text, done, total:
-                                   self.progress(done, total, text))
+                                   self.progress(done, total, text=text))
         virtual, data = method.run()
         s, z = data.arrays()
         self.dataset.push(ExplorationDataset(

@@ -51,7 +51,7 @@ class Checker(Component):
 
     def on_count(self, message: Count) -> None:
         self.seen.append(message.n)
-        self.progress(len(self.seen), self.attributes.expect, "counting")
+        self.progress(len(self.seen), self.attributes.expect, text="counting")
         if len(self.seen) == self.attributes.expect:
             try:
                 total = self.arithmetic.add(float(sum(self.seen)), 0.0)

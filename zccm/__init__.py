@@ -6,7 +6,7 @@ from zccm.model.lifecycle import State
 from zccm.model.message import Message
 from zccm.model.ports import EventSink, EventSource, Facet, Receptacle
 
-from .errors import (
+from zccm.errors import (
     CallError,
     CallTimeout,
     DeviceError,

@@ -202,7 +202,7 @@ class Progressing(Component):
 
     def run(self) -> None:
         for i in range(self.attributes.steps):
-            self.progress(i + 1, self.attributes.steps, "working")
+            self.progress(i + 1, self.attributes.steps, text="working")
             self.sleep(0.05)
         self.finish({"steps": self.attributes.steps, "sim_now": self.now()})
 

@@ -302,7 +302,8 @@ def config(session: zenoh.Session, action: str, name: str, out: TextIO, *,
     except ValueError as exc:
         raise AdminError(f"{attr}: {exc}") from None
     updated = protocol.ask(session, keys.admin(live.deployment, live.instance, "set"),
-                           AttributeValues, AttributeValues(values={attr: parsed})).values
+                           AttributeValues,
+                           request=AttributeValues(values={attr: parsed})).values
     print(json.dumps({attr: updated[attr]}), file=out)
     return 0
 

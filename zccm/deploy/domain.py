@@ -300,7 +300,7 @@ def open_session(domain: Domain, node: str | None = None) -> zenoh.Session:
     return session
 
 
-def settle(session: zenoh.Session, timeout: float = 2.0, quiet: float = 0.2) -> None:
+def settle(session: zenoh.Session, *, timeout: float = 2.0, quiet: float = 0.2) -> None:
     """Wait until gossip stops adding peers, so a tool sees the whole domain at once.
 
     Peers do not route for each other: a tool that asks before it is linked to a container

@@ -118,7 +118,7 @@ class Plan:
                       attributes=spec.attributes, sinks=sinks, sources=sources,
                       providers=providers, facets=facets)
 
-    def part(self, node: str, instances: list[str] | None = None,
+    def part(self, node: str, *, instances: list[str] | None = None,
              absent: Iterable[str] = ()) -> NodePart:
         """What the container of ``node`` hosts (all its instances, or these), in start
         order; ``absent``: instances no container of this launch runs."""

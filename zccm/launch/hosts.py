@@ -120,7 +120,7 @@ class RemoteHost:
         self._started = 0.0
 
     @staticmethod
-    def answers(session: zenoh.Session, node: str, timeout: float = 0.5) -> bool:
+    def answers(session: zenoh.Session, node: str, *, timeout: float = 0.5) -> bool:
         """Whether a node manager of ``node`` answers now (the reply ends early when no one
         in reach has one)."""
         replies = session.liveliness().get(keys.node_alive(node), timeout=timeout)
@@ -141,7 +141,7 @@ class RemoteHost:
 
     def start(self, assignment: Assignment) -> None:
         self.handle = protocol.ask(self.session, keys.node_manager(self.node, "start"),
-                                   ContainerHandle, assignment, timeout=10.0).handle
+                                   ContainerHandle, request=assignment, timeout=10.0).handle
         self._started = time.monotonic()
 
     @property
@@ -162,7 +162,8 @@ class RemoteHost:
         """What its node manager says of it; None when the node manager does not answer."""
         try:
             return protocol.ask(self.session, keys.node_manager(self.node, "status"),
-                                ContainerStatus, ContainerHandle(handle=self.handle or ""),
+                                ContainerStatus,
+                                request=ContainerHandle(handle=self.handle or ""),
                                 timeout=timeout)
         except AdminError:
             return None
@@ -176,4 +177,5 @@ class RemoteHost:
             return
         with contextlib.suppress(AdminError):
             protocol.ask(self.session, keys.node_manager(self.node, "stop"), Ack,
-                         ContainerHandle(handle=self.handle, grace=grace), timeout=grace + 5.0)
+                         request=ContainerHandle(handle=self.handle, grace=grace),
+                         timeout=grace + 5.0)

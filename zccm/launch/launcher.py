@@ -154,7 +154,7 @@ class Launcher:
 
     # -- starting ------------------------------------------------------------------------
     def assignment(self, node: str, instances: list[str] | None = None) -> Assignment:
-        part = self.plan.part(node, instances, absent=self.replaced)
+        part = self.plan.part(node, instances=instances, absent=self.replaced)
         return Assignment(node=node, part=part.model_dump(mode="json"),
                           search_path=str(self.plan.source.parent.resolve()),
                           domain=self.domain.model_dump(), out_dir=str(self.out_dir.resolve()),
@@ -174,7 +174,7 @@ class Launcher:
         # manager: wait for it as long as a slow link may take to come up
         here = placed_here and node not in self.remote_nodes
         wait = NODE_MANAGER_WAIT if here else self.domain.lease
-        if (RemoteHost.answers(self.session, node, wait) if here
+        if (RemoteHost.answers(self.session, node, timeout=wait) if here
                 else RemoteHost.available(self.session, node, wait)):
             host: LocalHost | RemoteHost = RemoteHost(self.session, node, self.watch)
             self.remote_nodes.add(node)
@@ -198,7 +198,8 @@ class Launcher:
         assert self.session is not None
         deadline = time.monotonic() + timeout
         while True:
-            alive = {i.instance for i in live_instances(self.session, self.plan.name, 0.5)}
+            alive = {i.instance for i in live_instances(self.session, deployment=self.plan.name,
+                                                        timeout=0.5)}
             if names <= alive:
                 return
             dead = [n for n, h in self.hosts.items() if not h.alive()]
@@ -230,7 +231,7 @@ class Launcher:
     def _clock(self, action: str, timeout: float, followers: list[str] | None = None) -> None:
         assert self.session is not None
         protocol.ask(self.session, keys.clock_control(self.plan.name), protocol.Ack,
-                     ClockCommand(action=action, followers=followers), timeout=timeout)
+                     request=ClockCommand(action=action, followers=followers), timeout=timeout)
 
     def _start_clock(self) -> None:
         clock = self.plan.clock
@@ -347,7 +348,8 @@ def claim(session: zenoh.Session, plan: Plan, nodes: list[str]) -> tuple[str, li
               for node in nodes]
     if list(session.info.peers_zid()):  # alone, there is nobody to ask
         settle(session, timeout=1.0, quiet=0.1)
-    running = [i for i in live_instances(session, plan.name, 0.5) if i.node in nodes]
+    running = [i for i in live_instances(session, deployment=plan.name, timeout=0.5)
+               if i.node in nodes]
     earlier = []
     for reply in session.liveliness().get(keys.launch_claims(plan.name), timeout=0.5):
         if reply.ok is not None:

@@ -27,7 +27,7 @@ log = logging.getLogger("zccm.node")
 
 
 class NodeManager:
-    def __init__(self, session: zenoh.Session, node: str, orphan_grace: float = 10.0) -> None:
+    def __init__(self, session: zenoh.Session, node: str, *, orphan_grace: float = 10.0) -> None:
         self.session = session
         self.node = node
         self.orphan_grace = orphan_grace
@@ -148,7 +148,7 @@ def serve(node: str, domain: Domain) -> int:
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())
     session = open_session(domain, node)
-    manager = NodeManager(session, node, domain.orphan_grace)
+    manager = NodeManager(session, node, orphan_grace=domain.orphan_grace)
     print(f"node manager '{node}' ready", file=sys.stderr, flush=True)
     try:
         while not stop.is_set():

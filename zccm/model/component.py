@@ -60,7 +60,7 @@ class Context:
     """
 
     def __init__(
-        self,
+        self, *,
         name: str = "detached",
         node: str = "local",
         deployment: str = "detached",
@@ -201,7 +201,7 @@ class Component:
         if not clock.wait_until(clock.now() + seconds, self.context.stop):
             raise Stopped(f"{self.name} is stopping")
 
-    def wait_for(self, condition: Callable[[], bool], timeout: float | None = None,
+    def wait_for(self, condition: Callable[[], bool], *, timeout: float | None = None,
                  poll: float = 0.005) -> bool:
         """Wait (in clock time) until condition() holds; False on timeout."""
         deadline = None if timeout is None else self.now() + timeout
@@ -215,7 +215,7 @@ class Component:
         """Declare this instance's work done, with a JSON-able result for the launcher."""
         self.context.report_finish(result)
 
-    def progress(self, done: float, total: float, text: str = "") -> None:
+    def progress(self, done: float, total: float, *, text: str = "") -> None:
         self.context.report_progress(done, total, text)
 
     # -- lifecycle hooks (override what you need) ----------------------------------------

@@ -142,7 +142,7 @@ class Receptacle(Port, Generic[I]):
     kind = "receptacle"
     type: builtins.type[I]
 
-    def __init__(self, interface: builtins.type[I], timeout: float = 2.0,
+    def __init__(self, interface: builtins.type[I], *, timeout: float = 2.0,
                  optional: bool = False) -> None:
         _require(interface, Interface, "Receptacle")
         super().__init__(interface)

@@ -87,7 +87,7 @@ class Publisher:
 
     def __init__(self, session: zenoh.Session, key: str, cls: type[Message],
                  now: Callable[[], float] | None, counters: Counters,
-                 shared: SharedMemory | None = None, flusher: Flusher | None = None,
+                 *, shared: SharedMemory | None = None, flusher: Flusher | None = None,
                  opened: list[Batcher] | None = None, fanout: dict[str, int] | None = None,
                  busy: Activity | None = None) -> None:
         """``fanout``: the sinks of this launch in other containers wired to the source, by
@@ -195,7 +195,7 @@ class Subscription:
 
     def __init__(self, session: zenoh.Session, name: str, port: EventSink[Any],
                  sources: list[str], counters: Counters, drop: DropLog,
-                 activity: Activity | None, counted: int = 0) -> None:
+                 activity: Activity | None, *, counted: int = 0) -> None:
         """``sources``: the sink's own key first, then its connections' keys, of which the
         last ``counted`` are sources of this launch: what the lockstep counts as taken."""
         self.name, self.port, self.counters, self.drop, self.activity = (
@@ -379,7 +379,7 @@ class FacetServer:
         self._pumps: list[threading.Thread] = []
 
     def start(self, serve: Callable[[Operation, zenoh.Query], None], lock: threading.Lock,
-              fail: OnError, activity: Activity | None = None) -> None:
+              fail: OnError, *, activity: Activity | None = None) -> None:
         """With an ``activity``, a call is work in hand while it is served."""
         for operation, queryable in self._queryables.items():
             pump = threading.Thread(target=self._pump, args=(

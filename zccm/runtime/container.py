@@ -112,7 +112,8 @@ class Container:
                 keys.admin(deployment, name, "restart"), self._on_restart))
         self._link()
         if clock_entry and clock_entry.source in self.runtimes:
-            self.driver = ClockDriver(session, deployment, clock_entry, patience, self.follower)
+            self.driver = ClockDriver(session, deployment, clock_entry, patience=patience,
+                                      follower=self.follower)
             self._entities.append(session.declare_queryable(
                 keys.clock_control(deployment), self._on_clock_control))
         self._entities.append(session.declare_queryable(

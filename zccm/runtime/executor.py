@@ -43,7 +43,7 @@ OnError = Callable[[BaseException, str], None]
 class Executor:
     def __init__(self, name: str, lock: threading.Lock, clock: Clock, stop: threading.Event,
                  counters: Counters, on_error: OnError,
-                 after_each: Callable[[], None] = lambda: None,
+                 *, after_each: Callable[[], None] = lambda: None,
                  busy: Busy | None = None) -> None:
         """``after_each``: run after every item, out of the lock (the runtime puts the
         batches the item's pushes opened, zccm/runtime/batching.py)."""

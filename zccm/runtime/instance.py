@@ -52,8 +52,8 @@ class HostedContext(Context):
     """The context of a hosted instance: finishing and progress go to its runtime."""
 
     def __init__(self, runtime: InstanceRuntime, out_dir: Path, **transport: Any) -> None:
-        super().__init__(runtime.name, runtime.node, runtime.deployment, runtime.clock, out_dir,
-                         **transport)
+        super().__init__(name=runtime.name, node=runtime.node, deployment=runtime.deployment,
+                         clock=runtime.clock, out_dir=out_dir, **transport)
         self.runtime = runtime
 
     def report_finish(self, result: Any) -> None:
@@ -98,7 +98,8 @@ class InstanceRuntime:
         senders, invokers = self._bind_outputs()
         self.context = HostedContext(self, out_dir, senders=senders, invokers=invokers)
         self.executor = Executor(self.name, self.context.lock, clock, self.context.stop,
-                                 self.counters, self.fail, self.flush_outputs, activity)
+                                 self.counters, self.fail, after_each=self.flush_outputs,
+                                 busy=activity)
         self._inputs = self._bind_inputs()
         self.component: Component = cls(wiring.attributes, self.context)
         self._bind_local_sinks()
@@ -108,7 +109,7 @@ class InstanceRuntime:
                 binding.start(handler, self.context.lock, self, self.fail, self.flush_outputs)
             else:
                 binding.start(self._server_of(binding.port), self.context.lock, self.fail,
-                              activity)
+                              activity=activity)
         self.servant = Servant(session, self)
         self._token: Any = session.liveliness().declare_token(
             keys.alive(self.deployment, self.node, self.name))
@@ -127,8 +128,9 @@ class InstanceRuntime:
                     if sink.instance not in self.absent | self.nearby:
                         fanout[sink.node] = fanout.get(sink.node, 0) + 1
                 publisher = Publisher(self.session, key, port.type, now, self.counters,
-                                      self._shared_memory(key, port), self.flusher,
-                                      self._opened, fanout=fanout, busy=self.activity)
+                                      shared=self._shared_memory(key, port),
+                                      flusher=self.flusher, opened=self._opened,
+                                      fanout=fanout, busy=self.activity)
                 self._outputs.append(publisher)
                 self.publishers[port.name] = publisher
                 if self.activity is not None:
@@ -149,7 +151,7 @@ class InstanceRuntime:
                 sink.node in nearby for sink in self.wiring.sinks_of(port.name)):
             return None
         return SharedMemory(key, BLOB_DEPTH + 2, self.counters,
-                            lambda: port.declared_bytes(self.component.attributes))
+                            declared_bytes=lambda: port.declared_bytes(self.component.attributes))
 
     def _bind_inputs(self) -> list[Subscription | FacetServer]:
         deployment, name = self.deployment, self.name

@@ -248,7 +248,7 @@ class ClockFollower:
                             waking=self.clock.sleepers_due(), n=count)
 
     def _on_query(self, query: zenoh.Query) -> None:
-        protocol.answer(query, self.reached(), self.key)
+        protocol.answer(query, self.reached(), key=self.key)
 
     def report(self) -> None:
         """Say where the container is, but only on news: windowed, at most every lead/4 of
@@ -327,7 +327,7 @@ class ClockDriver:
     ``follower``: this container's own, which it moves and hears directly."""
 
     def __init__(self, session: zenoh.Session, deployment: str, spec: ClockEntry,
-                 patience: float = PATIENCE, follower: ClockFollower | None = None) -> None:
+                 *, patience: float = PATIENCE, follower: ClockFollower | None = None) -> None:
         self.session = session
         self.deployment = deployment
         self.spec = spec
@@ -379,7 +379,7 @@ class ClockDriver:
 
     def _follow(self, expected: list[str] | None) -> Followers:
         assert self.spec.lead is not None
-        followers = Followers(self.spec.lead, self.patience)
+        followers = Followers(self.spec.lead, patience=self.patience)
         for name in expected or []:
             followers.expect(name)
         strangers: set[str] = set()
@@ -450,7 +450,7 @@ class Followers:
     reports again: the clock slows for the slowest, it never stops for good.
     """
 
-    def __init__(self, lead: float, patience: float = PATIENCE, settle: float = SETTLE) -> None:
+    def __init__(self, lead: float, *, patience: float = PATIENCE, settle: float = SETTLE) -> None:
         self.lead = lead
         self.patience = patience
         self.settle = settle
@@ -499,7 +499,7 @@ class Followers:
             self._changed.notify_all()
 
     def wait_for(self, t: float, stop: threading.Event,
-                 wake: Callable[[], None] = lambda: None) -> tuple[bool, float]:
+                 *, wake: Callable[[], None] = lambda: None) -> tuple[bool, float]:
         """Block until the clock may go past t: (whether that took a wait, the earliest time
         a follower has something due, inf if none says). Exact: every follower idle at t
         with every delivery taken, and then, if some have threads asleep until t, ``wake``
@@ -586,7 +586,7 @@ class TickPacer:
     schedule is reset rather than bursting to catch up: sim time slows down, it never jumps.
     """
 
-    def __init__(self, step: float, rate: float | None, max_lag: float = 0.1,
+    def __init__(self, step: float, rate: float | None, *, max_lag: float = 0.1,
                  followers: Followers | None = None) -> None:
         if step <= 0 or (rate is not None and rate <= 0):
             raise ValueError("clock step and rate must be positive")
@@ -620,7 +620,7 @@ class TickPacer:
                 began = time.monotonic()
                 if followers.exact:
                     waited, due = followers.wait_for(
-                        t, stop, functools.partial(publish, t, wake=True))
+                        t, stop, wake=functools.partial(publish, t, wake=True))
                 else:
                     waited, _ = followers.wait_for(t + self.step, stop)
                 self.waiting += time.monotonic() - began

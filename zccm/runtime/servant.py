@@ -78,14 +78,14 @@ class Servant:
         own = keys.admin(runtime.wiring.deployment, runtime.wiring.instance, op)
         if op == "state":
             protocol.answer(query, StateReply(state=runtime.state.value,
-                                              restarts=runtime.restarts), own)
+                                              restarts=runtime.restarts), key=own)
         elif op == "counters":
             protocol.answer(query, CountersReply(
-                counters=dataclasses.asdict(runtime.counters)), own)
+                counters=dataclasses.asdict(runtime.counters)), key=own)
         elif op == "get":
-            protocol.answer(query, AttributeValues(values=self._attributes()), own)
+            protocol.answer(query, AttributeValues(values=self._attributes()), key=own)
         elif op == "info":
-            protocol.answer(query, self.info(), own)
+            protocol.answer(query, self.info(), key=own)
         elif op == "restart":
             return  # the container's, which answers it
         elif op not in WRITES:

@@ -40,7 +40,7 @@ class SharedMemory:
     """One publisher's pool, made at its first large payload and grown when one outgrows it."""
 
     def __init__(self, key: str, frames_in_flight: int, counters: Counters,
-                 declared_bytes: Callable[[], int | None] = lambda: None) -> None:
+                 *, declared_bytes: Callable[[], int | None] = lambda: None) -> None:
         self.key = key
         self.frames_in_flight = frames_in_flight
         self.counters = counters

@@ -84,7 +84,7 @@ def _issue(name: str, hosts: set[str], ca_key: PrivateKey, ca: x509.Certificate 
     return builder.sign(ca_key, hashes.SHA256()), key
 
 
-def issue(folder: Path, name: str, hosts: set[str] | None = None, days: int = 365) -> None:
+def issue(folder: Path, name: str, *, hosts: set[str] | None = None, days: int = 365) -> None:
     """One more identity from the authority in ``folder`` (an operator's second laptop)."""
     ca = x509.load_pem_x509_certificate((folder / "ca.pem").read_bytes())
     ca_key = serialization.load_pem_private_key((folder / "ca.key").read_bytes(), None)
@@ -99,7 +99,7 @@ def _as_tls(endpoint: str) -> str:
     return f"tls/{rest}" if proto == "tcp" else endpoint
 
 
-def make(plan: Plan, domain: Domain, out: Path, days: int = 365,
+def make(plan: Plan, domain: Domain, out: Path, *, days: int = 365,
          ca_name: str = "zccm domain CA") -> list[str]:
     """Write the authority, the identities and DIR/domain.yaml; returns the files written."""
     missing = [n for n in plan.nodes if n not in domain.nodes]

@@ -20,7 +20,7 @@ class LiveInstance:
     instance: str
 
 
-def live_instances(session: zenoh.Session, deployment: str = "*",
+def live_instances(session: zenoh.Session, *, deployment: str = "*",
                    timeout: float = 1.0) -> list[LiveInstance]:
     found = set()
     for reply in session.liveliness().get(keys.alive_pattern(deployment), timeout=timeout):
@@ -29,12 +29,12 @@ def live_instances(session: zenoh.Session, deployment: str = "*",
     return sorted(found, key=lambda i: (i.deployment, i.node, i.instance))
 
 
-def find_instance(session: zenoh.Session, name: str, patience: float = 2.0) -> LiveInstance:
+def find_instance(session: zenoh.Session, name: str, *, patience: float = 2.0) -> LiveInstance:
     """Resolve ``INSTANCE`` or ``DEPLOYMENT/INSTANCE`` against what is alive."""
     deployment, _, instance = name.rpartition("/")
     deadline = time.monotonic() + patience
     while True:
-        matches = [i for i in live_instances(session, deployment or "*")
+        matches = [i for i in live_instances(session, deployment=deployment or "*")
                    if i.instance == instance]
         if matches or time.monotonic() > deadline:
             break
@@ -47,6 +47,6 @@ def find_instance(session: zenoh.Session, name: str, patience: float = 2.0) -> L
     return matches[0]
 
 
-def info(session: zenoh.Session, live: LiveInstance, timeout: float = 5.0) -> InstanceInfo:
+def info(session: zenoh.Session, live: LiveInstance, *, timeout: float = 5.0) -> InstanceInfo:
     return protocol.ask(session, keys.admin(live.deployment, live.instance, "info"),
                         InstanceInfo, timeout=timeout)

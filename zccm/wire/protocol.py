@@ -264,7 +264,7 @@ def error_payload(reply: zenoh.Reply) -> bytes:
     return error.payload.to_bytes() if error is not None else b""
 
 
-def ask(session: zenoh.Session, key: str, reply_type: type[M], request: Message | None = None,
+def ask(session: zenoh.Session, key: str, reply_type: type[M], *, request: Message | None = None,
         timeout: float = 10.0) -> M:
     """One query, its reply decoded; AdminError names the key for a refusal or no answer."""
     payload = request.encode()[0] if request is not None else b""
@@ -283,7 +283,7 @@ def ask(session: zenoh.Session, key: str, reply_type: type[M], request: Message 
     raise AdminError(f"no answer on {key}")
 
 
-def answer(query: zenoh.Query, message: Message, key: str | None = None) -> None:
+def answer(query: zenoh.Query, message: Message, *, key: str | None = None) -> None:
     """Reply on the query's key, or on ``key`` where the query was a pattern."""
     query.reply(key or query.key_expr, message.encode()[0], encoding=encoding_of(type(message)))
 

@@ -268,7 +268,7 @@ def test_the_clock_ignores_strangers_and_garbage(procs: Processes, tmp_path: Pat
         evil = session.declare_publisher("zccm/lockstep/@clock/reached/evil/1")
         garbage = session.declare_publisher("zccm/lockstep/@clock")
         with pytest.raises(AdminError, match="ClockRunning"):
-            ask(session, "zccm/lockstep/@clock/control", Ack, ClockCommand(action="start"))
+            ask(session, "zccm/lockstep/@clock/control", Ack, request=ClockCommand(action="start"))
         deadline = time.monotonic() + 3
         while time.monotonic() < deadline:
             evil.put(ClockReached(t=0.0).encode()[0])

@@ -84,8 +84,8 @@ def test_exact_wakes_the_sleepers_of_an_instant_once_it_is_quiet() -> None:
         woken.append(True)
         followers.report("station/1", idle(1.0, next=1.5, n=2))  # the sleeper ran, sleeps on
 
-    assert followers.wait_for(1.0, stop, wake) == (False, 1.5) and woken == [True]
-    assert followers.wait_for(1.0, stop, wake) == (False, 1.5)
+    assert followers.wait_for(1.0, stop, wake=wake) == (False, 1.5) and woken == [True]
+    assert followers.wait_for(1.0, stop, wake=wake) == (False, 1.5)
 
 
 def test_quiet_means_idle_at_the_instant_with_all_taken() -> None:

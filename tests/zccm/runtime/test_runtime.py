@@ -134,10 +134,11 @@ def test_admin_writes_go_through_the_executor(session: zenoh.Session, tmp_path: 
     container = running(session, "talk.yaml", tmp_path, ["talker.limit=0"])
     try:
         key = "zccm/talk/talker/@admin/"
-        changed = ask(session, key + "set", AttributeValues, AttributeValues(values={"rate": 5}))
+        changed = ask(session, key + "set", AttributeValues,
+                      request=AttributeValues(values={"rate": 5}))
         assert changed.values["rate"] == 5.0
         with pytest.raises(AdminError, match="InvalidAttributes: unknown attributes: speed"):
-            ask(session, key + "set", AttributeValues, AttributeValues(values={"speed": 1}))
+            ask(session, key + "set", AttributeValues, request=AttributeValues(values={"speed": 1}))
         with pytest.raises(AdminError, match=r"LifecycleError: .*cannot remove"):
             ask(session, key + "remove", StateReply)
         assert ask(session, key + "passivate", StateReply).state == "passive"

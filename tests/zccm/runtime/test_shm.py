@@ -24,7 +24,7 @@ MIB = 1 << 20
 # -- the pool alone ----------------------------------------------------------------------
 def test_small_payloads_stay_bytes_and_large_ones_go_into_the_pool() -> None:
     counters = Counters()
-    pool = shm.SharedMemory("k", 4, counters, lambda: 2 * MIB)
+    pool = shm.SharedMemory("k", 4, counters, declared_bytes=lambda: 2 * MIB)
     assert pool.load(b"x" * 100) == b"x" * 100
     chunk = pool.load(b"\x07" * MIB)
     assert isinstance(chunk, zshm.ZShmMut)
