@@ -7,7 +7,7 @@ from typing import Any
 from pydantic import ConfigDict
 
 from zccm import Interface, Message
-from zccm.model import foxglove
+from zccm.model import foxglove, ros2
 
 
 class Pose2D(Message):
@@ -26,6 +26,12 @@ class Pose2D(Message):
                                         "frame_id": "world",
                                         "pose": foxglove.planar_pose(self.x, self.y, self.theta),
                                         **foxglove.exact_stamp(self.stamp)}
+
+    def to_ros2(self) -> tuple[str, dict[str, Any]]:
+        """The true pose, in the world frame."""
+        return "geometry_msgs/PoseStamped", {"header": ros2.header(self.stamp, "world"),
+                                             "pose": ros2.planar_pose(self.x, self.y,
+                                                                      self.theta)}
 
     @classmethod
     def from_foxglove(cls, shape: dict[str, Any]) -> Pose2D:
@@ -100,6 +106,15 @@ class OdometryEstimate(Message):
                                         **foxglove.exact_stamp(self.stamp),
                                         "zccm_pose": [self.x, self.y, self.theta],
                                         "zccm_covariance": self.covariance}
+
+    def to_ros2(self) -> tuple[str, dict[str, Any]]:
+        """nav_msgs/Odometry from ``odom`` to ``base_link``, with no twist."""
+        zero = {"x": 0.0, "y": 0.0, "z": 0.0}
+        return "nav_msgs/Odometry", {
+            "header": ros2.header(self.stamp, "odom"), "child_frame_id": "base_link",
+            "pose": {"pose": ros2.planar_pose(self.x, self.y, self.theta),
+                     "covariance": ros2.planar_covariance(self.covariance)},
+            "twist": {"twist": {"linear": zero, "angular": zero}, "covariance": [0.0] * 36}}
 
     @classmethod
     def from_foxglove(cls, shape: dict[str, Any]) -> OdometryEstimate:

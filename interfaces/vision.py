@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Any, Literal
 
 from zccm import Message
-from zccm.model import foxglove
+from zccm.model import foxglove, ros2
 
 
 class Image(Message):
@@ -30,6 +30,16 @@ class Image(Message):
             return "foxglove.CompressedImage", {**shape, "format": "jpeg"}
         return "foxglove.RawImage", {**shape, "width": self.width, "height": self.height,
                                      "encoding": "bgr8", "step": self.width * 3}
+
+    def to_ros2(self) -> tuple[str, dict[str, Any]]:
+        header = ros2.header(self.stamp, self.frame_id)
+        if self.format == "jpeg":
+            return "sensor_msgs/CompressedImage", {"header": header, "format": "jpeg",
+                                                   "data": self.data}
+        return "sensor_msgs/Image", {"header": header, "height": self.height,
+                                     "width": self.width, "encoding": self.format,
+                                     "is_bigendian": 0, "step": self.width * 3,
+                                     "data": self.data}
 
     @classmethod
     def from_foxglove(cls, shape: dict[str, Any]) -> Image:

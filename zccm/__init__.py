@@ -1,11 +1,5 @@
 """zccm: typed components on Eclipse Zenoh, in the spirit of the CORBA Component Model."""
 
-from zccm.model.component import Component, Context, periodic
-from zccm.model.interface import Interface
-from zccm.model.lifecycle import State
-from zccm.model.message import Message
-from zccm.model.ports import EventSink, EventSource, Facet, Receptacle
-
 from zccm.errors import (
     CallError,
     CallTimeout,
@@ -19,6 +13,11 @@ from zccm.errors import (
     Stopped,
     ZccmError,
 )
+from zccm.model.component import Component, Context, periodic
+from zccm.model.interface import Interface
+from zccm.model.lifecycle import State
+from zccm.model.message import Message
+from zccm.model.ports import EventSink, EventSource, Facet, Receptacle
 
 __all__ = [
     "CallError",

@@ -98,7 +98,7 @@ def _clocks(session: zenoh.Session) -> dict[str, ClockTick]:
         except ZccmError:
             return
         with lock:
-            heard[str(sample.key_expr).split("/")[1]] = tick
+            heard[keys.deployment_of(str(sample.key_expr))] = tick
 
     subscriber = session.declare_subscriber(keys.clock("*"), on_tick)
     time.sleep(CLOCK_PATIENCE)

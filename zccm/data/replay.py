@@ -50,6 +50,9 @@ class Sample:
 
 
 class Player:
+    """Reads a recording back (``samples``) and, with a session, puts each message on its
+    key again at the recorded timing scaled by ``rate`` (``run``)."""
+
     def __init__(self, session: zenoh.Session | None, path: Path, *, rate: float = 1.0,
                  topics: list[str] | None = None, exclude: list[str] | None = None,
                  start: float | None = None, end: float | None = None, loop: bool = False,

@@ -60,6 +60,9 @@ def plan_graph(plan: Plan) -> dict[str, Any]:
 
 
 class LiveView:
+    """A Foxglove WebSocket server fed by a subscription to the domain's data and admin
+    events, each message in the shape a recording gives it."""
+
     def __init__(self, session: zenoh.Session, *, deployment: str = "*", host: str = "127.0.0.1",
                  port: int = 8765, time_of: str = "wall", plan: Plan | None = None) -> None:
         """``time_of``: the log time of each message, "wall" (its arrival) or "stamp" (its
@@ -85,7 +88,7 @@ class LiveView:
             self.graph.start()
 
     def _serve_graph(self, plan: Plan) -> None:
-        channel = sdk.Channel(f"{keys.ROOT}/{plan.name}/@plan", message_encoding="json",
+        channel = sdk.Channel(keys.plan_graph(plan.name), message_encoding="json",
                               context=self.context,
                               schema=sdk.Schema(name="zccm.PlanGraph", encoding="jsonschema",
                                                 data=_json(GRAPH_SCHEMA)))

@@ -51,6 +51,9 @@ class Endpoint:
 
 @dataclass
 class Plan:
+    """A checked plan: its instances with their resolved types and attributes, its
+    connections, its clock; ``wiring`` and ``part`` cut out what one instance or node needs."""
+
     name: str
     source: Path
     document: dict[str, Any]

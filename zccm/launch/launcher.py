@@ -10,7 +10,6 @@ started.
 
 from __future__ import annotations
 
-import json
 import signal
 import threading
 import time
@@ -21,11 +20,13 @@ from typing import TYPE_CHECKING, Any, TypeVar
 
 import zenoh
 
-from zccm.deploy.domain import Domain, open_session, settle
+from zccm.deploy.domain import Domain, open_session
 from zccm.deploy.plan import Plan
 from zccm.errors import AdminError, DecodeError, LaunchError
+from zccm.launch.claims import claim
 from zccm.launch.console import Display
 from zccm.launch.hosts import ContainerWatch, LocalHost, RemoteHost
+from zccm.launch.outcome import summary_lines, write_outcome
 from zccm.launch.supervisor import Supervisor, Tracked
 from zccm.model.lifecycle import LIVE_STATES, State
 from zccm.model.message import Message
@@ -43,6 +44,10 @@ M = TypeVar("M", bound=Message)
 
 
 class Launcher:
+    """The run of one plan (or of some of its nodes): claims the nodes, starts their
+    containers, brings the instances up in order, starts the clock, hands the run to the
+    supervisor, and shuts everything down when it is over."""
+
     def __init__(self, plan: Plan, domain: Domain, out_dir: Path, *,
                  nodes: list[str] | None = None,
                  duration: float | None = None, display: Display | None = None,
@@ -122,10 +127,13 @@ class Launcher:
             return 1
         self._shutdown()
         self._end_session(subscriber)
-        self._summary()
+        for line in summary_lines(self.plan, self.names, self.tracked):
+            self.display.line(line)
         failed = [t for t in self.tracked.values() if t.state == State.ERROR.value]
         code = 130 if self.interrupted else (1 if failed else 0)
-        self._write_report(code, time.monotonic() - started)
+        write_outcome(self.out_dir, self.plan, self.nodes, self.tracked, code=code,
+                      seconds=time.monotonic() - started, interrupted=self.interrupted,
+                      reason=self.supervisor.reason)
         return code
 
     def _end_session(self, subscriber: zenoh.Subscriber[Any]) -> None:
@@ -299,68 +307,3 @@ class Launcher:
         except AdminError as exc:
             self.display.line(f"shutdown: {what}: {exc}")
             return False
-
-    def _write_report(self, code: int, seconds: float) -> None:
-        """``launch.json`` in the results folder: what every instance ended as."""
-        instances = {
-            name: {"type": self.plan.instances[name].type, "node": self.plan.instances[name].node,
-                   "state": t.state, "restarts": t.restarts, "counters": t.counters,
-                   "result": t.result, "error": t.text}
-            for name, t in self.tracked.items()
-        }
-        report = {"deployment": self.plan.name, "nodes": self.nodes, "exit_code": code,
-                  "wall_time_s": round(seconds, 3), "interrupted": self.interrupted,
-                  "reason": self.supervisor.reason, "instances": instances}
-        partial = set(self.nodes) != set(self.plan.nodes)
-        name = f"launch-{'-'.join(self.nodes)}.json" if partial else "launch.json"
-        (self.out_dir / name).write_text(json.dumps(report, indent=2))
-
-    def _summary(self) -> None:
-        width = max((len(n) for n in self.names), default=8)
-        type_width = max((len(self.plan.instances[n].type) for n in self.names), default=8)
-        for name in self.names:
-            t = self.tracked[name]
-            spec = self.plan.instances[name]
-            c = t.counters
-            line = (f"{name:<{width}}  {spec.type:<{type_width}}  {spec.node:<8} {t.state:<9}"
-                    f" in={c.get('received', 0)} out={c.get('sent', 0)}"
-                    f" dropped={c.get('dropped', 0)} errors={c.get('errors', 0)}"
-                    f" restarts={t.restarts}")
-            if c.get("shm_sent") or c.get("shm_fallbacks"):
-                line += f" shm={c.get('shm_sent', 0)} shm_fallbacks={c.get('shm_fallbacks', 0)}"
-            if c.get("batches"):  # samples that carried several of its messages
-                line += f" batches={c['batches']}"
-            if t.result is not None:
-                text = json.dumps(t.result)
-                line += f" result={text if len(text) < 200 else text[:197] + '...'}"
-            if t.text:
-                line += f" ({t.text})"
-            self.display.line(line)
-
-
-def claim(session: zenoh.Session, plan: Plan, nodes: list[str]) -> tuple[str, list[Any]]:
-    """Refuse to bring up a node of a deployment that is live, or that another launcher
-    is bringing up: of two launchers, the one that started first goes on. Returns the
-    claim's name and the liveliness tokens that hold it while the launch runs (node
-    managers stop the containers of a launcher whose tokens are gone)."""
-    mine = f"{time.time_ns():020d}_{session.info.zid()}"
-    tokens = [session.liveliness().declare_token(keys.launch_claim(plan.name, node, mine))
-              for node in nodes]
-    if list(session.info.peers_zid()):  # alone, there is nobody to ask
-        settle(session, timeout=1.0, quiet=0.1)
-    running = [i for i in live_instances(session, deployment=plan.name, timeout=0.5)
-               if i.node in nodes]
-    earlier = []
-    for reply in session.liveliness().get(keys.launch_claims(plan.name), timeout=0.5):
-        if reply.ok is not None:
-            node, other = keys.parse_launch_claim(str(reply.ok.key_expr))
-            if node in nodes and other < mine:
-                earlier.append(node)
-    if running or earlier:
-        for token in tokens:
-            token.undeclare()
-        what = (", ".join(sorted(f"{i.instance} on {i.node}" for i in running))
-                or f"being launched on {', '.join(sorted(set(earlier)))}")
-        raise LaunchError(f"deployment {plan.name} is already live ({what}); stop that "
-                          "launch first, or rename this plan")
-    return mine, tokens

@@ -27,6 +27,9 @@ log = logging.getLogger("zccm.node")
 
 
 class NodeManager:
+    """The daemon of one host: starts, reports on and stops that node's containers for
+    launchers elsewhere, and ends those whose launcher has gone."""
+
     def __init__(self, session: zenoh.Session, node: str, *, orphan_grace: float = 10.0) -> None:
         self.session = session
         self.node = node

@@ -78,6 +78,10 @@ class BringUp(Protocol):
 
 
 class Supervisor:
+    """Follows a launched plan until it is over: tracks each instance's state from its admin
+    events, restarts by policy, notices lost containers and hosts, and decides when a
+    finite run has finished or can no longer finish."""
+
     def __init__(self, plan: Plan, names: list[str], launcher: BringUp,
                  display: Display) -> None:
         self.plan = plan

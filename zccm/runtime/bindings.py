@@ -128,7 +128,7 @@ class Publisher:
         put, push = audience.put, batcher.push if batcher is not None else None
         load = shared.load if shared is not None else None
         blob = cls.__blob_field__ if cls.__header_model__ is None else None
-        port = str(publisher.key_expr).rpartition("/")[2]
+        port = keys.port_of(str(publisher.key_expr))
 
         def send(message: Message) -> None:
             if type(message) is not cls:

@@ -41,6 +41,9 @@ OnError = Callable[[BaseException, str], None]
 
 
 class Executor:
+    """The worker of one instance: runs its queued items (timer firings, admin writes,
+    transitions) one at a time under the instance's lock, and paces its periodic methods."""
+
     def __init__(self, name: str, lock: threading.Lock, clock: Clock, stop: threading.Event,
                  counters: Counters, on_error: OnError,
                  *, after_each: Callable[[], None] = lambda: None,

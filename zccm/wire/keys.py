@@ -57,6 +57,16 @@ def within_deployment(key: str) -> str:
     return parts[2] if len(parts) == 3 and parts[0] == ROOT else key
 
 
+def without_root(key: str) -> str:
+    """A key without its leading ``zccm/`` (``DEPLOYMENT/INSTANCE/PORT``)."""
+    return key.removeprefix(f"{ROOT}/")
+
+
+def port_of(key: str) -> str:
+    """The last segment of a data key: its port."""
+    return key.rpartition("/")[2]
+
+
 def is_key_expression(target: str) -> bool:
     """A command-line target that is a key (``zccm/demo/camera/image``), not ``I.PORT``."""
     return "/" in target and "." not in target.rsplit("/", 1)[-1]
@@ -150,6 +160,16 @@ def parse_container_alive(key: str) -> tuple[str, str]:
 # -- the deployment clock ----------------------------------------------------------------
 def clock(deployment: str) -> str:
     return f"{ROOT}/{deployment}/@clock"
+
+
+def deployment_of(key: str) -> str:
+    """The deployment a key of ``zccm/<deployment>/...`` belongs to."""
+    return key.split("/")[1]
+
+
+def plan_graph(deployment: str) -> str:
+    """Where the live view serves a launched plan's component graph."""
+    return f"{ROOT}/{deployment}/@plan"
 
 
 def clock_control(deployment: str) -> str:

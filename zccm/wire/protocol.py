@@ -16,7 +16,7 @@ import zenoh
 from pydantic import Field
 
 from zccm.errors import AdminError, zenoh_reason
-from zccm.model import foxglove
+from zccm.model import foxglove, ros2
 from zccm.model.message import DecodeError, Message, registered_message_types
 from zccm.wire import keys
 
@@ -174,6 +174,10 @@ class ClockTick(Message):
     rate: float | None
     wake: bool = False  # the exact lockstep's second word on t: wake the sleepers of t
     followers: list[str] | None = None  # exact: the containers the clock waits for
+
+    def to_ros2(self) -> tuple[str, dict[str, Any]]:
+        """/clock, which ROS 2 nodes with use_sim_time follow."""
+        return "rosgraph_msgs/Clock", {"clock": ros2.stamp(self.t)}
 
 
 class ClockCommand(Message):
