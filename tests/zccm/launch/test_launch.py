@@ -6,6 +6,8 @@ import json
 import signal
 from pathlib import Path
 
+import pytest
+
 from tests.conftest import PLANS, Processes, processes_with_env, read_launch, wait_for
 
 
@@ -124,15 +126,21 @@ def test_sigterm_stops_everything(procs: Processes, tmp_path: Path, domain_port:
     assert heard, "passivate() ran on shutdown and wrote its file"
 
 
-def test_simulated_clock_drives_sleeps_and_timers(procs: Processes, tmp_path: Path) -> None:
+@pytest.mark.parametrize("lead", ["0.05", "0"])
+def test_simulated_clock_drives_sleeps_and_timers(procs: Processes, tmp_path: Path,
+                                                  lead: str) -> None:
     result = procs.run("launch", str(PLANS / "simclock.yaml"), "--out", str(tmp_path),
-                       "--duration", "60")
+                       "--duration", "60", "--set", f"clock.lead={lead}")
     assert result.returncode == 0, result.stderr
     prog = read_launch(tmp_path)["instances"]["prog"]
     assert prog["result"]["steps"] == 20
-    assert 0.99 <= prog["result"]["sim_now"] <= 1.2  # 20 sleeps of 0.05 s of sim time
     heard = json.loads((tmp_path / "listener.json").read_text())
-    assert 8 <= len(heard) <= 13  # a 10 Hz timer over about one simulated second
+    sim_now = prog["result"]["sim_now"]  # after 20 sleeps of 0.05 s from the first tick
+    if lead == "0":  # exact: the same instants on any machine
+        assert sim_now == pytest.approx(1.01) and len(heard) == 10
+    else:  # windowed: a sleep ends at most one lead late, however busy the machine
+        assert 0.99 <= sim_now <= 20 * (0.05 + 0.05)
+        assert 8 <= len(heard) <= 10 * sim_now + 3  # a 10 Hz timer over that time
     assert "progress prog: 20/20 (100%) working" in result.stderr  # plain lines, no terminal
 
 
