@@ -1,1 +1,1 @@
-"""x"""
+"""The `zccm` command: one module per group of verbs."""

@@ -1,1 +1,1 @@
-"""x"""
+"""Plans and domains, checked before anything starts, and the wiring the runtime is given."""

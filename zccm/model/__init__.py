@@ -1,1 +1,2 @@
-"""x"""
+"""What a component author writes: components, ports, interfaces, messages, lifecycle,
+clock. No Zenoh."""

@@ -1,1 +1,1 @@
-"""x"""
+"""One container process: its instances, their bindings, executors, servants and clock."""

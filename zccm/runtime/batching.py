@@ -9,8 +9,9 @@ past its deadline, when the instance's step that pushed it ends (a handler's wak
 firing, a call: before the call's reply), or by the ``Flusher`` thread for pushes outside a
 step (a ``run()`` script, a thread of the component's own): at its deadline (``WINDOW_NS``
 after it opened), or up to ``LONGEST_LOOK_NS`` later while the sender keeps putting its own
-batches (``Batcher.on_timer``). Large messages are never batched. Order is kept: a message put alone
-first puts the batch before it, and one lock orders the sender's puts with the flusher's.
+batches (``Batcher.on_timer``). Large messages are never batched. Order is kept: a message
+put alone first puts the batch before it, and one lock orders the sender's puts with the
+flusher's.
 
 The wire form is in zccm/wire/batch.py.
 """

@@ -1,1 +1,1 @@
-"""x"""
+"""A plan as the domain's access policy: access rules and certificates."""
