@@ -17,7 +17,7 @@ from pydantic import Field, field_validator
 
 from zccm import Component, EventSource, Facet, periodic
 from zccm.interfaces.thesis import Pose2D, Simulator
-from zccm.sim.arcos import SYNC0, Packet, PacketReader
+from zccm.sim.arcos import SYNC0, UNITS, Packet, PacketReader
 from zccm.sim.arcos_robot import Firmware, Limits
 from zccm.sim.kinematics import PIONEER_AXLE, DriveModel, Robot
 
@@ -47,6 +47,14 @@ class ArcosSim(Component):
         name: str = Field("zccm", min_length=1, max_length=40)
         subclass: str = Field("p3dx-sh", min_length=1, max_length=40)
         seed: int = 0
+
+        @field_validator("subclass")
+        @classmethod
+        def known_units(cls, text: str) -> str:
+            if text.lower() not in UNITS:
+                raise ValueError(f"'{text}': the simulated subclasses are {', '.join(UNITS)}"
+                                 " (ARIA's params give their units)")
+            return text
 
         @field_validator("listen")
         @classmethod

@@ -28,11 +28,11 @@ import math
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import partial
 from typing import Literal
 
-from pydantic import Field, field_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from zccm import Component, DeviceError, EventSink, EventSource, Facet
 from zccm.interfaces.thesis import (
@@ -52,12 +52,14 @@ from zccm.sim.arcos import (
     SYNC0,
     SYNC1,
     SYNC2,
+    UNITS,
     VEL2_DIVISOR,
     Command,
     Packet,
     PacketReader,
     RobotConfig,
     Sip,
+    Units,
     command,
     frame,
     position_change,
@@ -85,9 +87,11 @@ class HandshakeError(RuntimeError):
 
 @dataclass
 class OdometryTrack:
-    """The robot's pose from its SIPs: positions wrap at 15 bits, so changes are summed."""
+    """The robot's pose from its SIPs: positions wrap at 15 bits, so changes are summed, each
+    in the robot's own units (``units``, from its subclass)."""
 
     axle_mm: float
+    units: Units = field(default_factory=lambda: UNITS["p3dx-sh"])
     x: float = 0.0  # mm, in the frame the driver reports
     y: float = 0.0
     theta: float = 0.0  # rad
@@ -98,14 +102,15 @@ class OdometryTrack:
     _offset: tuple[float, float, float] = (0.0, 0.0, 0.0)  # the robot's frame in ours
 
     def update(self, sip: Sip) -> None:
-        raw = (sip.x, sip.y, sip.heading)
+        raw, mm, angle = (sip.x, sip.y, sip.heading), self.units.distance, self.units.angle
         if self._raw is None:
             self._raw = raw
-            self._robot = (float(sip.x), float(sip.y), sip.heading * ANGLE_UNIT)
+            self._robot = (sip.x * mm, sip.y * mm, sip.heading * angle)
             self._place()
             return
-        dx, dy = position_change(self._raw[0], sip.x), position_change(self._raw[1], sip.y)
-        turned = math.remainder((sip.heading - self._raw[2]) * ANGLE_UNIT, 2 * math.pi)
+        dx = position_change(self._raw[0], sip.x) * mm
+        dy = position_change(self._raw[1], sip.y) * mm
+        turned = math.remainder((sip.heading - self._raw[2]) * angle, 2 * math.pi)
         self._raw = raw
         heading = self._robot[2] + turned / 2
         distance = dx * math.cos(heading) + dy * math.sin(heading)
@@ -134,6 +139,17 @@ class OdometryTrack:
         self.theta = rt + turn
 
 
+class UnitsEntry(BaseModel):
+    """A robot's units, for a subclass ARIA's table here lacks: its params file's
+    DistConvFactor, AngleConvFactor, VelConvFactor and Vel2Divisor."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    distance: float = Field(gt=0)  # mm per position unit
+    angle: float = Field(ANGLE_UNIT, gt=0)  # rad per heading unit
+    velocity: float = Field(1.0, gt=0)  # mm/s per wheel-velocity unit
+    vel2_divisor: float = Field(VEL2_DIVISOR, gt=0)  # mm/s per VEL2 wheel unit
+
+
 class Pioneer(Component):
     attributes: Attributes
     class Attributes(Component.Attributes):
@@ -156,6 +172,8 @@ class Pioneer(Component):
         acceleration: int | None = Field(None, gt=0, le=32767)  # mm/s^2
         rotational_acceleration: int | None = Field(None, gt=0, le=32767)  # deg/s^2
         settle_timeout: float = Field(1.0, gt=0, le=30)  # s a stopped move waits for a SIP
+        # the robot's units; None: those ARIA's params give its SYNC2 subclass (sim/arcos.py)
+        units: UnitsEntry | None = None
         teleport: Literal["odometry", "simulator"] = "odometry"
         place_wait: float = Field(0.0, ge=0, le=600)  # real robot: s to put it at a start
         axle: float = Field(PIONEER_AXLE, gt=0)
@@ -241,6 +259,17 @@ class Pioneer(Component):
             expected = a.robot_class + (f" {a.subclass}" if a.subclass else "")
             raise HandshakeError(f"the robot is a {robot_class} {subclass} ('{name}'), not the "
                                  f"class {expected} the plan expects", final=True)
+        units = Units(**a.units.model_dump()) if a.units else UNITS.get(subclass.lower())
+        if units is None:
+            link.write(command(Command.CLOSE))
+            raise HandshakeError(
+                f"the robot is a {robot_class} {subclass} ('{name}'), whose units are not"
+                f" known here (known: {', '.join(UNITS)}): give them in the attribute"
+                " 'units' (distance, angle, velocity, vel2_divisor: DistConvFactor,"
+                f" AngleConvFactor, VelConvFactor and Vel2Divisor of ARIA's"
+                f" params/{subclass}.p)", final=True)
+        with self._lock:
+            self.track.units = units
         link.write(command(Command.OPEN))
         link.write(command(Command.PULSE))
         if a.baud_after_connect and self.address.kind == "serial":
@@ -411,7 +440,8 @@ class Pioneer(Component):
         u1, u2 = speeds
         if self.attributes.per_wheel:
             half = u2 * self.attributes.axle / 2
-            return (u1 - half) * 1000 / VEL2_DIVISOR, (u1 + half) * 1000 / VEL2_DIVISOR
+            divisor = self.track.units.vel2_divisor
+            return (u1 - half) * 1000 / divisor, (u1 + half) * 1000 / divisor
         return u1 * 1000, math.degrees(u2)
 
     def _send_units(self, units: tuple[int, int]) -> None:
@@ -456,7 +486,7 @@ class Pioneer(Component):
                                      left_stalled=sip.left_stalled,
                                      right_stalled=sip.right_stalled,
                                      motors_enabled=sip.motors_enabled))
-        if self.settling and at_rest(sip):
+        if self.settling and at_rest(sip, self.track.units):
             with self._lock:
                 ready = [m for m in self.settling if m.stamp <= now]
                 self.settling = [m for m in self.settling if m.stamp > now]
@@ -520,9 +550,10 @@ class Pioneer(Component):
                           theta=self.track.theta)
 
 
-def at_rest(sip: Sip) -> bool:
+def at_rest(sip: Sip, units: Units) -> bool:
     """Both wheels still, to the robot's own reading (a couple of mm/s of jitter)."""
-    return abs(sip.left_velocity) <= REST_SPEED and abs(sip.right_velocity) <= REST_SPEED
+    return (abs(sip.left_velocity * units.velocity) <= REST_SPEED
+            and abs(sip.right_velocity * units.velocity) <= REST_SPEED)
 
 
 def _clamp(value: int, limit: int) -> int:

@@ -20,10 +20,30 @@ MAX_BODY = MAX_PACKET - 5
 
 ARG_POSITIVE, ARG_NEGATIVE, ARG_STRING = 0x3B, 0x1B, 0x2B
 
-# the units of a P3-DX (ARIA's p3dx-sh.p)
 ANGLE_UNIT = 0.001534  # rad per heading unit (2 pi / 4096)
 VEL2_DIVISOR = 20  # mm/s per unit of a VEL2 wheel byte
 POSITION_WRAP = 0x8000  # x and y are 15 bits
+
+
+@dataclass(frozen=True)
+class Units:
+    """What a robot's numbers are in: the factors of ARIA's params file for its subclass,
+    which the robot names in its SYNC2 answer."""
+
+    distance: float  # mm per unit of a SIP's x and y (DistConvFactor)
+    angle: float = ANGLE_UNIT  # rad per heading unit (AngleConvFactor)
+    velocity: float = 1.0  # mm/s per unit of a SIP's wheel velocity (VelConvFactor)
+    vel2_divisor: float = VEL2_DIVISOR  # mm/s per unit of a VEL2 wheel byte (Vel2Divisor)
+
+
+UNITS = {  # ARIA's params/<subclass>.p: the older boards count in 0.485 mm (P3-DX) and
+    # 0.465 mm (P3-AT) units, the -sh ("SH" microcontroller) ones in mm
+    "p3dx": Units(distance=0.485),
+    "p3dx-sh": Units(distance=1.0),
+    "p3at": Units(distance=0.465),
+    "p3at-sh": Units(distance=1.0),
+    "peoplebot-sh": Units(distance=1.0),
+}
 
 
 class Command(IntEnum):

@@ -21,15 +21,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .arcos import (
-    ANGLE_UNIT,
     SYNC0,
     SYNC1,
     SYNC2,
-    VEL2_DIVISOR,
+    UNITS,
     Command,
     Packet,
     RobotConfig,
     Sip,
+    Units,
     frame,
     wheel_bytes,
 )
@@ -66,8 +66,14 @@ class Firmware:
     odometry_noise: float = 0.0
     seed: int = 0
     home: np.ndarray = field(default_factory=lambda: np.zeros(3))  # where SIM_RESET puts it
+    units: Units | None = None  # None: those of the subclass (UNITS)
 
     def __post_init__(self) -> None:
+        units = self.units or UNITS.get(self.subclass.lower())
+        if units is None:
+            raise ValueError(f"subclass '{self.subclass}': no known units (known: "
+                             f"{', '.join(UNITS)}); give them")
+        self.robot_units: Units = units
         self.state = "sync0"  # sync0, sync1, sync2, connected, open
         self.motors = False
         self.mode = "vel"  # vel, vel2, head, move
@@ -152,7 +158,8 @@ class Firmware:
 
     def _vel2(self, packet: Packet) -> None:
         left, right = wheel_bytes(packet.raw_integer() or 0)
-        self.mode, self.target = "vel2", (left * VEL2_DIVISOR, right * VEL2_DIVISOR)
+        divisor = self.robot_units.vel2_divisor
+        self.mode, self.target = "vel2", (left * divisor, right * divisor)
 
     def _head(self, packet: Packet) -> None:
         self.mode = "head"
@@ -301,9 +308,12 @@ class Firmware:
         v, w = self.velocity
         half = w * math.pi / 180 * self.robot.model.axle * 1000 / 2
         control = self.heading_target if self.mode == "head" else heading
-        return Sip(x=round(x), y=round(y), heading=round(wrap_angle(heading) / ANGLE_UNIT),
-                   left_velocity=round(v - half), right_velocity=round(v + half),
-                   control=round(wrap_angle(control) / ANGLE_UNIT),
+        units = self.robot_units
+        return Sip(x=round(x / units.distance), y=round(y / units.distance),
+                   heading=round(wrap_angle(heading) / units.angle),
+                   left_velocity=round((v - half) / units.velocity),
+                   right_velocity=round((v + half) / units.velocity),
+                   control=round(wrap_angle(control) / units.angle),
                    flags=1 if self.motors else 0, rotational_velocity=round(w * 10),
                    moving=abs(v) > 0.5 or abs(w) > 0.05)
 

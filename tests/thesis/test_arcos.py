@@ -14,11 +14,13 @@ from zccm.components.pioneer_moves import Dither, MoveSchedule
 from zccm.interfaces.thesis import VelocityCommand
 from zccm.sim.arcos import (
     ANGLE_UNIT,
+    UNITS,
     ArcosError,
     Command,
     Packet,
     PacketReader,
     Sip,
+    Units,
     checksum,
     command,
     frame,
@@ -150,6 +152,29 @@ def test_the_motors_move_only_once_enabled_and_reach_their_speeds_at_the_limits(
     assert sip.x == pytest.approx(150, abs=2) and sip.motors_enabled and sip.moving
 
 
+@pytest.mark.parametrize(("subclass", "mm_per_unit"), [("p3dx-sh", 1.0), ("p3dx", 0.485),
+                                                       ("p3at", 0.465), ("peoplebot-sh", 1.0)])
+def test_sips_count_in_the_subclass_units_and_the_track_reads_them_back(
+        subclass: str, mm_per_unit: float) -> None:
+    robot = firmware(subclass=subclass, limits=instant_limits())
+    connect(robot)
+    robot.receive(Packet(Command.ENABLE, command(Command.ENABLE, 1)[4:-2]), 0.0)
+    robot.receive(Packet(Command.VEL, command(Command.VEL, 200)[4:-2]), 0.0)
+    robot.advance(0.5)  # 100 mm
+    sip = robot.sip()
+    assert sip.x == pytest.approx(100 / mm_per_unit, abs=1)
+    assert sip.left_velocity == pytest.approx(200, abs=1)  # mm/s on all of them
+    track = OdometryTrack(axle_mm=330.0, units=UNITS[subclass])
+    track.update(Sip())
+    track.update(sip)
+    assert track.x == pytest.approx(100.0, abs=1.0)
+
+
+def test_a_subclass_without_known_units_is_refused() -> None:
+    with pytest.raises(ValueError, match="subclass 'p9xx': no known units"):
+        firmware(subclass="p9xx")
+
+
 def instant_limits() -> Limits:
     """A robot that reaches any speed at once (tops raised with the accelerations)."""
     return Limits(acceleration=1e6, deceleration=1e6, rotational_acceleration=1e6,
@@ -230,3 +255,37 @@ def test_dithered_whole_units_travel_what_the_move_wants() -> None:
     assert travel == pytest.approx(np.array(wanted) * ends, abs=0.5 * step)
     rounded = round(wanted[1]) * math.ceil(ends / step) * step  # what rounding would travel
     assert abs(rounded - wanted[1] * ends) > 10 * abs(travel[1] - wanted[1] * ends)
+
+
+class FirmwareLink:
+    """A link straight into a Firmware: what the driver writes is its packets, what it
+    reads their answers and SIPs, on a clock that moves 10 ms per read."""
+
+    def __init__(self, robot: Firmware) -> None:
+        self.robot, self.reader, self.pending, self.now = robot, PacketReader(), b"", 0.0
+
+    def write(self, data: bytes) -> None:
+        for packet in self.reader.feed(data):
+            self.pending += b"".join(self.robot.receive(packet, self.now))
+
+    def read(self, timeout: float) -> bytes:
+        self.now += 0.01
+        out, self.pending = self.pending + (self.robot.sip_due(self.now) or b""), b""
+        return out
+
+
+def test_the_driver_takes_its_units_from_the_subclass_or_refuses_an_unknown_one() -> None:
+    from zccm.components.pioneer_driver import HandshakeError, Pioneer
+
+    driver = Pioneer({"sync_timeout": 0.5})
+    driver.configure()
+    driver._handshake(FirmwareLink(firmware(subclass="p3dx")))  # type: ignore[arg-type]
+    assert driver.track.units == UNITS["p3dx"]
+    stranger = firmware(subclass="p9xx", units=Units(distance=0.5))
+    with pytest.raises(HandshakeError, match=r"p9xx \('zccm'\), whose units are not known"
+                                             r" here .*attribute 'units'"):
+        driver._handshake(FirmwareLink(stranger))  # type: ignore[arg-type]
+    given = Pioneer({"sync_timeout": 0.5, "units": {"distance": 0.5}})
+    given.configure()
+    given._handshake(FirmwareLink(stranger))  # type: ignore[arg-type]
+    assert given.track.units == Units(distance=0.5)

@@ -46,15 +46,17 @@ def check_moves(result: dict) -> None:
     # exact but for a command that reaches the robot a tick late on a busy machine
     # (3 mm at 0.3 m/s, 5 mrad at 0.5 rad/s)
     assert np.array(result["truth"]) == pytest.approx(expected_pose(), abs=6e-3)
-    # the driver's odometry, from SIPs in mm and 0.001534 rad units: the same
+    # the driver's odometry, from SIPs in the subclass's units and 0.001534 rad: the same
     assert np.array(result["odometry"]) == pytest.approx(result["truth"], abs=2e-3)
 
 
-def test_the_driver_drives_the_simulated_robot_over_tcp(procs: Processes,
-                                                        tmp_path: Path) -> None:
+@pytest.mark.parametrize("subclass", ["p3dx-sh", "p3dx"])  # SIPs in mm, or 0.485 mm units
+def test_the_driver_drives_the_simulated_robot_over_tcp(procs: Processes, tmp_path: Path,
+                                                        subclass: str) -> None:
     port = free_port()
     check_moves(drive(procs, tmp_path, "--set", f"robot.listen=tcp/127.0.0.1:{port}",
-                      "--set", f"pioneer.address=tcp/127.0.0.1:{port}"))
+                      "--set", f"pioneer.address=tcp/127.0.0.1:{port}",
+                      "--set", f"robot.subclass={subclass}"))
 
 
 def test_the_driver_drives_the_simulated_robot_over_a_serial_line(procs: Processes,
@@ -292,6 +294,9 @@ def test_the_wrong_robot_and_a_wrong_address_are_refused(procs: Processes,
     assert result.returncode == 1
     assert "the robot is a Pioneer p3dx-sh ('zccm'), not the class AmigoBot" in (
         read_launch(tmp_path)["reason"] + result.stderr)
+    bad = procs.run("validate", str(PLAN), "--set", "robot.subclass=p9xx")
+    assert bad.returncode == 2 and "'p9xx': the simulated subclasses are p3dx, p3dx-sh" \
+        in bad.stderr
     bad = procs.run("validate", str(PLAN), "--set", "pioneer.address=usb0")
     assert bad.returncode == 2 and "--set pioneer.address: 'usb0': expected tcp/HOST:PORT" \
         in bad.stderr
