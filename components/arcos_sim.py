@@ -10,6 +10,7 @@ real robot's wall-clock pace, which is what ARIA clients expect.
 
 from __future__ import annotations
 
+import math
 import threading
 
 import numpy as np
@@ -38,6 +39,12 @@ class ArcosSim(Component):
         odometry_noise: float = Field(0.0, ge=0, le=0.5)  # per-step multiplicative error
         watchdog: float = Field(2.0, gt=0)  # s without a packet before the robot stops
         sip_period: float = Field(0.1, gt=0, le=1.0)
+        # the firmware's cycle: commands read, and the robot moved, once per cycle (Stage,
+        # MobileSim and AMRISim: 0.1 s); None: at once. SIP headings in whole degrees, as
+        # AMRISim's
+        cycle: float | None = Field(None, gt=0, le=0.5)
+        whole_degrees: bool = False
+        cap_ramps: bool = True  # SETA/SETRA capped at the tops (AMRISim takes any)
         max_velocity: float = Field(1500.0, gt=0)  # mm/s
         max_rotational_velocity: float = Field(300.0, gt=0)  # deg/s
         acceleration: float = Field(300.0, gt=0)  # mm/s^2, up and down, at power-on
@@ -69,13 +76,16 @@ class ArcosSim(Component):
     def configure(self) -> None:
         a = self.attributes
         self.robot = Robot(DriveModel(a.axle, a.wheel_radius_ratio))
+        tops = ((max(a.acceleration_top, a.acceleration),
+                 max(a.rotational_acceleration_top, a.rotational_acceleration))
+                if a.cap_ramps else (math.inf, math.inf))
         limits = Limits(a.max_velocity, a.max_rotational_velocity, a.acceleration,
                         a.acceleration, a.rotational_acceleration, a.rotational_acceleration,
-                        max(a.acceleration_top, a.acceleration),
-                        max(a.rotational_acceleration_top, a.rotational_acceleration))
+                        *tops)
         self.firmware = Firmware(self.robot, name=a.name, subclass=a.subclass,
                                  watchdog=a.watchdog, sip_period=a.sip_period, limits=limits,
                                  odometry_noise=a.odometry_noise, seed=a.seed,
+                                 cycle=a.cycle, whole_degrees=a.whole_degrees,
                                  home=np.array(a.start, dtype=float))
         self.firmware.place(self.firmware.home)
         address = parse_address(a.listen)
@@ -124,7 +134,7 @@ class ArcosSim(Component):
                         if client is link:
                             client = None
                 if active is not None:
-                    self._send_sip(active)
+                    self._send_due(active)
         finally:
             for link in list(readers):
                 if link is not (self.terminal.link if self.terminal else None):
@@ -136,14 +146,17 @@ class ArcosSim(Component):
         for reply in replies:
             link.write(reply)
 
-    def _send_sip(self, link: Link) -> None:
+    def _send_due(self, link: Link) -> None:
+        """The answers of the cycles gone by, then the SIP if one is due."""
         with self._lock:
-            sip = self.firmware.sip_due(self.now())
-        if sip is not None:
-            try:
-                link.write(sip)
-            except LinkError as exc:
-                self.log.info("%s", exc)
+            now = self.now()
+            due = self.firmware.replies(now)
+            sip = self.firmware.sip_due(now)
+        try:
+            for packet in [*due, *([sip] if sip is not None else [])]:
+                link.write(packet)
+        except LinkError as exc:
+            self.log.info("%s", exc)
 
     def _drop(self, link: Link, readers: dict[Link, PacketReader], was_active: bool) -> None:
         readers.pop(link, None)

@@ -10,6 +10,16 @@ distance; no packet for ``watchdog``
 seconds stops the robot until the next command; CLOSE stops it and ends the session. The pose
 in a SIP is the firmware's dead reckoning from the wheels (it drifts from the true pose when
 the wheels are not what the firmware assumes); the true pose stays with the simulator.
+
+With a ``cycle`` (Stage, MobileSim and AMRISim step every 100 ms), time goes in cycles as a
+robot's controller and a simulator's loop do: the commands of an open session are read at
+the start of the cycle after they arrive and hold for whole cycles, so two that arrive within
+one cycle leave only the second in force; an answer (CONFIG) goes out then too; the robot
+moves a cycle at a time, and a SIP shows where the last cycle ended. Without one (the
+default), a command takes effect the instant it arrives and the robot moves in 10 ms steps
+up to every instant asked: an ideal firmware.
+``whole_degrees`` rounds the SIP's heading to a degree, as AMRISim does. Positions and
+headings are in the units of the subclass (``Units``).
 """
 
 from __future__ import annotations
@@ -67,6 +77,8 @@ class Firmware:
     seed: int = 0
     home: np.ndarray = field(default_factory=lambda: np.zeros(3))  # where SIM_RESET puts it
     units: Units | None = None  # None: those of the subclass (UNITS)
+    cycle: float | None = None  # s: how often commands are read and the robot moved
+    whole_degrees: bool = False  # SIP headings rounded to whole degrees
 
     def __post_init__(self) -> None:
         units = self.units or UNITS.get(self.subclass.lower())
@@ -85,13 +97,17 @@ class Firmware:
         self.last_packet = 0.0
         self.next_sip = 0.0
         self.now = 0.0
+        self.origin, self.cycles = 0.0, 0  # now = origin + cycles * cycle
+        self.inbox: list[tuple[float, Packet]] = []  # commands read at the next cycle
+        self.outbox: list[bytes] = []  # answers to go out
         self.watchdog_stops = 0
         self.ignored = 0  # packets that mean nothing in the session's state
         self.rng = np.random.default_rng(self.seed)
 
     def start(self, now: float) -> None:
         """Take ``now`` as the firmware's time (the deployment's clock may be anywhere)."""
-        self.now = self.last_packet = self.next_sip = now
+        self.now = self.last_packet = self.next_sip = self.origin = now
+        self.cycles = 0
 
     @property
     def is_open(self) -> bool:
@@ -102,14 +118,34 @@ class Firmware:
         """Handle one packet from the client; the packets to send back."""
         self.advance(now)
         self.last_packet = now
-        number = packet.number
         if self.state != "open":
-            return self._handshake(number, now)
-        handler = _COMMANDS.get(number)
-        if handler is None:
-            self.ignored += 1
+            return self._handshake(packet.number, now)
+        self.inbox.append((now, packet))
+        if self.cycle is not None:
             return []
-        return handler(self, packet) or []
+        self._read_commands()
+        out, self.outbox = self.outbox, []
+        return out
+
+    def _read_commands(self) -> None:
+        """What arrived by now, in order (with a cycle: at the start of one)."""
+        due = [packet for arrived, packet in self.inbox if arrived <= self.now + 1e-9]
+        del self.inbox[:len(due)]
+        for packet in due:
+            handler = _COMMANDS.get(packet.number)
+            if handler is None:
+                self.ignored += 1
+            else:
+                self.outbox += handler(self, packet) or []
+            if not self.is_open:  # CLOSE: what came after it belongs to no session
+                self.inbox.clear()
+                break
+
+    def replies(self, now: float) -> list[bytes]:
+        """The answers of the cycles up to ``now``, to send."""
+        self.advance(now)
+        out, self.outbox = self.outbox, []
+        return out
 
     def _handshake(self, number: int, now: float) -> list[bytes]:
         """SYNC0, SYNC1, SYNC2 in order (a SYNC0 starts again at any point), then OPEN."""
@@ -242,15 +278,23 @@ class Firmware:
 
     # -- time ---------------------------------------------------------------------------
     def advance(self, now: float) -> None:
-        """Move the robot up to ``now``, in steps short enough for the acceleration ramps."""
-        while self.now < now - 1e-12:
-            dt = min(0.01, now - self.now)
+        """Run the cycles that end by ``now``; without a cycle, move the robot up to ``now``
+        in steps short enough for the acceleration ramps."""
+        cycle = self.cycle
+        while (self.now + cycle <= now + 1e-9) if cycle else (self.now < now - 1e-12):
             driving = self.mode != "vel" or self.target != (0.0, 0.0)
             if self.is_open and driving and self.now - self.last_packet > self.watchdog:
                 self._stop()
                 self.watchdog_stops += 1
-            self._step(dt)
-            self.now += dt
+            if cycle:
+                self._step(cycle)
+                self.cycles += 1
+                self.now = self.origin + self.cycles * cycle
+                self._read_commands()  # at the cycle's start: for the next one
+            else:
+                dt = min(0.01, now - self.now)
+                self._step(dt)
+                self.now += dt
 
     def _step(self, dt: float) -> None:
         speed, turn = self._wanted() if self.motors else (0.0, 0.0)
@@ -309,8 +353,11 @@ class Firmware:
         half = w * math.pi / 180 * self.robot.model.axle * 1000 / 2
         control = self.heading_target if self.mode == "head" else heading
         units = self.robot_units
+        shown = wrap_angle(heading)
+        if self.whole_degrees:
+            shown = math.radians(round(math.degrees(shown)))
         return Sip(x=round(x / units.distance), y=round(y / units.distance),
-                   heading=round(wrap_angle(heading) / units.angle),
+                   heading=round(shown / units.angle),
                    left_velocity=round((v - half) / units.velocity),
                    right_velocity=round((v + half) / units.velocity),
                    control=round(wrap_angle(control) / units.angle),
@@ -322,8 +369,9 @@ class Firmware:
         return RobotConfig(
             robot_class=self.robot_class, subclass=self.subclass, name=self.name,
             rotational_velocity_top=round(lim.max_rotational_velocity),
-            rotational_acceleration_top=round(lim.rotational_acceleration_top),
-            acceleration_top=round(lim.acceleration_top),
+            # an uncapped top is said as the largest number the packet holds
+            rotational_acceleration_top=round(min(lim.rotational_acceleration_top, 32767)),
+            acceleration_top=round(min(lim.acceleration_top, 32767)),
             sip_cycle_ms=round(self.sip_period * 1000), watchdog_ms=round(self.watchdog * 1000),
             rotational_velocity_max=round(lim.max_rotational_velocity),
             velocity_max=round(lim.max_velocity),

@@ -289,3 +289,47 @@ def test_the_driver_takes_its_units_from_the_subclass_or_refuses_an_unknown_one(
     given.configure()
     given._handshake(FirmwareLink(stranger))  # type: ignore[arg-type]
     assert given.track.units == Units(distance=0.5)
+
+
+def vel(speed: int) -> Packet:
+    return Packet(Command.VEL, command(Command.VEL, speed)[4:-2])
+
+
+def cycled(**settings: object) -> Firmware:
+    """A firmware stepping every 100 ms, as Stage, MobileSim and AMRISim do, whose ramps
+    take whatever SETA asks (AMRISim's)."""
+    tops = {"acceleration_top": math.inf, "rotational_acceleration_top": math.inf}
+    robot = firmware(cycle=0.1, limits=Limits(acceleration=1e6, deceleration=1e6,
+                                              rotational_acceleration=1e6,
+                                              rotational_deceleration=1e6, **tops),
+                     **settings)
+    connect(robot)
+    robot.receive(Packet(Command.ENABLE, command(Command.ENABLE, 1)[4:-2]), 0.0)
+    return robot
+
+
+def test_a_pulse_within_one_cycle_is_lost_and_one_across_a_cycle_start_lasts_it() -> None:
+    robot = cycled()
+    robot.receive(vel(632), 0.02)
+    robot.receive(vel(0), 0.0516)  # 31.6 ms later, still before the cycle at 0.1 reads them
+    robot.advance(0.5)
+    assert robot.odometry[0] == 0.0
+    robot.receive(vel(632), 0.58)
+    robot.receive(vel(0), 0.6116)  # across the cycle that starts at 0.6: it holds a cycle
+    robot.advance(1.0)
+    assert robot.odometry[0] == pytest.approx(63.2)
+    robot.receive(vel(200), 1.05)
+    robot.advance(1.35)  # read at 1.1; two cycles ended since, the last at 1.3
+    assert robot.sip().x == round(63.2 + 40)  # what the last cycle's end shows
+
+
+def test_a_cycled_firmware_answers_config_at_its_next_cycle_and_takes_any_ramp() -> None:
+    robot = cycled(whole_degrees=True)
+    robot.receive(Packet(Command.SETA, command(Command.SETA, 20000)[4:-2]), 0.01)
+    assert robot.receive(Packet(Command.CONFIG, b""), 0.03) == []
+    assert robot.replies(0.09) == []
+    [config] = PacketReader().feed(robot.replies(0.1)[0])
+    assert config.number == 0x20 and robot.limits.acceleration == 20000.0
+    robot.receive(Packet(Command.RVEL, command(Command.RVEL, 17)[4:-2]), 0.1)
+    robot.advance(0.45)  # read at 0.2: 3.4 degrees turned by 0.4, the SIP says 3
+    assert robot.sip().heading == round(math.radians(3) / ANGLE_UNIT)
