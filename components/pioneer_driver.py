@@ -206,6 +206,7 @@ class Pioneer(Component):
         self.track = OdometryTrack(a.axle * 1000)
         self._lock = threading.Lock()  # schedule, track and link
         self.link: Link | None = None
+        self.held: list[VelocityCommand] = []  # commands that came while there was no link
         self.reader = PacketReader()
         self.sent_units: tuple[int, int] | None = None
         self.config: RobotConfig | None = None  # what the robot said of itself at connect
@@ -336,14 +337,33 @@ class Pioneer(Component):
 
     # -- running -------------------------------------------------------------------------
     def on_command(self, message: VelocityCommand) -> None:
+        """A command that comes while there is no link to the robot (before the handshake
+        and CONFIG are done, or while reconnecting) is held, and scheduled once there is:
+        a move is never reported done without having been sent."""
         with self._lock:
+            if self.link is None:
+                if not self.held:
+                    self.log.info("command %d held until the robot is connected", message.seq)
+                self.held.append(message)
+                return
             self.schedule.command(message, self.now())
         self._apply()
+
+    def _linked(self, link: Link) -> None:
+        """The robot is ready: the held commands are scheduled from now, in order."""
+        with self._lock:
+            self.link, held, self.held = link, self.held, []
+            now = self.now()
+            for message in held:
+                self.schedule.command(message, now)
+        if held:
+            self.log.info("sent the %d command(s) held while connecting", len(held))
+            self._apply()
 
     def run(self) -> None:
         """Connect (a robot that never answers is this instance's error), then read SIPs
         while a second thread ends the timed moves on the clock's tick."""
-        self.link = self._connect()
+        self._linked(self._connect())
         scheduler = threading.Thread(target=self._schedule, daemon=True,
                                      name=f"{self.name}-moves")
         scheduler.start()
@@ -477,6 +497,8 @@ class Pioneer(Component):
             self.track.update(sip)
             x, y, theta = self.track.x, self.track.y, self.track.theta
             left, right = self.track.left, self.track.right
+            if self.link is None:  # still connecting: no pose yet, or a commander would act
+                return  # on a robot that cannot take its commands
         now = self.now()
         self.pose.push(Pose2D(stamp=now, x=x / 1000, y=y / 1000, theta=theta))
         scale = self.attributes.ticks_per_mm
@@ -511,7 +533,7 @@ class Pioneer(Component):
             self.log.debug("reconnect: %s", exc)
             self.context.stop.wait(self.attributes.reconnect_delay)
             return
-        self.link = link
+        self._linked(link)
         self.reconnects += 1
         self.log.info("link to the robot back (reconnect %d)", self.reconnects)
 

@@ -333,3 +333,18 @@ def test_a_cycled_firmware_answers_config_at_its_next_cycle_and_takes_any_ramp()
     robot.receive(Packet(Command.RVEL, command(Command.RVEL, 17)[4:-2]), 0.1)
     robot.advance(0.45)  # read at 0.2: 3.4 degrees turned by 0.4, the SIP says 3
     assert robot.sip().heading == round(math.radians(3) / ANGLE_UNIT)
+
+
+def test_a_command_before_the_robot_is_connected_is_held_and_sent_once_it_is() -> None:
+    from zccm.components.pioneer_driver import Pioneer
+
+    driver = Pioneer({"sync_timeout": 0.5})
+    driver.configure()
+    driver.on_command(VelocityCommand(stamp=0, u1=0.2, u2=0.0, duration=0.5, seq=7))
+    assert [m.seq for m in driver.held] == [7] and not driver.schedule.moves
+    robot = firmware()
+    link = FirmwareLink(robot)
+    driver._handshake(link)  # type: ignore[arg-type]
+    driver._linked(link)  # type: ignore[arg-type]
+    assert driver.held == [] and [m.seq for m in driver.schedule.moves] == [7]
+    assert robot.mode == "vel" and robot.target[0] > 0  # the move went out
