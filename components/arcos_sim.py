@@ -150,8 +150,8 @@ class ArcosSim(Component):
         """The answers of the cycles gone by, then the SIP if one is due."""
         with self._lock:
             now = self.now()
-            due = self.firmware.replies(now)
-            sip = self.firmware.sip_due(now)
+            sip = self.firmware.sip_due(now)  # runs the cycles up to now
+            due = self.firmware.replies()
         try:
             for packet in [*due, *([sip] if sip is not None else [])]:
                 link.write(packet)

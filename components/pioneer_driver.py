@@ -206,7 +206,7 @@ class Pioneer(Component):
         self.track = OdometryTrack(a.axle * 1000)
         self._lock = threading.Lock()  # schedule, track and link
         self.link: Link | None = None
-        self.held: list[VelocityCommand] = []  # commands that came while there was no link
+        self.held: list[tuple[float, VelocityCommand]] = []  # came while there was no link
         self.reader = PacketReader()
         self.sent_units: tuple[int, int] | None = None
         self.config: RobotConfig | None = None  # what the robot said of itself at connect
@@ -339,12 +339,14 @@ class Pioneer(Component):
     def on_command(self, message: VelocityCommand) -> None:
         """A command that comes while there is no link to the robot (before the handshake
         and CONFIG are done, or while reconnecting) is held, and scheduled once there is:
-        a move is never reported done without having been sent."""
+        a move is never reported done without having been sent. One held longer than the
+        watchdog is dropped then, as the watchdog would have stopped it: a robot back after
+        an outage does not replay what its commander said meanwhile."""
         with self._lock:
             if self.link is None:
                 if not self.held:
                     self.log.info("command %d held until the robot is connected", message.seq)
-                self.held.append(message)
+                self.held.append((self.now(), message))
                 return
             self.schedule.command(message, self.now())
         self._apply()
@@ -354,10 +356,15 @@ class Pioneer(Component):
         with self._lock:
             self.link, held, self.held = link, self.held, []
             now = self.now()
-            for message in held:
+            fresh = [m for came, m in held if now - came <= self.attributes.watchdog]
+            for message in fresh:
                 self.schedule.command(message, now)
-        if held:
-            self.log.info("sent the %d command(s) held while connecting", len(held))
+        if len(fresh) < len(held):
+            self.log.warning("dropped %d command(s) held more than the watchdog (%g s) while"
+                             " there was no link", len(held) - len(fresh),
+                             self.attributes.watchdog)
+        if fresh:
+            self.log.info("sent the %d command(s) held while connecting", len(fresh))
             self._apply()
 
     def run(self) -> None:

@@ -124,8 +124,7 @@ class Firmware:
         if self.cycle is not None:
             return []
         self._read_commands()
-        out, self.outbox = self.outbox, []
-        return out
+        return self.replies()
 
     def _read_commands(self) -> None:
         """What arrived by now, in order (with a cycle: at the start of one)."""
@@ -141,9 +140,8 @@ class Firmware:
                 self.inbox.clear()
                 break
 
-    def replies(self, now: float) -> list[bytes]:
-        """The answers of the cycles up to ``now``, to send."""
-        self.advance(now)
+    def replies(self) -> list[bytes]:
+        """The answers of the cycles run so far, to send."""
         out, self.outbox = self.outbox, []
         return out
 

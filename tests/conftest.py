@@ -125,6 +125,15 @@ def wait_for(predicate, timeout: float = 15.0, poll: float = 0.1):
 
 
 @pytest.fixture
+def session(domain_port: int, monkeypatch: pytest.MonkeyPatch) -> Iterator[zenoh.Session]:
+    """One Zenoh session on the test's own port: for the units that talk to themselves."""
+    monkeypatch.setenv("ZCCM_PORT", str(domain_port))
+    opened = open_session(Domain())
+    yield opened
+    opened.close()
+
+
+@pytest.fixture
 def sessions(domain_port: int, monkeypatch: pytest.MonkeyPatch
              ) -> Iterator[tuple[zenoh.Session, zenoh.Session]]:
     """Two Zenoh sessions of one host over loopback, as two containers' processes have: the

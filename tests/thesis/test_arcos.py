@@ -327,8 +327,10 @@ def test_a_cycled_firmware_answers_config_at_its_next_cycle_and_takes_any_ramp()
     robot = cycled(whole_degrees=True)
     robot.receive(Packet(Command.SETA, command(Command.SETA, 20000)[4:-2]), 0.01)
     assert robot.receive(Packet(Command.CONFIG, b""), 0.03) == []
-    assert robot.replies(0.09) == []
-    [config] = PacketReader().feed(robot.replies(0.1)[0])
+    robot.advance(0.09)
+    assert robot.replies() == []
+    robot.advance(0.1)
+    [config] = PacketReader().feed(robot.replies()[0])
     assert config.number == 0x20 and robot.limits.acceleration == 20000.0
     robot.receive(Packet(Command.RVEL, command(Command.RVEL, 17)[4:-2]), 0.1)
     robot.advance(0.45)  # read at 0.2: 3.4 degrees turned by 0.4, the SIP says 3
@@ -341,10 +343,15 @@ def test_a_command_before_the_robot_is_connected_is_held_and_sent_once_it_is() -
     driver = Pioneer({"sync_timeout": 0.5})
     driver.configure()
     driver.on_command(VelocityCommand(stamp=0, u1=0.2, u2=0.0, duration=0.5, seq=7))
-    assert [m.seq for m in driver.held] == [7] and not driver.schedule.moves
+    assert [m.seq for _, m in driver.held] == [7] and not driver.schedule.moves
     robot = firmware()
     link = FirmwareLink(robot)
     driver._handshake(link)  # type: ignore[arg-type]
     driver._linked(link)  # type: ignore[arg-type]
     assert driver.held == [] and [m.seq for m in driver.schedule.moves] == [7]
     assert robot.mode == "vel" and robot.target[0] > 0  # the move went out
+    stale = VelocityCommand(stamp=0, u1=0.2, u2=0.0, duration=0.5, seq=8)
+    driver.link = None  # an outage: what comes meanwhile and is older than the watchdog
+    driver.held = [(driver.now() - 2.0, stale)]  # goes when the link is back
+    driver._linked(link)  # type: ignore[arg-type]
+    assert [m.seq for m in driver.schedule.moves] == [7]

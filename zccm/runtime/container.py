@@ -72,9 +72,11 @@ class Container:
     instance on request and retires them all at shutdown."""
 
     def __init__(self, session: zenoh.Session, part: NodePart, out_dir: Path, *,
-                 patience: float = PATIENCE, domain: Domain | None = None) -> None:
+                 patience: float = PATIENCE, domain: Domain | None = None,
+                 types: dict[str, type[Component]] | None = None) -> None:
         """``domain``: where the plan's nodes are, for shared memory; None, the embedded one.
-        The component types of ``part`` must import here (``component_types``)."""
+        ``types``: the part's component types (``component_types``), or None to import
+        them here."""
         self.session = session
         self.part = part
         node, deployment, clock_entry = part.node, part.deployment, part.clock
@@ -83,7 +85,7 @@ class Container:
             n for n in part.nodes if n == node or domain.listens_here(n)
         ) if domain.shared_memory else frozenset()
         self.flusher = Flusher() if domain.batching else None
-        self.types = component_types(part)
+        self.types = types if types is not None else component_types(part)
         self.out_dir = out_dir
         self.stopped = threading.Event()
         self._lock = threading.Lock()
@@ -227,7 +229,7 @@ def _retire(runtime: InstanceRuntime) -> None:
         if runtime.state is not State.REMOVED:
             runtime.transition(Transition.REMOVE)
     except Exception as exc:  # an instance that fails to stop must not keep the others alive
-        log.warning("%s: did not stop cleanly: %s", runtime.wiring.instance, exc)
+        log.warning("%s: did not stop cleanly: %s", runtime.name, exc)
         runtime.close()
 
 
@@ -271,7 +273,7 @@ def main() -> int:
         return 1
     try:
         container = Container(session, part, Path(assignment.out_dir),
-                              patience=domain.patience, domain=domain)
+                              patience=domain.patience, domain=domain, types=types)
         ready = ContainerReady(ready=assignment.node, instances=list(container.runtimes))
         print(ready.encode()[0].decode(), flush=True)
         while not (stop.is_set() or container.stopped.is_set()):

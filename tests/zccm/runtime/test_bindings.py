@@ -5,7 +5,6 @@ and named."""
 from __future__ import annotations
 
 import threading
-from collections.abc import Iterator
 from types import SimpleNamespace
 
 import pytest
@@ -13,19 +12,10 @@ import zenoh
 
 from tests.conftest import wait_for
 from tests.plans.demo_components import Count, Listener, Other
-from zccm.deploy.domain import load_domain, open_session
 from zccm.model.lifecycle import State
 from zccm.runtime.bindings import DropLog, Publisher, Subscription
 from zccm.runtime.counters import Counters
 from zccm.wire import keys
-
-
-@pytest.fixture
-def session(domain_port: int, monkeypatch: pytest.MonkeyPatch) -> Iterator[zenoh.Session]:
-    monkeypatch.setenv("ZCCM_PORT", str(domain_port))
-    opened = open_session(load_domain(None))
-    yield opened
-    opened.close()
 
 
 def test_pushes_arrive_in_order_and_strangers_are_dropped(session: zenoh.Session) -> None:

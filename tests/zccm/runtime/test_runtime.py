@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -12,7 +11,6 @@ import zenoh
 
 from tests.conftest import PLANS, wait_for
 from zccm import Component, Facet, Interface, Message
-from zccm.deploy.domain import Domain, open_session
 from zccm.deploy.plan import load_plan
 from zccm.errors import AdminError, RemoteError
 from zccm.model.clock import WallClock
@@ -22,14 +20,6 @@ from zccm.runtime.container import Container
 from zccm.runtime.counters import Counters
 from zccm.runtime.executor import Executor
 from zccm.wire.protocol import AttributeValues, InstanceInfo, StateReply, ask
-
-
-@pytest.fixture
-def session(domain_port: int, monkeypatch: pytest.MonkeyPatch) -> Iterator[zenoh.Session]:
-    monkeypatch.setenv("ZCCM_PORT", str(domain_port))
-    opened = open_session(Domain())
-    yield opened
-    opened.close()
 
 
 def running(session: zenoh.Session, plan_name: str, tmp_path: Path,

@@ -3,14 +3,13 @@ answered from what the instance shows, writes queued to it, no runtime at all.""
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from typing import Any
 
 import pytest
 import zenoh
 
 from tests.conftest import PLANS
-from zccm.deploy.domain import load_domain, open_session
 from zccm.deploy.plan import load_plan
 from zccm.errors import AdminError
 from zccm.model.component import Component
@@ -43,14 +42,6 @@ class Instance:
     def run_transition(self, transition: Transition) -> State:
         self.state = target_of(self.state, transition)
         return self.state
-
-
-@pytest.fixture
-def session(domain_port: int, monkeypatch: pytest.MonkeyPatch) -> Iterator[zenoh.Session]:
-    monkeypatch.setenv("ZCCM_PORT", str(domain_port))
-    opened = open_session(load_domain(None))
-    yield opened
-    opened.close()
 
 
 def test_the_servant_answers_for_its_instance(session: zenoh.Session) -> None:

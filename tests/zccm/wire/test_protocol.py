@@ -4,24 +4,14 @@ where it must name one key; and the framework's message types all known."""
 from __future__ import annotations
 
 import threading
-from collections.abc import Iterator
 
 import pytest
 import zenoh
 
-from zccm.deploy.domain import load_domain, open_session
 from zccm.errors import AdminError
 from zccm.wire import keys, protocol
 from zccm.wire.batch import pack_batch, unbatched, unpack_batch
 from zccm.wire.protocol import CONTROL, Ack, ClockCommand, StateReply
-
-
-@pytest.fixture
-def session(domain_port: int, monkeypatch: pytest.MonkeyPatch) -> Iterator[zenoh.Session]:
-    monkeypatch.setenv("ZCCM_PORT", str(domain_port))
-    opened = open_session(load_domain(None))
-    yield opened
-    opened.close()
 
 
 def test_ask_gets_the_answer_or_the_refusal(session: zenoh.Session) -> None:
