@@ -37,6 +37,9 @@ class ExplorationConfig(BaseModel):
     ranges: tuple[float, float, float] = (2.25, 1.2, 2.0)  # z1 (drive), z2 (turn), z3 (virtual)
     order: tuple[int, int, int] = (2, 0, 1)  # outermost first: virtual, drive, turn
     decouple: bool = True  # find the input mix that drives without turning and turns in place
+    # the smallest moves the robot makes exactly (u1 times s, u2 times s; from its driver):
+    # every move is scaled to a whole number of them. None: any size
+    resolution: tuple[float, float] | None = None
 
 
 @dataclass
@@ -93,8 +96,24 @@ class ExplorationMethod:
         self.probe.move(float(u1), float(u2), duration)
         self.segments.append((float(u1), float(u2), duration))
 
+    def exact(self, v1: float, v2: float, duration: float) -> float:
+        """The duration nearest ``duration`` (at least one step) whose move is a whole number
+        of the robot's smallest exact moves on its leading axis: what the robot then makes
+        is what the equivalent system is given. Unchanged without a resolution."""
+        resolution = self.config.resolution
+        if resolution is None or duration <= 0:
+            return duration
+        u = np.abs(self.mixing @ np.array([v1, v2]))
+        steps = [(ui * duration / r, ui / r) for ui, r in zip(u, resolution, strict=True)
+                 if r > 0 and ui > 0]
+        if not steps:
+            return duration
+        count, per_second = max(steps)
+        return max(1, round(count)) / per_second
+
     # -- inputs, applied to both systems -------------------------------------------------
     def apply(self, u1: float, u2: float, duration: float) -> None:
+        duration = self.exact(u1, u2, duration)
         if duration <= 0:
             return
         self._move(u1, u2, duration)
@@ -105,10 +124,12 @@ class ExplorationMethod:
         if amount == 0:
             return
         c = self.config
-        self._move(0.0, c.turn, virtual.rotation)
-        self._move(np.sign(amount) * c.speed, 0.0, abs(amount) * virtual.drive_per_unit)
-        self._move(0.0, -c.turn, virtual.rotation)
-        self.z = self.z + np.array([0.0, 0.0, amount])
+        rotation = self.exact(0.0, c.turn, virtual.rotation)
+        drive = self.exact(c.speed, 0.0, abs(amount) * virtual.drive_per_unit)
+        self._move(0.0, c.turn, rotation)
+        self._move(np.sign(amount) * c.speed, 0.0, drive)
+        self._move(0.0, -c.turn, rotation)
+        self.z = self.z + np.array([0.0, 0.0, np.sign(amount) * drive / virtual.drive_per_unit])
 
     def record(self, stage: int, for_fit: bool = True) -> np.ndarray:
         s = self.probe.observe()
@@ -147,20 +168,21 @@ class ExplorationMethod:
         # at each heading the drive's effect, centred on the spot (half a drive back, a
         # drive forward, half back); the spot's own reading is the mean of the two ends
         effects, secants, here = [], [], s0
-        half = c.search_drive / 2
+        search_step = self.exact(0.0, c.turn, c.search_step)
+        half = self.exact(c.speed, 0.0, c.search_drive / 2)
         for _ in range(c.jacobian_samples):
-            self.apply(0.0, c.turn, c.search_step)
+            self.apply(0.0, c.turn, search_step)
             self.apply(-c.speed, 0.0, half)
             before = self.record(1, for_fit=False)
-            self.apply(c.speed, 0.0, c.search_drive)
+            self.apply(c.speed, 0.0, 2 * half)
             after = self.record(1, for_fit=False)
             self.apply(-c.speed, 0.0, half)
-            effects.append((after - before) / (c.speed * c.search_drive))
+            effects.append((after - before) / (c.speed * 2 * half))
             spot = (before + after) / 2
-            secants.append((spot - here) / (c.turn * c.search_step))
+            secants.append((spot - here) / (c.turn * search_step))
             here = spot
             self.report("stage 1: forbidden direction", len(self.data.stage), total)
-        self.apply(0.0, -c.turn, c.search_step * c.jacobian_samples)
+        self.apply(0.0, -c.turn, search_step * c.jacobian_samples)
         headings = np.vstack([j1, effects])  # the drive's effect at heading 0, then each
         if c.decouple:
             fitted, speedup = self._decouple(headings, j2, np.array(secants))
@@ -172,7 +194,7 @@ class ExplorationMethod:
         # unit of the virtual input must have the effect the chained form gives it)
         across_p, across_q = float(fitted.along @ forbidden), float(fitted.across @ forbidden)
         peak = float(np.arctan2(across_q, across_p)) % np.pi
-        turned_per_input = fitted.step * speedup / (c.search_step * c.turn)  # rad per u2 s
+        turned_per_input = fitted.step * speedup / (search_step * c.turn)  # rad per u2 s
         rotation = peak / turned_per_input / c.turn
         j_psi = fitted.along * np.cos(peak) + fitted.across * np.sin(peak)
         sideways = abs(float(j_psi @ forbidden))
@@ -219,12 +241,13 @@ class ExplorationMethod:
                samples_wanted: int | None = None) -> np.ndarray:
         c = self.config
         count = samples_wanted or c.jacobian_samples
+        step = self.exact(u1, u2, c.jacobian_step)
         samples = [s0]
         for _ in range(count):
-            self.apply(u1, u2, c.jacobian_step)
+            self.apply(u1, u2, step)
             samples.append(self.record(1))
-        self.apply(-u1, -u2, c.jacobian_step * count)
-        times = np.arange(len(samples)) * c.jacobian_step
+        self.apply(-u1, -u2, step * count)
+        times = np.arange(len(samples)) * step
         values = np.array(samples)
         centred = times - times.mean()
         return centred @ (values - values.mean(axis=0)) / (centred @ centred)

@@ -14,7 +14,7 @@ import math
 import threading
 
 import numpy as np
-from pydantic import Field, field_validator
+from pydantic import Field, field_validator, model_validator
 
 from zccm import Component, EventSource, Facet, periodic
 from zccm.interfaces.thesis import Pose2D, Simulator
@@ -40,9 +40,11 @@ class ArcosSim(Component):
         watchdog: float = Field(2.0, gt=0)  # s without a packet before the robot stops
         sip_period: float = Field(0.1, gt=0, le=1.0)
         # the firmware's cycle: commands read, and the robot moved, once per cycle (Stage,
-        # MobileSim and AMRISim: 0.1 s); None: at once. SIP headings in whole degrees, as
-        # AMRISim's
-        cycle: float | None = Field(None, gt=0, le=0.5)
+        # MobileSim and AMRISim: 0.1 s). SIP headings in whole degrees, as AMRISim's
+        cycle: float = Field(0.01, gt=0, le=0.5)
+        # s into each cycle at which the loop reads its client's packets, for the cycle after
+        # the next (AMRISim: just after its SIP, 0.001); None: at each cycle's start
+        read_at: float | None = Field(None, ge=0, le=0.5)
         whole_degrees: bool = False
         cap_ramps: bool = True  # SETA/SETRA capped at the tops (AMRISim takes any)
         max_velocity: float = Field(1500.0, gt=0)  # mm/s
@@ -70,6 +72,13 @@ class ArcosSim(Component):
                 raise ValueError(f"'{text}': ArcosSim listens on tcp/HOST:PORT")
             return text
 
+        @model_validator(mode="after")
+        def read_within_the_cycle(self) -> ArcosSim.Attributes:
+            if self.read_at is not None and self.read_at >= self.cycle:
+                raise ValueError(f"read_at ({self.read_at:g} s) must be less than cycle "
+                                 f"({self.cycle:g} s)")
+            return self
+
     pose = EventSource(Pose2D)  # the true pose, as PioneerSim's
     simulator = Facet(Simulator)
 
@@ -85,7 +94,8 @@ class ArcosSim(Component):
         self.firmware = Firmware(self.robot, name=a.name, subclass=a.subclass,
                                  watchdog=a.watchdog, sip_period=a.sip_period, limits=limits,
                                  odometry_noise=a.odometry_noise, seed=a.seed,
-                                 cycle=a.cycle, whole_degrees=a.whole_degrees,
+                                 cycle=a.cycle, read_at=a.read_at,
+                                 whole_degrees=a.whole_degrees,
                                  home=np.array(a.start, dtype=float))
         self.firmware.place(self.firmware.home)
         address = parse_address(a.listen)

@@ -8,11 +8,12 @@ from collections import deque
 import numpy as np
 from pydantic import Field
 
-from zccm import Component, EventSink, EventSource, Facet
+from zccm import Component, EventSink, EventSource, Facet, NotConnected, Receptacle
 from zccm.algorithms.exploration import ExplorationConfig, ExplorationMethod
 from zccm.interfaces.thesis import (
     Exploration,
     ExplorationDataset,
+    Motion,
     MotionDone,
     SensorObservation,
     VelocityCommand,
@@ -32,6 +33,8 @@ class Explorer(Component):
     command = EventSource(VelocityCommand)
     dataset = EventSource(ExplorationDataset)
     exploration = Facet(Exploration)
+    # the robot's driver, where it makes moves in steps: the probes are scaled to them
+    moves = Receptacle(Motion, optional=True)
 
     def configure(self) -> None:
         self.requested = threading.Event()
@@ -72,7 +75,17 @@ class Explorer(Component):
 
     def run(self) -> None:
         self.wait_for(self.requested.is_set, poll=0.1)  # on the deployment clock: in step
-        method = ExplorationMethod(self, self.attributes, report=lambda text, done, total:
+        config: ExplorationConfig = self.attributes
+        try:
+            step = self.moves.resolution()
+        except NotConnected:  # a robot that makes any move: the probes as the method says
+            pass
+        else:
+            config = self.attributes.model_copy(update={"resolution": (step.drive, step.turn)})
+            self.log.info("the robot moves in steps of %.3g mm and %.3g deg (a unit for a %g s"
+                          " cycle): every move is a whole number of them", step.drive * 1000,
+                          np.degrees(step.turn), step.cycle)
+        method = ExplorationMethod(self, config, report=lambda text, done, total:
                                    self.progress(done, total, text=text))
         virtual, data = method.run()
         s, z = data.arrays()

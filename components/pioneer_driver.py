@@ -2,23 +2,25 @@
 its protocol (MobileSim, AMRISim, ArcosSim), over TCP or the robot's serial port.
 
 It has PioneerSim's ports, so the thesis components work unchanged: commands in, the robot's
-odometry out as ``pose`` and ``ticks``, ``motion_done`` when a timed move ends. Timed moves run
-on the deployment's clock: the driver sends the speeds when a move starts and the next speeds
-(or zero) when it ends. With ``motion: shaped`` (the default) a move is shaped for the robot's
-acceleration ramps, read from its CONFIG packet, so that it travels the arc it asks for
-(zccm/components/pioneer_moves.py). A move after which the robot is to stand still is reported
-done with the first SIP that shows it at rest, stamped with that SIP: what is sensed from
-then on is where it stopped, not a pose up to one SIP period old. The robot's firmware stops the
-robot when no packet came for its watchdog time; this driver sends a PULSE when it has nothing
-else to say, and stops a held command after ``watchdog`` s without a newer one (the multi-host
-rule: a robot whose commander went away stops). A lost link is reopened every
-``reconnect_delay`` s; the robot stops on its own meanwhile, and a move cut short by the loss
-is not reported done.
+odometry out as ``pose`` and ``ticks``, ``motion_done`` when a timed move ends. As ARIA's
+ArRobot, it works in the robot's cycles: each SIP opens one, and the speeds sent just after it
+hold until the next (zccm/components/pioneer_moves.py). A timed move is made of whole cycles
+at the speeds that keep its arc and travel (``motion: shaped``, the default; ``direct``: the
+speeds as they are, for the cycles nearest the duration), ends on odometry and is reported
+done with the SIP that shows it settled. The ``moves`` facet tells the smallest move the
+robot makes exactly (a unit for a cycle), so that the explorer scales its probes to it.
+
+The robot's firmware stops the robot when no packet came for its watchdog time; this driver
+sends a PULSE when it has nothing else to say, and stops a held command after ``watchdog`` s
+without a newer one (the multi-host rule: a robot whose commander went away stops). A lost
+link is reopened every ``reconnect_delay`` s; the robot stops on its own meanwhile, and a
+move cut short by the loss is not reported done.
 
 ``teleport`` (the Simulator facet the experiment uses) re-bases the odometry at the given
-pose: on a simulator (``teleport: simulator``) after moving its robot there with SIM_SET_POSE;
-on a real robot (``teleport: odometry``) after asking, in the log, for the robot to be put
-there by hand and waiting ``place_wait`` s. ``truth`` is the odometry: all a driver knows.
+pose: on a simulator (``teleport: simulator``) after moving its robot there with SIM_SET_POSE
+and waiting for the cycle that takes it; on a real robot (``teleport: odometry``) after
+asking, in the log, for the robot to be put there by hand and waiting ``place_wait`` s.
+``truth`` is the odometry: all a driver knows.
 """
 
 from __future__ import annotations
@@ -36,7 +38,9 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from zccm import Component, DeviceError, EventSink, EventSource, Facet
 from zccm.interfaces.thesis import (
+    Motion,
     MotionDone,
+    MoveResolution,
     Pose2D,
     RobotStatus,
     Simulator,
@@ -69,9 +73,11 @@ from zccm.sim.arcos import (
 from zccm.sim.kinematics import PIONEER_AXLE
 
 from .links import BAUDS, Link, LinkError, open_link, parse_address
-from .pioneer_moves import Dither, MoveSchedule, Ramps
+from .pioneer_moves import Cycle, MoveSchedule, Ramps
 
-TICK = 0.002  # s between looks at the schedule on a wall clock
+CYCLE = 0.1  # s: ARCOS's SIP cycle, for a robot that does not say its own
+PHASE_STEP, PHASE_LAST = 0.2, 0.6  # of a cycle: where speeds go out after a SIP, in turn
+SIM_POLL = 0.001  # s of wall time between looks at a simulated clock
 REST_SPEED = 2  # mm/s a wheel of a robot at rest may read
 HOSTBAUD_CODES = {9600: 0, 19200: 1, 38400: 2, 57600: 3, 115200: 4}
 
@@ -97,21 +103,21 @@ class OdometryTrack:
     theta: float = 0.0  # rad
     left: float = 0.0  # mm each wheel has travelled, from the pose changes
     right: float = 0.0
-    _raw: tuple[int, int, int] | None = None  # the last SIP's x, y, heading
+    raw: tuple[int, int, int] | None = None  # the last SIP's x, y, heading
     _robot: tuple[float, float, float] = (0.0, 0.0, 0.0)  # summed: mm, mm, rad
     _offset: tuple[float, float, float] = (0.0, 0.0, 0.0)  # the robot's frame in ours
 
     def update(self, sip: Sip) -> None:
         raw, mm, angle = (sip.x, sip.y, sip.heading), self.units.distance, self.units.angle
-        if self._raw is None:
-            self._raw = raw
+        if self.raw is None:
+            self.raw = raw
             self._robot = (sip.x * mm, sip.y * mm, sip.heading * angle)
             self._place()
             return
-        dx = position_change(self._raw[0], sip.x) * mm
-        dy = position_change(self._raw[1], sip.y) * mm
-        turned = math.remainder((sip.heading - self._raw[2]) * angle, 2 * math.pi)
-        self._raw = raw
+        dx = position_change(self.raw[0], sip.x) * mm
+        dy = position_change(self.raw[1], sip.y) * mm
+        turned = math.remainder((sip.heading - self.raw[2]) * angle, 2 * math.pi)
+        self.raw = raw
         heading = self._robot[2] + turned / 2
         distance = dx * math.cos(heading) + dy * math.sin(heading)
         self._robot = (self._robot[0] + dx, self._robot[1] + dy, self._robot[2] + turned)
@@ -121,7 +127,7 @@ class OdometryTrack:
 
     def rebase(self, x_mm: float, y_mm: float, theta: float) -> None:
         """From now on, the robot's present pose is (x, y, theta)."""
-        if self._raw is None:
+        if self.raw is None:
             self._offset = (x_mm, y_mm, theta)
             return
         rx, ry, rt = self._robot
@@ -164,14 +170,22 @@ class Pioneer(Component):
         reconnect_delay: float = Field(1.0, gt=0, le=60)
         sip_timeout: float = Field(1.0, gt=0, le=60)  # s without a SIP: the link is gone
         per_wheel: bool = False  # drive with VEL2 instead of VEL and RVEL
-        # shaped: timed moves travel what they say through the robot's acceleration ramps
-        # (zccm/components/pioneer_moves.py); direct: their speeds are sent as they are
+        # shaped: timed moves travel what they say, in whole cycles within the robot's ramps
+        # and tops, and end on odometry (zccm/components/pioneer_moves.py); direct: their
+        # speeds are sent as they are, for the cycles nearest their duration
         motion: Literal["shaped", "direct"] = "shaped"
         # sent at connect (SETA, SETRA, up and down) when given; the firmware caps them at
         # its own tops
         acceleration: int | None = Field(None, gt=0, le=32767)  # mm/s^2
         rotational_acceleration: int | None = Field(None, gt=0, le=32767)  # deg/s^2
         settle_timeout: float = Field(1.0, gt=0, le=30)  # s a stopped move waits for a SIP
+        corrections: int = Field(2, ge=0, le=10)  # of a move the odometry shows short
+        # of a cycle after each SIP: when its speeds go out (0.2, 0.4, 0.6 in turn after a
+        # move the robot never took)
+        send_phase: float = Field(0.2, ge=0, le=PHASE_LAST)
+        # (mm, deg) a move's travel may be off on odometry before it is corrected; None: two
+        # of the SIP's units (1 for a simulator that reports whole degrees, as AMRISim)
+        odometry_tolerance: tuple[float, float] | None = None
         # the robot's units; None: those ARIA's params give its SYNC2 subclass (sim/arcos.py)
         units: UnitsEntry | None = None
         teleport: Literal["odometry", "simulator"] = "odometry"
@@ -198,27 +212,30 @@ class Pioneer(Component):
     motion_done = EventSource(MotionDone)
     status = EventSource(RobotStatus)
     simulator = Facet(Simulator)
+    moves = Facet(Motion)
 
     def configure(self) -> None:
         a = self.attributes
         self.address = parse_address(a.address)
-        self.schedule = MoveSchedule(a.watchdog)
+        self.schedule = MoveSchedule(watchdog=a.watchdog, shaped=a.motion == "shaped",
+                                     corrections=a.corrections,
+                                     settle_timeout=a.settle_timeout)
         self.track = OdometryTrack(a.axle * 1000)
         self._lock = threading.Lock()  # schedule, track and link
+        self._sipped = threading.Condition(self._lock)  # a SIP came: ``sips`` counts them
+        self.sips = 0
         self.link: Link | None = None
         self.held: list[tuple[float, VelocityCommand]] = []  # came while there was no link
         self.reader = PacketReader()
         self.sent_units: tuple[int, int] | None = None
         self.config: RobotConfig | None = None  # what the robot said of itself at connect
         self.sent_ramps: tuple[int, int, int, int] | None = None  # SETA +/-, SETRA +/-
-        self.settling: list[MotionDone] = []  # moves ended, waiting for a SIP at rest
-        self.unsettled = 0  # moves reported done without one
-        self.dither = Dither()
         self.last_sent = 0.0
         self.reconnects = 0
         self.last_sip = 0.0
-        self.simulated = isinstance(self.context.clock, SimClock)
-        self.step = TICK  # s between ticks of the clock, as last seen
+        self.reported = (0, 0, 0)  # unsettled, short and lost moves, as last logged
+        self.phase = a.send_phase
+        self.wheels = (0.0, 0.0)  # mm/s, as the last SIP said
 
     # -- connecting ----------------------------------------------------------------------
     def _connect(self) -> Link:
@@ -292,31 +309,44 @@ class Pioneer(Component):
                       name)
 
     def _read_config(self, link: Link) -> None:
-        """The robot's accelerations, from its CONFIG packet: what shaped moves are shaped
-        for. A robot that sends none gets its moves as they are, and the log says so."""
+        """The robot's cycle, tops and ramps, from its CONFIG packet: what moves are planned
+        in. A robot that sends none is taken to cycle as ARCOS does by default (100 ms), its
+        ramps unknown: moves are planned as if it had none, and the log says so."""
         answer = self._await(link, lambda p: p.number == CONFIG_PACKET, 1.0)
         try:
             self.config = RobotConfig.decode(answer) if answer is not None else None
         except ValueError as exc:
             self.log.warning("the robot's CONFIG packet does not decode: %s", exc)
             self.config = None
-        shaped = self.attributes.motion == "shaped"
-        if self.config is None:
-            if shaped:
-                self.log.warning("the robot did not send its CONFIG: timed moves go out as "
-                                 "they are, and its acceleration ramps shorten them")
-            ramps = None
+        c, a = self.config, self.attributes
+        if c is None:
+            self.log.warning("the robot did not send its CONFIG: moves are planned for a"
+                             " %g s cycle and no ramps; its ramps may shorten them", CYCLE)
         else:
-            c = self.config
-            ramps = Ramps(min(c.acceleration, c.deceleration),
-                          min(c.rotational_acceleration, c.rotational_deceleration))
-            self.log.info("the robot ramps at %d/%d mm/s^2 and %d/%d deg/s^2 (up/down)",
-                          c.acceleration, c.deceleration, c.rotational_acceleration,
-                          c.rotational_deceleration)
+            self.log.info("the robot cycles every %d ms and ramps at %d/%d mm/s^2 and %d/%d"
+                          " deg/s^2 (up/down)", c.sip_cycle_ms, c.acceleration,
+                          c.deceleration, c.rotational_acceleration, c.rotational_deceleration)
+        units = self.track.units
+        mm, degrees = a.odometry_tolerance or (2 * units.distance,
+                                               2 * math.degrees(units.angle))
         with self._lock:
-            self.schedule.ramps = ramps if shaped else None
-            # on a simulated clock the dither makes the travel exact; VEL2 has 20 mm/s units
-            self.schedule.whole_units = not (self.simulated or self.attributes.per_wheel)
+            schedule = self.schedule
+            schedule.cycle = c.sip_cycle_ms / 1000 if c is not None and c.sip_cycle_ms else CYCLE
+            if a.per_wheel:  # VEL2's wheel units; SETA and SETRA do not shape a wheel
+                divisor, half = units.vel2_divisor, a.axle * 1000 / 2
+                schedule.to_units = ((1000 / divisor, -half / divisor),
+                                     (1000 / divisor, half / divisor))
+                schedule.tops, schedule.ramps = (127.0, 127.0), None
+                schedule.tolerance = (mm / divisor, mm / divisor)
+            else:
+                schedule.to_units = ((1000.0, 0.0), (0.0, math.degrees(1.0)))
+                if c is not None:
+                    schedule.tops = (float(c.velocity_max or 1500),
+                                     float(c.rotational_velocity_max or 300))
+                    schedule.ramps = Ramps(
+                        min(c.acceleration, c.deceleration),
+                        min(c.rotational_acceleration, c.rotational_deceleration))
+                schedule.tolerance = (mm, degrees)
             self.sent_ramps = self._full_ramps()
 
     def _full_ramps(self) -> tuple[int, int, int, int] | None:
@@ -337,11 +367,12 @@ class Pioneer(Component):
 
     # -- running -------------------------------------------------------------------------
     def on_command(self, message: VelocityCommand) -> None:
-        """A command that comes while there is no link to the robot (before the handshake
-        and CONFIG are done, or while reconnecting) is held, and scheduled once there is:
-        a move is never reported done without having been sent. One held longer than the
-        watchdog is dropped then, as the watchdog would have stopped it: a robot back after
-        an outage does not replay what its commander said meanwhile."""
+        """Scheduled for the next cycle. One that comes while there is no link to the robot
+        (before the handshake and CONFIG are done, or while reconnecting) is held, and
+        scheduled once there is: a move is never reported done without having been sent.
+        One held longer than the watchdog is dropped then, as the watchdog would have
+        stopped it: a robot back after an outage does not replay what its commander said
+        meanwhile."""
         with self._lock:
             if self.link is None:
                 if not self.held:
@@ -349,7 +380,6 @@ class Pioneer(Component):
                 self.held.append((self.now(), message))
                 return
             self.schedule.command(message, self.now())
-        self._apply()
 
     def _linked(self, link: Link) -> None:
         """The robot is ready: the held commands are scheduled from now, in order."""
@@ -364,73 +394,100 @@ class Pioneer(Component):
                              " there was no link", len(held) - len(fresh),
                              self.attributes.watchdog)
         if fresh:
-            self.log.info("sent the %d command(s) held while connecting", len(fresh))
-            self._apply()
+            self.log.info("scheduled the %d command(s) held while connecting", len(fresh))
 
     def run(self) -> None:
-        """Connect (a robot that never answers is this instance's error), then read SIPs
-        while a second thread ends the timed moves on the clock's tick."""
+        """Connect (a robot that never answers is this instance's error), then read SIPs,
+        each of which opens a cycle."""
         self._linked(self._connect())
-        scheduler = threading.Thread(target=self._schedule, daemon=True,
-                                     name=f"{self.name}-moves")
-        scheduler.start()
-        try:
-            while not self.stopping:
-                if self.link is None:
-                    self._reconnect()
-                    continue
-                try:
-                    for packet in self.reader.feed(self.link.read(0.05)):
-                        if packet.number in (SIP_STOPPED, SIP_MOVING):
-                            self._on_sip(packet)
-                    if self.now() - self.last_sip > self.attributes.sip_timeout:
-                        raise LinkError(f"no SIP for {self.attributes.sip_timeout:g} s")
-                    self._pulse()
-                except LinkError as exc:
-                    self._lost(exc)
-        finally:
-            scheduler.join(2.0)
-
-    def _schedule(self) -> None:
-        """Look at the schedule on every tick of a simulated clock, so a move ends on the tick
-        it is due, not one later; on a wall clock, at the instant it is due (and every TICK
-        s for new commands)."""
-        clock = self.context.clock
-        before = self.now()
         while not self.stopping:
-            with self._lock:
-                ends = self.schedule.next_change()
-            wake = before + TICK if ends is None else min(before + TICK, max(ends, before))
-            clock.wait_until(wake, self.context.stop)
-            now = self.now()
-            if self.simulated and now > before:
-                self.step = now - before
-            before = now
-            self._apply()
-
-    def _apply(self) -> None:
-        """Send the speeds the schedule wants now, in the robot's whole units: rounded on a
-        wall clock (where a shaped move's speeds are whole already), dithered (``Dither``)
-        on a simulated one; with the accelerations of a shaped move before them."""
-        with self._lock:
-            now = self.now()
-            speeds, done = self.schedule.due(now)
-            wanted = self._units(speeds)
-            if self.simulated:
-                units = self.dither.speeds(self.schedule.current(), wanted, now,
-                                           self.schedule.next_change(), self.step)
-            else:
-                units = (round(wanted[0]), round(wanted[1]))
+            if self.link is None:
+                self._reconnect()
+                continue
             try:
-                if self.link is not None:
-                    self._send_ramps(self.schedule.accelerations())
-                    if units != self.sent_units:
-                        self._send_units(units)
-            except LinkError as exc:  # the reader finds the link gone and reconnects
-                self.log.debug("send: %s", exc)
-            ready = self._settle(done, now)
-        for message in ready:
+                for packet in self.reader.feed(self.link.read(0.05)):
+                    if packet.number in (SIP_STOPPED, SIP_MOVING):
+                        self._on_sip(packet)
+                if self.now() - self.last_sip > self.attributes.sip_timeout:
+                    raise LinkError(f"no SIP for {self.attributes.sip_timeout:g} s")
+                self._pulse()
+            except LinkError as exc:
+                self._lost(exc)
+
+    def _on_sip(self, packet: Packet) -> None:
+        """The cycle this SIP opens: the robot's odometry out, the moves it shows done (after
+        the pose: what is sensed from it is where they ended), then, ``send_phase`` of a
+        cycle after the SIP, the cycle's speeds. A simulator reads its client's packets at
+        an instant of its loop (AMRISim: just after a SIP, or after a step of its world at
+        another phase); a send that wanders across that instant makes a pulse of no cycle or
+        two. So speeds go out at a steady phase away from the SIP, moved on when a move no SIP
+        showed had to be made again."""
+        try:
+            sip = Sip.decode(packet)
+        except ValueError as exc:
+            self.reader.bad += 1
+            self.log.warning("dropped a SIP that does not decode: %s", exc)
+            return
+        self.last_sip = now = self.now()
+        with self._lock:
+            still = (at_rest(sip, self.track.units)
+                     and self.track.raw == (sip.x, sip.y, sip.heading))
+            velocity = self.track.units.velocity
+            self.wheels = (sip.left_velocity * velocity, sip.right_velocity * velocity)
+            self.track.update(sip)
+            self.sips += 1
+            self._sipped.notify_all()
+            x, y, theta = self.track.x, self.track.y, self.track.theta
+            left, right = self.track.left, self.track.right
+            if self.link is None:  # still connecting: no pose yet, or a commander would act
+                return  # on a robot that cannot take its commands
+            cycle = self.schedule.cycle_at(now, self._odometry(), still)
+        self.pose.push(Pose2D(stamp=now, x=x / 1000, y=y / 1000, theta=theta))
+        scale = self.attributes.ticks_per_mm
+        self.ticks.push(WheelTicks(stamp=now, left=round(left * scale),
+                                   right=round(right * scale)))
+        self.status.push(RobotStatus(stamp=now, battery=sip.battery / 10,
+                                     left_stalled=sip.left_stalled,
+                                     right_stalled=sip.right_stalled,
+                                     motors_enabled=sip.motors_enabled))
+        self._report_counts()
+        for message in cycle.done:
             self.motion_done.push(message)
+        due = now + self.phase * self.schedule.cycle
+        if isinstance(self.context.clock, SimClock):  # looked at, not slept on: a lockstep
+            # clock must not count this thread, which its own SIPs drive, among its sleepers
+            while self.now() < due and not self.context.stop.wait(SIM_POLL):
+                pass
+        else:
+            self.context.clock.wait_until(due, self.context.stop)
+        with self._lock:
+            if self.link is not None:
+                self._send_cycle(cycle)
+
+    def _odometry(self) -> tuple[float, float]:
+        """The travel so far on the axes the driver sends: mm and degrees, or VEL2's wheel
+        units times s."""
+        track = self.track
+        if self.attributes.per_wheel:
+            divisor = track.units.vel2_divisor
+            return track.left / divisor, track.right / divisor
+        turn = (track.right - track.left) / track.axle_mm
+        return (track.left + track.right) / 2, math.degrees(turn)
+
+    def _send_cycle(self, cycle: Cycle) -> None:
+        """The accelerations, then the speeds, where they differ from what the robot has."""
+        try:
+            self._send_ramps(cycle.accelerations)
+            if cycle.speeds != self.sent_units:
+                first, second = cycle.speeds
+                if self.attributes.per_wheel:
+                    self._send(vel2(_clamp(first, 127), _clamp(second, 127)))
+                else:
+                    self._send(command(Command.VEL, _clamp(first, 32767))
+                               + command(Command.RVEL, _clamp(second, 32767)))
+                self.sent_units = cycle.speeds
+        except LinkError as exc:  # the reader finds the link gone and reconnects
+            self.log.debug("send: %s", exc)
 
     def _send_ramps(self, accelerations: tuple[int, int] | None) -> None:
         """SETA and SETRA, up and down, where they differ from what the robot has."""
@@ -445,40 +502,30 @@ class Pioneer(Component):
         self._send(data)
         self.sent_ramps = wanted
 
-    def _settle(self, done: list[MotionDone], now: float) -> list[MotionDone]:
-        """The moves to report now. One that leaves the robot at rest waits for a SIP that
-        shows it at rest (the pose the sensors see then is where it stopped), for at most
-        ``settle_timeout`` s; one followed at once by another is reported at its end."""
-        if done and self.schedule.at_rest_next():
-            self.settling.extend(done)
-            done = []
-        late = [m for m in self.settling if now - m.stamp > self.attributes.settle_timeout]
-        if late:
-            self.settling = [m for m in self.settling if m not in late]
-            self.unsettled += len(late)
-            self.log.warning("no SIP showed the robot at rest within %g s of the end of move "
-                             "%s: reported done anyway (%d so far)",
-                             self.attributes.settle_timeout,
-                             ", ".join(str(m.seq) for m in late), self.unsettled)
-        return done + [MotionDone(seq=m.seq, stamp=now) for m in late]
-
-    def _units(self, speeds: tuple[float, float]) -> tuple[float, float]:
-        """(u1, u2) in what the robot takes: mm/s and deg/s, or VEL2's wheel units."""
-        u1, u2 = speeds
-        if self.attributes.per_wheel:
-            half = u2 * self.attributes.axle / 2
-            divisor = self.track.units.vel2_divisor
-            return (u1 - half) * 1000 / divisor, (u1 + half) * 1000 / divisor
-        return u1 * 1000, math.degrees(u2)
-
-    def _send_units(self, units: tuple[int, int]) -> None:
-        first, second = units
-        if self.attributes.per_wheel:
-            self._send(vel2(_clamp(first, 127), _clamp(second, 127)))
-        else:
-            self._send(command(Command.VEL, _clamp(first, 32767))
-                       + command(Command.RVEL, _clamp(second, 32767)))
-        self.sent_units = units
+    def _report_counts(self) -> None:
+        """A warning each time a move is reported without a SIP that showed it settled, or
+        is left off its travel after its corrections."""
+        schedule = self.schedule
+        counts = (schedule.unsettled, schedule.short, schedule.lost)
+        if counts == self.reported:
+            return
+        if counts[2] > self.reported[2]:
+            later = round(self.phase + PHASE_STEP, 6)
+            self.phase = later if later <= PHASE_LAST else PHASE_STEP
+            self.log.warning("no SIP showed a move happen within %g s: made again (%d so far);"
+                             " speeds go out %.0f ms after each SIP from now",
+                             self.attributes.settle_timeout, counts[2],
+                             self.phase * self.schedule.cycle * 1000)
+        if counts[0] > self.reported[0]:
+            self.log.warning("no SIP showed the robot settled within %g s of a move's end (%s;"
+                             " the last SIP: wheels at %s mm/s): reported done anyway (%d so"
+                             " far)", self.attributes.settle_timeout, schedule.why_unsettled,
+                             self.wheels, counts[0])
+        if counts[1] > self.reported[1]:
+            self.log.warning("a move ended off its travel by more than the odometry's "
+                             "tolerance %s after %d correction(s) (%d so far)",
+                             schedule.tolerance, self.attributes.corrections, counts[1])
+        self.reported = counts
 
     def _pulse(self) -> None:
         """A PULSE when nothing was sent for a while: the firmware's watchdog is fed."""
@@ -491,36 +538,6 @@ class Pioneer(Component):
         assert self.link is not None
         self.link.write(data)
         self.last_sent = self.now()
-
-    def _on_sip(self, packet: Packet) -> None:
-        try:
-            sip = Sip.decode(packet)
-        except ValueError as exc:
-            self.reader.bad += 1
-            self.log.warning("dropped a SIP that does not decode: %s", exc)
-            return
-        self.last_sip = self.now()
-        with self._lock:
-            self.track.update(sip)
-            x, y, theta = self.track.x, self.track.y, self.track.theta
-            left, right = self.track.left, self.track.right
-            if self.link is None:  # still connecting: no pose yet, or a commander would act
-                return  # on a robot that cannot take its commands
-        now = self.now()
-        self.pose.push(Pose2D(stamp=now, x=x / 1000, y=y / 1000, theta=theta))
-        scale = self.attributes.ticks_per_mm
-        self.ticks.push(WheelTicks(stamp=now, left=round(left * scale),
-                                   right=round(right * scale)))
-        self.status.push(RobotStatus(stamp=now, battery=sip.battery / 10,
-                                     left_stalled=sip.left_stalled,
-                                     right_stalled=sip.right_stalled,
-                                     motors_enabled=sip.motors_enabled))
-        if self.settling and at_rest(sip, self.track.units):
-            with self._lock:
-                ready = [m for m in self.settling if m.stamp <= now]
-                self.settling = [m for m in self.settling if m.stamp > now]
-            for message in ready:  # after the pose: what is sensed from it is at rest
-                self.motion_done.push(MotionDone(seq=message.seq, stamp=now))
 
     def _lost(self, exc: Exception) -> None:
         with self._lock:
@@ -564,8 +581,15 @@ class Pioneer(Component):
             self.sleep(self.attributes.place_wait)
         with self._lock:
             if self.attributes.teleport == "simulator" and self.link is not None:
-                self.link.write(command(Command.STOP) + sim_set_pose(
+                self._send(command(Command.STOP) + sim_set_pose(
                     round(x * 1000), round(y * 1000), round(math.degrees(theta))))
+                self.sent_units = (0, 0)
+                # the cycle that reads it, then a SIP from after it: the robot is there
+                wanted = self.sips + 2
+                if not self._sipped.wait_for(lambda: self.sips >= wanted,
+                                             timeout=2 * self.attributes.sip_timeout):
+                    self.log.warning("no SIP came after SIM_SET_POSE within %g s",
+                                     2 * self.attributes.sip_timeout)
             self.track.rebase(x * 1000, y * 1000, theta)
         return self.truth()
 
@@ -577,6 +601,18 @@ class Pioneer(Component):
         with self._lock:
             return Pose2D(stamp=self.now(), x=self.track.x / 1000, y=self.track.y / 1000,
                           theta=self.track.theta)
+
+    # -- the Motion facet ------------------------------------------------------------------
+    def resolution(self) -> MoveResolution:
+        """A unit for a cycle: with VEL and RVEL 1 mm/s and 1 deg/s, with VEL2 a wheel unit
+        on both wheels (a drive) or one each way (a turn)."""
+        with self._lock:
+            cycle, units = self.schedule.cycle, self.track.units
+        if self.attributes.per_wheel:
+            wheel = units.vel2_divisor / 1000 * cycle  # m
+            return MoveResolution(drive=wheel, turn=2 * wheel / self.attributes.axle,
+                                  cycle=cycle)
+        return MoveResolution(drive=cycle / 1000, turn=math.radians(cycle), cycle=cycle)
 
 
 def at_rest(sip: Sip, units: Units) -> bool:

@@ -1,7 +1,11 @@
 # H1 through the protocol of a real Pioneer: the `Pioneer` driver talks ARCOS over TCP to
 # `ArcosSim`, the simulated robot, as it would to MobileSim or to the robot's serial port. The
-# thesis components are those of thesis_h1.yaml, unchanged; the sensor map reads the
-# simulator's true pose. Simulated time runs at 2x wall speed.
+# thesis components are those of thesis_h1.yaml; the sensor map reads the simulator's true
+# pose. As on every plan with a Pioneer, the driver makes moves of whole robot cycles, the
+# explorer scales its probes to the steps the driver says it makes, and the controller steps
+# (one timed move of 0.1 s per observation): speeds change once per 100 ms SIP, which a
+# continuous law does not follow. Simulated time runs at 2x wall speed; ArcosSim's firmware
+# cycles every 10 ms (`--set robot.cycle=0.1`: 100 ms, as Stage, MobileSim and AMRISim).
 name: thesis-h1-arcos
 clock: {source: robot, rate: 2, step: 0.01}
 instances:
@@ -15,7 +19,7 @@ instances:
   sensor: {type: SensorMap, node: robot, attributes: {map: H1}}
   explorer: {type: Explorer, node: station}
   mapper: {type: Mapper, node: station}
-  controller: {type: Controller, node: station}
+  controller: {type: Controller, node: station, attributes: {step: 0.1}}
   experiment:
     type: Experiment
     node: station
@@ -34,4 +38,5 @@ connections:
   - {uses: controller.mapping, provides: mapper.mapping}
   - {uses: experiment.simulator, provides: robot.simulator}
   - {uses: experiment.exploration, provides: explorer.exploration}
+  - {uses: explorer.moves, provides: pioneer.moves}
   - {uses: experiment.control, provides: controller.control}

@@ -6,10 +6,12 @@
 # robot's odometry from where the exploration began: measure the real one on the floor.
 # What a lab changes: pioneer.address (the port; baud 9600, 38400 after connect if the robot
 # allows), camera.source (device index, file or rtsp:// URL), the detector's beacon colours,
-# the starts, and place_wait. The driver shapes timed moves for the robot's acceleration ramps
-# (read from its CONFIG packet: a P3-DX's own, 300 mm/s^2 and 100 deg/s^2, unless
-# pioneer.acceleration and rotational_acceleration raise them) and the controller steps, one
-# timed move per observation. Run on the operator's host:
+# the starts, and place_wait. The driver makes timed moves of whole robot cycles within the
+# robot's acceleration ramps (read from its CONFIG packet: a P3-DX's own, 300 mm/s^2 and 100
+# deg/s^2, unless pioneer.acceleration and rotational_acceleration raise them) and ends them
+# on odometry; the explorer scales its probes to the steps the driver says it makes; the
+# controller steps, one timed move per observation. docs/pioneer.md: the steps, the first
+# moves with the wheels off the floor (deployments/pioneer_check.yaml). On the operator's host:
 #   zccm launch deployments/thesis_pioneer.yaml --domain domain.yaml
 name: thesis-pioneer
 instances:
@@ -54,4 +56,5 @@ connections:
   - {uses: controller.mapping, provides: mapper.mapping}
   - {uses: experiment.simulator, provides: pioneer.simulator}
   - {uses: experiment.exploration, provides: explorer.exploration}
+  - {uses: explorer.moves, provides: pioneer.moves}
   - {uses: experiment.control, provides: controller.control}

@@ -209,6 +209,27 @@ class Simulator(Interface):
     def truth(self) -> Pose2D: ...
 
 
+class MoveResolution(Message):
+    """The smallest moves a robot makes exactly, in the inputs' own terms: ``drive`` m of
+    u1 times s and ``turn`` rad of u2 times s; any move is a whole number of them (0: any
+    size). A firmware that holds speeds in whole units for whole cycles of ``cycle`` s moves
+    in steps of one unit for one cycle."""
+
+    __type_name__ = "thesis.MoveResolution"
+
+    drive: float
+    turn: float
+    cycle: float
+
+
+class Motion(Interface):
+    """What a robot's driver says of the moves it can make."""
+
+    __type_name__ = "thesis.Motion"
+
+    def resolution(self) -> MoveResolution: ...
+
+
 class Mapping(Interface):
     __type_name__ = "thesis.Mapping"
 

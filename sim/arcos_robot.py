@@ -11,13 +11,14 @@ seconds stops the robot until the next command; CLOSE stops it and ends the sess
 in a SIP is the firmware's dead reckoning from the wheels (it drifts from the true pose when
 the wheels are not what the firmware assumes); the true pose stays with the simulator.
 
-With a ``cycle`` (Stage, MobileSim and AMRISim step every 100 ms), time goes in cycles as a
-robot's controller and a simulator's loop do: the commands of an open session are read at
+Time goes in cycles, as a robot's controller and a simulator's loop do (``cycle``: 10 ms,
+or 100 ms as Stage, MobileSim and AMRISim step): the commands of an open session are read at
 the start of the cycle after they arrive and hold for whole cycles, so two that arrive within
 one cycle leave only the second in force; an answer (CONFIG) goes out then too; the robot
-moves a cycle at a time, and a SIP shows where the last cycle ended. Without one (the
-default), a command takes effect the instant it arrives and the robot moves in 10 ms steps
-up to every instant asked: an ideal firmware.
+moves a cycle at a time, and a SIP shows where the last cycle ended. With ``read_at`` the
+loop reads its client's packets at that instant of each cycle instead, as AMRISim does just
+after its SIP: what it reads then drives the cycle after the next, and a client that answers
+a SIP around that instant has its pulses taken in one cycle, in none or in two.
 ``whole_degrees`` rounds the SIP's heading to a degree, as AMRISim does. Positions and
 headings are in the units of the subclass (``Units``).
 """
@@ -77,7 +78,10 @@ class Firmware:
     seed: int = 0
     home: np.ndarray = field(default_factory=lambda: np.zeros(3))  # where SIM_RESET puts it
     units: Units | None = None  # None: those of the subclass (UNITS)
-    cycle: float | None = None  # s: how often commands are read and the robot moved
+    cycle: float = 0.01  # s: how often commands are read and the robot moved
+    # s after a cycle's start at which the loop reads what came (AMRISim: just after its
+    # SIP), for the cycle after the next; None: at each cycle's start, for that cycle
+    read_at: float | None = None
     whole_degrees: bool = False  # SIP headings rounded to whole degrees
 
     def __post_init__(self) -> None:
@@ -86,6 +90,9 @@ class Firmware:
             raise ValueError(f"subclass '{self.subclass}': no known units (known: "
                              f"{', '.join(UNITS)}); give them")
         self.robot_units: Units = units
+        if self.read_at is not None and not 0 <= self.read_at < self.cycle:
+            raise ValueError(f"read_at {self.read_at:g} s is not within the cycle "
+                             f"({self.cycle:g} s)")
         self.state = "sync0"  # sync0, sync1, sync2, connected, open
         self.motors = False
         self.mode = "vel"  # vel, vel2, head, move
@@ -121,14 +128,11 @@ class Firmware:
         if self.state != "open":
             return self._handshake(packet.number, now)
         self.inbox.append((now, packet))
-        if self.cycle is not None:
-            return []
-        self._read_commands()
-        return self.replies()
+        return []
 
-    def _read_commands(self) -> None:
-        """What arrived by now, in order (with a cycle: at the start of one)."""
-        due = [packet for arrived, packet in self.inbox if arrived <= self.now + 1e-9]
+    def _read_commands(self, by: float) -> None:
+        """What arrived by ``by``, in order."""
+        due = [packet for arrived, packet in self.inbox if arrived <= by + 1e-9]
         del self.inbox[:len(due)]
         for packet in due:
             handler = _COMMANDS.get(packet.number)
@@ -159,7 +163,9 @@ class Firmware:
                                                           self.subclass))
             return [frame(bytes([SYNC2]) + names)]
         if self.state == "connected" and number == Command.OPEN:
-            self.state, self.next_sip = "open", now
+            # SIPs at cycle ends, as a loop sends them after a step
+            ends = math.ceil((now - self.origin) / self.cycle - 1e-9)
+            self.state, self.next_sip = "open", round(self.origin + ends * self.cycle, 9)
         elif self.state == "connected" and number == Command.CLOSE:
             self.state = "sync0"
         else:
@@ -276,23 +282,18 @@ class Firmware:
 
     # -- time ---------------------------------------------------------------------------
     def advance(self, now: float) -> None:
-        """Run the cycles that end by ``now``; without a cycle, move the robot up to ``now``
-        in steps short enough for the acceleration ramps."""
-        cycle = self.cycle
-        while (self.now + cycle <= now + 1e-9) if cycle else (self.now < now - 1e-12):
+        """Run the cycles that end by ``now``."""
+        while self.now + self.cycle <= now + 1e-9:
             driving = self.mode != "vel" or self.target != (0.0, 0.0)
             if self.is_open and driving and self.now - self.last_packet > self.watchdog:
                 self._stop()
                 self.watchdog_stops += 1
-            if cycle:
-                self._step(cycle)
-                self.cycles += 1
-                self.now = self.origin + self.cycles * cycle
-                self._read_commands()  # at the cycle's start: for the next one
-            else:
-                dt = min(0.01, now - self.now)
-                self._step(dt)
-                self.now += dt
+            self._step(self.cycle)
+            self.cycles += 1
+            self.now = self.origin + self.cycles * self.cycle
+            # what the loop read at the cycle's start, or a read_at into the one before
+            self._read_commands(self.now if self.read_at is None
+                                else self.now - self.cycle + self.read_at)
 
     def _step(self, dt: float) -> None:
         speed, turn = self._wanted() if self.motors else (0.0, 0.0)
@@ -342,7 +343,7 @@ class Firmware:
         if not self.is_open or now < self.next_sip:
             return None
         self.advance(now)
-        self.next_sip = max(self.next_sip + self.sip_period, now - self.sip_period)
+        self.next_sip = round(max(self.next_sip + self.sip_period, now - self.sip_period), 9)
         return self.sip().encode()
 
     def sip(self) -> Sip:

@@ -6,12 +6,9 @@ from __future__ import annotations
 import math
 import struct
 
-import numpy as np
 import pytest
 
 from zccm.components.pioneer_driver import OdometryTrack
-from zccm.components.pioneer_moves import Dither, MoveSchedule
-from zccm.interfaces.thesis import VelocityCommand
 from zccm.sim.arcos import (
     ANGLE_UNIT,
     UNITS,
@@ -132,7 +129,9 @@ def test_the_firmware_answers_the_handshake_as_a_p3dx() -> None:
     assert answers[2].strings() == ["lab-robot", "Pioneer", "p3dx-sh"]
     assert robot.is_open and robot.sip_due(0.0) is not None and robot.sip_due(0.05) is None
     assert robot.sip_due(0.1) is not None
-    config = PacketReader().feed(robot.receive(Packet(Command.CONFIG, b""), 0.1)[0])[0]
+    assert robot.receive(Packet(Command.CONFIG, b""), 0.1) == []  # read at the next cycle
+    robot.advance(0.11)
+    config = PacketReader().feed(robot.replies()[0])[0]
     assert config.number == 0x20 and config.strings()[:2] == ["Pioneer", "p3dx-sh"]
 
 
@@ -145,7 +144,7 @@ def test_the_motors_move_only_once_enabled_and_reach_their_speeds_at_the_limits(
     robot.receive(Packet(Command.ENABLE, command(Command.ENABLE, 1)[4:-2]), 1.0)
     robot.receive(Packet(Command.VEL, command(Command.VEL, 300)[4:-2]), 1.0)
     robot.receive(Packet(Command.PULSE, b""), 1.9)
-    robot.advance(2.0)  # 300 mm/s^2: up to speed in 1 s, 150 mm on the way
+    robot.advance(2.01)  # read at 1.01; 300 mm/s^2: up to speed in 1 s, 150 mm on the way
     assert robot.velocity[0] == pytest.approx(300.0)
     assert robot.robot.pose[0] == pytest.approx(0.150, abs=0.002)
     sip = robot.sip()
@@ -160,7 +159,7 @@ def test_sips_count_in_the_subclass_units_and_the_track_reads_them_back(
     connect(robot)
     robot.receive(Packet(Command.ENABLE, command(Command.ENABLE, 1)[4:-2]), 0.0)
     robot.receive(Packet(Command.VEL, command(Command.VEL, 200)[4:-2]), 0.0)
-    robot.advance(0.5)  # 100 mm
+    robot.advance(0.51)  # read at 0.01: 100 mm
     sip = robot.sip()
     assert sip.x == pytest.approx(100 / mm_per_unit, abs=1)
     assert sip.left_velocity == pytest.approx(200, abs=1)  # mm/s on all of them
@@ -201,12 +200,16 @@ def test_vel2_seto_sim_set_pose_and_close() -> None:
     robot.receive(Packet(Command.VEL2, vel2(5, 5)[4:-2]), 0.0)  # 100 mm/s each wheel
     robot.advance(1.0)
     assert robot.odometry[0] == pytest.approx(100.0, abs=1.0) and robot.velocity[1] == 0
+    robot.receive(Packet(Command.VEL2, vel2(0, 0)[4:-2]), 1.0)
     robot.receive(Packet(Command.SETO, b""), 1.0)
+    robot.advance(1.02)  # both read at 1.01
     assert robot.sip().x == 0
-    robot.receive(PacketReader().feed(sim_set_pose(2000, -1000, 90))[0], 1.0)
+    robot.receive(PacketReader().feed(sim_set_pose(2000, -1000, 90))[0], 1.02)
+    robot.advance(1.03)
     assert robot.robot.pose == pytest.approx([2.0, -1.0, math.pi / 2])
     assert robot.sip().x == 0  # SIM_SET_POSE does not change the odometry
-    robot.receive(Packet(Command.CLOSE, b""), 1.0)
+    robot.receive(Packet(Command.CLOSE, b""), 1.03)
+    robot.advance(1.04)
     assert robot.state == "sync0" and not robot.motors and robot.sip_due(2.0) is None
 
 
@@ -223,40 +226,6 @@ def test_the_odometry_track_integrates_wrapping_sips_and_rebases() -> None:
     assert track.right - track.left == pytest.approx(0.5 * 330.0, rel=1e-3)
 
 
-def test_timed_moves_chain_until_replaces_and_holds_time_out() -> None:
-    schedule = MoveSchedule(watchdog=1.0)
-    schedule.command(VelocityCommand(stamp=0, u1=1.0, u2=0.0, duration=0.3, seq=1), 0.0)
-    schedule.command(VelocityCommand(stamp=0, u1=0.0, u2=1.0, duration=0.2, seq=2), 0.0)
-    assert schedule.due(0.0) == ((1.0, 0.0), [])
-    speeds, done = schedule.due(0.35)
-    assert speeds == (0.0, 1.0) and [(d.seq, d.stamp) for d in done] == [(1, 0.3)]
-    assert schedule.next_change() == pytest.approx(0.5)
-    speeds, done = schedule.due(0.1 + 0.2 + 0.2)  # sums of steps: 0.5 within EPSILON
-    assert speeds == (0.0, 0.0) and [d.seq for d in done] == [2]
-    schedule.command(VelocityCommand(stamp=0, u1=0.5, u2=0.0, until=2.0, seq=9), 1.0)
-    schedule.command(VelocityCommand(stamp=0, u1=0.4, u2=0.0, until=1.5, seq=9), 1.2)
-    assert [d.stamp for d in schedule.due(1.6)[1]] == [1.5]
-    schedule.command(VelocityCommand(stamp=0, u1=0.3, u2=0.0, until=3.0, seq=9), 1.7)
-    assert schedule.due(1.7)[0] == (0.0, 0.0)  # one already ended is not started again
-    schedule.command(VelocityCommand(stamp=0, u1=0.2, u2=0.1), 2.0)
-    assert schedule.due(2.9)[0] == (0.2, 0.1)
-    assert schedule.due(3.1)[0] == (0.0, 0.0) and schedule.watchdog_stops == 1
-
-
-def test_dithered_whole_units_travel_what_the_move_wants() -> None:
-    dither, move = Dither(), object()
-    step, wanted, ends = 0.01, (1000.0 * 0.3, math.degrees(0.05)), 0.237
-    travel = np.zeros(2)
-    t = 0.0
-    while t < ends - 1e-9:
-        units = dither.speeds(move, wanted, t, ends, step)
-        travel += np.array(units) * step
-        t = round(t + step, 9)
-    assert travel == pytest.approx(np.array(wanted) * ends, abs=0.5 * step)
-    rounded = round(wanted[1]) * math.ceil(ends / step) * step  # what rounding would travel
-    assert abs(rounded - wanted[1] * ends) > 10 * abs(travel[1] - wanted[1] * ends)
-
-
 class FirmwareLink:
     """A link straight into a Firmware: what the driver writes is its packets, what it
     reads their answers and SIPs, on a clock that moves 10 ms per read."""
@@ -270,7 +239,8 @@ class FirmwareLink:
 
     def read(self, timeout: float) -> bytes:
         self.now += 0.01
-        out, self.pending = self.pending + (self.robot.sip_due(self.now) or b""), b""
+        sip = self.robot.sip_due(self.now) or b""
+        out, self.pending = self.pending + b"".join(self.robot.replies()) + sip, b""
         return out
 
 
@@ -335,23 +305,3 @@ def test_a_cycled_firmware_answers_config_at_its_next_cycle_and_takes_any_ramp()
     robot.receive(Packet(Command.RVEL, command(Command.RVEL, 17)[4:-2]), 0.1)
     robot.advance(0.45)  # read at 0.2: 3.4 degrees turned by 0.4, the SIP says 3
     assert robot.sip().heading == round(math.radians(3) / ANGLE_UNIT)
-
-
-def test_a_command_before_the_robot_is_connected_is_held_and_sent_once_it_is() -> None:
-    from zccm.components.pioneer_driver import Pioneer
-
-    driver = Pioneer({"sync_timeout": 0.5})
-    driver.configure()
-    driver.on_command(VelocityCommand(stamp=0, u1=0.2, u2=0.0, duration=0.5, seq=7))
-    assert [m.seq for _, m in driver.held] == [7] and not driver.schedule.moves
-    robot = firmware()
-    link = FirmwareLink(robot)
-    driver._handshake(link)  # type: ignore[arg-type]
-    driver._linked(link)  # type: ignore[arg-type]
-    assert driver.held == [] and [m.seq for m in driver.schedule.moves] == [7]
-    assert robot.mode == "vel" and robot.target[0] > 0  # the move went out
-    stale = VelocityCommand(stamp=0, u1=0.2, u2=0.0, duration=0.5, seq=8)
-    driver.link = None  # an outage: what comes meanwhile and is older than the watchdog
-    driver.held = [(driver.now() - 2.0, stale)]  # goes when the link is back
-    driver._linked(link)  # type: ignore[arg-type]
-    assert [m.seq for m in driver.schedule.moves] == [7]

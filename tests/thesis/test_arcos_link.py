@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from tests.conftest import PLANS, ROOT, Processes, free_port, read_launch
-from zccm.sim.kinematics import arc
+from zccm.sim.kinematics import PIONEER_AXLE, arc
 
 PLAN = PLANS / "arcos_drive.yaml"
 MOVES = [(0.3, 0.0, 1.0), (0.0, 0.5, 1.0), (0.2, 0.2, 1.55)]
@@ -38,25 +38,33 @@ def drive(procs: Processes, out: Path, *settings: str) -> dict:
     return read_launch(out)["instances"]["mover"]["result"]
 
 
-def check_moves(result: dict) -> None:
-    """Timed moves end when their durations say, are reported once a SIP (every 0.1 s)
-    shows the robot at rest, and the robot is where they take it."""
+def check_moves(result: dict, heading_step: float = 0.0) -> None:
+    """Timed moves take whole robot cycles (a SIP every 0.1 s opens one), are reported once
+    a SIP shows the robot still, and the robot is where they take it: to the odometry's
+    tolerance (two of its units) and, driving each wheel in VEL2's 20 mm/s units, to half
+    the heading a unit on one wheel for a cycle makes (``heading_step``) per move."""
     for took, (*_, duration) in zip(result["took"], MOVES, strict=True):
-        assert duration - 1e-6 <= took <= duration + 0.1 + 0.03  # and a tick or two
-    # exact but for a command that reaches the robot a tick late on a busy machine
-    # (3 mm at 0.3 m/s, 5 mrad at 0.5 rad/s)
-    assert np.array(result["truth"]) == pytest.approx(expected_pose(), abs=6e-3)
+        # the cycle it waits for, its own cycles (1.55 s: 16), two SIPs to show it still,
+        # and one correction where a packet came a firmware cycle late (the odometry shows
+        # a hold 10 ms long or short): three cycles more
+        assert duration - 1e-6 <= took <= duration + 0.1 + 0.05 + 0.2 + 0.3 + 0.05
+    truth, want = np.array(result["truth"]), expected_pose()
+    assert truth[:2] == pytest.approx(want[:2], abs=6e-3)
+    assert truth[2] == pytest.approx(want[2], abs=6e-3 + len(MOVES) * heading_step / 2)
     # the driver's odometry, from SIPs in the subclass's units and 0.001534 rad: the same
     assert np.array(result["odometry"]) == pytest.approx(result["truth"], abs=2e-3)
 
 
-@pytest.mark.parametrize("subclass", ["p3dx-sh", "p3dx"])  # SIPs in mm, or 0.485 mm units
+@pytest.mark.parametrize(("subclass", "cycle"), [  # SIPs in mm, or in 0.485 mm units
+    ("p3dx-sh", 0.01),  # a firmware's 10 ms cycle
+    ("p3dx", 0.1),  # Stage's, MobileSim's and AMRISim's 100 ms steps
+])
 def test_the_driver_drives_the_simulated_robot_over_tcp(procs: Processes, tmp_path: Path,
-                                                        subclass: str) -> None:
+                                                        subclass: str, cycle: float) -> None:
     port = free_port()
     check_moves(drive(procs, tmp_path, "--set", f"robot.listen=tcp/127.0.0.1:{port}",
                       "--set", f"pioneer.address=tcp/127.0.0.1:{port}",
-                      "--set", f"robot.subclass={subclass}"))
+                      "--set", f"robot.subclass={subclass}", "--set", f"robot.cycle={cycle}"))
 
 
 def test_the_driver_drives_the_simulated_robot_over_a_serial_line(procs: Processes,
@@ -65,7 +73,8 @@ def test_the_driver_drives_the_simulated_robot_over_a_serial_line(procs: Process
     check_moves(drive(procs, tmp_path / "out", "--set", f"robot.listen=tcp/127.0.0.1:"
                       f"{free_port()}", "--set", f"robot.serial={line}", "--set",
                       f"pioneer.address=serial://{line}?baud=9600", "--set",
-                      "pioneer.per_wheel=true", "--set", "pioneer.baud_after_connect=38400"))
+                      "pioneer.per_wheel=true", "--set", "pioneer.baud_after_connect=38400"),
+                heading_step=0.002 / PIONEER_AXLE)
 
 
 class ProtocolClient:
@@ -323,3 +332,24 @@ def test_the_drivers_teleport_moves_a_simulator_and_sets_its_odometry(
         pose = arc(pose, u1, u2, duration)
     assert np.array(moved["world"]) == pytest.approx(pose, abs=0.012)  # 30 m/s^2 ramps
     assert np.array(moved["odometry"]) == pytest.approx(moved["world"], abs=3e-3)
+
+
+def test_h1_through_the_driver_on_a_firmware_that_steps_as_amrisim(procs: Processes,
+                                                                    tmp_path: Path) -> None:
+    """thesis_h1_arcos against ArcosSim stepping every 100 ms, reading its client's packets
+    just after each SIP, taking any ramp and reporting whole degrees, as AMRISim does; a
+    shorter exploration (3 samples an axis) at 4x: the method still finds its way, every
+    probe is taken, and the driver says so."""
+    port = free_port()
+    result = procs.run("launch", str(ROOT / "deployments" / "thesis_h1_arcos.yaml"), "--out",
+                       str(tmp_path), "--set", f"robot.listen=tcp/127.0.0.1:{port}", "--set",
+                       f"pioneer.address=tcp/127.0.0.1:{port}", "--set", "robot.cycle=0.1",
+                       "--set", "robot.read_at=0.001", "--set", "robot.cap_ramps=false",
+                       "--set", "robot.whole_degrees=true", "--set",
+                       "pioneer.odometry_tolerance=[2.0, 1.0]", "--set",
+                       "explorer.samples_per_axis=3", "--set", "clock.rate=4", timeout=240)
+    assert result.returncode == 0, result.stderr[-3000:]
+    report = read_launch(tmp_path, "report.json")
+    assert report["success"], report["runs"]
+    assert "made again" not in result.stderr and "reported done anyway" not in result.stderr
+    assert "the robot moves in steps of 0.1 mm and 0.1 deg" in result.stderr

@@ -5,7 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from zccm.algorithms.exploration import ExplorationConfig, ExplorationMethod, fit_sweep
+from zccm.algorithms.exploration import (
+    Dataset,
+    ExplorationConfig,
+    ExplorationMethod,
+    fit_sweep,
+)
 from zccm.algorithms.rbf import RbfMap, fit, fit_errors
 from zccm.algorithms.time_axis import Approach, TimeAxisLaw, chained_step, drive_to_origin
 from zccm.sim.kinematics import MOBILESIM_LIMITS, PIONEER_LIMITS, DriveModel, Robot, arc
@@ -141,15 +146,21 @@ def test_time_axis_law_on_the_exact_chained_system() -> None:
     assert worst < 1e-3
 
 
-def test_h1_end_to_end_without_zenoh() -> None:
-    explorer, probe = explore("H1")
-    _, data = explorer.run()
+def drive_home(probe: DirectProbe, data: Dataset) -> float:
+    """phi fitted to the exploration (within the thesis's fit), then the control run from
+    H1's start: how far from the origin it ends."""
     s, z = data.arrays(for_fit=True)
     model = fit(s, z)
     assert fit_errors(model, s, z)[0] <= 0.014
     probe.robot.teleport(np.array([-2.0, 0.5, np.pi / 4]))
     assert drive_to_origin(probe, model, TimeAxisLaw(), np.eye(2))
-    assert np.hypot(*probe.robot.pose[:2]) <= 0.0114
+    return float(np.hypot(*probe.robot.pose[:2]))
+
+
+def test_h1_end_to_end_without_zenoh() -> None:
+    explorer, probe = explore("H1")
+    _, data = explorer.run()
+    assert drive_home(probe, data) <= 0.0114
 
 
 def test_decoupling_finds_the_input_mix_of_unequal_wheels() -> None:
@@ -322,3 +333,30 @@ def test_stage_1_progress_ends_at_its_total(decouple: bool) -> None:
     assert all(done <= total for _, done, total in reports)
     _, done, total = reports[-1]
     assert done == total == len(method.data.stage)
+
+
+class SteppedProbe(DirectProbe):
+    """A robot that moves in whole steps (a unit for a cycle: 0.1 mm and 0.1 degree at
+    100 ms), as a Pioneer's firmware does: each move's travel rounded to them."""
+
+    STEPS = (1e-4, np.radians(0.1))
+
+    def __init__(self, robot: Robot, sensors: SensorModel) -> None:
+        super().__init__(robot, sensors)
+        self.rounded: list[float] = []  # of each move, in steps, on its leading axis
+
+    def move(self, u1: float, u2: float, duration: float) -> None:
+        steps = [abs(u) * duration / r for u, r in zip((u1, u2), self.STEPS, strict=True)]
+        lead = int(np.argmax(steps))
+        self.rounded.append(abs(steps[lead] - round(steps[lead])))
+        super().move(u1, u2, round(steps[lead]) / steps[lead] * duration)
+
+
+def test_told_the_robots_steps_the_method_asks_only_for_whole_ones() -> None:
+    probe = SteppedProbe(Robot(DriveModel()), SensorModel("H1"))
+    explorer = ExplorationMethod(probe, ExplorationConfig(resolution=SteppedProbe.STEPS))
+    _, data = explorer.run()
+    assert max(probe.rounded) < 1e-6  # nothing the robot rounds
+    jacobian_turn = explorer.segments[10]  # Stage 1's turn probes: 1.1 degrees, not 1.146
+    assert abs(jacobian_turn[1]) * jacobian_turn[2] == pytest.approx(np.radians(1.1))
+    assert drive_home(probe, data) <= 0.02
