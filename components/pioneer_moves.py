@@ -237,8 +237,7 @@ class MoveSchedule:
                 move.until, move.plan = None, deque()
             if move.phase == "drive":
                 if move.plan:
-                    move.peak = move.plan.popleft()
-                    return Cycle(move.peak, self._accelerations(move), done)
+                    return self._drive(move, done)
                 if len(self.moves) > 1:  # the next one goes on from here
                     done.append(self._end(move, now))
                     continue
@@ -246,15 +245,13 @@ class MoveSchedule:
                 return Cycle((0, 0), self._accelerations(move), done)
             if still and (move.moved or move.want == (0.0, 0.0)):
                 if self._correct(move, odometry):
-                    move.peak = move.plan.popleft()
-                    return Cycle(move.peak, self._accelerations(move), done)
+                    return self._drive(move, done)
                 done.append(self._end(move, now))
                 continue
             if now - move.settling_since > self.settle_timeout:
                 if still and not move.moved and self._correct(move, odometry):
                     self.lost += 1  # a pulse the firmware never took: made again
-                    move.peak = move.plan.popleft()
-                    return Cycle(move.peak, self._accelerations(move), done)
+                    return self._drive(move, done)
                 self.unsettled += 1
                 self.why_unsettled = (f"move {move.seq}: " + (
                     "the robot was seen moving, then never still" if move.moved
@@ -266,6 +263,11 @@ class MoveSchedule:
             self.hold = (0, 0)
             self.watchdog_stops += 1
         return Cycle(self.hold, None, done)
+
+    def _drive(self, move: Move, done: list[MotionDone]) -> Cycle:
+        """The move's next cycle of its plan."""
+        move.peak = move.plan.popleft()
+        return Cycle(move.peak, self._accelerations(move), done)
 
     def _begin(self, move: Move, odometry: Pair) -> None:
         move.start = odometry
