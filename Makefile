@@ -34,9 +34,12 @@ test: $(STAMP)
 	$(BIN)/python tools/typecheck.py
 	$(BIN)/python -m pytest
 
-# the plan and domain loaders under a long fuzz run (make test runs a short one)
+# the loaders, a live recorder, damaged recordings and every option under a long fuzz run
+# (make test runs a short one)
 fuzz: $(STAMP)
-	ZCCM_FUZZ_EXAMPLES=20000 $(BIN)/python -m pytest -q tests/zccm/deploy/test_fuzz.py
+	ZCCM_FUZZ_EXAMPLES=20000 $(BIN)/python -m pytest -q --timeout=0 --hypothesis-show-statistics \
+		tests/zccm/deploy/test_fuzz.py tests/zccm/data/test_fuzz_recording.py \
+		tests/zccm/cli/test_fuzz_options.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -95,6 +95,13 @@ class UsageError(ZccmError):
     """A command-line argument that cannot be used as given (exit 2, like a bad plan)."""
 
 
+def clipped(text: object, limit: int = 60) -> str:
+    """A value as an error quotes it: a 500 KB name is not repeated whole."""
+    shown = repr(text) if not isinstance(text, str) else text
+    return shown if len(shown) <= limit else f"{shown[:limit - 20]}...{shown[-8:]}" \
+        f" ({len(shown)} characters)"
+
+
 RUST_SOURCE = re.compile(r"\s*\bat\s+\S+\.rs:\d+(:\d+)?\.?")
 
 

@@ -10,7 +10,8 @@ from tests.conftest import ROOT
 
 PACKAGE = ROOT / "zccm"
 # lowest first; a module may import its own layer and those before it
-LAYERS = ["errors", "model", "wire", "deploy", "security", "runtime", "data", "launch", "cli"]
+LAYERS = ["errors", "files", "model", "wire", "deploy", "security", "runtime", "data", "launch",
+          "cli"]
 FACES = {"zccm", "zccm.__main__"}  # the public API and `python -m zccm`, above every layer
 APPLICATION = ("zccm.components", "zccm.algorithms", "zccm.interfaces", "zccm.sim")
 

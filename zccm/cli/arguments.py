@@ -5,40 +5,84 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
 import zenoh
 
 from zccm.deploy.domain import load_domain, open_session, settle
-from zccm.errors import UsageError, ZccmError
+from zccm.errors import UsageError, ZccmError, clipped
+from zccm.files import check_output
+from zccm.wire import keys
 
 Handler = Callable[[argparse.Namespace], int]
 
 
-def _number(text: str, at_least: float, *, strictly: bool, integer: bool) -> float:
+# Every number an option takes has a range, so no sleep, timeout or rate can overflow a wait
+# (Python's waits end at about 9e9 s) or stall for good: docs/cli.md lists them.
+MAX_SECONDS = 1e7  # 116 days: a duration, timeout or period
+MIN_SECONDS = 1e-6  # a period or timeout shorter than this would spin
+MAX_COUNT = 10**9
+MIN_RATE, MAX_RATE = 1e-3, 1e6  # Hz
+
+
+def _number(text: str, at_least: float, at_most: float, *, strictly: bool,
+            integer: bool) -> float:
     try:
         value = int(text) if integer else float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"'{text}' is not a number") from None
-    if not math.isfinite(value) or value < at_least or (strictly and value == at_least):
-        bound = f"more than {at_least:g}" if strictly else f"at least {at_least:g}"
-        raise argparse.ArgumentTypeError(f"must be a finite number {bound}, got '{text}'")
+        raise argparse.ArgumentTypeError(f"'{text[:40]}' is not a number") from None
+    if not math.isfinite(value) or value < at_least or (strictly and value == at_least) \
+            or value > at_most:
+        low = f"more than {at_least:g}" if strictly else f"at least {at_least:g}"
+        raise argparse.ArgumentTypeError(f"must be a finite number {low} and at most"
+                                         f" {at_most:g}, got '{text[:40]}'")
     return value
 
 
 def seconds(text: str) -> float:
     """A duration or an offset: finite and not negative."""
-    return _number(text, 0.0, strictly=False, integer=False)
+    return _number(text, 0.0, MAX_SECONDS, strictly=False, integer=False)
 
 
 def positive(text: str) -> float:
-    return _number(text, 0.0, strictly=True, integer=False)
+    """A period, a timeout or a size: long enough not to spin."""
+    return _number(text, MIN_SECONDS, MAX_SECONDS, strictly=False, integer=False)
+
+
+def rate(text: str) -> float:
+    """A rate in Hz."""
+    return _number(text, MIN_RATE, MAX_RATE, strictly=False, integer=False)
 
 
 def count(text: str) -> int:
-    return int(_number(text, 1, strictly=False, integer=True))
+    return int(_number(text, 1, MAX_COUNT, strictly=False, integer=True))
+
+
+def port(text: str) -> int:
+    """A TCP port; 0: any free one."""
+    return int(_number(text, 0, 65535, strictly=False, integer=True))
+
+
+def days(text: str) -> int:
+    """A certificate's validity: its end must be a date X.509 can write (before 9999)."""
+    return int(_number(text, 1, 36500, strictly=False, integer=True))
+
+
+def deployment(text: str) -> str:
+    """A deployment's name, or * for every one."""
+    if text != "*" and not keys.is_valid_name(text):
+        raise argparse.ArgumentTypeError(f"'{clipped(text, 40)}' is not a deployment name"
+                                         f" ({keys.NAME_RULE}), nor *")
+    return text
+
+
+def node_name(text: str) -> str:
+    """A node's or an instance's name."""
+    if not keys.is_valid_name(text):
+        raise argparse.ArgumentTypeError(f"'{clipped(text, 40)}' is not a name"
+                                         f" ({keys.NAME_RULE})")
+    return text
 
 
 def listed(text: str) -> list[str]:
@@ -50,16 +94,10 @@ def listed(text: str) -> list[str]:
     return values
 
 
-def output_file(text: str, option: str) -> Path:
-    """A file this command will write: its folder must exist, and it must not be one."""
-    path = Path(text)
-    if path.is_dir():
-        raise UsageError(f"{option} {text}: is a folder; give a file name")
-    if not path.parent.is_dir():
-        raise UsageError(f"{option} {text}: the folder {path.parent} does not exist")
-    if not os.access(path.parent, os.W_OK):
-        raise UsageError(f"{option} {text}: the folder {path.parent} is not writable")
-    return path
+def output_file(text: str, option: str, *, inputs: Iterable[str | Path | None] = ()) -> Path:
+    """A file this command will write, by the rule of zccm/files.py: never one of the
+    command's ``inputs``, never a device, a FIFO or a link's target that is not a file."""
+    return check_output(text, option, inputs=[Path(i) for i in inputs if i])
 
 
 def output_folder(text: str, option: str) -> Path:

@@ -11,6 +11,7 @@ from pathlib import Path
 from zccm.cli.arguments import Verbs, output_file, plan_arguments
 from zccm.deploy.plan import Plan, load_plan
 from zccm.errors import ZccmError
+from zccm.files import write_file, written
 
 
 def add_verbs(verbs: Verbs) -> None:
@@ -26,7 +27,7 @@ def graph(args: argparse.Namespace) -> int:
         sys.stdout.write(dot)
         return 0
     try:
-        print(f"wrote {render(dot, output_file(args.output, '-o'))}")
+        print(f"wrote {render(dot, output_file(args.output, '-o', inputs=[args.plan]))}")
     except (ValueError, FileNotFoundError, subprocess.CalledProcessError) as exc:
         raise ZccmError(str(exc)) from None
     return 0
@@ -56,17 +57,18 @@ def to_dot(plan: Plan) -> str:
 
 
 def render(dot: str, output: Path) -> str:
-    """Write DOT, or PNG/SVG through graphviz; returns what was written."""
+    """Write DOT, or PNG/SVG/PDF through graphviz's `dot`; returns what was written."""
     suffix = output.suffix.lower().lstrip(".")
     if suffix in ("dot", "gv", ""):
-        output.write_text(dot)
+        write_file(output, dot.encode(), "-o")
         return str(output)
     if suffix not in ("png", "svg", "pdf"):
         raise ValueError(f"{output}: unknown format '{suffix}' (use .dot, .png, .svg or .pdf)")
     exe = shutil.which("dot")
     if exe is None:
-        fallback = output.with_suffix(".dot")
-        fallback.write_text(dot)
-        raise FileNotFoundError(f"graphviz 'dot' is not installed; wrote DOT to {fallback}")
-    subprocess.run([exe, f"-T{suffix}", "-o", str(output)], input=dot.encode(), check=True)
+        raise FileNotFoundError(f"{output}: drawing .{suffix} needs graphviz's `dot`, which is"
+                                " not installed (apt install graphviz); `-o NAME.dot` writes"
+                                " the graph as DOT")
+    with written(output) as stream:
+        subprocess.run([exe, f"-T{suffix}"], input=dot.encode(), stdout=stream, check=True)
     return str(output)

@@ -16,10 +16,12 @@ import zenoh
 from pydantic import ValidationError
 
 from zccm.deploy.yamlsrc import parse_value
-from zccm.errors import AdminError, DecodeError, zenoh_reason
+from zccm.errors import AdminError, DecodeError, clipped, zenoh_reason
 from zccm.model.message import (
     Envelope,
     describe_payload,
+    json_depth,
+    load_json,
     message_type,
     short_reason,
     split_encoding,
@@ -72,6 +74,9 @@ def show_ports(session: zenoh.Session, name: str, out: TextIO) -> int:
 
 def resolve_key(session: zenoh.Session, target: str) -> str:
     """A full key expression as it is, or ``INSTANCE.PORT`` looked up among live instances."""
+    if not keys.is_carried(target):
+        raise AdminError(f"'{clipped(target, 40)}': a key has at most {keys.MAX_KEY}"
+                         " characters")
     if keys.is_key_expression(target):
         return target
     instance, dot, port = target.rpartition(".")
@@ -156,6 +161,20 @@ def hz(session: zenoh.Session, target: str, out: TextIO, *, duration: float | No
     return 0
 
 
+MAX_JSON_DEPTH = 64  # of JSON typed by a user: deeper is a mistake, or an attack on a parser
+
+
+def user_json(text: str, what: str) -> Any:
+    depth = json_depth(text)
+    if depth > MAX_JSON_DEPTH:
+        raise AdminError(f"{what}: nested {depth} deep; JSON given here nests at most"
+                         f" {MAX_JSON_DEPTH} deep")
+    try:
+        return json.loads(text)
+    except ValueError as exc:
+        raise AdminError(f"{what}: not JSON: {exc}") from None
+
+
 DROP_PATIENCE = 1.0  # s pub watches the receiving instance for a drop of what it sent
 TYPE_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_.:-]{0,199}$")
 
@@ -168,10 +187,7 @@ def pub(session: zenoh.Session, target: str, text: str, out: TextIO, *,
     """Publish a JSON message, checked: against its class where this host can import it,
     and, on a port of a live instance, by whether that instance dropped it."""
     key = resolve_key(session, target)
-    try:
-        data = json.loads(text)
-    except ValueError as exc:
-        raise AdminError(f"payload is not JSON: {exc}") from None
+    data = user_json(text, "payload")
     if type_name is not None and not TYPE_NAME.match(type_name):
         raise AdminError(f"--type {type_name[:40]!r}: a type name is letters, digits, '.', "
                          "'_', ':' and '-', at most 200 of them")
@@ -265,10 +281,7 @@ def call(session: zenoh.Session, target: str, text: str, out: TextIO, *,
     instance, _, facet = path.rpartition(".")
     if not instance or not facet or not op:
         raise AdminError(f"'{target}': expected INSTANCE.FACET.OPERATION")
-    try:
-        arguments = json.loads(text or "{}")
-    except ValueError as exc:
-        raise AdminError(f"arguments are not JSON: {exc}") from None
+    arguments = user_json(text or "{}", "arguments")
     live = find_instance(session, instance)
     key = keys.operation(live.deployment, live.instance, facet, op)
     for reply in session.get(key, payload=json.dumps(arguments).encode(), timeout=timeout):
@@ -277,7 +290,11 @@ def call(session: zenoh.Session, target: str, text: str, out: TextIO, *,
             error = protocol.error_of(raw)
             raise AdminError(f"{error.type}: {error.message}" if error
                              else f"{key}: {zenoh_reason(raw.decode('utf-8', 'replace'))}")
-        print(json.dumps(json.loads(reply.ok.payload.to_bytes())), file=out)
+        try:
+            result = load_json(reply.ok.payload.to_bytes())
+        except ValueError as exc:
+            raise AdminError(f"{key} answered with what is not JSON: {exc}") from None
+        print(json.dumps(result), file=out)
         return 0
     raise AdminError(f"no answer on {key} (is {instance} providing facet '{facet}'?)")
 

@@ -5,24 +5,34 @@ from __future__ import annotations
 import argparse
 import sys
 from functools import partial
+from pathlib import Path
 
-from zccm.cli.arguments import Verbs, output_file, output_folder, plan_arguments, seconds
+from zccm.cli.arguments import (
+    Verbs,
+    node_name,
+    output_file,
+    output_folder,
+    plan_arguments,
+    port,
+    seconds,
+)
 from zccm.deploy.domain import load_domain
 
 
 def add_verbs(verbs: Verbs) -> None:
     p = verbs.add("launch", launch, "launch a plan and supervise it until it ends")
     plan_arguments(p)
-    p.add_argument("--node", help="launch only this logical node's part of the plan")
+    p.add_argument("--node", type=node_name,
+                   help="launch only this logical node's part of the plan")
     p.add_argument("--duration", type=seconds, metavar="S", help="stop after S seconds")
     p.add_argument("--out", default="out", metavar="DIR", help="results folder (default: out)")
     p.add_argument("--record", metavar="FILE", help="record the run to an MCAP file")
     p.add_argument("--view", action="store_true",
                    help="serve the run live to Foxglove (WebSocket, --view-port)")
-    p.add_argument("--view-port", type=int, default=8765, metavar="PORT",
+    p.add_argument("--view-port", type=port, default=8765, metavar="PORT",
                    help="the live view's port (default: 8765; 0: any free one)")
     p = verbs.add("node", node, "run the node manager of a host")
-    p.add_argument("name", help="logical node name")
+    p.add_argument("name", type=node_name, help="logical node name")
     verbs.add("container", container, "host instances (started by launch or node)",
               domain=False)
     p = verbs.add("router", router, "run a Zenoh router for the domain")
@@ -42,8 +52,10 @@ def launch(args: argparse.Namespace) -> int:
     if args.record:
         from zccm.data.recording import Recorder, run_metadata
 
-        record = partial(Recorder, path=output_file(args.record, "--record"),
-                         deployment=plan.name, metadata=run_metadata(plan, args.domain))
+        inputs = (plan.source, *((Path(args.domain),) if args.domain else ()))
+        record = partial(Recorder, path=output_file(args.record, "--record", inputs=inputs),
+                         deployment=plan.name, metadata=run_metadata(plan, args.domain),
+                         inputs=inputs)
     view = None
     if args.view:
         from zccm.data.view import LiveView

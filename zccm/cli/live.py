@@ -10,7 +10,7 @@ import time
 import zenoh
 
 from zccm.cli import introspect
-from zccm.cli.arguments import Verbs, count, on_a_session, positive, seconds
+from zccm.cli.arguments import Verbs, count, deployment, on_a_session, port, positive, rate, seconds
 from zccm.errors import UsageError
 
 
@@ -34,7 +34,7 @@ def add_verbs(verbs: Verbs) -> None:
     p.add_argument("json", help="the message as JSON")
     p.add_argument("--type", help="message type name (default: the port's)")
     p.add_argument("--count", type=count, default=1)
-    p.add_argument("--rate", type=positive, default=10.0, help="Hz, when --count > 1")
+    p.add_argument("--rate", type=rate, default=10.0, help="Hz, when --count > 1")
     p = verbs.add("call", call, "call a facet operation: INSTANCE.FACET.OP JSON")
     p.add_argument("target", help="INSTANCE.FACET.OPERATION")
     p.add_argument("json", nargs="?", default="{}", help="arguments as a JSON object")
@@ -54,10 +54,11 @@ def add_verbs(verbs: Verbs) -> None:
     p.add_argument("action", choices=("list", "show"))
     p.add_argument("type", nargs="?", help="for show: a type name, e.g. thesis.Pose2D")
     p = verbs.add("view", view, "serve the live domain to Foxglove (WebSocket, port 8765)")
-    p.add_argument("--deployment", default="*", metavar="NAME", help="default: every one")
+    p.add_argument("--deployment", type=deployment, default="*", metavar="NAME",
+                   help="default: every one")
     p.add_argument("--host", default="127.0.0.1", help="address to serve on (default: this"
                    " machine only)")
-    p.add_argument("--port", type=int, default=8765, help="0: any free port")
+    p.add_argument("--port", type=port, default=8765, help="0: any free port")
     p.add_argument("--time", choices=("wall", "stamp"), default="wall",
                    help="the log time Foxglove gets: when the view received the message"
                    " (default) or its stamp (the deployment clock)")

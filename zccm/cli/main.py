@@ -13,6 +13,7 @@ import zenoh
 
 from zccm.cli import doctor, graph, launching, live, plan, recordings
 from zccm.cli.arguments import Verbs
+from zccm.cli.terminal import escaped_output
 from zccm.errors import PlanError, UsageError, ZccmError, zenoh_reason
 
 VERB_MODULES = (plan, launching, recordings, graph, live, doctor)
@@ -39,6 +40,11 @@ def completion(args: argparse.Namespace) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    with escaped_output():
+        return _run(argv)
+
+
+def _run(argv: Sequence[str] | None) -> int:
     args = parser().parse_args(argv)
     try:
         code: Any = args.run(args)

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
-from zccm.cli.arguments import Verbs, count, output_folder, plan_arguments
+from zccm.cli.arguments import Verbs, days, output_folder, plan_arguments
 from zccm.deploy.domain import load_domain
 from zccm.deploy.plan import load_plan
 from zccm.errors import PlanError, UsageError
@@ -16,7 +17,7 @@ def add_verbs(verbs: Verbs) -> None:
     p = verbs.add("certs", certs, "make a CA, certificates and a locked-down domain file")
     plan_arguments(p)
     p.add_argument("--out", required=True, metavar="DIR", help="where the files go")
-    p.add_argument("--days", type=count, default=365, help="validity (default: 365)")
+    p.add_argument("--days", type=days, default=365, help="validity (default: 365)")
 
 
 def validate(args: argparse.Namespace) -> int:
@@ -43,7 +44,8 @@ def certs(args: argparse.Namespace) -> int:
                          "certificates")
     plan = load_plan(args.plan, args.set)
     out = output_folder(args.out, "--out")
-    written = make(plan, load_domain(args.domain), out, days=args.days)
+    written = make(plan, load_domain(args.domain), out, days=args.days,
+                   inputs=(plan.source, Path(args.domain)))
     print(f"wrote {len(written)} files to {out}: {', '.join(written)}", file=sys.stderr)
     print(f"give each host {out}/domain.yaml, ca.pem and its own NAME.pem and NAME.key; "
           "keep ca.key to yourself", file=sys.stderr)

@@ -7,7 +7,15 @@ import json
 import sys
 from pathlib import Path
 
-from zccm.cli.arguments import Verbs, listed, output_file, output_folder, positive, seconds
+from zccm.cli.arguments import (
+    Verbs,
+    deployment,
+    listed,
+    output_file,
+    output_folder,
+    positive,
+    seconds,
+)
 from zccm.deploy.domain import load_domain, open_session, settle
 from zccm.errors import UsageError, ZccmError
 
@@ -15,7 +23,8 @@ from zccm.errors import UsageError, ZccmError
 def add_verbs(verbs: Verbs) -> None:
     p = verbs.add("record", record, "record a deployment's messages to MCAP")
     p.add_argument("-o", "--output", default="recording.mcap", metavar="FILE")
-    p.add_argument("--deployment", default="*", metavar="NAME", help="default: every one")
+    p.add_argument("--deployment", type=deployment, default="*", metavar="NAME",
+                   help="default: every one")
     p.add_argument("--topics", action="extend", type=listed, default=[], metavar="GLOB",
                    help="a key to record (whole key, or the part after zccm/DEPLOYMENT/);"
                    " repeatable, or A,B")
@@ -67,27 +76,26 @@ def record(args: argparse.Namespace) -> int:
 
     from zccm.data.recording import Recorder, run_metadata
 
-    path = output_file(args.output, "-o")
+    inputs = (Path(args.domain),) if args.domain else ()
+    path = output_file(args.output, "-o", inputs=inputs)
     session = open_session(load_domain(args.domain))
     metadata = run_metadata(None, args.domain) | {"deployment": args.deployment}
     recorder = Recorder(session, path, deployment=args.deployment, topics=args.topics,
                         exclude=args.exclude, compression=args.compression,
                         split_size_mb=args.split_size, split_duration=args.split_duration,
-                        metadata=metadata)
+                        metadata=metadata, inputs=inputs)
     done = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: done.set())
     recorder.start()
-    print(f"recording {args.deployment} to {args.output} (Ctrl-C to finish)", file=sys.stderr)
+    print(f"recording {args.deployment} to {args.output} (Ctrl-C to finish; it is"
+          f" {args.output}.partial until then)", file=sys.stderr)
     done.wait(args.duration) if args.duration else done.wait()
     stats = recorder.stop()
     session.close()
-    print(f"recorded {stats.written} messages to {', '.join(map(str, stats.files))}",
-          file=sys.stderr)
-    if stats.undecodable:
-        print(f"skipped {stats.undecodable} messages that did not decode as their type",
-              file=sys.stderr)
-    return 0
+    for line in stats.summary():
+        print(line, file=sys.stderr)
+    return 1 if stats.failure else 0
 
 
 def info(args: argparse.Namespace) -> int:
@@ -125,13 +133,14 @@ def mcap(args: argparse.Namespace) -> int:
 
         if not args.ros2:
             raise UsageError("zccm mcap export needs --ros2 (the one format it writes)")
-        counts = export(Path(args.input), output_file(args.output, "OUT"))
+        counts = export(Path(args.input), output_file(args.output, "OUT", inputs=[args.input]))
         made = ", ".join(f"{n} {t}" for t, n in sorted(counts.items())) or "no messages"
         print(f"wrote {args.output}: {made}")
         return 0
     from zccm.data.mcapfile import recover
 
-    written, problem = recover(Path(args.input), output_file(args.output, "OUT"))
+    target = output_file(args.output, "OUT", inputs=[args.input])
+    written, problem = recover(Path(args.input), target)
     note = f" (the input {problem})" if problem else ""
     print(f"wrote {written} messages to {args.output}{note}")
     return 0
@@ -155,7 +164,8 @@ def replay(args: argparse.Namespace) -> int:
         code, stats = replay_replacing(
             Path(args.file), set(args.replace), domain=load_domain(args.domain),
             out_dir=output_folder(args.out, "--out"), linger=args.linger,
-            record=output_file(args.record, "--record") if args.record else None,
+            record=output_file(args.record, "--record", inputs=[args.file, args.domain])
+            if args.record else None,
             domain_file=args.domain, **playing)
     else:
         code = 0

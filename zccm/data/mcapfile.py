@@ -12,35 +12,57 @@ from __future__ import annotations
 import io
 import os
 import struct
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
+from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
-from mcap.records import Channel, Chunk, Footer, McapRecord, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader, breakup_chunk
+from mcap.opcode import Opcode
+from mcap.records import Channel, Footer, McapRecord, Message, Metadata, Schema
 from mcap.writer import Writer
 
 from zccm.errors import ZccmError
+from zccm.files import FileRuleError, regular_input, written
 
 MAGIC = b"\x89MCAP0\r\n"
-CHUNK_OPCODE = 0x06
-# what a cut or damaged file can raise from inside the mcap reader
-BROKEN = (McapError, EOFError, struct.error, ValueError, KeyError, IndexError, RuntimeError)
+# The most memory one record may take once read and unpacked (a chunk, or a message in it):
+# every length a file states is checked against what is left of the file and against this
+# before anything is allocated, so 81 bytes claiming a chunk of 2^45 bytes, or a zstd bomb,
+# end the read with a problem instead of a MemoryError. zccm's writer makes 1 MB chunks.
+MEMORY_BUDGET = 256 << 20
+RECORD_HEAD = struct.Struct("<BQ")
+CHUNK_HEAD = struct.Struct("<QQQII")  # start, end, uncompressed size, crc, compression length
+# the records that are read (chunks are opened by Records); the others (indexes, statistics,
+# attachments) are skipped unread
+READERS: dict[int, Callable[[ReadDataStream, int], McapRecord]] = {
+    Opcode.SCHEMA: lambda stream, _: Schema.read(stream),
+    Opcode.CHANNEL: lambda stream, _: Channel.read(stream),
+    Opcode.MESSAGE: Message.read,
+    Opcode.METADATA: lambda stream, _: Metadata.read(stream),
+    Opcode.FOOTER: lambda stream, _: Footer.read(stream),
+}
+# what a damaged record can raise from inside the mcap record readers
+BROKEN = (McapError, EOFError, struct.error, ValueError, KeyError, IndexError, RuntimeError,
+          OverflowError)
 
 
 class RecordingError(ZccmError):
     """A recording that cannot be written, read or replayed as asked."""
 
 
+class Damaged(Exception):
+    """Where and why a file cannot be read further."""
+
+
 def check_input(path: Path) -> None:
     """A readable MCAP file, or a RecordingError that says what it is instead."""
-    if not path.exists():
-        raise RecordingError(f"{path}: no such file")
-    if path.is_dir():
-        raise RecordingError(f"{path}: is a folder, not an MCAP recording")
+    try:
+        regular_input(path, "recording")
+    except FileRuleError as exc:
+        raise RecordingError(str(exc).removeprefix("recording ")) from None
     try:
         with path.open("rb") as stream:
             head = stream.read(len(MAGIC))
@@ -49,6 +71,12 @@ def check_input(path: Path) -> None:
     if head != MAGIC:
         what = "an empty file" if not head else "not an MCAP recording (no MCAP magic)"
         raise RecordingError(f"{path}: {what}")
+
+
+def _megabytes(size: int) -> str:
+    if size < 1_000_000:
+        return f"{size} bytes"
+    return f"{size / 1e6:.1f} MB" if size < 1e15 else f"{size:.3g} bytes"
 
 
 class Records:
@@ -63,64 +91,160 @@ class Records:
 
     def __iter__(self) -> Iterator[McapRecord]:
         with self.path.open("rb") as stream:
-            reader = StreamReader(stream, skip_magic=False, emit_chunks=True)
+            size = os.fstat(stream.fileno()).st_size
             good = len(MAGIC)  # the offset after the last whole record
+            stream.seek(good)
             try:
-                for record in reader.records:
-                    if isinstance(record, Chunk):
-                        self.compressions.add(record.compression)
-                        yield from breakup_chunk(record)
-                    else:
+                while True:
+                    head = stream.read(RECORD_HEAD.size)
+                    if len(head) < RECORD_HEAD.size:
+                        self.problem = f"ends at byte {good} without its footer"
+                        return
+                    opcode, length = RECORD_HEAD.unpack(head)
+                    left = size - good - RECORD_HEAD.size
+                    if length > left:
+                        if opcode == Opcode.CHUNK:  # a recorder killed in mid-chunk
+                            yield from _salvage(stream.read(min(left, MEMORY_BUDGET)))
+                        raise Damaged(f"cut or damaged at byte {good} (a record of"
+                                      f" {_megabytes(length)}, {_megabytes(left)} left)")
+                    body = _body(stream, length, good)
+                    if opcode == Opcode.CHUNK:
+                        compression, stated, data = _chunk(body, good)
+                        self.compressions.add(compression)
+                        yield from _chunk_records(compression, stated, data, good)
+                        good = stream.tell()
+                        continue
+                    record = _record(opcode, body, good)
+                    if record is not None:
                         yield record
                     if isinstance(record, Footer):
                         self.complete = True
                         return
                     good = stream.tell()
+            except Damaged as exc:
+                self.problem = str(exc)
+
+
+def _body(stream: BinaryIO, length: int, at: int) -> bytes:
+    if length > MEMORY_BUDGET:
+        raise Damaged(f"damaged at byte {at} (a record of {_megabytes(length)}, more than the"
+                      f" {_megabytes(MEMORY_BUDGET)} a record may take)")
+    return stream.read(length)
+
+
+def _record(opcode: int, body: bytes, at: int) -> McapRecord | None:
+    reader = READERS.get(opcode)
+    if reader is None:
+        return None
+    try:
+        return reader(ReadDataStream(io.BytesIO(body)), len(body))
+    except BROKEN as exc:
+        raise Damaged(f"damaged at byte {at} (record 0x{opcode:02x}:"
+                      f" {type(exc).__name__})") from None
+
+
+def _chunk(body: bytes, at: int, *, cut: bool = False) -> tuple[str, int, memoryview]:
+    """A chunk record's compression, stated unpacked size and data (not copied); ``cut``:
+    the record is cut short, its data is what there is."""
+    try:
+        _, _, stated, _, name_length = CHUNK_HEAD.unpack_from(body)
+        name_end = CHUNK_HEAD.size + name_length
+        compression = body[CHUNK_HEAD.size:name_end].decode()
+        (length,) = struct.unpack_from("<Q", body, name_end)
+    except (struct.error, UnicodeDecodeError):
+        raise Damaged(f"damaged at byte {at} (a chunk's header)") from None
+    data = memoryview(body)[name_end + 8:name_end + 8 + length]
+    if len(data) != length and not cut:
+        raise Damaged(f"damaged at byte {at} (a chunk whose data runs past its record)")
+    return compression, stated, data
+
+
+def _chunk_records(compression: str, stated: int, data: memoryview,
+                   at: int) -> Iterator[McapRecord]:
+    if stated > MEMORY_BUDGET:
+        raise Damaged(f"damaged at byte {at} (a chunk of {_megabytes(stated)} unpacked, more"
+                      f" than the {_megabytes(MEMORY_BUDGET)} a record may take)")
+    inner = _inflate(compression, data, stated, at)
+    if len(inner) != stated:
+        raise Damaged(f"damaged at byte {at} (a chunk that unpacks to other than the"
+                      f" {stated} bytes it states)")
+    yield from _inner(inner, at)
+
+
+def _inner(data: bytes, at: int) -> Iterator[McapRecord]:
+    """The records inside a chunk's bytes, each bounded by what is left of them, read from
+    one stream over them (a frame of a few MB is copied once, into its message)."""
+    stream = io.BytesIO(data)
+    reader = ReadDataStream(stream)
+    offset = 0
+    while offset + RECORD_HEAD.size <= len(data):
+        opcode, length = RECORD_HEAD.unpack_from(data, offset)
+        offset += RECORD_HEAD.size
+        if length > len(data) - offset:
+            raise Damaged(f"damaged in the chunk at byte {at} (a record longer than the chunk)")
+        parse = READERS.get(opcode) if opcode != Opcode.CHUNK else None
+        if parse is not None:
+            stream.seek(offset)
+            try:
+                record = parse(reader, length)
             except BROKEN as exc:
-                self.problem = f"cut or damaged at byte {good} ({type(exc).__name__})"
-            else:
-                self.problem = f"ends at byte {good} without its footer"
-            yield from _salvage(stream, good)
+                raise Damaged(f"damaged in the chunk at byte {at} (record 0x{opcode:02x}:"
+                              f" {type(exc).__name__})") from None
+            if stream.tell() > offset + length:
+                raise Damaged(f"damaged in the chunk at byte {at} (record 0x{opcode:02x} runs"
+                              " past its length)")
+            yield record
+        offset += length
 
 
-def _salvage(stream: io.BufferedReader, offset: int) -> Iterator[McapRecord]:
-    """The complete records of a chunk cut short at ``offset``, as far as they go."""
-    stream.seek(offset)
-    head = stream.read(9)
-    if len(head) < 9 or head[0] != CHUNK_OPCODE:
-        return
-    body = stream.read(struct.unpack_from("<Q", head, 1)[0])
+def _salvage(body: bytes) -> Iterator[McapRecord]:
+    """The complete records of a chunk cut short, as far as its bytes go."""
     try:
-        compression_length = struct.unpack_from("<I", body, 28)[0]
-        compression = body[32:32 + compression_length].decode()
-        data = body[32 + compression_length + 8:]
-        inner = _decompress_partial(compression, data)
-    except (struct.error, UnicodeDecodeError, ValueError):
-        return
-    try:
-        yield from StreamReader(io.BytesIO(inner), skip_magic=True).records
-    except BROKEN:
+        compression, stated, data = _chunk(body, 0, cut=True)
+        inner = _inflate(compression, data, min(stated, MEMORY_BUDGET), 0, partial=True)
+        yield from _inner(inner, 0)
+    except Damaged:
         return
 
 
-def _decompress_partial(compression: str, data: bytes) -> bytes:
+def _inflate(compression: str, data: memoryview, limit: int, at: int, *,
+             partial: bool = False) -> bytes:
+    """A chunk's bytes unpacked, never more than ``limit`` (plus one, to tell it was more);
+    ``partial``: the data is cut, keep what comes out of it."""
     if compression == "":
-        return data
-    if compression == "zstd":
-        import zstandard
+        return bytes(data[:limit + 1])
+    try:
+        if compression == "zstd":
+            import zstandard
 
-        try:
-            return zstandard.ZstdDecompressor().decompressobj().decompress(data)
-        except zstandard.ZstdError:
-            return b""
-    if compression == "lz4":
-        import lz4.frame
+            if not partial and zstandard.frame_content_size(data) == limit:
+                # one frame that states the size the chunk states: unpacked at once, into a
+                # buffer of that size, still refused if it holds more
+                return zstandard.ZstdDecompressor().decompress(data)
+            reader = zstandard.ZstdDecompressor().stream_reader(io.BytesIO(data),
+                                                                read_across_frames=True)
+            parts, size = [], 0
+            while size <= limit:
+                try:
+                    part = reader.read(min(1 << 20, limit + 1 - size))
+                except zstandard.ZstdError:
+                    if partial:
+                        break
+                    raise
+                if not part:
+                    break
+                parts.append(part)
+                size += len(part)
+            return b"".join(parts)
+        if compression == "lz4":
+            import lz4.frame
 
-        try:
-            return lz4.frame.LZ4FrameDecompressor().decompress(data)
-        except RuntimeError:
-            return b""
-    raise ValueError(f"unknown compression {compression}")
+            return lz4.frame.LZ4FrameDecompressor().decompress(data, max_length=limit + 1)
+    except Exception as exc:  # the decompressors' own errors: a damaged chunk
+        raise Damaged(f"damaged at byte {at} (a {compression} chunk that does not unpack:"
+                      f" {type(exc).__name__})") from None
+    raise Damaged(f"damaged at byte {at} (a chunk compressed as '{compression[:20]}', which"
+                  " MCAP does not define)")
 
 
 def messages(records: Records) -> Iterator[tuple[Schema | None, Channel, Message]]:
@@ -223,18 +347,14 @@ def summarise(path: Path) -> Contents:
 def recover(source: Path, target: Path) -> tuple[int, str]:
     """Write a finished copy of every complete message of ``source``; never touches it.
 
-    The copy is written beside ``target`` and renamed into place when done, so a failure
-    leaves no half-written file behind either.
+    ``target`` has been checked by the output rule (zccm/files.py): not the source, not a
+    device; the copy is written to its partial file and renamed into place when done.
     """
     source, target = Path(source), Path(target)
-    if (target.exists() and os.path.samefile(source, target)) or \
-            source.resolve() == target.resolve():
-        raise RecordingError(f"{target}: is the input itself; write the copy elsewhere")
     records = Records(source)
-    partial = target.with_name(f".{target.name}.partial")
-    written = 0
+    written_count = 0
     try:
-        with partial.open("wb") as stream:
+        with written(target, inputs=[source]) as stream:
             writer = Writer(stream)
             writer.start(profile="", library="zccm recover")
             schema_ids: dict[int, int] = {}
@@ -250,12 +370,10 @@ def recover(source: Path, target: Path) -> tuple[int, str]:
                 elif isinstance(record, Message) and record.channel_id in channel_ids:
                     writer.add_message(channel_ids[record.channel_id], record.log_time,
                                        record.data, record.publish_time, record.sequence)
-                    written += 1
+                    written_count += 1
                 elif isinstance(record, Metadata):
                     writer.add_metadata(record.name, dict(record.metadata))
             writer.finish()
-        partial.replace(target)
     except OSError as exc:
-        partial.unlink(missing_ok=True)
         raise RecordingError(f"{target}: cannot write: {exc.strerror}") from None
-    return written, records.problem
+    return written_count, records.problem

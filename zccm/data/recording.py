@@ -4,17 +4,22 @@ One channel per key. Each message goes into the file as JSON (message encoding `
 schema encoding ``jsonschema``) in a form Foxglove's reader takes: a type's own JSON Schema
 shaped by ``foxglove.shaped`` and the message by ``foxglove.to_file``; types with a Foxglove
 shape (``to_foxglove``: images, poses) in that shape, so Foxglove's panels show them; raw
-blobs as a JSON header and base64 bytes; JSON of a type this host cannot import as its text.
+blobs as a JSON header and base64 bytes; JSON of a type not registered here as its text.
 logTime is the receive time, publishTime the sender's (from the envelope), sequence the
-sender's sequence number. The writer closes a chunk at least every half second, so a
-recorder killed outright loses at most that; ``recover`` finishes such a file
-(zccm/data/mcapfile.py). Liveliness and admin requests are not samples and are never recorded.
+sender's sequence number. The file is NAME.partial until the recording ends. The writer closes
+a chunk at least every half second, so a recorder killed outright loses at most that;
+``recover`` finishes such a file (zccm/data/mcapfile.py). Liveliness and admin requests are
+not samples and are never recorded.
+
+Anyone on the domain can put a sample: one that cannot be decoded, stamped or written is
+dropped, counted by key and reason, logged once per key, and the recording goes on.
 """
 
 from __future__ import annotations
 
 import fnmatch
 import json
+import logging
 import threading
 import time
 from dataclasses import dataclass, field
@@ -26,13 +31,16 @@ from mcap.writer import CompressionType, Writer
 
 from zccm.data.mcapfile import RecordingError
 from zccm.deploy.plan import Plan
-from zccm.errors import DecodeError
+from zccm.deploy.yamlsrc import MAX_BYTES
+from zccm.errors import DecodeError, ZccmError, clipped
+from zccm.files import check_output, finish_partial, open_partial, partial_of, read_bounded
 from zccm.model import foxglove
 from zccm.model.message import Envelope, message_type, split_encoding
 from zccm.model.message import Message as ZccmMessage
 from zccm.wire import keys
 from zccm.wire.batch import messages_of
 
+log = logging.getLogger("zccm.recording")
 COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
                "none": CompressionType.NONE}
 FLUSH_EVERY = 0.5  # s: the most a killed recorder loses
@@ -47,7 +55,9 @@ WRAPPED_SCHEMA = {"type": "object", "properties": {"json": foxglove.JSON_TEXT},
 def run_metadata(plan: Plan | None, domain_file: str | None) -> dict[str, str]:
     """What a recording stores about what produced it: the plan as written and as resolved,
     its overrides, and the domain file."""
-    meta = {"domain": Path(domain_file).read_text() if domain_file else "embedded default",
+    domain = read_bounded(domain_file, MAX_BYTES, "domain file").decode("utf-8", "replace") \
+        if domain_file else "embedded default"
+    meta = {"domain": domain,
             "overrides": json.dumps(plan.overrides if plan else [])}
     if plan is not None:
         meta |= {"plan_path": str(plan.source.resolve()), "plan": plan.text,
@@ -84,9 +94,34 @@ class ChannelInfo:
 
 @dataclass
 class RecordStats:
-    written: int = 0
+    samples: int = 0  # taken off the subscriptions, selected: each written or dropped
+    written: int = 0  # the samples' messages (a batch is several)
+    derived: int = 0  # written beside them for Foxglove (a pose's frame transform)
     files: list[Path] = field(default_factory=list)
-    undecodable: int = 0
+    dropped: dict[str, dict[str, int]] = field(default_factory=dict)  # key -> reason -> count
+    failure: str = ""  # why the recording ended before it was stopped; empty if it did not
+
+    @property
+    def undecodable(self) -> int:
+        return sum(sum(reasons.values()) for reasons in self.dropped.values())
+
+    def summary(self) -> list[str]:
+        """What a recording says when it ends: true to the files, every drop accounted for."""
+        files = ", ".join(map(str, self.files))
+        derived = f" ({self.derived} of them Foxglove frame transforms)" if self.derived else ""
+        lines = [f"recorded {self.written + self.derived} messages to {files}{derived}"]
+        if self.dropped:
+            lines.append(f"dropped {self.undecodable} samples that could not be recorded:")
+            for key, reasons in sorted(self.dropped.items()):
+                lines += [f"  {clipped(key, 120)}: {n} x {reason}"
+                          for reason, n in sorted(reasons.items())]
+        if self.failure:
+            lines.append(f"the recording stopped early: {self.failure}")
+        return lines
+
+
+class Unrecordable(Exception):
+    """A sample that cannot go into the file as it is; its message says why."""
 
 
 class Recorder:
@@ -96,7 +131,9 @@ class Recorder:
                  topics: list[str] | None = None, exclude: list[str] | None = None,
                  compression: str = "zstd", split_size_mb: float | None = None,
                  split_duration: float | None = None,
-                 metadata: dict[str, str] | None = None) -> None:
+                 metadata: dict[str, str] | None = None,
+                 inputs: tuple[Path, ...] = ()) -> None:
+        """``inputs``: the files the run reads (its plan, its domain), never to be written."""
         if compression not in COMPRESSION:
             raise RecordingError(f"--compression {compression}: expected one of "
                                  f"{', '.join(COMPRESSION)}")
@@ -106,6 +143,7 @@ class Recorder:
         self.split_size = split_size_mb * 1e6 if split_size_mb else None
         self.split_duration = split_duration
         self.metadata = metadata or {}
+        self.inputs = inputs
         self.stats = RecordStats()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -119,8 +157,10 @@ class Recorder:
                                    f"{self.path.suffix or '.mcap'}")
 
     def _open(self) -> None:
-        path = self._file_path()
-        self._stream: IO[bytes] = path.open("wb")
+        """The next file, written as NAME.partial until it is finished (zccm/files.py)."""
+        path = check_output(self._file_path(), "recording", inputs=self.inputs)
+        self._stream: IO[bytes] = open_partial(path)
+        self._writing = path
         self._writer = Writer(self._stream, compression=self.compression)
         self._writer.start(profile="", library="zccm")
         if self.metadata:  # what produced the recording: plan, overrides, domain
@@ -134,7 +174,7 @@ class Recorder:
 
     def _close(self) -> None:
         self._writer.finish()
-        self._stream.close()
+        finish_partial(self._stream, self._writing)
 
     # -- the loop --------------------------------------------------------------------------
     def start(self) -> None:
@@ -153,30 +193,43 @@ class Recorder:
         if self._thread is not None:
             self._stop.set()
             self._thread.join()
-        self._close()
+        if not self._stream.closed:
+            try:
+                self._close()
+            except (OSError, ValueError) as exc:
+                self.stats.failure = self.stats.failure or f"cannot finish the file: {exc}"
+                self.stats.files[-1] = partial_of(self._writing)  # left for `mcap recover`
         return self.stats
 
     def _loop(self) -> None:
+        """Takes samples until stopped; a sample that cannot be written is dropped and the
+        rest goes on. Only the file failing (a full disk) ends the loop early: then the
+        subscriptions go at once, so nothing queues up in memory behind a dead writer."""
         channels = [subscriber.handler for subscriber in self._subscribers]
-        while True:
-            taken = 0
-            for channel in channels:
-                for _ in range(256):
-                    sample = channel.try_recv()
-                    if sample is None:
+        try:
+            while True:
+                taken = 0
+                for channel in channels:
+                    for _ in range(256):
+                        sample = channel.try_recv()
+                        if sample is None:
+                            break
+                        taken += 1
+                        self._take(sample, time.time_ns())
+                self._maybe_flush()
+                if not taken:
+                    if self._stop.is_set():
                         break
-                    taken += 1
-                    self._write(sample, time.time_ns())
-            self._maybe_flush()
-            if not taken:
-                if self._stop.is_set():
-                    break
-                time.sleep(0.001)
-        for channel in channels:  # what arrived before the stop
-            while (sample := channel.try_recv()) is not None:
-                self._write(sample, time.time_ns())
-        for subscriber in self._subscribers:
-            subscriber.undeclare()
+                    time.sleep(0.001)
+            for channel in channels:  # what arrived before the stop
+                while (sample := channel.try_recv()) is not None:
+                    self._take(sample, time.time_ns())
+        except (OSError, ValueError, ZccmError) as exc:  # the file, or the next split's
+            self.stats.failure = f"cannot write {self._writing}: {exc}"
+            log.error("recording: %s; the recording ends here", self.stats.failure)
+        finally:
+            for subscriber in self._subscribers:
+                subscriber.undeclare()
 
     def _maybe_flush(self) -> None:
         now = time.monotonic()
@@ -189,42 +242,66 @@ class Recorder:
             self._close()
             self._open()
 
-    def _write(self, sample: zenoh.Sample, received_ns: int) -> None:
-        """One message per MCAP record: a batch (zccm/wire/batch.py) is written as the
-        messages it holds."""
+    def _take(self, sample: zenoh.Sample, received_ns: int) -> None:
         key = str(sample.key_expr)
         if not selected(key, self.topics, self.exclude):
             return
+        self.stats.samples += 1
+        try:
+            records = self._records(key, sample, received_ns)
+        except Unrecordable as exc:
+            self._drop(key, str(exc))
+            return
+        except RecursionError:
+            self._drop(key, "nested too deep to convert")
+            return
+        except Exception as exc:  # whatever a stranger's sample does, the recording goes on
+            self._drop(key, f"{type(exc).__name__}: {str(exc)[:120]}")
+            return
+        for channel, data, publish_time, sequence, derived in records:
+            self._writer.add_message(channel, log_time=received_ns, data=data,
+                                     publish_time=publish_time, sequence=sequence)
+            if derived:
+                self.stats.derived += 1
+            else:
+                self.stats.written += 1
+
+    def _drop(self, key: str, reason: str) -> None:
+        reasons = self.stats.dropped.setdefault(key, {})
+        if not reasons:
+            log.warning("recording: dropped a sample on %s: %s (each further drop on this key"
+                        " is counted, and listed when the recording ends)", clipped(key, 120),
+                        reason)
+        reasons[reason] = reasons.get(reason, 0) + 1
+
+    def _records(self, key: str, sample: zenoh.Sample,
+                 received_ns: int) -> list[tuple[int, bytes, int, int, bool]]:
+        """Every record a sample becomes (a batch, zccm/wire/batch.py, is the messages it
+        holds), built whole before any is written: a sample goes in entirely or not at all."""
         try:
             messages = messages_of(sample)
-        except DecodeError:
-            self.stats.undecodable += 1
-            return
+        except DecodeError as exc:
+            raise Unrecordable(f"not a sample or batch zccm can read: {exc}") from None
+        out = []
         for encoding, payload, head in messages:
-            self._write_one(key, encoding, payload,
-                            Envelope.unpack(head) if head is not None else None, received_ns)
-
-    def _write_one(self, key: str, encoding: str, payload: bytes, envelope: Envelope | None,
-                   received_ns: int) -> None:
-        info = self._channels.get(key) or self._channel(key, encoding, payload, envelope)
-        data = foxglove_data(info, payload, envelope)
-        if data is None:
-            self.stats.undecodable += 1
-            return
-        published = envelope.wall_ns if envelope is not None else received_ns
-        sequence = envelope.seq % 2**32 if envelope is not None else 0
-        self._writer.add_message(info.id, log_time=received_ns, data=data,
-                                 publish_time=published, sequence=sequence)
-        self.stats.written += 1
-        for suffix, schema_name, shape in foxglove_extras(info, payload, envelope):
-            channel = self._derived.get(f"{key}/{suffix}")
-            if channel is None:
-                channel = self._derived[f"{key}/{suffix}"] = self._register(
-                    f"{key}/{suffix}", schema_name, foxglove.SCHEMAS[schema_name],
-                    {"zccm.kind": "derived", "zccm.from": key})
-            self._writer.add_message(channel, log_time=received_ns,
-                                     data=json.dumps(shape).encode(), publish_time=published,
-                                     sequence=sequence)
+            envelope = Envelope.unpack(head) if head is not None else None
+            published = envelope.wall_ns if envelope is not None else received_ns
+            if not 0 <= published < 2**63:
+                raise Unrecordable(f"its envelope's wall time {published} ns is not a time")
+            sequence = envelope.seq % 2**32 if envelope is not None else 0
+            info = self._channels.get(key) or self._channel(key, encoding, payload, envelope)
+            data = foxglove_data(info, payload, envelope)
+            if data is None:
+                raise Unrecordable(f"does not decode as {info.type_name or 'its type'}")
+            out.append((info.id, data, published, sequence, False))
+            for suffix, schema_name, shape in foxglove_extras(info, payload, envelope):
+                channel = self._derived.get(f"{key}/{suffix}")
+                if channel is None:
+                    channel = self._derived[f"{key}/{suffix}"] = self._register(
+                        f"{key}/{suffix}", schema_name, foxglove.SCHEMAS[schema_name],
+                        {"zccm.kind": "derived", "zccm.from": key})
+                out.append((channel, json.dumps(shape).encode(), published, sequence, True))
+        return out
 
     def _channel(self, key: str, encoding: str, payload: bytes,
                  envelope: Envelope | None) -> ChannelInfo:

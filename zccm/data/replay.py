@@ -10,6 +10,7 @@ deployment clock only with ``clock``. A message that does not decode is skipped 
 from __future__ import annotations
 
 import json
+import math
 import threading
 import time
 from collections.abc import Iterator
@@ -21,8 +22,9 @@ from mcap.records import Schema as McapSchema
 
 from zccm.data.mcapfile import RecordingError, Records, messages
 from zccm.data.recording import key_matches, selected
+from zccm.errors import clipped
 from zccm.model import foxglove
-from zccm.model.message import Envelope, message_type
+from zccm.model.message import Envelope, load_json, message_type
 from zccm.wire import keys
 
 SPIN = 0.002  # s before a sample's time at which the player stops sleeping and spins
@@ -124,8 +126,9 @@ class Player:
     def _to_wire(self, schema: McapSchema | None, topic: str, message_encoding: str,
                  metadata: dict[str, str], record: object) -> Sample | None:
         schema_name = schema.name if schema is not None else ""
+        channel = f"channel {clipped(topic, 120)}"  # as the skips name it
         if message_encoding != "json":
-            self.stats.skip(f"channel {topic}: message encoding '{message_encoding}' is not json")
+            self.stats.skip(f"{channel}: message encoding '{message_encoding}' is not json")
             return None
         kind = metadata.get("zccm.kind", "json")
         cls = message_type(metadata.get("zccm.type", ""))
@@ -143,21 +146,23 @@ class Player:
                 data = foxglove.decode_bytes(shape["data"])
             elif kind == "wrapped":
                 data = json.loads(data)["json"].encode()
-            elif kind in ("foxglove", "shaped"):
+            elif kind == "shaped" and cls is None:  # undone by the file's own schema
+                data = json.dumps(foxglove.from_file(json.loads(data),
+                                                     self._schema(schema))).encode()
+            elif kind == "shaped":
+                data, header = cls.model_validate(  # type: ignore[union-attr]
+                    foxglove.from_file(json.loads(data), self._schema(schema))).encode()
+            elif kind == "foxglove":
                 if cls is None:
-                    self.stats.skip(f"channel {topic}: type {metadata.get('zccm.type')} "
-                                    "cannot be imported here")
+                    self.stats.skip(f"{channel}: type {metadata.get('zccm.type')}"
+                                    " is not registered here")
                     return None
-                if kind == "foxglove":
-                    shaped = cls.from_foxglove(json.loads(data))  # type: ignore[attr-defined]
-                    data, header = shaped.encode()
-                else:
-                    data, header = cls.model_validate(
-                        foxglove.from_file(json.loads(data), self._schema(schema))).encode()
+                shaped = cls.from_foxglove(json.loads(data))  # type: ignore[attr-defined]
+                data, header = shaped.encode()
             elif cls is not None:
                 cls.decode(data)  # validated, as a receiver would
         except Exception as exc:  # a recorded message that does not match its schema
-            self.stats.skip(f"channel {topic}: a message does not match {schema_name}: "
+            self.stats.skip(f"{channel}: a message does not match {schema_name}: "
                             f"{type(exc).__name__}")
             return None
         return Sample(self._remapped(topic), encoding, data, header,
@@ -171,12 +176,12 @@ class Player:
             key = self._remapped(topic)
             try:
                 zenoh.KeyExpr(key)
-                known = keys.is_concrete(key)
+                known = keys.is_concrete(key) and keys.is_carried(key)
             except zenoh.ZError:
                 known = False
             self._keys_checked[topic] = known
         if not known:
-            self.stats.skip(f"channel {topic}: not a key that can be published on")
+            self.stats.skip(f"channel {clipped(topic, 120)}: not a key that can be published on")
         return known
 
     def _remapped(self, key: str) -> str:
@@ -244,7 +249,8 @@ def stamp_ns(sample: Sample) -> int | None:
     """A sample's own stamp (its ``stamp`` field, in its JSON or a blob's header), in ns."""
     text = sample.attachment_header if sample.attachment_header else sample.payload
     try:
-        value = json.loads(text).get("stamp")
+        value = load_json(text).get("stamp")
     except (ValueError, AttributeError):
         return None
-    return round(value * 1e9) if isinstance(value, int | float) else None
+    finite = isinstance(value, int | float) and math.isfinite(value) and 0 <= value < 9e9
+    return round(value * 1e9) if finite else None

@@ -19,6 +19,8 @@ from typing import Any
 from mcap_ros2.writer import Writer
 
 from zccm.data.replay import Player
+from zccm.errors import DecodeError
+from zccm.files import written
 from zccm.model.message import Message, message_type, split_encoding
 from zccm.model.ros2 import DEFINITIONS
 from zccm.wire import keys
@@ -60,17 +62,24 @@ def ros2_topic(key: str, datatype: str) -> str:
     return "/" + re.sub(r"[^A-Za-z0-9_/]", "_", keys.without_root(key))
 
 
+SKIPPED = "skipped: did not decode as their type"
+
+
 def export(source: Path, target: Path) -> dict[str, int]:
-    """Write ``target``; the count of messages per ROS 2 type written."""
+    """Write ``target``; the count of messages per ROS 2 type written (and ``SKIPPED``)."""
     reader = Player(None, source, rate=0.0, clock=True)
     counts: dict[str, int] = {}
     schemas: dict[str, Any] = {}
-    with target.open("wb") as stream:
+    with written(target) as stream:
         writer = Writer(stream)
         for sample in reader.samples():
             cls = message_type(split_encoding(sample.encoding)[1])
             if cls is not None:
-                decoded = cls.decode(sample.payload, sample.attachment_header)
+                try:
+                    decoded = cls.decode(sample.payload, sample.attachment_header)
+                except DecodeError:  # a damaged file: counted, and the rest goes on
+                    counts[SKIPPED] = counts.get(SKIPPED, 0) + 1
+                    continue
                 datatype, message = ros2_form(decoded)
             else:  # a type this host cannot import: the JSON as it travelled
                 datatype = "std_msgs/String"

@@ -14,6 +14,7 @@ Needs the ``view`` extra (``pip install -e '.[view]'``).
 from __future__ import annotations
 
 import json
+import logging
 import threading
 import time
 from typing import Any
@@ -22,7 +23,7 @@ import zenoh
 
 from zccm.data.recording import ChannelInfo, channel_form, foxglove_data, foxglove_extras
 from zccm.deploy.plan import Plan
-from zccm.errors import DecodeError, SetupError
+from zccm.errors import DecodeError, SetupError, ZccmError, clipped
 from zccm.model import foxglove
 from zccm.model.message import Envelope
 from zccm.wire import keys
@@ -32,6 +33,13 @@ try:
     import foxglove as sdk
 except ImportError as exc:
     raise SetupError(f"zccm view needs the view extra: pip install -e '.[view]' ({exc})") from None
+
+log = logging.getLogger("zccm.view")
+
+
+class ViewError(ZccmError):
+    """The live view cannot be served as asked."""
+
 
 GRAPH_EVERY = 2.0  # s between the plan graph's messages, for clients that join later
 GRAPH_SCHEMA = {
@@ -70,11 +78,16 @@ class LiveView:
         (a launch knows it; `zccm view` alone does not)."""
         self.session, self.deployment, self.by_stamp = session, deployment, time_of == "stamp"
         self.context = sdk.Context()
-        self.server = sdk.start_server(name=f"zccm {deployment}", host=host, port=port,
-                                       context=self.context)
+        try:
+            self.server = sdk.start_server(name=f"zccm {deployment}", host=host, port=port,
+                                           context=self.context)
+        except RuntimeError as exc:  # a host that does not resolve, a port in use
+            raise ViewError(f"cannot serve the live view on {clipped(host, 60)}:{port}:"
+                            f" {str(exc).removeprefix('FoxgloveError: ')}") from None
         self.forms: dict[str, ChannelInfo] = {}
         self.channels: dict[str, Any] = {}
         self.undecodable = 0
+        self.refused: set[str] = set()  # keys a sample could not be shown of, logged once
         self.lock = threading.Lock()
         self.subscribers = [session.declare_subscriber(pattern, self._on_sample)
                             for pattern in (keys.deployment_data(deployment),
@@ -108,9 +121,18 @@ class LiveView:
         except DecodeError:
             self.undecodable += 1
             return
+        key = str(sample.key_expr)
         for encoding, payload, head in messages:
-            self._log(str(sample.key_expr), encoding, payload,
-                      Envelope.unpack(head) if head is not None else None)
+            try:
+                self._log(key, encoding, payload,
+                          Envelope.unpack(head) if head is not None else None)
+            except Exception as exc:  # a stranger's sample must not stop the view
+                self.undecodable += 1
+                if key not in self.refused:
+                    self.refused.add(key)
+                    log.warning("view: a sample on %s cannot be shown (%s: %s); further ones"
+                                " are counted", clipped(key, 120), type(exc).__name__,
+                                str(exc)[:120])
 
     def _log(self, key: str, encoding: str, payload: bytes, envelope: Envelope | None) -> None:
         with self.lock:

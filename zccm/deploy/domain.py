@@ -22,7 +22,7 @@ from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationErr
 
 from zccm.deploy.yamlsrc import Located
 from zccm.deploy.yamlsrc import load as load_yaml
-from zccm.errors import PlanError, ZccmError, reason_of, zenoh_reason
+from zccm.errors import PlanError, ZccmError, clipped, reason_of, zenoh_reason
 
 DEFAULT_PORT = 7447
 OPERATOR = "operator"  # the identity of launchers and CLI tools
@@ -213,7 +213,12 @@ def identity_files(folder: str, name: str) -> dict[str, str]:
 
 
 def embedded_port() -> int:
-    return int(os.environ.get("ZCCM_PORT", DEFAULT_PORT))
+    """The embedded domain's port: ``$ZCCM_PORT`` if set, a TCP port from 1 to 65535."""
+    text = os.environ.get("ZCCM_PORT", str(DEFAULT_PORT))
+    if not text.isdigit() or not 1 <= int(text) <= 65535:
+        raise ZccmError(f"ZCCM_PORT={clipped(text, 20)}: a TCP port is a whole number from 1"
+                        " to 65535")
+    return int(text)
 
 
 def load_domain(path: Path | str | None) -> Domain:

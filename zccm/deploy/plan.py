@@ -19,7 +19,7 @@ from zccm.deploy.entries import ClockEntry, InstanceEntry, PlanEntry, RestartPol
 from zccm.deploy.wiring import Link, NodePart, Wiring
 from zccm.deploy.yamlsrc import KeyPath, Located, dotted, parse_value
 from zccm.deploy.yamlsrc import load as load_yaml
-from zccm.errors import PlanError, reason_of
+from zccm.errors import PlanError, clipped, reason_of
 from zccm.model.component import Component
 from zccm.model.ports import EventSink, EventSource, Facet, Port, Receptacle
 from zccm.wire import keys
@@ -205,8 +205,8 @@ def check(located: Located, touched: set[KeyPath]) -> Plan:
     except ValidationError as exc:
         raise PlanError(_validation_problems(located, (), exc, touched)) from None
     if not keys.is_valid_name(entry.name):
-        problems.append(located.problem(("name",), f"'{entry.name}' is not a valid name"
-                                        " (letters, digits, '_' and '-')"))
+        problems.append(located.problem(("name",), f"'{clipped(entry.name)}' is not a valid"
+                                        f" name ({keys.NAME_RULE})"))
     specs = _check_instances(located, entry, touched, problems)
     events, facets = _check_connections(located, entry, specs, problems)
     if entry.clock and entry.clock.source not in entry.instances:
@@ -245,10 +245,11 @@ def _check_instances(located: Located, entry: PlanEntry, touched: set[KeyPath],
     for name, inst in entry.instances.items():
         base: KeyPath = ("instances", name)
         if not keys.is_valid_name(name):
-            problems.append(located.problem(base, f"'{name}' is not a valid instance name"))
+            problems.append(located.problem(base, f"'{clipped(name)}' is not a valid instance"
+                                            f" name ({keys.NAME_RULE})"))
         if not keys.is_valid_name(inst.node):
-            problems.append(located.problem((*base, "node"),
-                                            f"'{inst.node}' is not a valid node name"))
+            problems.append(located.problem((*base, "node"), f"'{clipped(inst.node)}' is not a"
+                                            f" valid node name ({keys.NAME_RULE})"))
         try:
             cls = registry.resolve(inst.type)
         except registry.UnknownType as exc:

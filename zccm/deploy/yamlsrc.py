@@ -9,18 +9,21 @@ file and line, never a traceback.
 
 from __future__ import annotations
 
+import datetime
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import yaml
 
-from zccm.errors import PlanError
+from zccm.errors import PlanError, clipped
+from zccm.files import FileRuleError, read_bounded
 
 KeyPath = tuple[str | int, ...]
 MAX_BYTES = 1 << 20
 MAX_DEPTH = 64
 MAX_VALUES = 100_000
+PLAIN_TAGS = ("tag:yaml.org,2002:map", "tag:yaml.org,2002:seq")
 
 
 @dataclass
@@ -41,7 +44,7 @@ class Located:
         return self.source
 
     def problem(self, path: KeyPath, message: str) -> str:
-        key = dotted(path)
+        key = clipped(dotted(path), 120)
         return f"{self.where(path)}: {key + ': ' if key else ''}{message}"
 
 
@@ -55,14 +58,9 @@ def dotted(path: KeyPath) -> str:
 def load(path: Path | str) -> Located:
     path = Path(path)
     try:
-        if path.is_dir():
-            raise PlanError([f"{path}: is a folder, not a YAML file"])
-        if path.stat().st_size > MAX_BYTES:
-            raise PlanError([f"{path}: {path.stat().st_size} bytes; a plan or domain file"
-                             f" has at most {MAX_BYTES}"])
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise PlanError([f"{path}: cannot read: {exc.strerror}"]) from None
+        raw = read_bounded(path, MAX_BYTES, "plan or domain file")
+    except FileRuleError as exc:
+        raise PlanError([str(exc).removeprefix("plan or domain file ")]) from None
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
@@ -120,6 +118,10 @@ def _build(node: yaml.Node, path: KeyPath, out: Located, loader: yaml.SafeLoader
     if len(path) > MAX_DEPTH:
         raise PlanError([f"{where}: nested deeper than {MAX_DEPTH} levels"])
     out.marks[path] = (node.start_mark.line + 1, node.start_mark.column + 1)
+    if isinstance(node, yaml.MappingNode | yaml.SequenceNode) and node.tag not in PLAIN_TAGS:
+        problems.append(f"{where}: {dotted(path) or 'document'}: the tag {_tag(node.tag)} is"
+                        " not supported on a mapping or a list (a plan holds plain values)")
+        return None
     if isinstance(node, yaml.MappingNode):
         result: dict[Any, Any] = {}
         for key_node, value_node in node.value:
@@ -128,7 +130,7 @@ def _build(node: yaml.Node, path: KeyPath, out: Located, loader: yaml.SafeLoader
                                 f"{key_node.start_mark.column + 1}: {dotted(path) or 'key'}:"
                                 " a mapping key must be a plain value, not a list or mapping")
                 continue
-            key = loader.construct_object(key_node, deep=True)
+            key = _scalar(key_node, path, out, loader, problems)
             child = (*path, key)
             if key in result:
                 first = out.marks[child][0]
@@ -144,7 +146,44 @@ def _build(node: yaml.Node, path: KeyPath, out: Located, loader: yaml.SafeLoader
     if isinstance(node, yaml.SequenceNode):
         return [_build(item, (*path, i), out, loader, problems, budget)
                 for i, item in enumerate(node.value)]
-    return loader.construct_object(node, deep=True)
+    assert isinstance(node, yaml.ScalarNode)
+    return _scalar(node, path, out, loader, problems)
+
+
+def _scalar(node: yaml.ScalarNode, path: KeyPath, out: Located, loader: yaml.SafeLoader,
+            problems: list[str]) -> Any:
+    """A scalar as a JSON value (text, number, bool or null), or a problem at its place.
+
+    A timestamp stays the text it was written as (a recording stores the plan as JSON), and a
+    number outside 64 bits is refused: every consumer of a plan (pydantic, Zenoh's config,
+    sleeps and timers) would fail on it later, further from the line that said it.
+    """
+    where = f"{out.source}:{node.start_mark.line + 1}:{node.start_mark.column + 1}"
+    name = f"{dotted(path) + ': ' if path else ''}"
+    try:
+        value = loader.construct_object(node, deep=True)
+    except Exception:  # a tagged or resolved scalar whose constructor refuses its text
+        problems.append(f"{where}: {name}'{_clip(node.value)}' is not a valid {_tag(node.tag)}")
+        return None
+    if isinstance(value, datetime.date):
+        return node.value
+    if isinstance(value, bytes):
+        problems.append(f"{where}: {name}binary values are not supported in a plan")
+        return None
+    if isinstance(value, int) and not isinstance(value, bool) and \
+            not -(1 << 63) <= value < (1 << 64):
+        problems.append(f"{where}: {name}the integer {_clip(node.value)} does not fit in 64"
+                        " bits")
+        return None
+    return value
+
+
+def _tag(tag: str) -> str:
+    return tag.removeprefix("tag:yaml.org,2002:")
+
+
+def _clip(text: str) -> str:
+    return clipped(text, 40)
 
 
 def parse_value(text: str) -> Any:

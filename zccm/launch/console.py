@@ -74,7 +74,9 @@ class Display:
 
     def _clear(self) -> None:
         if self.tty and self._drawn:
-            self.stream.write("\x1b[2K\r" + "\x1b[1A\x1b[2K\r" * (self._drawn - 1))
+            # the cursor controls go under an escaping stream (zccm/cli/terminal.py)
+            controls = getattr(self.stream, "controls", self.stream)
+            controls.write("\x1b[2K\r" + "\x1b[1A\x1b[2K\r" * (self._drawn - 1))
             self._drawn = 0
 
     def _draw(self) -> None:

@@ -1,9 +1,11 @@
 """Where a node's container runs: a child process here, or one a node manager started.
 
-A container here is alive while its process runs. One elsewhere is alive while its liveliness
-token is seen (``ContainerWatch``): the token goes when the container ends, or when Zenoh's
-session lease runs out with no word from its host. An outage shorter than the lease is not
-seen at all; a request that times out says nothing about life.
+A container is alive while its liveliness token is seen (``ContainerWatch``), and one here
+also while its process runs: the token goes when the container ends, or when Zenoh's session
+lease runs out with no word from it (its host cut off, or the process stopped or hung). An
+outage shorter than the lease is not seen at all; a request that times out says nothing about
+life. A token that went is given ``LAPSE_GRACE`` before the container counts as gone, so that
+one ending on its own is seen ended, not stalled.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from zccm.wire import keys, protocol
 from zccm.wire.protocol import Ack, Assignment, ContainerHandle, ContainerStatus
 
 LineSink = Callable[[str], None]
+LAPSE_GRACE = 2.0  # s
 
 
 def container_command() -> list[str]:
@@ -31,11 +34,15 @@ def container_command() -> list[str]:
 
 
 class LocalHost:
-    """A container process started and owned by this process."""
+    """A container process started and owned by this process. With a ``watch``, a process
+    that lives on after its liveliness token lapsed (stopped, or hung so that its session
+    missed the lease) is not alive: its status then says the process is there."""
 
-    def __init__(self, node: str, on_line: LineSink) -> None:
+    def __init__(self, node: str, on_line: LineSink, *,
+                 watch: ContainerWatch | None = None) -> None:
         self.node = node
         self.on_line = on_line
+        self.watch = watch
         self.process: subprocess.Popen[str] | None = None
 
     def start(self, assignment: Assignment) -> None:
@@ -61,6 +68,12 @@ class LocalHost:
         return str(self.process.pid) if self.process is not None else ""
 
     def alive(self) -> bool:
+        if self.process is None or self.process.poll() is not None:
+            return False
+        lapsed = None if self.watch is None else self.watch.lapsed(self.node, self.pid)
+        return lapsed is None or lapsed < LAPSE_GRACE
+
+    def running(self) -> bool:
         return self.process is not None and self.process.poll() is None
 
     def exit_code(self) -> int | None:
@@ -68,7 +81,7 @@ class LocalHost:
 
     def status(self, timeout: float = 1.0) -> ContainerStatus:
         """A child process always has one: it cannot be out of reach."""
-        return ContainerStatus(alive=self.alive(), exit_code=self.exit_code())
+        return ContainerStatus(alive=self.running(), exit_code=self.exit_code())
 
     def stop(self, grace: float = 5.0) -> None:
         if self.process is None or self.process.poll() is not None:
@@ -86,6 +99,7 @@ class ContainerWatch:
 
     def __init__(self, session: zenoh.Session, deployment: str) -> None:
         self._present: set[tuple[str, str]] = set()
+        self._gone: dict[tuple[str, str], float] = {}  # when a token that was seen went
         self._lock = threading.Lock()
         self._subscriber = session.liveliness().declare_subscriber(
             keys.container_alive(deployment), self._on_sample, history=True)
@@ -95,12 +109,20 @@ class ContainerWatch:
         with self._lock:
             if sample.kind == zenoh.SampleKind.PUT:
                 self._present.add(container)
+                self._gone.pop(container, None)
             else:
                 self._present.discard(container)
+                self._gone[container] = time.monotonic()
 
     def present(self, node: str, handle: str) -> bool:
         with self._lock:
             return (node, handle) in self._present
+
+    def lapsed(self, node: str, handle: str) -> float | None:
+        """Seconds since the container's token went; None while it is there or never was."""
+        with self._lock:
+            gone = self._gone.get((node, handle))
+        return None if gone is None else time.monotonic() - gone
 
     def close(self) -> None:
         self._subscriber.undeclare()
@@ -156,6 +178,9 @@ class RemoteHost:
         if self.watch.present(self.node, self.handle):
             self._seen = True
             return True
+        lapsed = self.watch.lapsed(self.node, self.handle)
+        if lapsed is not None:
+            return lapsed < LAPSE_GRACE
         return not self._seen and time.monotonic() - self._started < self.START_GRACE
 
     def status(self, timeout: float = 1.0) -> ContainerStatus | None:

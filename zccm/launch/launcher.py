@@ -22,11 +22,11 @@ import zenoh
 
 from zccm.deploy.domain import Domain, open_session
 from zccm.deploy.plan import Plan
-from zccm.errors import AdminError, DecodeError, LaunchError
+from zccm.errors import AdminError, DecodeError, LaunchError, ZccmError
 from zccm.launch.claims import claim
 from zccm.launch.console import Display
 from zccm.launch.hosts import ContainerWatch, LocalHost, RemoteHost
-from zccm.launch.outcome import summary_lines, write_outcome
+from zccm.launch.outcome import outcome_file, summary_lines, write_outcome
 from zccm.launch.supervisor import Supervisor, Tracked
 from zccm.model.lifecycle import LIVE_STATES, State
 from zccm.model.message import Message
@@ -94,6 +94,7 @@ class Launcher:
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, self._on_signal)
         self.out_dir.mkdir(parents=True, exist_ok=True)
+        outcome_file(self.out_dir, self.plan, self.nodes)  # refused now, not after the run
         self.session = open_session(self.domain)
         try:
             self.claim_id, self._claims = claim(self.session, self.plan, self.nodes)
@@ -101,12 +102,18 @@ class Launcher:
             self.session.close()
             raise
         self.watch = ContainerWatch(self.session, self.plan.name)
-        if self.record is not None:
-            self.recorder = self.record(self.session)
-            self.recorder.start()
-        if self.view is not None:
-            self.viewer = self.view(self.session)
-            self.display.line(f"live view: ws://127.0.0.1:{self.viewer.port} (Foxglove)")
+        try:  # the view first: a port in use must not leave a recording begun
+            if self.view is not None:
+                self.viewer = self.view(self.session)
+                self.display.line(f"live view: ws://127.0.0.1:{self.viewer.port} (Foxglove)")
+            if self.record is not None:
+                self.recorder = self.record(self.session)
+                self.recorder.start()
+        except ZccmError:
+            if self.viewer is not None:
+                self.viewer.close()
+            self.session.close()
+            raise
         subscriber = self.session.declare_subscriber(
             keys.admin_events(self.plan.name), self._on_event)
         started = time.monotonic()
@@ -130,7 +137,8 @@ class Launcher:
         for line in summary_lines(self.plan, self.names, self.tracked):
             self.display.line(line)
         failed = [t for t in self.tracked.values() if t.state == State.ERROR.value]
-        code = 130 if self.interrupted else (1 if failed else 0)
+        recording_failed = self.recorder is not None and bool(self.recorder.stats.failure)
+        code = 130 if self.interrupted else (1 if failed or recording_failed else 0)
         write_outcome(self.out_dir, self.plan, self.nodes, self.tracked, code=code,
                       seconds=time.monotonic() - started, interrupted=self.interrupted,
                       reason=self.supervisor.reason)
@@ -142,9 +150,8 @@ class Launcher:
             self.watch.close()
         if self.recorder is not None:
             stats = self.recorder.stop()
-            files = ", ".join(str(f) for f in stats.files)
-            skipped = f" ({stats.undecodable} did not decode)" if stats.undecodable else ""
-            self.display.line(f"recorded {stats.written} messages to {files}{skipped}")
+            for line in stats.summary():
+                self.display.line(line)
         if self.viewer is not None:
             self.viewer.close()
         assert self.session is not None
@@ -195,7 +202,7 @@ class Launcher:
                               f"not on this machine: run `zccm node {node} --domain FILE` on "
                               "its host")
         else:
-            host = LocalHost(node, self.display.line)
+            host = LocalHost(node, self.display.line, watch=self.watch)
         try:
             host.start(self.assignment(node, instances))
         except (AdminError, OSError) as exc:
@@ -280,8 +287,9 @@ class Launcher:
         """
         if self.plan.clock is not None and self.plan.clock.source in self.tracked:
             self._shutdown_step("clock", lambda: self._clock("stop", timeout=2.0))
-        reachable = [n for n in self.names
-                     if self.plan.instances[n].node not in self.supervisor.unreachable]
+        reachable = [n for n in self.names  # a lost container's instances are asked nothing
+                     if self.plan.instances[n].node not in self.supervisor.unreachable
+                     and self.plan.instances[n].node in self.hosts]
         silent: set[str] = set()
         for name in reversed(reachable):
             if self.tracked[name].state in LIVE_STATES and not self._shutdown_step(

@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 from zccm.deploy.plan import Plan
+from zccm.files import check_output, write_file
 from zccm.launch.supervisor import Tracked
 
 
@@ -22,9 +23,15 @@ def write_outcome(out_dir: Path, plan: Plan, nodes: list[str], tracked: dict[str
     report = {"deployment": plan.name, "nodes": nodes, "exit_code": code,
               "wall_time_s": round(seconds, 3), "interrupted": interrupted,
               "reason": reason, "instances": instances}
+    write_file(outcome_file(out_dir, plan, nodes), json.dumps(report, indent=2).encode(),
+               "--out", inputs=[plan.source])
+
+
+def outcome_file(out_dir: Path, plan: Plan, nodes: list[str]) -> Path:
+    """Where the outcome goes, checked by the output rule before a launch begins."""
     part = set(nodes) != set(plan.nodes)
     name = f"launch-{'-'.join(nodes)}.json" if part else "launch.json"
-    (out_dir / name).write_text(json.dumps(report, indent=2))
+    return check_output(out_dir / name, "--out", inputs=[plan.source])
 
 
 def summary_lines(plan: Plan, names: list[str], tracked: dict[str, Tracked]) -> list[str]:

@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import json
 import threading
 from functools import partial
 from pathlib import Path
@@ -16,6 +15,7 @@ from zccm.deploy.domain import Domain
 from zccm.deploy.plan import load_plan
 from zccm.errors import ZccmError
 from zccm.launch.launcher import Launcher
+from zccm.model.message import load_json
 from zccm.wire import keys
 
 
@@ -31,7 +31,13 @@ def replay_replacing(recording: Path, replaced: set[str], *, domain: Domain, out
     if not source or not Path(source).exists():
         raise RecordingError(f"{recording}: --replace needs the recording's plan, and "
                              f"{source or 'no plan'} is not there")
-    plan = load_plan(source, json.loads(stored.get("overrides", "[]")))
+    try:
+        overrides = load_json(stored.get("overrides", "[]"))
+    except ValueError as exc:
+        raise RecordingError(f"{recording}: its stored overrides are not JSON: {exc}") from None
+    if not isinstance(overrides, list) or not all(isinstance(o, str) for o in overrides):
+        raise RecordingError(f"{recording}: its stored overrides are not a list of texts")
+    plan = load_plan(source, overrides)
     outputs = [keys.outputs(plan.name, name) for name in replaced]
     clock = plan.clock is not None and plan.clock.source in replaced
     outcome: dict[str, Any] = {}
@@ -55,7 +61,8 @@ def replay_replacing(recording: Path, replaced: set[str], *, domain: Domain, out
     if record is not None:
         metadata = run_metadata(plan, domain_file) | {
             "replayed_from": str(recording.resolve())}
-        recorder = partial(Recorder, path=record, deployment=plan.name, metadata=metadata)
+        recorder = partial(Recorder, path=record, deployment=plan.name, metadata=metadata,
+                           inputs=(recording, plan.source))
     launcher = Launcher(plan, domain, out_dir, record=recorder, replaced=replaced,
                         on_active=play)
     code = launcher.run()

@@ -197,10 +197,18 @@ class Supervisor:
             if status is None:
                 self._unreachable(node, host, lost)
                 continue
-            self.display.line(f"{node}: container ended (exit code {status.exit_code});"
-                              f" lost {', '.join(lost)}")
+            if status.alive:  # its process is there, silent: stopped (SIGSTOP) or hung
+                host.stop(grace=0.5)  # stopped or hung: it will not shut down in order
+                what = (f"container stopped answering: no word from it for the domain's lease"
+                        f" ({self.launcher.lease:g} s) while its process lives (stopped or"
+                        " hung); ended it")
+                why = f"its container on {node} stopped answering"
+            else:
+                what = f"container ended (exit code {status.exit_code})"
+                why = f"its container on {node} ended"
+            self.display.line(f"{node}: {what}; lost {', '.join(lost)}")
             for name in lost:
-                self._lose(name, f"its container on {node} ended")
+                self._lose(name, why)
             again = [n for n in lost if self._may_restart(n)]
             if again:
                 self._restart_container(node, again)

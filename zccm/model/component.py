@@ -36,6 +36,7 @@ from zccm.model.ports import (
 )
 
 F = TypeVar("F", bound=Callable[..., Any])
+TIMER_RATES = (1e-6, 1e6)  # Hz: a period of at most 11.6 days, at least a microsecond
 Send = Callable[[Any], None]
 Invoke = Callable[[Operation, bytes, float], bytes]
 
@@ -162,12 +163,14 @@ class Component:
     @classmethod
     def attribute_problems(cls, attributes: BaseModel) -> list[tuple[str, str]]:
         """(attribute, problem) for values valid in type but not in meaning: the rate of a
-        ``@periodic`` timer must be more than 0. Checked in plans and at `config set`."""
+        ``@periodic`` timer is within ``TIMER_RATES`` (a timer at 1e-300 Hz would never fire
+        again). Checked in plans and at `config set`."""
         problems = []
+        low, high = TIMER_RATES
         for rate in cls.__periodic__.values():
-            if isinstance(rate, str) and not float(getattr(attributes, rate)) > 0:
-                problems.append((rate, f"the rate of a timer, in Hz, must be more than 0 "
-                                       f"(got {getattr(attributes, rate)!r})"))
+            if isinstance(rate, str) and not low <= float(getattr(attributes, rate)) <= high:
+                problems.append((rate, f"the rate of a timer, in Hz, must be from {low:g} to"
+                                       f" {high:g} (got {getattr(attributes, rate)!r})"))
         return problems
 
     @classmethod

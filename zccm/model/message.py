@@ -9,15 +9,15 @@ per-port sequence number, then the optional JSON header (``Envelope``). The mess
 wire name rides in the sample's encoding as its schema, so a receiver checks the type before
 decoding. A wire name is declared (``__type_name__``) so that moving a class to another module
 does not orphan recordings; names it had before are kept as ``__wire_aliases__``, and every
-name a class was ever known by finds it again (``message_type``).
+name a class was ever known by finds it again (``message_type``), among the registered
+types only: a name from the wire or a file never makes this process import anything.
 """
 
 from __future__ import annotations
 
-import importlib
 import json
+import re
 import struct
-import sys
 from dataclasses import dataclass
 from importlib.metadata import entry_points
 from typing import Any, ClassVar, Self
@@ -34,7 +34,6 @@ ENVELOPE = struct.Struct("<qqQ")
 INTERFACE_GROUP = "zccm.interfaces"  # entry points: modules that define message types
 _BY_WIRE_NAME: dict[str, type[Message]] = {}
 _PLUGINS_LOADED = False  # the interface entry points are imported once per process
-_NOT_IMPORTABLE: dict[str, int] = {}  # module names that failed, against len(sys.path) then
 
 
 class Message(BaseModel):
@@ -162,10 +161,12 @@ class Envelope:
 
 
 def message_type(name: str) -> type[Message] | None:
-    """The class a wire name (or a former one) stands for, if this host can import it.
+    """The class a wire name (or a former one) stands for, among the registered types.
 
-    Looks among the classes defined so far, then imports the installed interface modules
-    (entry points of ``zccm.interfaces``), then tries ``module.Class`` as a last resort.
+    Registered are the classes defined so far in this process (the framework's, and those of
+    the modules a plan's component types import) and those of the installed interface modules
+    (entry points of ``zccm.interfaces``, imported once). A name read from the wire or a file
+    is only ever looked up: importing the module it names would run code on a stranger's word.
     """
     global _PLUGINS_LOADED
     if name not in _BY_WIRE_NAME and not _PLUGINS_LOADED:
@@ -175,17 +176,6 @@ def message_type(name: str) -> type[Message] | None:
                 entry.load()
             except Exception:  # a broken plug-in must not hide the others' types
                 continue
-    module, _, _ = name.rpartition(".")
-    # a name read from a file may be hostile: never import the standard library by it
-    # (``antigravity`` opens a browser), only modules that can define message types. A
-    # module that did not import is not tried again until sys.path grows (a plan's folder).
-    if name not in _BY_WIRE_NAME and module and module.split(".")[0] not in \
-            sys.stdlib_module_names and _NOT_IMPORTABLE.get(module) != len(sys.path):
-        try:
-            importlib.import_module(module)
-        except Exception:  # not a module here: an unknown type, not a failure
-            _NOT_IMPORTABLE[module] = len(sys.path)
-            return None
     return _BY_WIRE_NAME.get(name)
 
 
@@ -202,14 +192,44 @@ def split_encoding(encoding: str) -> tuple[str, str]:
     return base, schema
 
 
+def load_json(data: str | bytes) -> Any:
+    """JSON from the wire or a file: whatever it holds, a ValueError if it is not JSON that
+    this process can hold, never a RecursionError."""
+    try:
+        return json.loads(data)
+    except RecursionError:
+        raise ValueError("nested too deep") from None
+
+
+_JSON_STRINGS = re.compile(r'"(?:[^"\\]|\\.)*"')
+
+
+def json_depth(text: str) -> int:
+    """How deep a JSON text nests, counted without parsing it (so without recursion)."""
+    depth = deepest = 0
+    for char in _JSON_STRINGS.sub("", text):
+        if char in "[{":
+            depth += 1
+            deepest = max(deepest, depth)
+        elif char in "]}":
+            depth -= 1
+    return deepest
+
+
 def describe_payload(encoding: str, payload: bytes, header: bytes) -> Any:
-    """Decode a sample without its Python class: for echo, record and replay tools."""
+    """Decode a sample without its Python class: for echo, record and replay tools. What does
+    not decode is shown as what it is, never raised: anyone may put anything on a key."""
     base, _ = split_encoding(encoding)
     if base == JSON_ENCODING:
         try:
-            return json.loads(payload)
-        except ValueError:
-            return {"<invalid json>": payload[:64].decode("utf-8", "replace")}
-    fields: dict[str, Any] = json.loads(header) if header else {}
+            return load_json(payload)
+        except ValueError as exc:
+            return {"<invalid json>": payload[:64].decode("utf-8", "replace"),
+                    "<reason>": str(exc)[:80]}
+    try:
+        decoded = load_json(header) if header else {}
+    except ValueError:
+        decoded = {"<invalid json header>": header[:64].decode("utf-8", "replace")}
+    fields = decoded if isinstance(decoded, dict) else {"<header>": decoded}
     fields["<bytes>"] = len(payload)
     return fields

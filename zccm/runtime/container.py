@@ -262,8 +262,11 @@ def main() -> int:
         print(f"error: node {part.node}: {exc}", file=sys.stderr, flush=True)
         return 2
     stop = threading.Event()
-    for sig in (signal.SIGTERM, signal.SIGINT):
-        signal.signal(sig, lambda *_: stop.set())
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    # A terminal's Ctrl-C reaches the whole process group: the launcher (or node manager)
+    # that started this container ends it in order, passivated and its counters read, so
+    # the container leaves SIGINT to it rather than vanishing under it.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     if receives_frames(types):
         reuse_freed_frames()  # before the session's threads: shm.reuse_freed_frames says why
     try:

@@ -25,9 +25,11 @@ from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 from zccm.deploy.domain import OPERATOR, ROUTER, Domain, endpoint_host
 from zccm.deploy.plan import Plan
 from zccm.errors import UsageError
+from zccm.files import check_output, read_bounded, write_file
 from zccm.security.access import access_rules
 
 PrivateKey = ec.EllipticCurvePrivateKey
+PEM_BYTES = 1 << 16  # an authority's certificate or key file is a few hundred bytes
 
 
 def _key() -> PrivateKey:
@@ -35,14 +37,13 @@ def _key() -> PrivateKey:
 
 
 def _write_key(path: Path, key: PrivateKey) -> None:
-    path.write_bytes(key.private_bytes(serialization.Encoding.PEM,
+    write_file(path, key.private_bytes(serialization.Encoding.PEM,
                                        serialization.PrivateFormat.PKCS8,
-                                       serialization.NoEncryption()))
-    path.chmod(0o600)
+                                       serialization.NoEncryption()), "--out", mode=0o600)
 
 
 def _write_certificate(path: Path, certificate: x509.Certificate) -> None:
-    path.write_bytes(certificate.public_bytes(serialization.Encoding.PEM))
+    write_file(path, certificate.public_bytes(serialization.Encoding.PEM), "--out")
 
 
 def _names(hosts: set[str]) -> list[x509.GeneralName]:
@@ -86,8 +87,9 @@ def _issue(name: str, hosts: set[str], ca_key: PrivateKey, ca: x509.Certificate 
 
 def issue(folder: Path, name: str, *, hosts: set[str] | None = None, days: int = 365) -> None:
     """One more identity from the authority in ``folder`` (an operator's second laptop)."""
-    ca = x509.load_pem_x509_certificate((folder / "ca.pem").read_bytes())
-    ca_key = serialization.load_pem_private_key((folder / "ca.key").read_bytes(), None)
+    ca = x509.load_pem_x509_certificate(read_bounded(folder / "ca.pem", PEM_BYTES, "authority"))
+    ca_key = serialization.load_pem_private_key(
+        read_bounded(folder / "ca.key", PEM_BYTES, "authority key"), None)
     assert isinstance(ca_key, ec.EllipticCurvePrivateKey)
     certificate, key = _issue(name, hosts or {"localhost"}, ca_key, ca, days)
     _write_certificate(folder / f"{name}.pem", certificate)
@@ -100,8 +102,10 @@ def _as_tls(endpoint: str) -> str:
 
 
 def make(plan: Plan, domain: Domain, out: Path, *, days: int = 365,
-         ca_name: str = "zccm domain CA") -> list[str]:
-    """Write the authority, the identities and DIR/domain.yaml; returns the files written."""
+         ca_name: str = "zccm domain CA", inputs: tuple[Path, ...] = ()) -> list[str]:
+    """Write the authority, the identities and DIR/domain.yaml; returns the files written.
+    Every file is checked by the output rule (zccm/files.py) before the first is written:
+    none of them may be one of ``inputs`` (the plan, the domain file)."""
     missing = [n for n in plan.nodes if n not in domain.nodes]
     if missing:
         raise UsageError(f"the domain file places no host for node {', '.join(missing)} of "
@@ -111,21 +115,23 @@ def make(plan: Plan, domain: Domain, out: Path, *, days: int = 365,
         raise UsageError(f"plan {plan.name} has a node called '{taken.pop()}', the name of an "
                          "identity of the domain's own; rename that node")
     out.mkdir(parents=True, exist_ok=True)
-    ca_key = _key()
-    ca, _ = _issue(ca_name, set(), ca_key, None, days)
-    _write_certificate(out / "ca.pem", ca)
-    _write_key(out / "ca.key", ca_key)
-    written = ["ca.pem", "ca.key"]
     identities = {node: {endpoint_host(ep) for ep in domain.nodes[node].listen}
                   for node in plan.nodes}
     identities[OPERATOR] = set()
     if domain.router:
         identities[ROUTER] = {endpoint_host(ep) for ep in domain.router}
+    names = ["ca.pem", "ca.key", *(f"{n}.{kind}" for n in identities for kind in ("pem", "key")),
+             "domain.yaml"]
+    for name in names:
+        check_output(out / name, "--out", inputs=inputs)
+    ca_key = _key()
+    ca, _ = _issue(ca_name, set(), ca_key, None, days)
+    _write_certificate(out / "ca.pem", ca)
+    _write_key(out / "ca.key", ca_key)
     for name, hosts in identities.items():
         certificate, key = _issue(name, hosts or {"localhost"}, ca_key, ca, days)
         _write_certificate(out / f"{name}.pem", certificate)
         _write_key(out / f"{name}.key", key)
-        written += [f"{name}.pem", f"{name}.key"]
     document: dict[str, Any] = {
         "mode": domain.mode,
         "lease": domain.lease,
@@ -140,5 +146,6 @@ def make(plan: Plan, domain: Domain, out: Path, *, days: int = 365,
     header = (f"# The domain of plan {plan.name} with mutual TLS and the plan's access rules,\n"
               "# made by `zccm certs`. Each host needs this file, ca.pem and its own NAME.pem\n"
               "# and NAME.key (a node's name; 'operator' for launch and the CLI tools).\n")
-    (out / "domain.yaml").write_text(header + yaml.safe_dump(document, sort_keys=False))
-    return [*written, "domain.yaml"]
+    write_file(out / "domain.yaml", (header + yaml.safe_dump(document, sort_keys=False)).encode(),
+               "--out", inputs=inputs)
+    return names

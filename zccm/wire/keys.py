@@ -10,7 +10,11 @@ from __future__ import annotations
 import re
 
 ROOT = "zccm"
-NAME_PATTERN = re.compile(r"^[A-Za-z_][A-Za-z0-9_-]*$")
+# A name is one chunk of many keys (liveliness tokens hold four of them), and Zenoh carries
+# a key in every declaration: 64 characters keep the longest well inside what it handles.
+MAX_NAME = 64
+NAME_PATTERN = re.compile(rf"^[A-Za-z_][A-Za-z0-9_-]{{0,{MAX_NAME - 1}}}$")
+NAME_RULE = f"letters, digits, '_' and '-', not starting with a digit or '-', at most {MAX_NAME}"
 
 
 def is_valid_name(name: str) -> bool:
@@ -65,6 +69,14 @@ def without_root(key: str) -> str:
 def port_of(key: str) -> str:
     """The last segment of a data key: its port."""
     return key.rpartition("/")[2]
+
+
+MAX_KEY = 1024  # characters: the longest key zccm puts, declares or subscribes to
+
+
+def is_carried(key: str) -> bool:
+    """Short enough for every declaration Zenoh makes of it (names are at most MAX_NAME)."""
+    return len(key) <= MAX_KEY
 
 
 def is_key_expression(target: str) -> bool:

@@ -4,9 +4,13 @@ launches are their own tests below."""
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import signal
+import struct
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -15,7 +19,7 @@ from mcap.writer import CompressionType, Writer
 
 from tests.conftest import PLANS, ROOT, Processes, read_launch, wait_for
 from zccm.cli.main import main
-from zccm.data.mcapfile import summarise
+from zccm.data.mcapfile import MAGIC, summarise
 
 GOOD_PLAN = """name: hostile
 instances:
@@ -46,9 +50,9 @@ CASES: list[tuple[str, dict[str, str | bytes], list[str], int, str]] = [
      ["validate", "{p}", "--set", "talker.rate.x=1"], 2,
      "--set talker.rate.x=1: talker.rate is a value, not a mapping"),
     ("a rate of 0", {"p": GOOD_PLAN.replace("rate: 50", "rate: 0")}, ["validate", "{p}"], 2,
-     "p:3:57: instances.talker.attributes.rate: the rate of a timer, in Hz, must be more"),
+     "p:3:57: instances.talker.attributes.rate: the rate of a timer, in Hz, must be from"),
     ("a negative rate", {"p": GOOD_PLAN}, ["validate", "{p}", "--set", "talker.rate=-5"], 2,
-     "--set talker.rate: the rate of a timer, in Hz, must be more than 0 (got -5.0)"),
+     "--set talker.rate: the rate of a timer, in Hz, must be from 1e-06 to 1e+06 (got -5.0)"),
     ("a rate of nan", {"p": GOOD_PLAN}, ["validate", "{p}", "--set", "talker.rate=.nan"], 2,
      "--set talker.rate: Input should be a finite number"),
     ("an endpoint without a port", {"p": GOOD_PLAN, "d": "nodes:\n  main: {listen: "
@@ -67,8 +71,8 @@ CASES: list[tuple[str, dict[str, str | bytes], list[str], int, str]] = [
      "the folder {tmp}/nowhere does not exist"),
     ("graph into a folder", {"p": GOOD_PLAN}, ["graph", "{p}", "-o", "{tmp}"], 2,
      "is a folder; give a file name"),
-    ("recover onto its input", {"r": b""}, ["mcap", "recover", "{r}", "{r}"], 1,
-     "is the input itself"),
+    ("recover onto its input", {"r": b""}, ["mcap", "recover", "{r}", "{r}"], 2,
+     "OUT r: is the input r itself"),
     ("recover an empty file", {"r": b""}, ["mcap", "recover", "{r}", "{tmp}/o.mcap"], 1,
      "an empty file"),
     ("recover random bytes", {"r": bytes(range(256))}, ["mcap", "recover", "{r}",
@@ -109,6 +113,50 @@ CASES: list[tuple[str, dict[str, str | bytes], list[str], int, str]] = [
       "thesis.SensorObservation"], 1, "not a valid thesis.SensorObservation: stamp: "),
     ("pub of a 300-character type", {}, ["pub", "zccm/a/b/c", "{}", "--type", "x" * 300], 1,
      "a type name is letters, digits"),
+    # files: no output is ever one of the inputs, a device, or written through a link
+    ("export onto its input", {"r": b""}, ["mcap", "export", "--ros2", "r", "./r"], 2,
+     "OUT ./r: is the input r itself"),
+    ("launch recording onto its plan", {"p": GOOD_PLAN}, ["launch", "{p}", "--record", "p"], 2,
+     "--record p: is the input p itself"),
+    ("replay recording onto its input", {"r": b""},
+     ["replay", "r", "--replace", "talker", "--record", "./r"], 2,
+     "--record ./r: is the input r itself"),
+    ("recover onto a device", {"r": b""}, ["mcap", "recover", "{r}", "/dev/null"], 2,
+     "OUT /dev/null: exists and is a character device"),
+    ("/dev/zero as a plan", {}, ["validate", "/dev/zero"], 2,
+     "/dev/zero: is a character device, not a regular file"),
+    ("/dev/zero as a domain", {"p": GOOD_PLAN}, ["validate", "{p}", "--domain", "/dev/zero"], 2,
+     "/dev/zero: is a character device, not a regular file"),
+    ("/dev/zero as a recording", {}, ["info", "/dev/zero"], 1,
+     "/dev/zero: is a character device, not a regular file"),
+    # plan values: each scalar a value or an error at its place
+    ("a float that is not", {"p": GOOD_PLAN.replace("rate: 50", "rate: !!float abc")},
+     ["validate", "{p}"], 2, "p:3:63: instances.talker.attributes.rate: 'abc' is not a valid"
+     " float"),
+    ("a bool that is not", {"p": GOOD_PLAN.replace("rate: 50", "rate: !!bool maybe")},
+     ["validate", "{p}"], 2, "'maybe' is not a valid bool"),
+    ("a 5000-digit integer", {"p": GOOD_PLAN.replace("rate: 50", "rate: " + "9" * 5000)},
+     ["validate", "{p}"], 2, "(5000 characters)' is not a valid int"),
+    ("an integer beyond 64 bits", {"p": GOOD_PLAN.replace("rate: 50", "rate: " + "9" * 30)},
+     ["validate", "{p}"], 2, "does not fit in 64 bits"),
+    ("a date that does not exist", {"p": GOOD_PLAN + "extra: 2026-02-30\n"},
+     ["validate", "{p}"], 2, "p:7:8: extra: '2026-02-30' is not a valid timestamp"),
+    ("a tag on a mapping", {"p": GOOD_PLAN.replace("{rate: 50}", "!!set {rate: 50}")},
+     ["validate", "{p}"], 2, "the tag set is not supported on a mapping or a list"),
+    ("a tag on a list", {"p": GOOD_PLAN.replace("connections:", "connections: !!omap")},
+     ["validate", "{p}"], 2, "p:5:14: connections: the tag omap is not supported"),
+    # numbers and names
+    ("a timer at 1e-300 Hz", {"p": GOOD_PLAN}, ["validate", "{p}", "--set", "talker.rate=1e-300"],
+     2, "the rate of a timer, in Hz, must be from 1e-06 to 1e+06 (got 1e-300)"),
+    ("a 500 KB deployment name",
+     {"p": GOOD_PLAN.replace("name: hostile", "name: " + "a" * 500_000)}, ["validate", "{p}"], 2,
+     "(500000 characters)' is not a valid name (letters, digits"),
+    ("pub of JSON 30 000 deep", {}, ["pub", "zccm/a/b/c", "[" * 30_000 + "]" * 30_000], 1,
+     "payload: nested 30000 deep; JSON given here nests at most 64 deep"),
+    ("call with JSON 30 000 deep", {}, ["call", "a.b.c", "[" * 30_000 + "]" * 30_000], 1,
+     "arguments: nested 30000 deep"),
+    ("a type name that would import code", {}, ["interface", "show", "numpy.f2py.__main__.X"],
+     1, "numpy.f2py.__main__.X: no such message type here"),
 ]
 USAGE = [  # argparse's own refusals: exit 2, a usage line, no traceback
     ["launch", "deployments/hello.yaml", "--duration", "-1"],
@@ -117,6 +165,12 @@ USAGE = [  # argparse's own refusals: exit 2, a usage line, no traceback
     ["hz", "a/b/c", "--window", "-1"],
     ["hz", "a/b/c", "--window", "0"],
     ["echo", "a/b/c", "--count", "0"],
+    ["hz", "a/b/c", "--every", "1e300"],
+    ["record", "--duration", "1e300"],
+    ["certs", "deployments/hello.yaml", "--out", "x", "--days", "99999999"],
+    ["view", "--port", "-1"],
+    ["launch", "deployments/hello.yaml", "--view", "--view-port", "99999"],
+    ["pub", "a/b/c", "{}", "--count", "2", "--rate", "1e-300"],
 ]
 
 
@@ -140,6 +194,8 @@ def test_a_bad_input_is_one_clear_line(files: dict[str, str | bytes], argv: list
     for name, content in given.items():  # nothing given is changed
         assert (tmp_path / name).read_bytes() == content
     assert not (tmp_path / "nowhere").exists()
+    assert not [p for p in tmp_path.iterdir() if p.name.endswith(".partial")]
+    assert "numpy.f2py.__main__" not in sys.modules  # a name is looked up, never imported
 
 
 def test_zenoh_messages_lose_the_paths_of_its_build() -> None:
@@ -223,15 +279,25 @@ def children_of(pid: int) -> list[int]:
     return sorted(found)
 
 
+@pytest.mark.parametrize("fault", [signal.SIGKILL, signal.SIGSTOP], ids=["killed", "stopped"])
 def test_a_finite_launch_ends_when_a_lost_container_held_what_it_needs(
-        procs: Processes, tmp_path: Path) -> None:
-    launch = procs.start("launch", str(PLANS / "fault.yaml"), "--out", str(tmp_path))
-    wait_for(lambda: procs.run("list").stdout.count("active") == 2, timeout=20)
+        procs: Processes, tmp_path: Path, fault: signal.Signals) -> None:
+    """Killed, the container ends; stopped, it lives on without a word (its liveliness lapses
+    with the lease while the process is there): either way it is lost, and said so."""
+    domain = tmp_path / "domain.yaml"
+    domain.write_text("lease: 2\n")
+    launch = procs.start("launch", str(PLANS / "fault.yaml"), "--out", str(tmp_path),
+                         "--domain", str(domain))
+    wait_for(lambda: procs.run("list", "--domain", str(domain)).stdout.count("active") == 2,
+             timeout=20)
     source_node, _ = children_of(launch.pid)  # containers start in node order: a, b
-    os.kill(source_node, signal.SIGKILL)
+    os.kill(source_node, fault)
     _, err = launch.communicate(timeout=30)
     assert launch.returncode == 1
     assert "cannot finish: listener depends on talker" in err
+    if fault == signal.SIGSTOP:
+        assert "a: container stopped answering" in err and "ended it" in err
+        assert not Path(f"/proc/{source_node}").exists()  # ended, not left stopped
     report = read_launch(tmp_path)
     assert "listener depends on talker" in report["reason"] and report["exit_code"] == 1
 
@@ -244,9 +310,13 @@ def test_a_second_launch_of_a_live_deployment_is_refused(procs: Processes,
     assert second.returncode == 1 and "Traceback" not in second.stderr
     assert "deployment services is already live" in second.stderr
     assert procs.run("list").stdout.count("active") == 3  # the first is untouched
-    first.send_signal(signal.SIGINT)
-    first.communicate(timeout=30)
-    assert first.returncode == 130
+    os.killpg(first.pid, signal.SIGINT)  # a terminal's Ctrl-C: to the whole process group
+    _, err = first.communicate(timeout=30)
+    assert first.returncode == 130 and "Error" not in err, err
+    report = read_launch(tmp_path / "1")  # ended in order: every counter read
+    assert report["interrupted"] and all(i["state"] == "active"  # as before the shutdown
+                                         for i in report["instances"].values()), report
+    assert sum(i["counters"].get("sent", 0) for i in report["instances"].values()) > 0
 
 
 def test_the_clock_ignores_strangers_and_garbage(procs: Processes, tmp_path: Path,
@@ -411,3 +481,117 @@ def test_the_robot_stops_when_its_commander_host_goes(procs: Processes, tmp_path
     launch.send_signal(signal.SIGINT)
     _, err = launch.communicate(timeout=30)
     assert "no command for 1 s: stopped (watchdog)" in err
+
+
+# -- damaged files that claim more than they hold ------------------------------------------
+def mcap_with_chunk(stated: int, compression: str, data: bytes) -> bytes:
+    header = struct.pack("<BQ", 0x01, 8) + struct.pack("<I", 0) + struct.pack("<I", 0)
+    name = compression.encode()
+    body = struct.pack("<QQQII", 0, 0, stated, 0, len(name)) + name + \
+        struct.pack("<Q", len(data)) + data
+    return MAGIC + header + struct.pack("<BQ", 0x06, len(body)) + body
+
+
+def zstd_zeros(size: int) -> bytes:
+    import zstandard
+
+    out = io.BytesIO()
+    writer = zstandard.ZstdCompressor(level=1).stream_writer(out, closefd=False, size=size)
+    block = bytes(64 << 20)
+    for _ in range(size // len(block)):
+        writer.write(block)
+    writer.close()
+    return out.getvalue()
+
+
+def peak_of(argv: list[str]) -> tuple[int, str, float]:
+    """A zccm command in a process of its own: exit code, stderr, peak memory in MB."""
+    # VmHWM, not ru_maxrss: Linux keeps the rusage of the forked parent across exec
+    script = ("import re, sys; from zccm.cli.main import main; code = main(sys.argv[1:]);"
+              " status = open('/proc/self/status').read();"
+              " print(re.search(r'VmHWM:\\s+(\\d+)', status).group(1), file=sys.stderr);"
+              " sys.exit(code)")
+    done = subprocess.run([sys.executable, "-c", script, *argv], capture_output=True,
+                          text=True, timeout=120, cwd=ROOT)
+    *said, peak = done.stderr.strip().splitlines()
+    return done.returncode, "\n".join(said), int(peak) / 1024
+
+
+def test_lengths_a_file_states_are_checked_before_anything_is_allocated(tmp_path: Path) -> None:
+    """81 bytes claiming a 2^45-byte chunk; a 64 KB zstd bomb stating its 2 GiB; one stating
+    100 MB but unpacking to 2 GiB: each is read as far as it goes, in bounded memory."""
+    bomb = zstd_zeros(2**31)
+    cases = {"huge.mcap": MAGIC + struct.pack("<BQ", 0x06, 2**45) + bytes(64),
+             "bomb.mcap": mcap_with_chunk(2**31, "zstd", bomb),
+             "liar.mcap": mcap_with_chunk(100 << 20, "zstd", bomb)}
+    assert len(cases["huge.mcap"]) == 81 and len(bomb) < 100_000
+    for name, data in cases.items():
+        (tmp_path / name).write_bytes(data)
+        for argv in (["info", str(tmp_path / name)],
+                     ["mcap", "recover", str(tmp_path / name), str(tmp_path / f"fixed-{name}")]):
+            code, said, peak = peak_of(argv)
+            assert code == 0 and "Traceback" not in said, (argv, said)
+            assert peak < 600, (argv, f"{peak:.0f} MB")  # the budget: 256 MB a record
+        assert (tmp_path / name).read_bytes() == data
+        assert summarise(tmp_path / f"fixed-{name}").complete
+    assert "2^45" not in summarise(tmp_path / "huge.mcap").problem  # said in bytes, plainly
+    assert "more than the 268.4 MB a record may take" in summarise(tmp_path / "bomb.mcap").problem
+    assert "unpacks to other than" in summarise(tmp_path / "liar.mcap").problem
+
+
+def test_no_writer_destroys_its_input_by_any_path(tmp_path: Path,
+                                                  capsys: pytest.CaptureFixture[str],
+                                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    """The input by its name, by ./name, by a link, or by a link planted at the partial file
+    of the output: every writer refuses, and the recording is as it was."""
+    monkeypatch.chdir(tmp_path)
+    source = tmp_path / "run.mcap"
+    source.write_bytes((ROOT / "tests/data/recorded_v0_1.mcap").read_bytes())
+    given = source.read_bytes()
+    (tmp_path / "link.mcap").symlink_to(source)
+    (tmp_path / "out.mcap.partial").symlink_to(source)
+    refused = {
+        ("mcap", "export", "--ros2", "run.mcap", "run.mcap"): "is the input run.mcap itself",
+        ("mcap", "export", "--ros2", "run.mcap", "./run.mcap"): "is the input run.mcap itself",
+        ("mcap", "export", "--ros2", "run.mcap", "link.mcap"): "is the input run.mcap itself",
+        ("mcap", "recover", "run.mcap", "link.mcap"): "is the input run.mcap itself",
+        ("mcap", "recover", "run.mcap", "out.mcap"): "out.mcap.partial exists",
+        ("mcap", "export", "--ros2", "link.mcap", "out.mcap"): "out.mcap.partial exists",
+    }
+    for argv, expected in refused.items():
+        assert main(list(argv)) == 2, argv
+        err = capsys.readouterr().err
+        assert expected in err and err.startswith("error: "), (argv, err)
+        assert source.read_bytes() == given
+    (tmp_path / "launch.json.partial").write_text("")  # a launch's outcome: refused up front
+    assert main(["launch", str(PLANS / "services.yaml"), "--out", str(tmp_path)]) == 2
+    assert "launch.json.partial exists" in capsys.readouterr().err
+    assert main(["mcap", "recover", "link.mcap", "copy.mcap"]) == 0  # a link is read through
+    assert summarise(tmp_path / "copy.mcap").complete and source.read_bytes() == given
+    assert not (tmp_path / "copy.mcap.partial").exists()
+
+
+def test_a_fifo_as_a_plan_is_refused_at_once(procs: Processes, tmp_path: Path) -> None:
+    fifo = tmp_path / "plan.yaml"
+    os.mkfifo(fifo)
+    for argv in (["validate", str(fifo)], ["launch", str(fifo)],
+                 ["validate", str(PLANS / "services.yaml"), "--domain", str(fifo)]):
+        result = procs.run(*argv, timeout=30)  # a hang fails here
+        assert result.returncode == 2 and "is a FIFO, not a regular file" in result.stderr
+
+
+def test_text_from_a_file_reaches_the_terminal_escaped(tmp_path: Path,
+                                                       capsys: pytest.CaptureFixture[str]) -> None:
+    """A topic that would retitle the terminal and clear it is printed as its escapes."""
+    path = tmp_path / "escapes.mcap"
+    with path.open("wb") as stream:
+        writer = Writer(stream)
+        writer.start()
+        schema = writer.register_schema("\x1b[2Jx", "jsonschema", b"{}")
+        channel = writer.register_channel("zccm/x/\x1b]0;owned\x07a/b", "json", schema)
+        writer.add_message(channel, 1, b"{}", 1)
+        writer.finish()
+    assert main(["info", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "\x1b" not in out and "\x07" not in out
+    assert "zccm/x/\\x1b]0;owned\\x07a/b" in out and "\\x1b[2Jx" in out

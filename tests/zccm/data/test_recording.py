@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib
 import json
 import signal
 import threading
@@ -87,11 +88,12 @@ def test_a_killed_recorder_loses_at_most_a_second(procs: Processes, tmp_path: Pa
                                                  domain_port: int, monkeypatch) -> None:
     monkeypatch.setenv("ZCCM_PORT", str(domain_port))
     recording = tmp_path / "killed.mcap"
+    partial = tmp_path / "killed.mcap.partial"  # what the file is called until it ends
     recorder = procs.start("record", "-o", str(recording), "--deployment", "talk")
     session = open_session(load_domain(None))
     sent: list[int] = []
     try:
-        wait_for(lambda: recording.exists(), timeout=20)
+        wait_for(lambda: partial.exists(), timeout=20)
         wait_for(lambda: list(session.info.peers_zid()), timeout=20)
         time.sleep(1.0)  # the recorder's subscription reaches this session
         deadline = time.monotonic() + 3.0
@@ -105,20 +107,22 @@ def test_a_killed_recorder_loses_at_most_a_second(procs: Processes, tmp_path: Pa
         recorder.wait(10)
     finally:
         session.close()
-    found = contents(recording)
+    assert not recording.exists()
+    found = contents(partial)
     assert not found.complete and found.messages > 100
     kept = [stamp for stamp in sent if stamp <= found.end_ns]
     assert (killed_at - kept[-1]) / 1e9 < 1.0  # lost: at most the last second before the kill
-    info = procs.run("info", str(recording))
+    info = procs.run("info", str(partial))
     assert info.returncode == 0 and "unfinished" in info.stdout
     assert "zccm mcap recover" in info.stderr and "Traceback" not in info.stderr
-    fixed = tmp_path / "fixed.mcap"
-    result = procs.run("mcap", "recover", str(recording), str(fixed))
+    again = procs.run("record", "-o", str(recording), "--duration", "1")  # the cut file stays
+    assert again.returncode == 2 and "killed.mcap.partial exists" in again.stderr
+    result = procs.run("mcap", "recover", str(partial), str(recording))
     assert result.returncode == 0, result.stderr
-    with fixed.open("rb") as stream:
+    with recording.open("rb") as stream:
         summary = make_reader(stream).get_summary()
     assert summary.statistics.message_count == found.messages
-    assert contents(fixed).complete
+    assert contents(recording).complete
 
 
 def test_replay_publishes_in_order_and_skips_what_does_not_decode(tmp_path: Path,
@@ -145,6 +149,7 @@ def test_replay_publishes_in_order_and_skips_what_does_not_decode(tmp_path: Path
         writer.add_message(good, base + 300_000_000, b'{"n": "three"}', base, 51)
         writer.finish()
     monkeypatch.syspath_prepend(str(PLANS))
+    importlib.import_module("demo_components")  # registered, as a launch of its plan does
     session = open_session(load_domain(None))
     heard: list[int] = []
     subscriber = session.declare_subscriber(
@@ -199,6 +204,7 @@ def test_replay_options_select_remap_and_loop(tmp_path: Path, domain_port: int,
 
     monkeypatch.setenv("ZCCM_PORT", str(domain_port))
     monkeypatch.syspath_prepend(str(PLANS))
+    importlib.import_module("demo_components")  # registered, as a launch of its plan does
     source = tmp_path / "ticks.mcap"
     with source.open("wb") as stream:
         writer = Writer(stream)
@@ -293,3 +299,89 @@ def test_replay_paces_by_log_time_or_by_the_messages_stamps(domain_port: int,
     assert 1.6 < took["stamp"] / took["log"] < 2.4, took
     first = next(Player(None, old, rate=0.0, topics=["pioneer/pose"]).samples())
     assert stamp_ns(first) == 10_000_000  # its stamp: 0.01 s on the deployment clock
+
+
+def test_no_sample_stops_a_recording_or_makes_it_import_code(tmp_path: Path, domain_port: int,
+                                                            monkeypatch) -> None:
+    """Whatever a stranger puts on the domain, the recording goes on: what cannot be written
+    is dropped and counted by key and reason, the rest is in the file, and the summary says
+    exactly what the file holds. A type name is only looked up, never imported."""
+    import sys
+
+    from zccm.data.recording import Recorder
+    from zccm.model.message import ENVELOPE
+    from zccm.wire.batch import batch_encoding
+
+    monkeypatch.setenv("ZCCM_PORT", str(domain_port))
+    session = open_session(load_domain(None))
+    recorder = Recorder(session, tmp_path / "hostile.mcap", deployment="x")
+    pose = "application/json;thesis.Pose2D"
+    hostile = [  # key, payload, encoding, attachment
+        ("zccm/x/a/before", b'{"n": 1}', "application/json;a.B", None),
+        ("zccm/x/a/b", b'{"n": 2}', "application/json;a.B", ENVELOPE.pack(-1, 0, 1)),
+        ("zccm/x/a/deep", b"[" * 100_000 + b"]" * 100_000, pose, ENVELOPE.pack(1, 1, 1)),
+        ("zccm/x/a/code", b"{}", "application/json;numpy.f2py.__main__.X", None),
+        ("zccm/x/a/blob", b"\x00" * 10, "application/octet-stream;a.C",
+         ENVELOPE.pack(1, 1, 1) + b"not json {"),
+        ("zccm/x/a/batch", b"\xff" * 7, batch_encoding(pose), None),
+        ("zccm/x/a/pose", b'{"x": "far"}', pose, ENVELOPE.pack(1, 1, 1)),  # as it came
+        ("zccm/x/a/after", b'{"n": 3}', "application/json;a.B", None),
+    ]
+    recorder.start()
+    try:
+        time.sleep(0.5)
+        for key, payload, encoding, attachment in hostile:
+            session.put(key, payload, encoding=encoding, attachment=attachment)
+        wait_for(lambda: recorder.stats.written + recorder.stats.undecodable >= len(hostile),
+                 timeout=10)
+    finally:
+        stats = recorder.stop()
+        session.close()
+    assert "numpy.f2py.__main__" not in sys.modules
+    found = contents(tmp_path / "hostile.mcap")
+    assert found.complete and found.messages == stats.written + stats.derived
+    topics = {c["topic"] for c in found.channel_rows() if c["count"]}
+    assert {"zccm/x/a/before", "zccm/x/a/after", "zccm/x/a/code", "zccm/x/a/pose"} <= topics
+    assert set(stats.dropped) == {"zccm/x/a/b", "zccm/x/a/deep", "zccm/x/a/blob",
+                                  "zccm/x/a/batch"}, stats.dropped
+    assert "wall time -1 ns is not a time" in str(stats.dropped["zccm/x/a/b"])
+    summary = "\n".join(stats.summary())
+    assert f"recorded {found.messages} messages" in summary
+    assert "dropped 4 samples" in summary and "zccm/x/a/deep: 1 x" in summary
+
+
+def test_a_recording_whose_disk_fills_says_so_and_stops_taking(tmp_path: Path, domain_port: int,
+                                                              monkeypatch) -> None:
+    """A full disk ends the recording, not the run: the subscriptions go at once (nothing
+    queues in memory behind a dead writer) and the summary says it stopped early."""
+    import errno
+    import io
+
+    import zccm.data.recording as recording
+
+    class Full(io.FileIO):
+        def write(self, data) -> int:  # type: ignore[override]
+            if self.tell() + len(data) > 20_000:
+                raise OSError(errno.ENOSPC, "No space left on device")
+            return super().write(data)
+
+    monkeypatch.setattr(recording, "open_partial",
+                        lambda path: Full(str(path) + ".partial", "w"))
+    monkeypatch.setenv("ZCCM_PORT", str(domain_port))
+    session = open_session(load_domain(None))
+    recorder = recording.Recorder(session, tmp_path / "full.mcap", deployment="talk",
+                                  compression="none")
+    recorder.start()
+    try:
+        time.sleep(0.3)
+        for n in range(3000):
+            session.put("zccm/talk/talker/count", json.dumps({"n": n, "pad": "x" * 100}),
+                        encoding="application/json;demo_components.Count")
+        wait_for(lambda: recorder.stats.failure, timeout=10)
+        wait_for(lambda: not recorder._thread.is_alive(), timeout=10)  # type: ignore[union-attr]
+    finally:
+        stats = recorder.stop()
+        session.close()
+    assert "No space left on device" in stats.failure
+    assert "the recording stopped early: cannot write" in "\n".join(stats.summary())
+    assert stats.files == [tmp_path / "full.mcap.partial"]  # where what was written is

@@ -96,3 +96,20 @@ def test_the_shipped_layout_names_the_camera_plans_keys() -> None:
         for path in config.get("paths", [])} | set(layout["configById"]["3D!scene"]["topics"])
     topics.discard(None)
     assert topics and topics <= outputs, topics - outputs
+
+
+def test_a_view_that_cannot_serve_says_why_and_leaves_nothing(procs: Processes,
+                                                              tmp_path: Path) -> None:
+    """A host that does not resolve, a port in use: one line, and `launch --view --record`
+    neither launches nor leaves a recording begun."""
+    result = procs.run("view", "--host", "999.1.1.1", "--duration", "1")
+    assert result.returncode == 1 and "Traceback" not in result.stderr
+    assert "cannot serve the live view on 999.1.1.1:8765" in result.stderr
+    port = free_port()
+    first = procs.start("view", "--port", str(port))
+    wait_for(lambda: _listening(port))
+    taken = procs.run("launch", str(PLANS / "services.yaml"), "--out", str(tmp_path), "--view",
+                      "--view-port", str(port), "--record", str(tmp_path / "run.mcap"))
+    assert taken.returncode == 1 and "Address already in use" in taken.stderr
+    assert not list(tmp_path.glob("run.mcap*"))
+    first.terminate()

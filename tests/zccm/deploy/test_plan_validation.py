@@ -305,4 +305,4 @@ def test_validate_command_exit_codes(tmp_path: Path) -> None:
     assert "ok (4 instances" in result.stdout
     missing = subprocess.run([sys.executable, "-m", "zccm", "validate", str(tmp_path / "no.yaml")],
                              capture_output=True, text=True)
-    assert missing.returncode == 2 and "cannot read" in missing.stderr
+    assert missing.returncode == 2 and "no.yaml: no such file" in missing.stderr

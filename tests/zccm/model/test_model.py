@@ -111,3 +111,17 @@ def test_a_port_used_before_the_component_is_initialised_says_so() -> None:
                                              r"Component\.__init__"):
         Early()
     assert isinstance(Talker.count, EventSource)  # on the class, the declaration
+
+
+def test_a_payload_is_described_whatever_it_holds() -> None:
+    """What echo and the tools print of a sample of a type they do not have: never raised."""
+    from zccm.model.message import describe_payload, load_json
+
+    blob = describe_payload("application/octet-stream;a.B", b"\x00" * 5, b"not json {")
+    assert blob == {"<invalid json header>": "not json {", "<bytes>": 5}
+    deep = describe_payload("application/json;a.B", b"[" * 100_000 + b"]" * 100_000, b"")
+    assert deep["<reason>"] == "nested too deep"
+    assert describe_payload("application/octet-stream", b"", b"[1]") == {"<header>": [1],
+                                                                         "<bytes>": 0}
+    with pytest.raises(ValueError, match="nested too deep"):
+        load_json("[" * 100_000)

@@ -207,7 +207,8 @@ def test_a_receptacle_answers_any_thread_of_its_instance(session: zenoh.Session,
 
 
 # -- wire names --------------------------------------------------------------------------
-def test_wire_names_are_declared_and_former_ones_still_resolve() -> None:
+def test_wire_names_are_declared_and_former_ones_still_resolve(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     from zccm.interfaces.thesis import Pose2D, SensorObservation
     from zccm.interfaces.vision import Image
 
@@ -217,8 +218,15 @@ def test_wire_names_are_declared_and_former_ones_still_resolve() -> None:
     assert message_type("no.such.Type") is None
     import sys
 
-    assert message_type("antigravity.Page") is None  # a recording's names import no stdlib
-    assert "antigravity" not in sys.modules
+    # a name from the wire or a file is looked up, never imported: not the standard
+    # library's, not an installed package's, not a module on the path
+    (tmp_path / "planted.py").write_text("import pathlib\npathlib.Path(__file__)"
+                                         ".with_name('ran').touch()\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    for module in ("antigravity", "numpy.f2py.__main__", "planted"):
+        assert message_type(f"{module}.Page") is None
+        assert module not in sys.modules
+    assert not (tmp_path / "ran").exists()
 
     class Local(Message):
         value: int
