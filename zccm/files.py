@@ -100,8 +100,7 @@ def check_output(path: Path | str, option: str, *, inputs: Iterable[Path | str] 
     sources = [Path(source) for source in inputs]
     mine = _identity(path)
     for source in sources:
-        if (mine is not None and mine == _identity(Path(source))) or \
-                Path(source).resolve() == path.resolve():
+        if (mine is not None and mine == _identity(source)) or source.resolve() == path.resolve():
             raise FileRuleError(f"{option} {shown}: is the input {source} itself; write"
                                 " elsewhere")
     if path.is_symlink() or path.exists():

@@ -28,10 +28,16 @@ async def first_message(port: int, suffix: str) -> tuple[str, dict, dict]:
             if isinstance(frame, str) and json.loads(frame)["op"] == "advertise":
                 channel = next((c for c in json.loads(frame)["channels"]
                                 if c["topic"].endswith(suffix)), None)
-        await ws.send(json.dumps({"op": "subscribe",
-                                  "subscriptions": [{"id": 7, "channelId": channel["id"]}]}))
+        subscribe = json.dumps({"op": "subscribe",
+                                "subscriptions": [{"id": 7, "channelId": channel["id"]}]})
+        await ws.send(subscribe)
         while True:
             frame = await asyncio.wait_for(ws.recv(), 20)
+            if isinstance(frame, str) and "Unknown channel ID" in frame:
+                # foxglove-sdk 0.30 advertises a new channel to a client a moment before it
+                # takes subscriptions to it: a subscription sent at once can be refused
+                await asyncio.sleep(0.1)
+                await ws.send(subscribe)
             if isinstance(frame, bytes) and frame[0] == 1:  # a message data frame
                 subscription, _ = struct.unpack_from("<IQ", frame, 1)
                 assert subscription == 7
