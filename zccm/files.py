@@ -103,9 +103,8 @@ def check_output(path: Path | str, option: str, *, inputs: Iterable[Path | str] 
         if (mine is not None and mine == _identity(source)) or source.resolve() == path.resolve():
             raise FileRuleError(f"{option} {shown}: is the input {source} itself; write"
                                 " elsewhere")
-    if path.is_symlink() or path.exists():
-        mode = path.lstat().st_mode if path.is_symlink() and not path.exists() \
-            else path.stat().st_mode
+    if path.is_symlink() or path.exists():  # a dangling link is its own kind: refused
+        mode = path.stat().st_mode if path.exists() else path.lstat().st_mode
         if not stat.S_ISREG(mode):
             raise FileRuleError(f"{option} {shown}: exists and is {kind_of(mode)}; an output"
                                 " is replaced only when it is a regular file")

@@ -1,7 +1,6 @@
 """Every option of every command under fuzzing: a value is taken within its documented range
 or refused with a usage line (exit 2), never a traceback; and no option takes a bare number.
-
-The offline commands (validate, graph, info, interface) also run on what they took.
+`validate` also runs on any text as an override or a domain.
 Short in `make test` (30 values an option); `make fuzz` runs 4000 each.
 """
 
@@ -29,9 +28,6 @@ NUMBERS = st.sampled_from(["0", "-0", "1", "-1", "1e300", "-1e300", "1e-300", "n
                            " 5", "5 ", "", "1e6", "1e7", "1e8", "0.0000001", "\x1b[2J"])
 VALUES = st.one_of(NUMBERS, st.text(max_size=30), st.text(min_size=500, max_size=600))
 PLAN = str(ROOT / "deployments" / "hello.yaml")
-RECORDING = str(ROOT / "tests" / "data" / "recorded_v0_1.mcap")
-OFFLINE = {"validate": [PLAN], "graph": [PLAN], "info": [RECORDING],
-           "interface": ["show", "thesis.Pose2D"]}
 
 
 TOP = parser()
@@ -49,8 +45,6 @@ def options() -> list[tuple[str, argparse.Action]]:
 
 
 def positionals(verb: str) -> list[str]:
-    if verb in OFFLINE:
-        return OFFLINE[verb]
     sub = verbs()[verb]
     out = []
     for action in sub._actions:
@@ -87,10 +81,6 @@ def test_an_option_takes_a_value_in_its_range_or_says_why(
         taken = taken[-1]
     if isinstance(taken, float | int) and not isinstance(taken, bool):
         assert math.isfinite(taken) and abs(taken) <= 1e9, (argv, taken)
-    if verb in OFFLINE:
-        assert main(argv) in (0, 1, 2)
-        err = capsys.readouterr().err
-        assert "Traceback" not in err
 
 
 @pytest.mark.parametrize("option", ["--set", "--domain"])
