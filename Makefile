@@ -7,7 +7,7 @@ EXTRAS := $(VENV)/.extras
 PLAN ?= deployments/thesis_camera.yaml
 OUT ?= out
 
-.PHONY: run test lint bench fuzz extras clean
+.PHONY: run test test-fast lint bench fuzz extras clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -26,13 +26,34 @@ $(EXTRAS): $(STAMP)
 
 extras: $(EXTRAS)
 
+# byte-compiled once here: where PYTHONDONTWRITEBYTECODE is set (CI images often set it),
+# every process of a launch would compile the package again (a fifth of its start-up)
+COMPILE := $(BIN)/python -m compileall -q zccm algorithms components interfaces sim tests tools
+
 run: $(STAMP)
+	@$(COMPILE)
 	$(BIN)/zccm launch $(PLAN) --out $(OUT)
 
+# the suite in parallel (pytest-xdist): most tests wait on processes and the network, so
+# four workers keep two cores busy; every test has its own domain port and folders. One
+# BLAS thread per process: OpenBLAS's threads spin while they wait, which doubles the CPU
+# time of a fit when the workers and their launches share two cores.
+JOBS ?= 4
+PYTEST := OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 $(BIN)/python -m pytest -n $(JOBS)
+
+# the type check beside the suite: it takes one core for half a minute without its cache
 test: $(STAMP)
+	@$(COMPILE)
+	$(BIN)/ruff check .
+	$(BIN)/python tools/typecheck.py & types=$$!; $(PYTEST); tests=$$?; \
+		wait $$types; checked=$$?; exit $$(( tests || checked ))
+
+# the same without the whole experiments launched end to end (the `slow` marker)
+test-fast: $(STAMP)
+	@$(COMPILE)
 	$(BIN)/ruff check .
 	$(BIN)/python tools/typecheck.py
-	$(BIN)/python -m pytest
+	$(PYTEST) -m "not slow"
 
 # the loaders, a live recorder, damaged recordings and every option under a long fuzz run
 # (make test runs a short one)

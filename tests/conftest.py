@@ -16,10 +16,12 @@ from pathlib import Path
 import pytest
 import zenoh
 
-from zccm.deploy.domain import Domain, open_session
+from zccm.deploy.domain import Domain, join, load_domain, open_session
 from zccm.deploy.plan import Plan
 from zccm.model.lifecycle import Transition
 from zccm.runtime.container import Container
+from zccm.wire.admin import infos, live_instances
+from zccm.wire.protocol import InstanceInfo
 
 ROOT = Path(__file__).resolve().parent.parent
 PLANS = Path(__file__).resolve().parent / "plans"
@@ -58,6 +60,26 @@ class Processes:
             raise AssertionError(f"zccm {' '.join(args)} timed out\n{out}\n{err}") from None
         return subprocess.CompletedProcess(process.args, process.returncode, out, err)
 
+    def active(self, domain: Path | str | None = None) -> int:
+        """How many live instances are active, as `zccm list` says, but asked from this
+        process: a wait that looks again and again starts no interpreter each time."""
+        before = os.environ.get("ZCCM_PORT")
+        os.environ["ZCCM_PORT"] = self.env["ZCCM_PORT"]
+        try:
+            chosen = load_domain(domain)
+            session = open_session(chosen, hub=False)
+            try:
+                join(session, chosen)
+                found = infos(session, live_instances(session))
+            finally:
+                session.close()
+        finally:
+            if before is None:
+                del os.environ["ZCCM_PORT"]
+            else:
+                os.environ["ZCCM_PORT"] = before
+        return sum(isinstance(i, InstanceInfo) and i.state == "active" for i in found.values())
+
     def _kill(self, process: subprocess.Popen[str]) -> None:
         with contextlib.suppress(ProcessLookupError):
             os.killpg(process.pid, signal.SIGKILL)
@@ -92,6 +114,12 @@ def processes_with_env(key: str, value: str) -> list[int]:
     return found
 
 
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """The whole experiments first: in parallel, the short tests then fill the time they
+    take instead of waiting behind one that started last."""
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
+
+
 @pytest.fixture
 def domain_port() -> int:
     return free_port()
@@ -110,11 +138,24 @@ def procs(domain_port: int) -> Iterator[Processes]:
         os.kill(pid, signal.SIGKILL)
 
 
+@pytest.fixture
+def cpu_load() -> Iterator[None]:
+    """Two processes spinning on the CPU beside the test, as other jobs share a 2-core CI
+    machine."""
+    spinners = [subprocess.Popen([sys.executable, "-c", "while True: pass"])
+                for _ in range(2)]
+    yield
+    for spinner in spinners:
+        spinner.kill()
+        spinner.wait()
+
+
 def read_launch(out: Path, name: str = "launch.json") -> dict:
     return json.loads((out / name).read_text())
 
 
-def wait_for(predicate, timeout: float = 15.0, poll: float = 0.1):
+def wait_for(predicate, timeout: float = 60.0, poll: float = 0.1):
+    """A generous limit against a hang, never the measure of a behaviour."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         value = predicate()

@@ -1,13 +1,17 @@
-"""The H1 experiment on a loaded machine: with the clock's lead, and with the clock free.
+"""The H1 experiment on a loaded machine, or any command beside CPU-bound work.
 
-The lead rows run at the plan's rate (max); a free clock needs a rate, and runs at 10x, the
-rate the plan had before it ran unpaced.
+The H1 rows: with the clock's lead, and with the clock free. The lead rows run at the plan's
+rate (max); a free clock needs a rate, and runs at 10x, the rate the plan had before it ran
+unpaced. Without load, an H1 run is also measured as the baseline of the same invocation.
 
 Processes that spin on the CPU (80 % duty, raised priority where allowed) share the machine
-with the launch, as other jobs share a CI machine. Without load, an H1 run is also measured
-as the baseline of the same invocation.
+with the launch, as other jobs share a CI machine. With ``--beside``, the command after it
+runs ``--times`` times in a row beside them, and each run's exit code and wall time is
+printed (the suite under load: ``--times 3 --beside make test``); it stops at the first
+failure.
 
     python tools/under_load.py [--runs N] [--hogs N] [--markdown FILE]
+    python tools/under_load.py [--hogs N] [--times K] --beside COMMAND...
 """
 
 from __future__ import annotations
@@ -17,8 +21,11 @@ import contextlib
 import multiprocessing
 import os
 import statistics
+import subprocess
+import sys
 import tempfile
 import time
+from collections.abc import Iterator
 from multiprocessing.synchronize import Event
 from pathlib import Path
 
@@ -37,21 +44,41 @@ def spin(stop: Event) -> None:
         time.sleep(0.005)
 
 
-def measure(lead: str, hogs: int, out: Path, port: int) -> tuple[float, float, float]:
-    """(final distance, mean observation age, wall s) of one H1 launch with ``hogs`` spinners."""
+@contextlib.contextmanager
+def spinning(hogs: int) -> Iterator[None]:
     stop = multiprocessing.Event()
     spinners = [multiprocessing.Process(target=spin, args=(stop,)) for _ in range(hogs)]
     for spinner in spinners:
         spinner.start()
     try:
-        rate = ["clock.rate=10"] if lead == "null" else []
-        report, wall = launch(PLAN, [f"clock.lead={lead}", *rate], out, port)
+        yield
     finally:
         stop.set()
         for spinner in spinners:
             spinner.join()
+
+
+def measure(lead: str, hogs: int, out: Path, port: int) -> tuple[float, float, float]:
+    """(final distance, mean observation age, wall s) of one H1 launch with ``hogs`` spinners."""
+    with spinning(hogs):
+        rate = ["clock.rate=10"] if lead == "null" else []
+        report, wall = launch(PLAN, [f"clock.lead={lead}", *rate], out, port)
     [run] = report["runs"]
     return run["final_distance"], run["observation_age_s"], wall
+
+
+def beside(command: list[str], hogs: int, times: int) -> int:
+    """Run ``command`` ``times`` times in a row beside ``hogs`` spinners."""
+    with spinning(hogs):
+        for k in range(1, times + 1):
+            started = time.monotonic()
+            code = subprocess.run(command).returncode
+            print(f"under_load: run {k} of {times} beside {hogs} spinners: exit {code} in "
+                  f"{time.monotonic() - started:.0f} s, load average "
+                  f"{os.getloadavg()[0]:.1f}", flush=True)
+            if code != 0:
+                return code
+    return 0
 
 
 def main() -> None:
@@ -59,7 +86,11 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=3)
     parser.add_argument("--hogs", type=int, default=2)
     parser.add_argument("--markdown", type=Path)
+    parser.add_argument("--times", type=int, default=1)
+    parser.add_argument("--beside", nargs=argparse.REMAINDER, metavar="COMMAND")
     args = parser.parse_args()
+    if args.beside:
+        sys.exit(beside(args.beside, args.hogs, args.times))
     port = 17500 + os.getpid() % 1000
     rows = [("no load", "0.05", 0), (f"{args.hogs} spinners", "0.05", args.hogs),
             ("no load", "null", 0), (f"{args.hogs} spinners", "null", args.hogs)]

@@ -334,6 +334,7 @@ def test_the_drivers_teleport_moves_a_simulator_and_sets_its_odometry(
     assert np.array(moved["odometry"]) == pytest.approx(moved["world"], abs=3e-3)
 
 
+@pytest.mark.slow
 def test_h1_through_the_driver_on_a_firmware_that_steps_as_amrisim(procs: Processes,
                                                                     tmp_path: Path) -> None:
     """thesis_h1_arcos against ArcosSim stepping every 100 ms, reading its client's packets

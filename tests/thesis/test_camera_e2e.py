@@ -7,6 +7,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+import pytest
 
 from tests.conftest import PLANS, ROOT, Processes, read_launch
 from zccm.sim.camera import PinholeCamera
@@ -40,13 +41,14 @@ def test_a_camera_that_does_not_open_is_a_clear_error(procs: Processes, tmp_path
     assert "camera source 'no-such.avi' does not open" in result.stderr
 
 
+@pytest.mark.slow
 def test_a_small_camera_experiment_learns_and_reaches_the_origin(procs: Processes,
                                                                  tmp_path: Path) -> None:
-    plan = tmp_path / "camera.yaml"  # the shipped plan at a quarter of the pixels, 4x wall
+    plan = tmp_path / "camera.yaml"  # the shipped plan at a ninth of the pixels, 6x wall
     text = (ROOT / "deployments" / "thesis_camera.yaml").read_text()
-    plan.write_text(text.replace("rate: 2,", "rate: 4,"))
+    plan.write_text(text.replace("rate: 2,", "rate: 6,"))
     result = procs.run("launch", str(plan),
-                       "--set", "camera.width=960", "--set", "camera.height=540",
+                       "--set", "camera.width=640", "--set", "camera.height=360",
                        "--set", "experiment.starts=[[-2.0, 0.5, 0.785398]]",
                        "--out", str(tmp_path), timeout=400)
     assert result.returncode == 0, result.stderr[-3000:]

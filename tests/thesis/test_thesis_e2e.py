@@ -5,10 +5,13 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import pytest
+
 from tests.conftest import ROOT, Processes
 from zccm.data.mcapfile import summarise
 
 
+@pytest.mark.slow
 def test_h1_experiment_reproduces_the_thesis(procs: Processes, tmp_path: Path) -> None:
     recording = tmp_path / "run.mcap"
     result = procs.run("launch", str(ROOT / "deployments" / "thesis_h1.yaml"),
@@ -81,6 +84,7 @@ def test_a_bad_sensor_map_is_refused_before_launch(procs: Processes, tmp_path: P
     assert missing.returncode == 2 and "no-such-map.json: cannot read a map" in missing.stderr
 
 
+@pytest.mark.slow
 def test_the_reference_controllers_drive_the_plans(procs: Processes, tmp_path: Path) -> None:
     """The known-model controller on odometry, and seed 002's adaptive tracker through an
     overhead camera of unknown scale: each in place of the Controller, no exploration."""

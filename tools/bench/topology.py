@@ -65,7 +65,7 @@ def worker(domain_file: str, node: str, seconds: float, rate: float, settle: flo
     """One node process: publish stamped samples, time everyone else's."""
     from zccm.deploy.domain import load_domain, open_session
 
-    session = open_session(load_domain(domain_file), node)
+    session = open_session(load_domain(domain_file), node=node)
     latencies: list[float] = []
     lock = threading.Lock()
     measuring = threading.Event()

@@ -5,12 +5,13 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
 import zenoh
 
-from zccm.deploy.domain import load_domain, open_session, settle
+from zccm.deploy.domain import join, load_domain, open_session, unlinked
 from zccm.errors import UsageError, ZccmError, clipped
 from zccm.files import check_output
 from zccm.wire import keys
@@ -122,7 +123,7 @@ class Verbs:
             domain: bool = True) -> argparse.ArgumentParser:
         """A verb that ``run`` handles; ``domain``: it takes --domain FILE."""
         parser = self._sub.add_parser(name, help=help_, description=help_)
-        parser.set_defaults(run=run)
+        parser.set_defaults(run=run, verb=name)
         if domain:
             parser.add_argument("--domain", metavar="FILE",
                                 help="domain file (default: everything on this machine)")
@@ -140,9 +141,11 @@ def on_a_session(tool: Callable[[zenoh.Session, argparse.Namespace], int]) -> Ha
 
     def run(args: argparse.Namespace) -> int:
         domain = load_domain(args.domain)
-        session = open_session(domain)
+        session = open_session(domain, hub=False)
         try:
-            settle(session)
+            missing = join(session, domain)
+            if missing:
+                print(f"warning: {unlinked(missing, domain.stuck_after)}", file=sys.stderr)
             if not domain.embedded and not list(session.info.peers_zid()) \
                     and not list(session.info.routers_zid()):
                 _, connect = domain.endpoints_for(None)

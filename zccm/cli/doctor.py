@@ -17,7 +17,7 @@ from typing import TextIO
 import zenoh
 
 from zccm.cli.arguments import Verbs
-from zccm.deploy.domain import load_domain, open_session, settle
+from zccm.deploy.domain import join, load_domain, open_session, unlinked
 from zccm.deploy.registry import GROUP as COMPONENT_GROUP
 from zccm.errors import ZccmError, zenoh_reason
 from zccm.wire import keys
@@ -62,13 +62,15 @@ def doctor(domain_file: str | None, out: TextIO, version: str) -> int:
                               f" {type(exc).__name__}: {exc}")
     try:
         domain = load_domain(domain_file)
-        session = open_session(domain)
+        session = open_session(domain, hub=False)
     except (ZccmError, zenoh.ZError, OSError) as exc:
         reason = zenoh_reason(exc) if isinstance(exc, zenoh.ZError) else str(exc)
         report(False, f"domain {domain_file or '(embedded)'}: {reason}")
         return 1
     try:
-        settle(session)
+        missing = join(session, domain)
+        if missing:
+            report(False, unlinked(missing, domain.stuck_after))
         peers, routers = list(session.info.peers_zid()), list(session.info.routers_zid())
         where = domain_file or "embedded: everything on this machine, peer mode on loopback"
         reachable = domain.embedded or bool(peers or routers)

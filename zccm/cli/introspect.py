@@ -28,23 +28,25 @@ from zccm.model.message import (
 )
 from zccm.runtime.audience import heard
 from zccm.wire import keys, protocol
-from zccm.wire.admin import find_instance, info, live_instances
+from zccm.wire.admin import ANSWER_WAIT, find_instance, info, infos, live_instances, unanswered
 from zccm.wire.batch import message_count, messages_of
 from zccm.wire.protocol import AttributeValues, InstanceInfo
 
 
 def list_instances(session: zenoh.Session, out: TextIO) -> int:
     rows = []
-    for live in live_instances(session):
-        try:
-            details = info(session, live, timeout=2.0)
+    found = infos(session, live_instances(session))
+    for live, details in found.items():
+        if isinstance(details, str):
+            rows.append((live.deployment, live.node, live.instance, "?", "not answering"))
+        else:
             rows.append((live.deployment, live.node, live.instance, details.type,
                          details.state))
-        except AdminError:
-            rows.append((live.deployment, live.node, live.instance, "?", "unreachable"))
     _table(out, ("DEPLOYMENT", "NODE", "INSTANCE", "TYPE", "STATE"), rows)
     if not rows:
         print("no live instances", file=out)
+    if silent := unanswered(found):
+        print(silent, file=sys.stderr)
     managers = node_managers(session)
     if managers:
         print(f"node managers: {', '.join(managers)}", file=out)
@@ -53,7 +55,7 @@ def list_instances(session: zenoh.Session, out: TextIO) -> int:
 
 def node_managers(session: zenoh.Session) -> list[str]:
     found = set()
-    for reply in session.liveliness().get(keys.node_alive("*"), timeout=1.0):
+    for reply in session.liveliness().get(keys.node_alive("*"), timeout=ANSWER_WAIT):
         if reply.ok is not None:
             found.add(keys.node_of_manager(str(reply.ok.key_expr)))
     return sorted(found)
@@ -255,7 +257,7 @@ def _receipt(session: zenoh.Session,
         return None
     try:
         details = protocol.ask(session, keys.admin(receiver[0], receiver[1], "info"),
-                               InstanceInfo, timeout=2.0)
+                               InstanceInfo, timeout=ANSWER_WAIT)
     except AdminError:
         return None
     counters = details.counters
@@ -268,7 +270,7 @@ def _port_type(session: zenoh.Session, key: str) -> str:
         raise AdminError(f"{key}: not a port key; give --type")
     deployment, instance, port = parts
     details = protocol.ask(session, keys.admin(deployment, instance, "info"), InstanceInfo,
-                           timeout=2.0)
+                           timeout=ANSWER_WAIT)
     for entry in details.ports:
         if entry.name == port and entry.kind in ("source", "sink"):
             return entry.type
@@ -328,11 +330,12 @@ def config(session: zenoh.Session, action: str, name: str, out: TextIO, *,
 def topics(session: zenoh.Session) -> dict[str, dict[str, Any]]:
     """Every data key of the live instances: its type, who puts on it, who reads it."""
     found: dict[str, dict[str, Any]] = {}
-    for live in live_instances(session):
-        try:
-            details = info(session, live, timeout=2.0)
-        except AdminError:
-            continue  # listed by liveliness, not answering: `zccm list` says so
+    answers = infos(session, live_instances(session))
+    if silent := unanswered(answers):
+        print(silent, file=sys.stderr)
+    for details in answers.values():
+        if isinstance(details, str):
+            continue
         for port in details.ports:
             if port.kind != "source":
                 continue

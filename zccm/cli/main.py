@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 from collections.abc import Sequence
 from typing import Any
@@ -44,8 +45,24 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _run(argv)
 
 
+class Signalled(KeyboardInterrupt):
+    """SIGINT or SIGTERM, raised in the main thread so a verb's cleanups run."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+def _stop(signum: int, _frame: object) -> None:
+    raise Signalled(signum)
+
+
 def _run(argv: Sequence[str] | None) -> int:
     args = parser().parse_args(argv)
+    # explicitly: a background job of a script inherits SIGINT ignored, and Python keeps
+    # that; verbs that stop in order of their own (launch, record, node) replace these
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, _stop)
     try:
         code: Any = args.run(args)
     except PlanError as exc:
@@ -68,8 +85,10 @@ def _run(argv: Sequence[str] | None) -> int:
         where = f"{exc.filename}: " if exc.filename else ""
         print(f"error: {where}{exc.strerror or exc}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        return 130
+    except KeyboardInterrupt as exc:
+        signum = exc.signum if isinstance(exc, Signalled) else signal.SIGINT
+        print(f"zccm {args.verb}: stopped by {signal.Signals(signum).name}", file=sys.stderr)
+        return 128 + signum
     return int(code or 0)
 
 

@@ -16,7 +16,7 @@ from zccm.cli.arguments import (
     positive,
     seconds,
 )
-from zccm.deploy.domain import load_domain, open_session, settle
+from zccm.deploy.domain import join, load_domain, open_session, unlinked
 from zccm.errors import UsageError, ZccmError
 
 
@@ -169,9 +169,12 @@ def replay(args: argparse.Namespace) -> int:
             domain_file=args.domain, **playing)
     else:
         code = 0
-        session = open_session(load_domain(args.domain))
+        domain = load_domain(args.domain)
+        session = open_session(domain)
         try:
-            settle(session)
+            missing = join(session, domain)
+            if missing:
+                print(f"warning: {unlinked(missing, domain.stuck_after)}", file=sys.stderr)
             stats = Player(session, Path(args.file), loop=args.loop, clock=args.clock,
                            **playing).run()
         finally:

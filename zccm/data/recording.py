@@ -17,6 +17,7 @@ dropped, counted by key and reason, logged once per key, and the recording goes 
 
 from __future__ import annotations
 
+import contextlib
 import fnmatch
 import json
 import logging
@@ -193,12 +194,18 @@ class Recorder:
         if self._thread is not None:
             self._stop.set()
             self._thread.join()
-        if not self._stream.closed:
-            try:
-                self._close()
-            except (OSError, ValueError) as exc:
-                self.stats.failure = self.stats.failure or f"cannot finish the file: {exc}"
-                self.stats.files[-1] = partial_of(self._writing)  # left for `mcap recover`
+        if self._stream.closed:
+            return self.stats
+        if self.stats.failure:  # a write failed: what follows it cannot make a whole file
+            with contextlib.suppress(OSError):
+                self._stream.close()
+            self.stats.files[-1] = partial_of(self._writing)  # left for `mcap recover`
+            return self.stats
+        try:
+            self._close()
+        except (OSError, ValueError) as exc:
+            self.stats.failure = f"cannot finish the file: {exc}"
+            self.stats.files[-1] = partial_of(self._writing)
         return self.stats
 
     def _loop(self) -> None:

@@ -20,6 +20,7 @@ from typing import Annotated, Any, Literal
 import zenoh
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError
 
+from zccm.deploy.loopback import sessions_on
 from zccm.deploy.yamlsrc import Located
 from zccm.deploy.yamlsrc import load as load_yaml
 from zccm.errors import PlanError, ZccmError, clipped, reason_of, zenoh_reason
@@ -139,6 +140,13 @@ class Domain(BaseModel):
     def patience(self) -> float:
         """How long the clock waits for a follower that is alive but does not move."""
         return self.lease + 2.0
+
+    @property
+    def stuck_after(self) -> float:
+        """How long a process that shows no progress (no new link, no phase, no CPU time)
+        is waited for: the lease, but never so short that a loaded machine's pause passes
+        for a stuck process."""
+        return max(self.lease, 10.0)
 
     @property
     def orphan_grace(self) -> float:
@@ -265,21 +273,25 @@ def config_of(settings: dict[str, Any]) -> zenoh.Config:
     return config
 
 
-JOIN_WAIT = 2.0  # s a session that joins this machine's first process waits to be linked
-
-
-def open_session(domain: Domain, node: str | None = None) -> zenoh.Session:
+def open_session(domain: Domain, *, node: str | None = None,
+                 hub: bool = True) -> zenoh.Session:
     """Open this process's one Zenoh session in the domain.
 
     The first process of a node takes the node's listen endpoints; later ones (more
     containers, tools) find them taken, listen on a free port of the same address instead
-    and connect to the first one.
+    and connect to the first one. ``hub=False`` (a short-lived tool) never takes the
+    embedded domain's port: the processes that joined through a tool that then ended
+    would be left without the port they all connect to, and a tool alone has nothing to
+    see anyway.
     """
     listen, connect = domain.endpoints_for(node)
     base = domain.settings(identity(node))
     who = f"node {node}" if node else "this tool"
     joining = False  # a process of this machine holds the endpoint: it answers at once
-    if listen:
+    if domain.embedded and not hub:
+        joining = _accepts(embedded_port())
+        connect, listen = listen, [_any_port(ep) for ep in listen]
+    elif listen:
         try:
             return zenoh.open(config_of(base | {"listen/endpoints": listen,
                                               "connect/endpoints": connect}))
@@ -298,19 +310,25 @@ def open_session(domain: Domain, node: str | None = None) -> zenoh.Session:
     except zenoh.ZError as exc:
         raise ZccmError(f"{who}: cannot open a Zenoh session (listen {listen or 'none'}, "
                         f"connect {connect or 'none'}): {zenoh_reason(exc)}") from None
-    if joining:  # linked before the first question: a launcher asked too early saw nobody
-        deadline = time.monotonic() + JOIN_WAIT
+    if joining:  # linked before the first question: one asked too early hears nobody
+        deadline = time.monotonic() + domain.lease
         while not list(session.info.peers_zid()) and time.monotonic() < deadline:
             time.sleep(0.005)
     return session
 
 
-def settle(session: zenoh.Session, *, timeout: float = 2.0, quiet: float = 0.2) -> None:
-    """Wait until gossip stops adding peers, so a tool sees the whole domain at once.
+def _accepts(port: int) -> bool:
+    """Whether a process of this machine listens on the loopback ``port``."""
+    try:
+        socket.create_connection(("127.0.0.1", port), timeout=1.0).close()
+        return True
+    except OSError:
+        return False
 
-    Peers do not route for each other: a tool that asks before it is linked to a container
-    would not hear that container's answers.
-    """
+
+def settle(session: zenoh.Session, *, timeout: float = 2.0, quiet: float = 0.2) -> None:
+    """Wait until gossip stops adding peers: where nothing counts the domain's sessions
+    (peers placed on several hosts), the best a tool can do before it asks."""
     deadline = time.monotonic() + timeout
     count, stable_since = -1, time.monotonic()
     while time.monotonic() < deadline:
@@ -320,6 +338,48 @@ def settle(session: zenoh.Session, *, timeout: float = 2.0, quiet: float = 0.2) 
         elif count > 0 and time.monotonic() - stable_since >= quiet:
             return
         time.sleep(0.03)
+
+
+def join(session: zenoh.Session, domain: Domain) -> int:
+    """Wait until this session is linked to every session of the domain it can know of, so
+    that a question asked next reaches them all; returns how many it gave up on (0: all).
+
+    Peers do not route for each other: a tool that asks before it is linked to a container
+    does not hear that container's answers. On this machine's embedded domain the kernel
+    counts the sessions (zccm/deploy/loopback.py): the wait lasts while linking goes on, and
+    gives up on the rest only after ``stuck_after`` with no new link (a stopped or hung
+    process).
+    A client is joined once its router answers. Peers placed on several hosts are counted
+    by nobody: there gossip is given time to settle.
+    """
+    if domain.mode == "client":
+        deadline = time.monotonic() + domain.lease
+        while not list(session.info.routers_zid()) and time.monotonic() < deadline:
+            time.sleep(0.01)
+        return 0 if list(session.info.routers_zid()) else 1
+    if not domain.embedded:
+        settle(session)
+        return 0
+    best, progress_at = -1, time.monotonic()
+    while True:
+        expected = sessions_on(embedded_port())
+        linked = len(list(session.info.peers_zid()))
+        if expected is None:  # no socket table here
+            settle(session)
+            return 0
+        if linked >= expected:
+            return 0
+        if linked > best:
+            best, progress_at = linked, time.monotonic()
+        elif time.monotonic() - progress_at > domain.stuck_after:
+            return expected - linked
+        time.sleep(0.01)
+
+
+def unlinked(missing: int, lease: float) -> str:
+    """What a tool says when ``join`` gave up on some sessions."""
+    return (f"{missing} session(s) of the domain did not link within {lease:g} s:"
+            " stopped or hung processes? What they hold is not seen from here")
 
 
 def _any_port(endpoint: str) -> str:

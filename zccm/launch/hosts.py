@@ -6,6 +6,12 @@ lease runs out with no word from it (its host cut off, or the process stopped or
 outage shorter than the lease is not seen at all; a request that times out says nothing about
 life. A token that went is given ``LAPSE_GRACE`` before the container counts as gone, so that
 one ending on its own is seen ended, not stalled.
+
+Before its token, a container shows its progress: the phases it writes on stdout
+(``ContainerPhase``: importing the plan's components, connecting, creating its instances,
+ready) and the CPU time its main thread uses, where imports and set-up run. However loaded
+the machine, a container coming up does one or the other; one that does neither for the
+lease is stuck, and is named with the phase it stuck in.
 """
 
 from __future__ import annotations
@@ -18,15 +24,17 @@ import sys
 import threading
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import zenoh
 
-from zccm.errors import AdminError
+from zccm.errors import AdminError, DecodeError
 from zccm.wire import keys, protocol
-from zccm.wire.protocol import Ack, Assignment, ContainerHandle, ContainerStatus
+from zccm.wire.protocol import Ack, Assignment, ContainerHandle, ContainerPhase, ContainerStatus
 
 LineSink = Callable[[str], None]
 LAPSE_GRACE = 2.0  # s
+STOP_LIMIT = 60.0  # s a container that keeps busy is given to end after SIGTERM
 
 
 def container_command() -> list[str]:
@@ -44,6 +52,9 @@ class LocalHost:
         self.on_line = on_line
         self.watch = watch
         self.process: subprocess.Popen[str] | None = None
+        self.phase = "starting Python"
+        self._progress_at = time.monotonic()
+        self._cpu: int | None = None
 
     def start(self, assignment: Assignment) -> None:
         env = dict(os.environ, PYTHONUNBUFFERED="1")
@@ -59,8 +70,21 @@ class LocalHost:
         assert self.process is not None and self.process.stdout is not None
         for line in self.process.stdout:
             line = line.rstrip()
-            if line and not line.startswith('{"ready"'):
+            if line.startswith('{"phase"'):
+                with contextlib.suppress(DecodeError):  # else a line like any other
+                    self.phase = ContainerPhase.decode(line.encode()).phase
+                    self._progress_at = time.monotonic()
+                    continue
+            if line:
                 self.on_line(f"[{self.node}] {line}")
+
+    def idle(self) -> float:
+        """Seconds since the container last showed progress: a new phase, or CPU time
+        used by its main thread."""
+        cpu = None if self.process is None else main_thread_cpu(self.process.pid)
+        if cpu is not None and cpu != self._cpu:
+            self._cpu, self._progress_at = cpu, time.monotonic()
+        return time.monotonic() - self._progress_at
 
     @property
     def pid(self) -> str:
@@ -81,17 +105,33 @@ class LocalHost:
 
     def status(self, timeout: float = 1.0) -> ContainerStatus:
         """A child process always has one: it cannot be out of reach."""
-        return ContainerStatus(alive=self.running(), exit_code=self.exit_code())
+        return ContainerStatus(alive=self.running(), exit_code=self.exit_code(),
+                               phase=self.phase, idle=round(self.idle(), 3))
 
     def stop(self, grace: float = 5.0) -> None:
+        """SIGTERM, then SIGKILL once it made no progress (CPU time) for ``grace``, or
+        after ``STOP_LIMIT`` at most: a loaded machine slows an orderly end, never stops it."""
         if self.process is None or self.process.poll() is not None:
             return
         self.process.send_signal(signal.SIGTERM)
-        try:
-            self.process.wait(grace)
-        except subprocess.TimeoutExpired:
-            self.process.kill()
-            self.process.wait()
+        self._progress_at = started = time.monotonic()
+        while self.process.poll() is None:
+            if self.idle() > grace or time.monotonic() - started > STOP_LIMIT:
+                self.process.kill()
+                break
+            time.sleep(0.02)
+        self.process.wait()
+
+
+def main_thread_cpu(pid: int) -> int | None:
+    """Clock ticks of CPU time used by the main thread of ``pid``; None where /proc does
+    not say (not Linux, or the process is gone)."""
+    try:
+        stat = Path(f"/proc/{pid}/task/{pid}/stat").read_text()
+    except OSError:
+        return None
+    fields = stat.rpartition(")")[2].split()
+    return int(fields[11]) + int(fields[12])  # utime, stime
 
 
 class ContainerWatch:
@@ -131,20 +171,17 @@ class ContainerWatch:
 class RemoteHost:
     """A container started by the node manager of ``node``, reached over Zenoh."""
 
-    START_GRACE = 30.0  # s a started container has to declare itself
-
     def __init__(self, session: zenoh.Session, node: str, watch: ContainerWatch) -> None:
         self.session = session
         self.node = node
         self.watch = watch
         self.handle: str | None = None
         self._seen = False
-        self._started = 0.0
 
     @staticmethod
-    def answers(session: zenoh.Session, node: str, *, timeout: float = 0.5) -> bool:
-        """Whether a node manager of ``node`` answers now (the reply ends early when no one
-        in reach has one)."""
+    def answers(session: zenoh.Session, node: str, *, timeout: float) -> bool:
+        """Whether a node manager of ``node`` is alive now (the reply set ends as soon as
+        everyone in reach answered; ``timeout`` bounds one that never ends)."""
         replies = session.liveliness().get(keys.node_alive(node), timeout=timeout)
         return any(reply.ok is not None for reply in replies)
 
@@ -161,10 +198,12 @@ class RemoteHost:
         finally:
             subscriber.undeclare()
 
-    def start(self, assignment: Assignment) -> None:
-        self.handle = protocol.ask(self.session, keys.node_manager(self.node, "start"),
-                                   ContainerHandle, request=assignment, timeout=10.0).handle
-        self._started = time.monotonic()
+    def start(self, assignment: Assignment, limit: float = 60.0) -> None:
+        """Asked of its node manager, for as long as that is alive (up to ``limit``)."""
+        self.handle = protocol.ask(
+            self.session, keys.node_manager(self.node, "start"), ContainerHandle,
+            request=assignment, timeout=limit,
+            alive=lambda: RemoteHost.answers(self.session, self.node, timeout=limit)).handle
 
     @property
     def pid(self) -> str:
@@ -172,7 +211,8 @@ class RemoteHost:
         return self.handle or ""
 
     def alive(self) -> bool:
-        """Its token is seen, or it was started a moment ago and has not declared it yet."""
+        """Its token is seen, or it has not declared it yet (coming up: the launcher
+        follows its progress until it does)."""
         if self.handle is None:
             return False
         if self.watch.present(self.node, self.handle):
@@ -181,7 +221,7 @@ class RemoteHost:
         lapsed = self.watch.lapsed(self.node, self.handle)
         if lapsed is not None:
             return lapsed < LAPSE_GRACE
-        return not self._seen and time.monotonic() - self._started < self.START_GRACE
+        return not self._seen
 
     def status(self, timeout: float = 1.0) -> ContainerStatus | None:
         """What its node manager says of it; None when the node manager does not answer."""

@@ -20,10 +20,10 @@ from typing import TYPE_CHECKING, Any, TypeVar
 
 import zenoh
 
-from zccm.deploy.domain import Domain, open_session
+from zccm.deploy.domain import Domain, join, open_session, unlinked
 from zccm.deploy.plan import Plan
 from zccm.errors import AdminError, DecodeError, LaunchError, ZccmError
-from zccm.launch.claims import claim
+from zccm.launch.claims import MachineClaim, claim, take_on_machine
 from zccm.launch.console import Display
 from zccm.launch.hosts import ContainerWatch, LocalHost, RemoteHost
 from zccm.launch.outcome import outcome_file, summary_lines, write_outcome
@@ -38,8 +38,8 @@ if TYPE_CHECKING:
     from zccm.data.recording import Recorder
     from zccm.data.view import LiveView
 
-START_TIMEOUT = 30.0
-NODE_MANAGER_WAIT = 0.5  # s to look for the node manager of a node that may run here
+BRING_UP_LIMIT = 86400.0  # s: a bring-up request waits while its container is alive
+SHUTDOWN_LEASES = 3  # a shutdown request waits while its container lives, up to this many leases
 M = TypeVar("M", bound=Message)
 
 
@@ -62,6 +62,7 @@ class Launcher:
         self.plan = plan
         self.domain = domain
         self.lease = domain.lease
+        self.stuck_after = domain.stuck_after  # a container coming up with no progress
         self.out_dir = out_dir
         self.nodes = nodes or plan.nodes
         unknown = set(self.nodes) - set(plan.nodes)
@@ -84,8 +85,11 @@ class Launcher:
         self.hosts: dict[str, LocalHost | RemoteHost] = {}
         self.remote_nodes: set[str] = set()  # started by a node manager: never here instead
         self.claim_id = ""
+        self.machine_claim = MachineClaim()
         self.watch: ContainerWatch | None = None
         self.stop = threading.Event()
+        self.hurry = threading.Event()  # a second stop while shutting down: do not wait
+        self.shutting_down = False
         self.interrupted = False
         self.session: zenoh.Session | None = None
 
@@ -95,11 +99,19 @@ class Launcher:
             signal.signal(sig, self._on_signal)
         self.out_dir.mkdir(parents=True, exist_ok=True)
         outcome_file(self.out_dir, self.plan, self.nodes)  # refused now, not after the run
-        self.session = open_session(self.domain)
+        self.machine_claim = take_on_machine(self.domain, self.plan, self.nodes)
         try:
-            self.claim_id, self._claims = claim(self.session, self.plan, self.nodes)
+            self.session = open_session(self.domain)
+        except ZccmError:
+            self.machine_claim.release()
+            raise
+        try:
+            self._join()
+            self.claim_id, self._claims = claim(self.session, self.plan, self.nodes,
+                                                patience=self.lease)
         except LaunchError:
             self.session.close()
+            self.machine_claim.release()
             raise
         self.watch = ContainerWatch(self.session, self.plan.name)
         try:  # the view first: a port in use must not leave a recording begun
@@ -113,6 +125,7 @@ class Launcher:
             if self.viewer is not None:
                 self.viewer.close()
             self.session.close()
+            self.machine_claim.release()
             raise
         subscriber = self.session.declare_subscriber(
             keys.admin_events(self.plan.name), self._on_event)
@@ -131,6 +144,9 @@ class Launcher:
             self.display.line(f"error: {exc}")
             self._shutdown()
             self._end_session(subscriber)
+            write_outcome(self.out_dir, self.plan, self.nodes, self.tracked, code=1,
+                          seconds=time.monotonic() - started, interrupted=self.interrupted,
+                          reason=str(exc))
             return 1
         self._shutdown()
         self._end_session(subscriber)
@@ -156,8 +172,17 @@ class Launcher:
             self.viewer.close()
         assert self.session is not None
         self.session.close()
+        self.machine_claim.release()
+
+    def _join(self) -> None:
+        assert self.session is not None
+        missing = join(self.session, self.domain)
+        if missing:
+            self.display.line(f"warning: {unlinked(missing, self.stuck_after)}")
 
     def _on_signal(self, *_: Any) -> None:
+        if self.shutting_down:
+            self.hurry.set()
         self.interrupted = True
         self.stop.set()
 
@@ -188,7 +213,7 @@ class Launcher:
         # a node placed elsewhere, or once started by a node manager, has only its node
         # manager: wait for it as long as a slow link may take to come up
         here = placed_here and node not in self.remote_nodes
-        wait = NODE_MANAGER_WAIT if here else self.domain.lease
+        wait = self.domain.lease
         if (RemoteHost.answers(self.session, node, timeout=wait) if here
                 else RemoteHost.available(self.session, node, wait)):
             host: LocalHost | RemoteHost = RemoteHost(self.session, node, self.watch)
@@ -209,25 +234,72 @@ class Launcher:
             raise LaunchError(f"cannot start node {node}: {exc}") from None
         self.hosts[node] = host
 
-    def await_alive(self, names: set[str], timeout: float = START_TIMEOUT) -> None:
+    def await_alive(self, names: set[str]) -> None:
+        """Wait until ``names`` are alive, for as long as their containers make progress
+        (hosts.py); give up on one that ended, or that made none for the lease, naming the
+        phase it stopped in."""
         assert self.session is not None
-        deadline = time.monotonic() + timeout
+        silent_since: dict[str, float] = {}
+        next_check = time.monotonic()
         while True:
-            alive = {i.instance for i in live_instances(self.session, deployment=self.plan.name,
-                                                        timeout=0.5)}
+            alive = {i.instance for i in live_instances(
+                self.session, deployment=self.plan.name, timeout=self.lease)}
             if names <= alive:
                 return
-            dead = [n for n, h in self.hosts.items() if not h.alive()]
-            if dead or time.monotonic() > deadline or self.stop.is_set():
-                missing = ", ".join(sorted(names - alive))
-                why = f"container of {', '.join(dead)} exited" if dead else "timed out"
-                raise LaunchError(f"instances never came up ({why}): {missing}")
-            time.sleep(0.02)
+            if self.stop.is_set():
+                raise LaunchError("stopped while instances came up: "
+                                  f"{', '.join(sorted(names - alive))}")
+            if time.monotonic() >= next_check:
+                for node in sorted({self.plan.instances[n].node for n in names - alive}):
+                    missing = sorted(n for n in names - alive
+                                     if self.plan.instances[n].node == node)
+                    self._follow_coming_up(node, ", ".join(missing), silent_since)
+                next_check = time.monotonic() + 0.5
+            time.sleep(0.05)
 
-    def _admin(self, name: str, op: str, reply: type[M], timeout: float = 60.0) -> M:
+    def _follow_coming_up(self, node: str, missing: str, silent_since: dict[str, float]) -> None:
+        status = self.hosts[node].status(timeout=1.0)
+        if status is None:  # a node manager that does not answer
+            since = silent_since.setdefault(node, time.monotonic())
+            if time.monotonic() - since > self.stuck_after:
+                raise LaunchError(f"instances never came up: the node manager of {node} "
+                                  f"stopped answering for {self.stuck_after:g} s: {missing}")
+            return
+        silent_since.pop(node, None)
+        if not status.alive:
+            raise LaunchError(f"instances never came up: the container of {node} exited "
+                              f"(exit code {status.exit_code}) while {status.phase}: {missing}")
+        if status.idle > self.stuck_after:
+            what = ("is ready, but its instances are not seen from here"
+                    if status.phase == "ready" else
+                    f"made no progress while {status.phase} (stopped or hung?)")
+            raise LaunchError(f"instances never came up: the container of {node} {what}"
+                              f" for {status.idle:.0f} s: {missing}")
+
+    def _admin(self, name: str, op: str, reply: type[M], *,
+               limit: float = BRING_UP_LIMIT) -> M:
+        """Ask an instance of this launch, for as long as its container is alive (up to
+        ``limit``), saying so each lease the answer is late."""
         assert self.session is not None
         return protocol.ask(self.session, keys.admin(self.plan.name, name, op), reply,
-                            timeout=timeout)
+                            timeout=limit, alive=self._waiting(name, op))
+
+    def _waiting(self, name: str, op: str) -> Callable[[], bool]:
+        """Whether a request to ``name`` is worth waiting for still: its container is
+        alive, and nobody asked to stop (to stop at once, once shutting down)."""
+        host = self.hosts.get(self.plan.instances[name].node)
+        started, said = time.monotonic(), [0]
+        give_up = self.hurry if self.shutting_down else self.stop
+
+        def waiting() -> bool:
+            waited = time.monotonic() - started
+            if waited > (said[0] + 1) * self.lease:
+                said[0] += 1
+                self.display.line(f"{name}: {op}: no answer yet after {waited:.0f} s, its "
+                                  "container alive; waiting (Ctrl-C to stop)")
+            return host is not None and host.alive() and not give_up.is_set()
+
+        return waiting
 
     def bring_up(self, names: list[str]) -> None:
         for op in ("configure", "activate"):
@@ -241,12 +313,13 @@ class Launcher:
         return self._admin(name, "restart", StateReply)
 
     def state_of(self, name: str) -> StateReply:
-        return self._admin(name, "state", StateReply, timeout=5.0)
+        return self._admin(name, "state", StateReply, limit=self.lease)
 
-    def _clock(self, action: str, timeout: float, followers: list[str] | None = None) -> None:
-        assert self.session is not None
+    def _clock(self, action: str, limit: float, followers: list[str] | None = None) -> None:
+        assert self.session is not None and self.plan.clock is not None
         protocol.ask(self.session, keys.clock_control(self.plan.name), protocol.Ack,
-                     request=ClockCommand(action=action, followers=followers), timeout=timeout)
+                     request=ClockCommand(action=action, followers=followers), timeout=limit,
+                     alive=self._waiting(self.plan.clock.source, f"clock {action}"))
 
     def _start_clock(self) -> None:
         clock = self.plan.clock
@@ -263,14 +336,17 @@ class Launcher:
         followers = None if others else [f"{node}/{host.pid}"
                                          for node, host in self.hosts.items()]
         try:
-            self._clock("start", timeout=10.0, followers=followers)
+            self._clock("start", BRING_UP_LIMIT, followers=followers)
         except AdminError as exc:  # started by someone else first, or its source is gone
             raise LaunchError(f"cannot start the clock of {self.plan.name}: {exc}") from None
 
     def _all_live(self, names: list[str]) -> bool:
+        """Whether instances on other launchers' nodes are live (asked again and again)."""
+        assert self.session is not None
         for name in names:
             try:
-                if self._admin(name, "state", StateReply, timeout=1.0).state not in LIVE_STATES:
+                if protocol.ask(self.session, keys.admin(self.plan.name, name, "state"),
+                                StateReply, timeout=1.0).state not in LIVE_STATES:
                     return False
             except AdminError:
                 return False
@@ -285,15 +361,17 @@ class Launcher:
         that does not answer is said so and asked nothing more (its container is ended with
         the rest), so a stuck one costs one timeout, not one per request.
         """
+        self.shutting_down = True
         if self.plan.clock is not None and self.plan.clock.source in self.tracked:
-            self._shutdown_step("clock", lambda: self._clock("stop", timeout=2.0))
+            self._shutdown_step("clock", lambda: self._clock("stop", self.lease))
         reachable = [n for n in self.names  # a lost container's instances are asked nothing
                      if self.plan.instances[n].node not in self.supervisor.unreachable
                      and self.plan.instances[n].node in self.hosts]
         silent: set[str] = set()
         for name in reversed(reachable):
             if self.tracked[name].state in LIVE_STATES and not self._shutdown_step(
-                    name, partial(self._admin, name, "passivate", StateReply, timeout=10.0)):
+                    name, partial(self._admin, name, "passivate", StateReply,
+                                  limit=SHUTDOWN_LEASES * self.lease)):
                 silent.add(name)
         for name in reachable:
             if name in silent:
@@ -301,8 +379,9 @@ class Launcher:
             tracked = self.tracked[name]
 
             def collect(n: str = name, t: Tracked = tracked) -> None:
-                t.counters = self._admin(n, "counters", CountersReply, timeout=2.0).counters
-                self._admin(n, "remove", StateReply, timeout=10.0)
+                t.counters = self._admin(n, "counters", CountersReply,
+                                         limit=self.lease).counters
+                self._admin(n, "remove", StateReply, limit=SHUTDOWN_LEASES * self.lease)
 
             self._shutdown_step(name, collect)
         for host in self.hosts.values():

@@ -5,6 +5,11 @@ container lives (``status``) and ends it (``stop``). The daemon owns its contain
 stops, they stop; and when the launcher of a container is gone (its claim's liveliness
 ended: it exited without stopping them, or its host was silent for the lease) for the
 domain's ``orphan_grace``, it stops that container, so no launch leaves one running.
+
+It is also where launchers on different hosts meet: it runs a deployment's part for one
+launch at a time, and refuses (``NodeBusy``) to start one for another launcher while a
+container of that deployment lives, naming the launch it runs. Checked and started under
+one lock, so two launchers asking at once cannot both pass, however close together.
 """
 
 from __future__ import annotations
@@ -19,6 +24,7 @@ import zenoh
 
 from zccm.deploy.domain import Domain, open_session
 from zccm.errors import DecodeError
+from zccm.launch.claims import Holder, holder_of_claim, refusal
 from zccm.launch.hosts import LocalHost
 from zccm.wire import keys, protocol
 from zccm.wire.protocol import Ack, Assignment, ContainerHandle, ContainerStatus
@@ -36,6 +42,7 @@ class NodeManager:
         self.orphan_grace = orphan_grace
         self.containers: dict[str, LocalHost] = {}
         self._launcher_of: dict[str, tuple[str | None, float]] = {}  # handle -> claim, start
+        self._deployment_of: dict[str, str] = {}
         self._claims_seen: set[str] = set()
         self._claims_gone: dict[str, float] = {}
         self._lock = threading.Lock()
@@ -60,16 +67,32 @@ class NodeManager:
             protocol.refuse(query, "InvalidAssignment",
                             f"this is node '{self.node}', not '{assignment.node}'")
             return
-        host = LocalHost(self.node, lambda line: print(line, file=sys.stderr, flush=True))
-        host.start(assignment)
-        assert host.process is not None
-        handle = str(host.process.pid)
-        with self._lock:
+        deployment = str(assignment.part.get("deployment"))
+        with self._lock:  # one check and start at a time: of two launchers, one is refused
+            other = self._other_launch(deployment, assignment.launcher)
+            if other is not None:
+                protocol.refuse(query, "NodeBusy", refusal(deployment, self.node, other))
+                return
+            host = LocalHost(self.node, lambda line: print(line, file=sys.stderr, flush=True))
+            host.start(assignment)
+            assert host.process is not None
+            handle = str(host.process.pid)
             self.containers[handle] = host
             self._launcher_of[handle] = (assignment.launcher, time.monotonic())
+            self._deployment_of[handle] = deployment
         log.info("%s: started container %s for %s", self.node, handle,
                  assignment.part.get("deployment"))
         protocol.answer(query, ContainerHandle(handle=handle))
+
+    def _other_launch(self, deployment: str, launcher: str | None) -> Holder | None:
+        """Who else runs ``deployment`` here: a live container of it that another launcher
+        started (its own are restarts)."""
+        for handle, (claim, _) in self._launcher_of.items():
+            host = self.containers.get(handle)
+            if (self._deployment_of.get(handle) == deployment and claim != launcher
+                    and host is not None and host.running()):
+                return holder_of_claim(keys.parse_launch_claim(claim)[1]) if claim else None
+        return None
 
     def _handle_of(self, query: zenoh.Query) -> ContainerHandle | None:
         if not protocol.names_one_key(query):
@@ -85,8 +108,11 @@ class NodeManager:
         if request is None:
             return
         host = self.containers.get(request.handle)
-        protocol.answer(query, ContainerStatus(alive=bool(host and host.alive()),
-                                               exit_code=host.exit_code() if host else None))
+        if host is None:
+            protocol.answer(query, ContainerStatus(alive=False))
+            return
+        status = host.status()
+        protocol.answer(query, status.model_copy(update={"alive": host.alive()}))
 
     def _on_stop(self, query: zenoh.Query) -> None:
         request = self._handle_of(query)
@@ -95,6 +121,7 @@ class NodeManager:
         with self._lock:
             host = self.containers.pop(request.handle, None)
             self._launcher_of.pop(request.handle, None)
+            self._deployment_of.pop(request.handle, None)
 
         def stop() -> None:
             if host is not None:
@@ -126,6 +153,7 @@ class NodeManager:
                 if gone is not None and now - gone > self.orphan_grace:
                     orphans.append((handle, self.containers.pop(handle, None), now - gone))
                     del self._launcher_of[handle]
+                    self._deployment_of.pop(handle, None)
         for handle, host, silent in orphans:
             if host is not None and host.alive():
                 log.warning("%s: stopping container %s: its launcher has been gone for %.1f s",
@@ -150,7 +178,7 @@ def serve(node: str, domain: Domain) -> int:
     stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())
-    session = open_session(domain, node)
+    session = open_session(domain, node=node)
     manager = NodeManager(session, node, orphan_grace=domain.orphan_grace)
     print(f"node manager '{node}' ready", file=sys.stderr, flush=True)
     try:

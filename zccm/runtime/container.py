@@ -33,7 +33,14 @@ from zccm.runtime.instance import InstanceRuntime
 from zccm.runtime.lockstep import PATIENCE, Activity, ClockDriver, ClockFollower
 from zccm.runtime.shm import reuse_freed_frames
 from zccm.wire import keys, protocol
-from zccm.wire.protocol import Ack, Assignment, ClockCommand, ContainerReady, LogEvent, StateReply
+from zccm.wire.protocol import (
+    Ack,
+    Assignment,
+    ClockCommand,
+    ContainerPhase,
+    LogEvent,
+    StateReply,
+)
 
 log = logging.getLogger("zccm.container")
 
@@ -242,6 +249,12 @@ def _die_with_parent() -> None:
         pass
 
 
+def _phase(phase: str, instances: list[str] | None = None) -> None:
+    """Tell whoever started this container what it does now (zccm/launch/hosts.py)."""
+    line = ContainerPhase(phase=phase, instances=instances or []).encode()[0].decode()
+    print(line, flush=True)
+
+
 def main() -> int:
     """Entry point of ``zccm container``: read the assignment from stdin and serve it."""
     _die_with_parent()
@@ -256,6 +269,7 @@ def main() -> int:
               file=sys.stderr, flush=True)
         return 2
     registry.add_search_path(Path(assignment.search_path))
+    _phase("importing the plan's components")
     try:
         types = component_types(part)
     except UnknownType as exc:  # this host lacks the plan's code
@@ -269,16 +283,17 @@ def main() -> int:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     if receives_frames(types):
         reuse_freed_frames()  # before the session's threads: shm.reuse_freed_frames says why
+    _phase("connecting to the domain")
     try:
-        session = open_session(domain, assignment.node)
+        session = open_session(domain, node=assignment.node)
     except ZccmError as exc:
         print(f"error: {exc}", file=sys.stderr, flush=True)
         return 1
     try:
+        _phase("creating its instances")
         container = Container(session, part, Path(assignment.out_dir),
                               patience=domain.patience, domain=domain, types=types)
-        ready = ContainerReady(ready=assignment.node, instances=list(container.runtimes))
-        print(ready.encode()[0].decode(), flush=True)
+        _phase("ready", list(container.runtimes))
         while not (stop.is_set() or container.stopped.is_set()):
             stop.wait(0.2)
         container.shutdown()

@@ -20,8 +20,14 @@ class LiveInstance:
     instance: str
 
 
+# How long a tool waits for an answer that should come at once: the default lease. The
+# reply sets of a joined session (zccm.deploy.domain.join) end as soon as everyone answered,
+# so only a stuck process makes a tool wait this long.
+ANSWER_WAIT = 10.0
+
+
 def live_instances(session: zenoh.Session, *, deployment: str = "*",
-                   timeout: float = 1.0) -> list[LiveInstance]:
+                   timeout: float = ANSWER_WAIT) -> list[LiveInstance]:
     found = set()
     for reply in session.liveliness().get(keys.alive_pattern(deployment), timeout=timeout):
         if reply.ok is not None:
@@ -47,6 +53,34 @@ def find_instance(session: zenoh.Session, name: str, *, patience: float = 2.0) -
     return matches[0]
 
 
-def info(session: zenoh.Session, live: LiveInstance, *, timeout: float = 5.0) -> InstanceInfo:
+def info(session: zenoh.Session, live: LiveInstance, *,
+         timeout: float = ANSWER_WAIT) -> InstanceInfo:
     return protocol.ask(session, keys.admin(live.deployment, live.instance, "info"),
                         InstanceInfo, timeout=timeout)
+
+
+def infos(session: zenoh.Session, lives: list[LiveInstance], *,
+          timeout: float = ANSWER_WAIT) -> dict[LiveInstance, InstanceInfo | str]:
+    """Ask every instance at once: what each answered, or why it did not."""
+    asked = {live: session.get(keys.admin(live.deployment, live.instance, "info"),
+                               timeout=timeout) for live in lives}
+    found: dict[LiveInstance, InstanceInfo | str] = {}
+    for live, replies in asked.items():
+        key = keys.admin(live.deployment, live.instance, "info")
+        try:
+            found[live] = protocol.decoded(key, replies.recv(), InstanceInfo)
+        except zenoh.ZError:
+            found[live] = f"no answer within {timeout:g} s"
+        except AdminError as exc:
+            found[live] = str(exc)
+    return found
+
+
+def unanswered(found: dict[LiveInstance, InstanceInfo | str]) -> str:
+    """The line a view ends with when some live instances did not answer; empty if all did."""
+    silent = [f"{live.deployment}/{live.instance} ({why})" for live, why in found.items()
+              if isinstance(why, str)]
+    if not silent:
+        return ""
+    return (f"{len(silent)} live instance(s) did not answer, so this view leaves out what "
+            f"they would say: {', '.join(silent)}")

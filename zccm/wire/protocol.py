@@ -9,6 +9,8 @@ carries, so access rules can be derived from one place.
 
 from __future__ import annotations
 
+import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Literal, TypeVar
 
@@ -53,12 +55,14 @@ class Assignment(Message):
     launcher: str | None = None  # the liveliness key of the launcher's claim on this node
 
 
-class ContainerReady(Message):
-    """The container's first line on stdout, once its instances exist."""
+class ContainerPhase(Message):
+    """A line a container writes on stdout as it comes up (zccm/launch/hosts.py reads them):
+    what it is doing now, so whoever waits for it knows it makes progress, and where it
+    stuck if it does not. ``instances`` once it is ready."""
 
-    __type_name__ = "zccm.ContainerReady"
-    ready: str
-    instances: list[str]
+    __type_name__ = "zccm.ContainerPhase"
+    phase: str
+    instances: list[str] = Field(default_factory=list)
 
 
 class ContainerHandle(Message):
@@ -70,9 +74,15 @@ class ContainerHandle(Message):
 
 
 class ContainerStatus(Message):
+    """What a node manager knows of a container: ``phase`` its last ContainerPhase, and
+    ``idle`` the seconds since it last showed progress (a new phase, or CPU time used by
+    its main thread)."""
+
     __type_name__ = "zccm.ContainerStatus"
     alive: bool
     exit_code: int | None = None
+    phase: str = ""
+    idle: float = 0.0
 
 
 # -- the admin facet of an instance ------------------------------------------------------
@@ -268,23 +278,44 @@ def error_payload(reply: zenoh.Reply) -> bytes:
     return error.payload.to_bytes() if error is not None else b""
 
 
+ALIVE_EVERY = 0.1  # s between two looks at whether a late answer is still worth waiting for
+
+
 def ask(session: zenoh.Session, key: str, reply_type: type[M], *, request: Message | None = None,
-        timeout: float = 10.0) -> M:
-    """One query, its reply decoded; AdminError names the key for a refusal or no answer."""
+        timeout: float = 10.0, alive: Callable[[], bool] | None = None) -> M:
+    """One query, its reply decoded; AdminError names the key for a refusal or no answer.
+    With ``alive``, the wait lasts while ``alive()`` holds (up to ``timeout``): a loaded
+    server answers late, a gone one never."""
     payload = request.encode()[0] if request is not None else b""
-    for reply in session.get(key, payload=payload, timeout=timeout):
-        if reply.ok is not None:
-            try:
-                return reply_type.decode(reply.ok.payload.to_bytes())
-            except DecodeError as exc:
-                raise AdminError(f"{key}: the reply is not a {reply_type.type_name()}: "
-                                 f"{exc}") from None
-        raw = error_payload(reply)
-        error = error_of(raw)
-        if error is None:
-            raise AdminError(f"{key}: {zenoh_reason(raw.decode('utf-8', 'replace'))}")
-        raise AdminError(f"{error.type}: {error.message}")
-    raise AdminError(f"no answer on {key}")
+    replies = session.get(key, payload=payload, timeout=timeout)
+    asked_alive = time.monotonic()
+    while True:
+        try:
+            reply = replies.try_recv() if alive is not None else replies.recv()
+        except zenoh.ZError:  # the query is over: nobody answered
+            raise AdminError(f"no answer on {key}") from None
+        if reply is not None:
+            return decoded(key, reply, reply_type)
+        assert alive is not None
+        if time.monotonic() - asked_alive >= ALIVE_EVERY:
+            if not alive():
+                raise AdminError(f"no answer on {key}: whoever serves it is gone")
+            asked_alive = time.monotonic()
+        time.sleep(0.005)
+
+
+def decoded(key: str, reply: zenoh.Reply, reply_type: type[M]) -> M:
+    if reply.ok is not None:
+        try:
+            return reply_type.decode(reply.ok.payload.to_bytes())
+        except DecodeError as exc:
+            raise AdminError(f"{key}: the reply is not a {reply_type.type_name()}: "
+                             f"{exc}") from None
+    raw = error_payload(reply)
+    error = error_of(raw)
+    if error is None:
+        raise AdminError(f"{key}: {zenoh_reason(raw.decode('utf-8', 'replace'))}")
+    raise AdminError(f"{error.type}: {error.message}")
 
 
 def answer(query: zenoh.Query, message: Message, *, key: str | None = None) -> None:

@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import json
 import signal
+import subprocess
 from pathlib import Path
 
-from tests.conftest import PLANS, Processes, wait_for
+import pytest
+
+from tests.conftest import PLANS, ZCCM, Processes, wait_for
 
 
 def test_tools_on_a_running_plan(procs: Processes, tmp_path: Path) -> None:
@@ -115,3 +118,26 @@ def test_graph_draws_events_and_facets_differently(procs: Processes, tmp_path: P
     assert written.returncode == 0 and (tmp_path / "g.dot").read_text() == dot
     bad = procs.run("graph", str(PLANS / "two_nodes.yaml"), "-o", str(tmp_path / "g.jpg"))
     assert bad.returncode == 1 and "unknown format 'jpg'" in bad.stderr
+
+
+@pytest.mark.parametrize(("sig", "code"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_long_running_tool_ends_on_a_signal_also_as_a_scripts_background_job(
+        procs: Processes, sig: signal.Signals, code: int) -> None:
+    """A background job of a script inherits SIGINT ignored; the tool installs its own."""
+    echo = subprocess.Popen(
+        [*ZCCM, "echo", "zccm/nobody/x/y"], env=procs.env, text=True, stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+    procs.started.append(echo)
+    wait_for(lambda: _catches(echo.pid, sig), timeout=60)  # its handler installed, so ready
+    echo.send_signal(sig)
+    _, err = echo.communicate(timeout=30)
+    assert echo.returncode == code and f"zccm echo: stopped by {sig.name}" in err, err
+    assert "Traceback" not in err
+
+
+def _catches(pid: int, sig: signal.Signals) -> bool:
+    """Whether process ``pid`` has a handler for ``sig`` (its SigCgt mask in /proc)."""
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("SigCgt:"):
+            return bool(int(line.split()[1], 16) >> (sig - 1) & 1)
+    return False

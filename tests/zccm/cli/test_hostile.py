@@ -288,8 +288,11 @@ def test_a_finite_launch_ends_when_a_lost_container_held_what_it_needs(
     domain.write_text("lease: 2\n")
     launch = procs.start("launch", str(PLANS / "fault.yaml"), "--out", str(tmp_path),
                          "--domain", str(domain))
-    wait_for(lambda: procs.run("list", "--domain", str(domain)).stdout.count("active") == 2,
-             timeout=20)
+    try:
+        wait_for(lambda: procs.active(domain) == 2, timeout=60)
+    except AssertionError:
+        launch.kill()
+        raise AssertionError(f"the plan never came up:\n{launch.communicate()[1]}") from None
     source_node, _ = children_of(launch.pid)  # containers start in node order: a, b
     os.kill(source_node, fault)
     _, err = launch.communicate(timeout=30)
@@ -305,11 +308,11 @@ def test_a_finite_launch_ends_when_a_lost_container_held_what_it_needs(
 def test_a_second_launch_of_a_live_deployment_is_refused(procs: Processes,
                                                          tmp_path: Path) -> None:
     first = procs.start("launch", str(PLANS / "services.yaml"), "--out", str(tmp_path / "1"))
-    wait_for(lambda: procs.run("list").stdout.count("active") == 3, timeout=20)
+    wait_for(lambda: procs.active() == 3)
     second = procs.run("launch", str(PLANS / "services.yaml"), "--out", str(tmp_path / "2"))
     assert second.returncode == 1 and "Traceback" not in second.stderr
     assert "deployment services is already live" in second.stderr
-    assert procs.run("list").stdout.count("active") == 3  # the first is untouched
+    assert procs.active() == 3  # the first is untouched
     os.killpg(first.pid, signal.SIGINT)  # a terminal's Ctrl-C: to the whole process group
     _, err = first.communicate(timeout=30)
     assert first.returncode == 130 and "Error" not in err, err
@@ -333,7 +336,7 @@ def test_the_clock_ignores_strangers_and_garbage(procs: Processes, tmp_path: Pat
     try:
         ticks: list[object] = []
         listener = session.declare_subscriber("zccm/lockstep/@clock", ticks.append)
-        wait_for(lambda: ticks, timeout=20)  # the launcher's clock runs
+        wait_for(lambda: ticks)  # the launcher's clock runs
         listener.undeclare()
         evil = session.declare_publisher("zccm/lockstep/@clock/reached/evil/1")
         garbage = session.declare_publisher("zccm/lockstep/@clock")
@@ -364,7 +367,7 @@ def test_wildcard_admin_queries_never_act(procs: Processes, tmp_path: Path, doma
     launch = procs.start("launch", str(PLANS / "services.yaml"), "--out", str(tmp_path))
     session = open_session(Domain())
     try:
-        wait_for(lambda: procs.run("list").stdout.count("active") == 3, timeout=20)
+        wait_for(lambda: procs.active() == 3)
         settle(session)
         either = "UnknownOperation|NotOneKey"  # the servant and the restart both refuse
         for pattern, refusal in (("zccm/services/calculator/@admin/*", either),
@@ -394,7 +397,7 @@ def test_wildcard_admin_queries_never_act(procs: Processes, tmp_path: Path, doma
 
 def test_pub_says_when_the_sink_dropped_the_message(procs: Processes, tmp_path: Path) -> None:
     launch = procs.start("launch", str(PLANS / "services.yaml"), "--out", str(tmp_path))
-    wait_for(lambda: procs.run("list").stdout.count("active") == 3, timeout=20)
+    wait_for(lambda: procs.active() == 3)
     dropped = procs.run("pub", "listener.count", '{"n": "many"}')
     assert dropped.returncode == 1 and "Traceback" not in dropped.stderr
     assert "listener dropped 1 of 1" in dropped.stderr and "invalid demo_components.Count" in \
@@ -468,11 +471,11 @@ def test_the_robot_stops_when_its_commander_host_goes(procs: Processes, tmp_path
         subscriber = session.declare_subscriber(
             "zccm/watchdog/pioneer/pose",
             lambda sample: poses.append(json.loads(sample.payload.to_bytes())["x"]))
-        wait_for(lambda: len(poses) > 50 and poses[-1] > 0.1, timeout=20)  # it drives
+        wait_for(lambda: len(poses) > 50 and poses[-1] > 0.1)  # it drives
         _, station = children_of(launch.pid)  # containers start in node order
         os.kill(station, signal.SIGKILL)
         at_kill = poses[-1]
-        wait_for(lambda: len(poses) > 20 and poses[-1] == poses[-20] > at_kill, timeout=10)
+        wait_for(lambda: len(poses) > 20 and poses[-1] == poses[-20] > at_kill)
         subscriber.undeclare()
     finally:
         session.close()

@@ -23,7 +23,7 @@ def test_a_release_0_1_recording_still_shows_in_info(procs: Processes) -> None:
 def test_a_release_0_1_recording_replays_into_todays_sinks(procs: Processes,
                                                           tmp_path: Path) -> None:
     launch = procs.start("launch", str(PLANS / "observer.yaml"), "--out", str(tmp_path))
-    wait_for(lambda: "active" in procs.run("list").stdout)
+    wait_for(lambda: procs.active() > 0)
     old = "zccm/thesis-camera"
     replay = procs.run("replay", str(OLD), "--rate", "0",
                        "--topics", "detector/observation", "--topics", "pioneer/pose",

@@ -93,8 +93,8 @@ def test_a_killed_recorder_loses_at_most_a_second(procs: Processes, tmp_path: Pa
     session = open_session(load_domain(None))
     sent: list[int] = []
     try:
-        wait_for(lambda: partial.exists(), timeout=20)
-        wait_for(lambda: list(session.info.peers_zid()), timeout=20)
+        wait_for(lambda: partial.exists())
+        wait_for(lambda: list(session.info.peers_zid()))
         time.sleep(1.0)  # the recorder's subscription reaches this session
         deadline = time.monotonic() + 3.0
         while time.monotonic() < deadline:  # 200 messages a second, each stamped when sent
@@ -157,7 +157,7 @@ def test_replay_publishes_in_order_and_skips_what_does_not_decode(tmp_path: Path
     try:
         time.sleep(0.3)
         stats = Player(session, source, rate=1.0, remap={}).run()
-        wait_for(lambda: len(heard) >= 50, timeout=5)
+        wait_for(lambda: len(heard) >= 50)
     finally:
         subscriber.undeclare()
         session.close()
@@ -377,8 +377,8 @@ def test_a_recording_whose_disk_fills_says_so_and_stops_taking(tmp_path: Path, d
         for n in range(3000):
             session.put("zccm/talk/talker/count", json.dumps({"n": n, "pad": "x" * 100}),
                         encoding="application/json;demo_components.Count")
-        wait_for(lambda: recorder.stats.failure, timeout=10)
-        wait_for(lambda: not recorder._thread.is_alive(), timeout=10)  # type: ignore[union-attr]
+        wait_for(lambda: recorder.stats.failure)
+        wait_for(lambda: not recorder._thread.is_alive())  # type: ignore[union-attr]
     finally:
         stats = recorder.stop()
         session.close()

@@ -47,7 +47,7 @@ async def first_message(port: int, suffix: str) -> tuple[str, dict, dict]:
 def test_the_live_domain_is_served_to_a_foxglove_client(procs: Processes,
                                                          tmp_path: Path) -> None:
     procs.start("launch", str(PLANS / "services.yaml"), "--out", str(tmp_path))
-    wait_for(lambda: procs.run("list").stdout.count("active") == 3)
+    wait_for(lambda: procs.active() == 3)
     port = free_port()
     view = procs.start("view", "--port", str(port), "--duration", "60")
     wait_for(lambda: view.poll() is None and _listening(port))

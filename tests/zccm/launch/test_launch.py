@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import signal
 from pathlib import Path
 
@@ -72,13 +73,13 @@ def test_a_launch_whose_reader_went_away_still_shuts_down(procs: Processes, tmp_
     """A parent that dies leaves the launcher writing to a broken pipe: it must still stop."""
     launch = procs.start("launch", str(PLANS / "two_nodes.yaml"), "--out", str(tmp_path),
                          "--set", "listener.expect=0")
-    wait_for(lambda: procs.run("list").stdout.count("active") >= 3)
+    wait_for(lambda: procs.active() >= 3)
     assert launch.stdout is not None and launch.stderr is not None
     launch.stdout.close()
     launch.stderr.close()
     launch.send_signal(signal.SIGTERM)
     assert launch.wait(timeout=30) == 130
-    wait_for(lambda: not processes_with_env("ZCCM_PORT", str(domain_port)), timeout=5)
+    wait_for(lambda: not processes_with_env("ZCCM_PORT", str(domain_port)))
     assert (tmp_path / "listener.json").exists(), "passivate() ran on shutdown"
 
 
@@ -116,12 +117,12 @@ def test_bad_payloads_are_dropped_counted_and_logged(procs: Processes, tmp_path:
 def test_sigterm_stops_everything(procs: Processes, tmp_path: Path, domain_port: int) -> None:
     launch = procs.start("launch", str(PLANS / "two_nodes.yaml"), "--out", str(tmp_path),
                          "--set", "listener.expect=0")
-    wait_for(lambda: procs.run("list").stdout.count("active") >= 3)
+    wait_for(lambda: procs.active() >= 3)
     assert len(processes_with_env("ZCCM_PORT", str(domain_port))) >= 3  # launcher + 2 containers
     launch.send_signal(signal.SIGTERM)
     launch.communicate(timeout=30)
     assert launch.returncode == 130
-    wait_for(lambda: not processes_with_env("ZCCM_PORT", str(domain_port)), timeout=5)
+    wait_for(lambda: not processes_with_env("ZCCM_PORT", str(domain_port)))
     heard = json.loads((tmp_path / "listener.json").read_text())
     assert heard, "passivate() ran on shutdown and wrote its file"
 
@@ -175,9 +176,43 @@ def test_two_node_managers_run_one_plan(procs: Processes, tmp_path: Path,
     assert report["instances"]["caller"]["result"]["add"] == 5.0
     # The managers outlive the run, its containers do not.
     assert all(m.poll() is None for m in managers)
-    wait_for(lambda: len(processes_with_env("ZCCM_PORT", str(domain_port))) == 2, timeout=10)
+    wait_for(lambda: len(processes_with_env("ZCCM_PORT", str(domain_port))) == 2)
     for manager in managers:
         manager.send_signal(signal.SIGTERM)
         manager.communicate(timeout=15)
         assert manager.returncode == 0
-    wait_for(lambda: not processes_with_env("ZCCM_PORT", str(domain_port)), timeout=5)
+    wait_for(lambda: not processes_with_env("ZCCM_PORT", str(domain_port)))
+
+
+def test_of_two_launches_together_or_beside_a_live_one_exactly_one_runs(
+        procs: Processes, tmp_path: Path, cpu_load: None) -> None:
+    """Decided by the kernel's lock, not by timing: on a loaded machine the loser exits 1
+    naming the live launch and how to run a second copy, and the winner is untouched
+    (tools/claim_races.py plays both cases 20 times each)."""
+    plan = str(PLANS / "services.yaml")
+    pair = [procs.start("launch", plan, "--out", str(tmp_path / side)) for side in "ab"]
+    loser = wait_for(lambda: next((x for x in pair if x.poll() is not None), None), timeout=60)
+    [winner] = [x for x in pair if x is not loser]
+    _, err = loser.communicate()
+    assert loser.returncode == 1 and "Traceback" not in err, err
+    assert "deployment services is already live: node main is launched from" in err
+    assert "ZCCM_PORT=PORT" in err and "rename the plan" in err
+    wait_for(lambda: procs.active() == 3, timeout=60)
+    beside = procs.run("launch", plan, "--out", str(tmp_path / "c"))
+    assert beside.returncode == 1 and "is already live" in beside.stderr
+    assert procs.active() == 3  # the winner is untouched
+    assert winner.poll() is None
+    os.killpg(winner.pid, signal.SIGINT)
+    _, err = winner.communicate(timeout=60)
+    assert winner.returncode == 130 and "Error" not in err, err
+
+
+def test_a_container_stuck_coming_up_is_named_with_its_phase(procs: Processes,
+                                                             tmp_path: Path) -> None:
+    """No progress (no phase, no CPU time) for the domain's stuck time, 10 s: given up on,
+    saying where it stuck, and ended."""
+    result = procs.run("launch", str(PLANS / "stuck.yaml"), "--out", str(tmp_path), timeout=90)
+    assert result.returncode == 1 and "Traceback" not in result.stderr, result.stderr
+    assert ("instances never came up: the container of main made no progress while importing"
+            " the plan's components (stopped or hung?)") in result.stderr
+    assert not processes_with_env("ZCCM_PORT", procs.env["ZCCM_PORT"])

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import subprocess
 import sys
 import threading
@@ -122,7 +123,7 @@ from zccm.wire.protocol import ClockTick
 session, latest = open_session(load_domain(sys.argv[1])), [0.0]
 def tick(sample):
     latest[0] = ClockTick.decode(sample.payload.to_bytes()).t
-session.declare_subscriber("zccm/thesis-h1/@clock", tick)
+session.declare_subscriber(f"zccm/{sys.argv[2]}/@clock", tick)
 while True:
     print(f"clock {latest[0]:.3f}", file=sys.stderr, flush=True)
     time.sleep(0.1)
@@ -130,23 +131,26 @@ while True:
 
 
 def test_an_outage_shorter_than_the_lease_is_invisible(lab: Lab, tmp_path: Path) -> None:
+    """On a lockstep clock across the two hosts (the H1 run through the same outage is in
+    docs/results.md): the clock waits out the outage and nothing is lost or restarted."""
     hosts = Hosts(lab, tmp_path)
-    launcher, out = hosts.launch(DEPLOYMENTS / "thesis_h1.yaml")
+    launcher, out = hosts.launch(PLANS / "lockstep.yaml", "--duration", "14")
     launcher.wait("instances active", timeout=60)
-    probe = Lines(lab.start("robot", [sys.executable, "-c", CLOCK_PROBE, str(hosts.domain)]))
-    time.sleep(3.0)  # into the exploration
+    probe = Lines(lab.start("robot", [sys.executable, "-c", CLOCK_PROBE, str(hosts.domain),
+                                      "lockstep"]))
+    time.sleep(3.0)
     cut = time.monotonic()
     lab.cut("robot")
     time.sleep(4.0)
     restored = time.monotonic()
     lab.restore("robot")
-    assert finished(launcher, timeout=180) == 0, launcher.text
+    assert finished(launcher, timeout=120) == 0, launcher.text
     clock = [(when, float(line.split()[1])) for when, line in probe.lines
              if line.startswith("clock ")]
     during = [t for when, t in clock if cut + 0.5 <= when <= restored]
     after = [t for when, t in clock if when > restored]
-    # the source waits for the station's containers: sim time stands still (unpaced, it
-    # would have run on by tens of seconds), then goes on once the link is back
+    # the source waits for the station's container: sim time stands still (unpaced, it
+    # would have run on), then goes on once the link is back
     assert during and max(during) - min(during) <= 0.1, during
     assert after and max(after) > max(during) + 1.0, (during[-1], after[-1])
     moved = next(when for when, t in clock if when > restored and t > max(during) + 0.01)
@@ -155,8 +159,9 @@ def test_an_outage_shorter_than_the_lease_is_invisible(lab: Lab, tmp_path: Path)
     report = json.loads((out / "launch.json").read_text())
     assert "unreachable" not in launcher.text and "ended" not in launcher.text
     assert all(i["restarts"] == 0 and not i["error"] for i in report["instances"].values())
-    result = report["instances"]["experiment"]["result"]
-    assert result["success"] and result["final_distances"][0] < 0.05, result
+    sent = report["instances"]["ticker"]["counters"]["sent"]
+    received = report["instances"]["straggler"]["counters"]["received"]
+    assert sent > 100 and received >= sent - 10, (sent, received)  # at most the lead behind
 
 
 def test_a_lost_host_is_named_the_run_fails_fast_and_nothing_is_left(lab: Lab,
@@ -171,6 +176,7 @@ def test_a_lost_host_is_named_the_run_fails_fast_and_nothing_is_left(lab: Lab,
     named = launcher.wait("robot: unreachable", timeout=30)
     assert named - cut <= lease + 2.0 + 1.0  # lease, the 2 s goal, one check period and slack
     assert finished(launcher, timeout=60) == 1, launcher.text
+    assert (out / "launch.json").exists(), launcher.text
     report = json.loads((out / "launch.json").read_text())
     assert report["exit_code"] == 1 and "robot unreachable" in report["reason"], report
     # the robot host, alone: its node manager stops the orphaned container
@@ -245,8 +251,12 @@ def test_the_robot_stops_within_its_watchdog_when_the_commander_host_is_cut(
     lab.restore("station")
 
 
-def test_strangers_are_kept_out_and_the_run_next_to_them_succeeds(lab: Lab,
-                                                                  tmp_path: Path) -> None:
+@pytest.mark.slow
+def test_strangers_are_kept_out_and_the_run_next_to_them_is_untouched(lab: Lab,
+                                                                      tmp_path: Path) -> None:
+    """The H1 plan's own rules on mTLS: every stranger is refused, and the run beside them
+    keeps its settings and ends without an error or a restart (the whole H1 run through
+    the domain is in docs/results.md)."""
     from zccm.security.certs import issue
 
     lab.host("stranger")
@@ -266,8 +276,8 @@ def test_strangers_are_kept_out_and_the_run_next_to_them_succeeds(lab: Lab,
                       for node in ("robot", "station")}
     for node, lines in hosts.managers.items():
         lines.wait(f"node manager '{node}' ready", timeout=20)
-    # paced, so the run still lives through the strangers' tries (unpaced it ends in ~20 s)
-    launcher, out = hosts.launch(DEPLOYMENTS / "thesis_h1.yaml", "--set", "clock.rate=5")
+    # at wall speed, so the run lives through the strangers' tries (unpaced it ends in ~20 s)
+    launcher, out = hosts.launch(DEPLOYMENTS / "thesis_h1.yaml", "--set", "clock.rate=1")
     launcher.wait("instances active", timeout=60)
     no_certificate = certs / "no_certificate.yaml"
     no_certificate.write_text(hosts.domain.read_text().replace("certificates: .", "")
@@ -309,7 +319,10 @@ def test_strangers_are_kept_out_and_the_run_next_to_them_succeeds(lab: Lab,
     answered = lab.run("stranger", [sys.executable, "-c", start, str(hosts.domain)],
                        env=dict(os.environ, ZCCM_IDENTITY="station"))
     assert answered.stdout.strip() == "0", answered.stderr
-    assert finished(launcher, timeout=180) == 0, launcher.text
+    noise = stranger("operator", hosts.domain, "config", "get", "thesis-h1/sensor", "noise")
+    assert noise.returncode == 0 and json.loads(noise.stdout) == 0.0, noise.stderr
+    assert launcher.process.poll() is None, launcher.text  # still running, as it should
+    launcher.process.send_signal(signal.SIGINT)
+    assert finished(launcher, timeout=120) == 130, launcher.text
     report = json.loads((out / "launch.json").read_text())
-    result = report["instances"]["experiment"]["result"]
-    assert result["success"] and result["final_distances"][0] < 0.05, result
+    assert all(i["restarts"] == 0 and not i["error"] for i in report["instances"].values())

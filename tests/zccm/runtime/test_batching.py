@@ -281,7 +281,7 @@ def test_what_a_step_pushed_goes_when_the_step_ends(
         burster = sender.runtimes["burster"]
         tally: Any = receiver.runtimes["tally"].component
         burster.executor.submit(burster.component.burst, 100)  # type: ignore[attr-defined]
-        wait_for(lambda: len(tally.counts) == 100, timeout=10.0)
+        wait_for(lambda: len(tally.counts) == 100)
         assert tally.counts == list(range(1, 101))
         assert burster.counters.batches == 1  # the first RUN alone, the others in one batch
 

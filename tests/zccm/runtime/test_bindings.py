@@ -32,11 +32,11 @@ def test_pushes_arrive_in_order_and_strangers_are_dropped(session: zenoh.Session
     talker = Publisher(session, source, Count, None, sent)
     oddball = Publisher(session, stray, Other, None, Counters())
     try:
-        wait_for(lambda: talker.audience.heard and oddball.audience.heard, timeout=10)
+        wait_for(lambda: talker.audience.heard and oddball.audience.heard)
         for n in range(200):
             talker.send(Count(n=n))
         oddball.send(Other(value=1.0))
-        wait_for(lambda: len(seen) == 200 and received.dropped == 1, timeout=10)
+        wait_for(lambda: len(seen) == 200 and received.dropped == 1)
         assert seen == list(range(200)) and sent.sent == 200
         assert received.received == 200
         assert drops.last.startswith(f"{stray}: message type") and "takes" in drops.last

@@ -1,0 +1,43 @@
+"""Counting the embedded domain's sessions from the kernel's socket table, and a tool's
+session joining all of them before it asks anything."""
+
+from __future__ import annotations
+
+import pytest
+
+from zccm.deploy.domain import Domain, join, open_session
+from zccm.deploy.loopback import sessions_on
+
+TABLE = """\
+  sl  local_address rem_address   st tx_queue rx_queue tr tm->when retrnsmt   uid  timeout inode
+   0: 0100007F:1D17 00000000:0000 0A 00000000:00000000 00:00000000 00000000     0        0 1 1
+   1: 0100007F:9C40 0100007F:1D17 01 00000000:00000000 00:00000000 00000000     0        0 2 1
+   2: 0100007F:1D17 0100007F:9C40 01 00000000:00000000 00:00000000 00000000     0        0 3 1
+   3: 0100007F:9C41 0100007F:1D17 01 00000000:00000000 00:00000000 00000000     0        0 4 1
+   4: 0100007F:9C42 0100007F:1D17 06 00000000:00000000 00:00000000 00000000     0        0 0 1
+   5: 0A000002:9C43 0A000001:1D17 01 00000000:00000000 00:00000000 00000000     0        0 5 1
+"""
+
+
+def test_the_connections_to_the_port_are_counted_from_their_connecting_side() -> None:
+    # the listener (0), the hub's side of a link (2), a closing one (4) and another
+    # address (5) are not sessions of the embedded domain on port 7447 (0x1D17)
+    assert sessions_on(7447, TABLE) == 2
+    assert sessions_on(7448, TABLE) == 0
+
+
+def test_a_joining_session_is_linked_to_every_other_before_it_returns(
+        domain_port: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("ZCCM_PORT", str(domain_port))
+    others = [open_session(Domain()) for _ in range(4)]  # the first one takes the port
+    try:
+        assert sessions_on(domain_port) == 3
+        tool = open_session(Domain(), hub=False)
+        try:
+            assert join(tool, Domain()) == 0
+            assert len(list(tool.info.peers_zid())) == 4  # every one, not only the first
+        finally:
+            tool.close()
+    finally:
+        for session in others:
+            session.close()
