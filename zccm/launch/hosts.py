@@ -11,7 +11,8 @@ Before its token, a container shows its progress: the phases it writes on stdout
 (``ContainerPhase``: importing the plan's components, connecting, creating its instances,
 ready) and the CPU time its main thread uses, where imports and set-up run. However loaded
 the machine, a container coming up does one or the other; one that does neither for the
-lease is stuck, and is named with the phase it stuck in.
+domain's stuck time (``Domain.stuck_after``) is stuck, and is named with the phase it
+stuck in.
 """
 
 from __future__ import annotations

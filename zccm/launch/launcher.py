@@ -142,22 +142,23 @@ class Launcher:
             self.supervisor.run(self.duration, self.stop)
         except LaunchError as exc:
             self.display.line(f"error: {exc}")
-            self._shutdown()
-            self._end_session(subscriber)
-            write_outcome(self.out_dir, self.plan, self.nodes, self.tracked, code=1,
-                          seconds=time.monotonic() - started, interrupted=self.interrupted,
-                          reason=str(exc))
-            return 1
+            error = str(exc)
+        else:
+            error = ""
         self._shutdown()
         self._end_session(subscriber)
-        for line in summary_lines(self.plan, self.names, self.tracked):
-            self.display.line(line)
-        failed = [t for t in self.tracked.values() if t.state == State.ERROR.value]
-        recording_failed = self.recorder is not None and bool(self.recorder.stats.failure)
-        code = 130 if self.interrupted else (1 if failed or recording_failed else 0)
+        if error:
+            code, reason = 1, error
+        else:
+            for line in summary_lines(self.plan, self.names, self.tracked):
+                self.display.line(line)
+            failed = [t for t in self.tracked.values() if t.state == State.ERROR.value]
+            recording_failed = self.recorder is not None and bool(self.recorder.stats.failure)
+            code = 130 if self.interrupted else (1 if failed or recording_failed else 0)
+            reason = self.supervisor.reason
         write_outcome(self.out_dir, self.plan, self.nodes, self.tracked, code=code,
                       seconds=time.monotonic() - started, interrupted=self.interrupted,
-                      reason=self.supervisor.reason)
+                      reason=reason)
         return code
 
     def _end_session(self, subscriber: zenoh.Subscriber[Any]) -> None:
