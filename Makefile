@@ -35,11 +35,14 @@ run: $(STAMP)
 	$(BIN)/zccm launch $(PLAN) --out $(OUT)
 
 # the suite in parallel (pytest-xdist): most tests wait on processes and the network, so
-# four workers keep two cores busy; every test has its own domain port and folders. One
-# BLAS thread per process: OpenBLAS's threads spin while they wait, which doubles the CPU
-# time of a fit when the workers and their launches share two cores.
-JOBS ?= 4
-PYTEST := OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 $(BIN)/python -m pytest -n $(JOBS)
+# six workers keep two cores busy; every test has its own domain port and folders. A worker
+# is handed one test at a time (--maxschedchunk 1): xdist's default first chunk is a run of
+# consecutive tests, a quarter of each worker's share, so the long tests that run first all
+# went to one worker. One BLAS thread per process: OpenBLAS's threads spin while they wait,
+# which doubles the CPU time of a fit when the workers and their launches share two cores.
+JOBS ?= 6
+PYTEST := OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 $(BIN)/python -m pytest \
+	-n $(JOBS) --maxschedchunk 1
 
 # the type check beside the suite: it takes one core for half a minute without its cache
 test: $(STAMP)

@@ -6,7 +6,6 @@ from pathlib import Path
 
 import numpy as np
 from pydantic import Field, field_validator
-from scipy.optimize import least_squares
 
 from zccm import Component, EventSink, EventSource, Facet
 from zccm.algorithms.rbf import RbfMap, fit, fit_errors
@@ -15,7 +14,11 @@ from zccm.interfaces.thesis import ExplorationDataset, FitReport, Mapping
 
 def time_axis(model: RbfMap, observations: np.ndarray, chained: np.ndarray,
               points: int = 25) -> np.ndarray:
-    """Sensor values where phi(s) = (tau, 0, 0), for tau across the explored range."""
+    """Sensor values where phi(s) = (tau, 0, 0), for tau across the explored range.
+    scipy.optimize is imported here, when a map is drawn: it costs a second of CPU to every
+    process that loads the plan's components."""
+    from scipy.optimize import least_squares
+
     taus = np.linspace(chained[:, 0].min(), chained[:, 0].max(), points)
     curve = []
     for tau in taus:

@@ -4,13 +4,24 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
+
+if TYPE_CHECKING:
+    from types import ModuleType
+
+
+def pyplot() -> ModuleType:
+    """matplotlib on its file backend, imported at the first figure: the launcher imports
+    this module with the plan's components to check the plan, and pyplot costs it a second
+    of CPU at every launch."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
 
 
 def write_report(path: Path, report: dict[str, Any]) -> None:
@@ -19,6 +30,7 @@ def write_report(path: Path, report: dict[str, Any]) -> None:
 
 def plot_trajectories(path: Path, runs: list[dict[str, Any]],
                       paths: list[np.ndarray]) -> None:
+    plt = pyplot()
     figure, axes = plt.subplots(figsize=(6, 6))
     for run, trail in zip(runs, paths, strict=True):
         if len(trail):
@@ -43,6 +55,7 @@ def plot_trajectories(path: Path, runs: list[dict[str, Any]],
 
 def plot_sensor_space(path: Path, observations: np.ndarray, stages: list[int],
                       kernels: np.ndarray, axis: np.ndarray, label: str) -> None:
+    plt = pyplot()
     figure = plt.figure(figsize=(7, 6))
     axes = figure.add_subplot(projection="3d")
     stage = np.array(stages)
@@ -63,6 +76,7 @@ def plot_sensor_space(path: Path, observations: np.ndarray, stages: list[int],
 def plot_camera_view(path: Path, frame: np.ndarray, observations: np.ndarray,
                      stages: list[int], axis: np.ndarray) -> None:
     """The camera's last frame with the explored detections and the learned time axis."""
+    plt = pyplot()
     height, width = frame.shape[:2]
     figure, axes = plt.subplots(figsize=(10, 10 * height / width + 0.6))
     axes.imshow(frame[:, :, ::-1])

@@ -65,7 +65,7 @@ class Outcome:
 
 
 class SteeringEnv(gym.Env):
-    metadata = {"render_modes": []}
+    metadata: dict[str, list[str]] = {"render_modes": []}
 
     def __init__(self, task: SteeringTask = SteeringTask()) -> None:
         self.task = task

@@ -114,10 +114,19 @@ def processes_with_env(key: str, value: str) -> list[int]:
     return found
 
 
+LAUNCHING = {"procs", "lab"}  # the fixtures of tests that start processes
+
+
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
-    """The whole experiments first: in parallel, the short tests then fill the time they
-    take instead of waiting behind one that started last."""
-    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
+    """The whole experiments first, then the tests that start processes, then the ones in
+    process: in parallel, the short tests at the end fill the time the long ones take instead
+    of one long test starting last and running alone."""
+    def rank(item: pytest.Item) -> int:
+        if item.get_closest_marker("slow") is not None:
+            return 0
+        return 1 if LAUNCHING & set(getattr(item, "fixturenames", ())) else 2
+
+    items.sort(key=rank)
 
 
 @pytest.fixture
@@ -154,15 +163,17 @@ def read_launch(out: Path, name: str = "launch.json") -> dict:
     return json.loads((out / name).read_text())
 
 
-def wait_for(predicate, timeout: float = 60.0, poll: float = 0.1):
-    """A generous limit against a hang, never the measure of a behaviour."""
+def wait_for(predicate, timeout: float = 60.0, poll: float = 0.1, describe=None):
+    """A generous limit against a hang, never the measure of a behaviour. ``describe``
+    says, when the limit is reached, what was there instead."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         value = predicate()
         if value:
             return value
         time.sleep(poll)
-    raise AssertionError("condition not met in time")
+    raise AssertionError("condition not met in time"
+                         + (f": {describe()}" if describe is not None else ""))
 
 
 @pytest.fixture

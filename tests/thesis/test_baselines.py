@@ -2,29 +2,42 @@
 
 from __future__ import annotations
 
+import importlib
+import importlib.util
 import json
 from pathlib import Path
+from types import ModuleType
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pytest
 
 from tests.conftest import ROOT, Processes
-
-pytest.importorskip("stable_baselines3", reason="the baselines extra is not installed: "
-                    "pip install torch==2.13.0 && pip install -e '.[baselines]'")
-
-from zccm.algorithms import ppo
 from zccm.sim.steering_env import SteeringTask
+
+if TYPE_CHECKING:
+    from zccm.algorithms.ppo import Trained
+
+if importlib.util.find_spec("stable_baselines3") is None:
+    pytest.skip("the baselines extra is not installed: pip install torch==2.13.0 && "
+                "pip install -e '.[baselines]'", allow_module_level=True)
 
 
 @pytest.fixture(scope="module")
-def matched(tmp_path_factory: pytest.TempPathFactory) -> tuple[ppo.Trained, Path]:
+def ppo() -> ModuleType:
+    """Imported when a test here runs, not when the suite is collected: torch takes two
+    seconds to import in each of the suite's workers."""
+    return importlib.import_module("zccm.algorithms.ppo")
+
+
+@pytest.fixture(scope="module")
+def matched(ppo: ModuleType, tmp_path_factory: pytest.TempPathFactory) -> tuple[Trained, Path]:
     trained = ppo.train(SteeringTask(), ppo.BUDGETS["matched"], seed=0)
     return trained, ppo.save(trained, tmp_path_factory.mktemp("policy") / "h1")
 
 
 def test_the_matched_budget_is_the_thesis_observations_in_many_updates(
-        matched: tuple[ppo.Trained, Path]) -> None:
+        ppo: ModuleType, matched: tuple[Trained, Path]) -> None:
     trained, _ = matched
     assert trained.observations == 2926
     budget = ppo.BUDGETS["matched"]
@@ -33,7 +46,7 @@ def test_the_matched_budget_is_the_thesis_observations_in_many_updates(
 
 
 def test_a_saved_policy_carries_its_task_and_acts_the_same(
-        matched: tuple[ppo.Trained, Path]) -> None:
+        ppo: ModuleType, matched: tuple[Trained, Path]) -> None:
     trained, path = matched
     model, task = ppo.load(path)
     assert task == trained.task
@@ -44,7 +57,7 @@ def test_a_saved_policy_carries_its_task_and_acts_the_same(
     assert 0 < steps <= task.max_steps
 
 
-def test_a_file_that_is_not_a_policy_is_named(tmp_path: Path) -> None:
+def test_a_file_that_is_not_a_policy_is_named(ppo: ModuleType, tmp_path: Path) -> None:
     bad = tmp_path / "bad.zip"
     bad.write_text("not a zip")
     with pytest.raises(ppo.SetupError, match=r"bad\.zip: not a zccm PPO policy"):
@@ -54,7 +67,8 @@ def test_a_file_that_is_not_a_policy_is_named(tmp_path: Path) -> None:
 
 
 def test_the_policy_drives_the_plan_as_it_drove_the_env(
-        procs: Processes, tmp_path: Path, matched: tuple[ppo.Trained, Path]) -> None:
+        ppo: ModuleType, procs: Processes, tmp_path: Path,
+        matched: tuple[Trained, Path]) -> None:
     trained, path = matched
     expected, reason, _ = ppo.evaluate(trained.model, trained.task)
     result = procs.run("launch", str(ROOT / "deployments" / "thesis_h1_ppo.yaml"),

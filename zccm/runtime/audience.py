@@ -7,10 +7,10 @@ step (wheel ticks that only a same-container odometry reads, the clock's reports
 windowed clock hears directly), so each publisher keeps, from Zenoh's matching listener,
 whether anyone subscribes, and skips the put when nobody does.
 
-The listener's word comes a moment after Zenoh's routing table has changed, so a put in
-that moment to a subscriber just declared is skipped. A plan's sinks are all declared a
-round trip before any source is activated, so they never are; a recorder or a viewer
-joining a live run starts with the next sample, as it would a moment later anyway.
+The listener's word comes a moment after Zenoh's routing table has changed, a longer one
+on a loaded machine, and a put in that moment to a sink just declared would be skipped
+uncounted. So where the listener says nobody, the routing table itself is asked (1.8 µs,
+no thread woken): a put is skipped only when Zenoh would route it nowhere.
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ class Audience:
         self.heard = status.matching
 
     def put(self, payload: Any, **options: Any) -> None:
-        if self.heard:
+        if self.heard or heard(self._publisher):
             self._publisher.put(payload, **options)
 
     def undeclare(self) -> None:

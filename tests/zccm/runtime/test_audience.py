@@ -35,3 +35,23 @@ def test_puts_reach_a_subscriber_that_comes_and_none_once_it_goes(
     again.undeclare()
     audience.undeclare()
     publisher.undeclare()
+
+
+def test_a_put_before_the_listener_has_heard_still_reaches_a_routed_subscriber(
+        sessions: tuple[zenoh.Session, zenoh.Session]) -> None:
+    """The listener's word lags Zenoh's routing, most on a loaded machine; what counts is
+    the routing: a sink that Zenoh already routes to gets the put."""
+    first, second = sessions
+    publisher = first.declare_publisher("zccm/audience/late")
+    audience = Audience(publisher)
+    heard: list[bytes] = []
+    subscriber = second.declare_subscriber("zccm/audience/late",
+                                           lambda sample: heard.append(
+                                               sample.payload.to_bytes()))
+    wait_for(lambda: publisher.matching_status.matching)
+    audience.heard = False  # as if the listener's callback had not run yet
+    audience.put(b"first")
+    wait_for(lambda: heard == [b"first"])
+    subscriber.undeclare()
+    audience.undeclare()
+    publisher.undeclare()

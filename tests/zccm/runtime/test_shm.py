@@ -105,7 +105,9 @@ def test_frames_cross_containers_whole_and_in_order(
         checker = viewer.runtimes["checker"].component
         for level in range(40):
             painter.component.paint(level)  # type: ignore[attr-defined]
-        wait_for(lambda: len(checker.levels) == 40)  # type: ignore[attr-defined]
+        wait_for(lambda: len(checker.levels) == 40,  # type: ignore[attr-defined]
+                 describe=lambda: f"levels {checker.levels}; painter {painter.counters}; "
+                 f"checker {viewer.runtimes['checker'].counters}")
         assert checker.levels == list(range(40))  # type: ignore[attr-defined]
         sent = painter.counters.shm_sent
         assert sent == (40 if shared else 0) and painter.counters.shm_fallbacks == 0
