@@ -35,14 +35,15 @@ run: $(STAMP)
 	$(BIN)/zccm launch $(PLAN) --out $(OUT)
 
 # the suite in parallel (pytest-xdist): most tests wait on processes and the network, so
-# six workers keep two cores busy; every test has its own domain port and folders. A worker
-# is handed one test at a time (--maxschedchunk 1): xdist's default first chunk is a run of
-# consecutive tests, a quarter of each worker's share, so the long tests that run first all
-# went to one worker. One BLAS thread per process: OpenBLAS's threads spin while they wait,
-# which doubles the CPU time of a fit when the workers and their launches share two cores.
+# six workers keep two cores busy; every test has its own domain port and folders. The
+# whole experiments run one after another on one worker, and the tests on a wall-clock
+# robot link on another (xdist groups, tests/conftest.py); every other test is handed out
+# alone, so the long ones never queue behind each other. One BLAS thread per process:
+# OpenBLAS's threads spin while they wait, which doubles the CPU time of a fit when the
+# workers and their launches share two cores.
 JOBS ?= 6
 PYTEST := OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 $(BIN)/python -m pytest \
-	-n $(JOBS) --maxschedchunk 1
+	-n $(JOBS) --dist loadgroup
 
 # the type check beside the suite: it takes one core for half a minute without its cache
 test: $(STAMP)

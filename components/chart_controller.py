@@ -17,6 +17,7 @@ from pydantic import Field
 from zccm import EventSink
 from zccm.algorithms.known_model import KnownChart, nominal_inputs
 from zccm.algorithms.time_axis import Approach, TimeAxisLaw
+from zccm.components.answers import answers_own_move
 from zccm.interfaces.thesis import MotionDone, VelocityCommand
 from zccm.sim.kinematics import PIONEER_AXLE, DriveModel
 
@@ -70,13 +71,15 @@ class ChartController(RunControl):
             self.finishing = FINAL_SEQ_BASE + self.run_id
             self.approach.retries = 0
             self.command.push(VelocityCommand(stamp=self.now(), u1=u1, u2=u2,
-                                              until=stamp + remaining, seq=self.finishing))
+                                              until=stamp + remaining, seq=self.finishing,
+                                              sender=self.name))
         else:
             self.command.push(VelocityCommand(stamp=self.now(), u1=u1, u2=u2))
         return u1, u2
 
     def on_motion_done(self, done: MotionDone) -> None:
-        if self.run_id is not None and done.seq == self.finishing:
+        awaited = (self.finishing,) if self.run_id is not None and self.finishing else ()
+        if answers_own_move(self, self.motion_done, done, awaited):
             self.finish_run(True, "tau reached 0")
 
     def final_state(self) -> tuple[list[float], float]:

@@ -25,6 +25,7 @@ from pydantic import Field
 
 from zccm import Component, EventSink, EventSource, Facet, Receptacle
 from zccm.algorithms.time_axis import Approach, TimeAxisLaw, advance_along
+from zccm.components.answers import answers_own_move
 from zccm.interfaces.thesis import (
     ChainedState,
     Control,
@@ -153,7 +154,7 @@ class Controller(Component):
             self.approach.retries = 0
             self.command.push(VelocityCommand(stamp=self.now(), u1=u1, u2=u2,
                                               until=instant + remaining,
-                                              seq=self.finishing))
+                                              seq=self.finishing, sender=self.name))
             return
         self.command.push(VelocityCommand(stamp=self.now(), u1=u1, u2=u2))
 
@@ -171,12 +172,15 @@ class Controller(Component):
         self.moving = self.finishing if last is not None else STEP_SEQ_BASE + self.steps
         self.command.push(VelocityCommand(stamp=self.now(), u1=u1, u2=u2, seq=self.moving,
                                           duration=last if last is not None
-                                          else self.attributes.step))
+                                          else self.attributes.step, sender=self.name))
 
     def on_motion_done(self, done: MotionDone) -> None:
+        awaited = {seq for seq in (self.moving, self.finishing) if seq is not None}
+        if not answers_own_move(self, self.motion_done, done, awaited):
+            return
         if done.seq == self.moving:
             self.moving, self.rested = None, done.stamp
-        if self.finishing is not None and done.seq == self.finishing:
+        if done.seq == self.finishing:
             self._report(True, "tau reached 0")
 
     def _report(self, converged: bool, reason: str) -> None:

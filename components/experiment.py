@@ -66,6 +66,7 @@ class Experiment(Component):
         self.data: ExplorationDataset | None = None
         self.fitted: FitReport | None = None
         self.results: dict[int, RunResult] = {}
+        self.awaited: int | None = None  # the run under way
         self.trail: list[tuple[float, float, float]] = []
         self.recording = False
         self.lock = threading.Lock()
@@ -82,6 +83,12 @@ class Experiment(Component):
         self.fitted = report
 
     def on_result(self, result: RunResult) -> None:
+        """Only the result of the run under way counts (the rule of components/answers.py):
+        a stray or repeated one is dropped and counted, never a run ended by it."""
+        if result.run != self.awaited or result.run in self.results:
+            self.reject(self.result, f"RunResult for run {result.run} answers no run of "
+                        f"{self.name} (awaiting: {self.awaited})")
+            return
         self.results[result.run] = result
 
     def on_image(self, image: Image) -> None:
@@ -112,6 +119,7 @@ class Experiment(Component):
                 self.trail, self.crossing = [], None
             self.sleep(0.05)  # a fresh observation from the new pose
             self.recording = True
+            self.awaited = index
             self.control.start(index, a.run_timeout)
             arrived = self.wait_for(partial(self._run_over, index), timeout=a.run_timeout + 5.0)
             if self.crossing is not None and index not in self.results:

@@ -10,6 +10,7 @@ from pydantic import Field
 
 from zccm import Component, EventSink, EventSource, Facet, NotConnected, Receptacle
 from zccm.algorithms.exploration import ExplorationConfig, ExplorationMethod
+from zccm.components.answers import answers_own_move
 from zccm.interfaces.thesis import (
     Exploration,
     ExplorationDataset,
@@ -47,7 +48,8 @@ class Explorer(Component):
         self.recent.append(observation)
 
     def on_motion_done(self, done: MotionDone) -> None:
-        if done.seq > self.done_seq:
+        awaited = (self.seq,) if self.done_seq < self.seq else ()
+        if answers_own_move(self, self.motion_done, done, awaited):
             self.done_seq, self.done_stamp = done.seq, done.stamp
 
     def start(self) -> bool:
@@ -59,7 +61,7 @@ class Explorer(Component):
         self.seq += 1
         seq = self.seq
         self.command.push(VelocityCommand(stamp=self.now(), u1=u1, u2=u2, duration=duration,
-                                          seq=seq))
+                                          seq=seq, sender=self.name))
         if not self.wait_for(lambda: self.done_seq >= seq,
                              timeout=duration + self.attributes.move_timeout):
             raise TimeoutError(f"move {seq} ({duration:.3f} s) was never reported done")

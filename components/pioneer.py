@@ -97,6 +97,7 @@ class PioneerSim(Component):
         self.measured_travel = np.zeros(2)
         self.last = self.now()
         self.ended: set[int] = set()  # seqs of timed moves done
+        self.senders: dict[int, str] = {}  # the sender of each timed move not yet done
 
     def on_command(self, command: VelocityCommand) -> None:
         duration = command.duration
@@ -109,6 +110,8 @@ class PioneerSim(Component):
                                  command.seq, -duration)
             duration = max(duration, 1e-9)
             self.drive.queue.clear()
+        if duration > 0:
+            self.senders[command.seq] = command.sender
         self.drive.command(command.u1, command.u2, duration, command.seq)
 
     @periodic("rate")
@@ -121,7 +124,8 @@ class PioneerSim(Component):
         before, tripped = self.robot.wheel_travel.copy(), self.drive.tripped
         for seq, into in self.drive.advance(dt):
             self.ended.add(seq)
-            self.motion_done.push(MotionDone(seq=seq, stamp=started + into))
+            self.motion_done.push(MotionDone(seq=seq, stamp=started + into,
+                                             sender=self.senders.pop(seq, "")))
         increment = self.robot.wheel_travel - before
         if self.attributes.odometry_noise:
             increment *= 1 + self.rng.normal(0, self.attributes.odometry_noise, 2)

@@ -143,6 +143,7 @@ class Move:
     moved: bool = False
     corrections: int = 0
     peak: tuple[int, int] | None = None  # the speeds last sent for it
+    sender: str = ""  # the command's, echoed in its MotionDone
 
 
 @dataclass
@@ -198,9 +199,10 @@ class MoveSchedule:
                 return  # stopped already: settling, as good as the corrected stop
             self.moves.clear()
             self.moves.append(Move(message.seq, (message.u1, message.u2), until=message.until,
-                                   exact=False))
+                                   exact=False, sender=message.sender))
         elif message.duration > 0:
-            self.moves.append(Move(message.seq, (message.u1, message.u2), message.duration))
+            self.moves.append(Move(message.seq, (message.u1, message.u2), message.duration,
+                                   sender=message.sender))
         else:
             self.moves.clear()
             self.hold = self._whole(self._units((message.u1, message.u2)))
@@ -309,7 +311,7 @@ class MoveSchedule:
     def _end(self, move: Move, now: float) -> MotionDone:
         self.moves.popleft()
         self.ended.add(move.seq)
-        return MotionDone(seq=move.seq, stamp=now)
+        return MotionDone(seq=move.seq, stamp=now, sender=move.sender)
 
     def _coast(self, move: Move) -> float:
         """s the robot takes to slow down to rest from the move's speeds."""

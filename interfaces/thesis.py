@@ -52,7 +52,8 @@ class VelocityCommand(Message):
     in simulated time and then stopped; the robot answers with MotionDone(seq). ``until``:
     like a timed move, but ending at that simulated instant, however late the command came;
     it replaces whatever move is pending, so a sender can keep correcting a scheduled stop,
-    and one for a seq that has already ended is ignored.
+    and one for a seq that has already ended is ignored. ``sender``: the instance that
+    sent it, echoed in its MotionDone, so that only that instance acts on the answer.
     """
 
     __type_name__ = "thesis.VelocityCommand"
@@ -66,14 +67,18 @@ class VelocityCommand(Message):
     duration: float = 0.0
     seq: int = 0
     until: float | None = None
+    sender: str = ""
 
 
 class MotionDone(Message):
+    """A timed move ended: its command's seq and sender, at the simulated instant it ended."""
+
     __type_name__ = "thesis.MotionDone"
     __wire_aliases__ = ("zccm.interfaces.thesis.MotionDone",)  # release 0.1
 
     seq: int
     stamp: float
+    sender: str = ""
 
 
 class WheelTicks(Message):

@@ -41,9 +41,11 @@ class Processes:
     def __init__(self, env: dict[str, str]) -> None:
         self.env = env
         self.started: list[subprocess.Popen[str]] = []
+        self.nice = 0  # the scheduling priority of what it starts (negative: raised)
 
     def start(self, *args: str, cwd: Path = ROOT) -> subprocess.Popen[str]:
-        process = subprocess.Popen([*ZCCM, *args], cwd=cwd, env=self.env, text=True,
+        prefix = ["nice", "-n", str(self.nice)] if self.nice else []
+        process = subprocess.Popen([*prefix, *ZCCM, *args], cwd=cwd, env=self.env, text=True,
                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                    start_new_session=True)
         self.started.append(process)
@@ -118,14 +120,20 @@ LAUNCHING = {"procs", "lab"}  # the fixtures of tests that start processes
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
-    """The whole experiments first, then the tests that start processes, then the ones in
-    process: in parallel, the short tests at the end fill the time the long ones take instead
-    of one long test starting last and running alone."""
+    """What runs where under `make test` (xdist's loadgroup): the whole experiments one
+    after another on one worker, and so the tests on a wall-clock robot link (their own
+    ``firmware`` group) on another, each beside at most one experiment; then the tests
+    that start processes, then the ones in process, so that short tests end the run and
+    fill the time the long ones take. Five experiments at once on two cores starved the
+    firmware tests, whose simulator and driver keep real time."""
     def rank(item: pytest.Item) -> int:
         if item.get_closest_marker("slow") is not None:
             return 0
         return 1 if LAUNCHING & set(getattr(item, "fixturenames", ())) else 2
 
+    for item in items:
+        if item.get_closest_marker("slow") and not item.get_closest_marker("xdist_group"):
+            item.add_marker(pytest.mark.xdist_group("experiments"))
     items.sort(key=rank)
 
 

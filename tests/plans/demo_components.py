@@ -173,6 +173,19 @@ class Caller(Component):
         self.finish(outcomes)
 
 
+class Verdict(Component):
+    """Finishes at once with the result its plan gives: a run that reports its own failure,
+    as the thesis's Experiment does when the robot ends too far away."""
+
+    class Attributes(Component.Attributes):
+        success: bool = True
+
+    finite = True
+
+    def run(self) -> None:
+        self.finish({"success": self.attributes.success})
+
+
 class Unbound(Component):
     echo = Receptacle(Echoer)
     finite = True

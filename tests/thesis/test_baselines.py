@@ -18,6 +18,9 @@ from zccm.sim.steering_env import SteeringTask
 if TYPE_CHECKING:
     from zccm.algorithms.ppo import Trained
 
+# one worker runs them all, so the policy they share is trained once (tests/conftest.py)
+pytestmark = pytest.mark.xdist_group("ppo")
+
 if importlib.util.find_spec("stable_baselines3") is None:
     pytest.skip("the baselines extra is not installed: pip install torch==2.13.0 && "
                 "pip install -e '.[baselines]'", allow_module_level=True)
@@ -74,8 +77,10 @@ def test_the_policy_drives_the_plan_as_it_drove_the_env(
     result = procs.run("launch", str(ROOT / "deployments" / "thesis_h1_ppo.yaml"),
                        "--set", f"controller.policy={path}", "--out", str(tmp_path),
                        timeout=180)
-    assert result.returncode == 0, result.stderr[-3000:]
-    [run] = json.loads((tmp_path / "report.json").read_text())["runs"]
+    report = json.loads((tmp_path / "report.json").read_text())
+    # the matched budget's policy may end too far away: that is a failed run, exit 1
+    assert result.returncode == (0 if report["success"] else 1), result.stderr[-3000:]
+    [run] = report["runs"]
     assert run["reason"] == ("goal line reached" if reason == "goal line" else run["reason"])
     # the plan acts on 100 Hz observations, the env on its own steps: near, not equal
     assert run["final_distance"] == pytest.approx(expected, abs=0.05)

@@ -5,11 +5,19 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from zccm.components.experiment import Experiment
 from zccm.components.explorer import Explorer
 from zccm.components.odometry import Odometry, dead_reckon
 from zccm.components.pioneer import PioneerSim, TimedDrive
 from zccm.components.sensor_map import SensorMap
-from zccm.interfaces.thesis import Pose2D, SensorObservation, VelocityCommand, WheelTicks
+from zccm.interfaces.thesis import (
+    MotionDone,
+    Pose2D,
+    RunResult,
+    SensorObservation,
+    VelocityCommand,
+    WheelTicks,
+)
 from zccm.sim.kinematics import Robot
 
 
@@ -52,6 +60,39 @@ def test_a_scheduled_stop_can_be_corrected_until_it_has_happened() -> None:
     pioneer.ended.add(9)
     pioneer.on_command(VelocityCommand(stamp=1.0, u1=1.0, u2=0.0, until=2.0, seq=9))  # late
     assert not pioneer.drive.queue
+
+
+def test_a_motion_done_counts_only_for_the_move_its_receiver_sent() -> None:
+    """A stray MotionDone (a hand-made pub with no sender, a repeat, an old seq) once ended
+    the explorer's move early and so its whole exploration; another commander's passes by."""
+    explorer = Explorer({})
+    explorer.configure()
+    me = explorer.name
+    explorer.seq = 4  # move 4 sent and awaited
+    explorer.done_seq = 3
+    for stray in (MotionDone(seq=4, stamp=1.0), MotionDone(seq=99, stamp=1.0, sender=me),
+                  MotionDone(seq=3, stamp=1.0, sender=me)):
+        explorer.on_motion_done(stray)
+    explorer.on_motion_done(MotionDone(seq=4, stamp=1.0, sender="controller"))  # not its own
+    assert explorer.done_seq == 3
+    rejected = explorer.context.rejected
+    assert [port for port, _ in rejected] == ["motion_done"] * 3
+    assert f"seq 4 from sender '(none)' answers no move of {me} (awaiting: 4)" in rejected[0][1]
+    explorer.on_motion_done(MotionDone(seq=4, stamp=2.0, sender=me))
+    assert (explorer.done_seq, explorer.done_stamp) == (4, 2.0)
+    explorer.on_motion_done(MotionDone(seq=4, stamp=3.0, sender=me))  # a repeat
+    assert explorer.done_stamp == 2.0 and len(rejected) == 4
+
+
+def test_the_robot_answers_a_timed_move_to_its_sender() -> None:
+    pioneer = PioneerSim({})
+    pioneer.configure()
+    pioneer.last = pioneer.now() - 1.0
+    pioneer.on_command(VelocityCommand(stamp=0.0, u1=0.1, u2=0.0, duration=0.2, seq=5,
+                                       sender="explorer"))
+    pioneer.step()
+    [done] = pioneer.context.outputs["motion_done"]
+    assert isinstance(done, MotionDone) and (done.seq, done.sender) == (5, "explorer")
 
 
 def test_the_explorer_averages_observations_sensed_after_the_stop() -> None:
@@ -113,3 +154,20 @@ def test_a_list_of_expressions_is_a_map() -> None:
     assert sensor.attributes.map == "[x + exp(y), exp(x) - y, theta**3]"
     with pytest.raises(ValueError, match="unknown name 'z'"):
         SensorMap({"map": "[x, y, z]"})
+
+
+def test_the_experiment_takes_only_the_result_of_the_run_under_way() -> None:
+    experiment = Experiment({})
+    experiment.configure()
+    experiment.awaited = 1
+
+    def result(run: int) -> RunResult:
+        return RunResult(run=run, converged=True, reason="tau reached 0", sim_time_s=1.0,
+                         final_chained=[0.0, 0.0, 0.0])
+
+    experiment.on_result(result(0))  # an earlier run's, or a forged one
+    assert experiment.results == {}
+    experiment.on_result(result(1))
+    experiment.on_result(result(1))  # a repeat
+    assert list(experiment.results) == [1]
+    assert [port for port, _ in experiment.context.rejected] == ["result", "result"]

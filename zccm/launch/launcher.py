@@ -26,7 +26,12 @@ from zccm.errors import AdminError, DecodeError, LaunchError, ZccmError
 from zccm.launch.claims import MachineClaim, claim, take_on_machine
 from zccm.launch.console import Display
 from zccm.launch.hosts import ContainerWatch, LocalHost, RemoteHost
-from zccm.launch.outcome import outcome_file, summary_lines, write_outcome
+from zccm.launch.outcome import (
+    outcome_file,
+    summary_lines,
+    unsuccessful_results,
+    write_outcome,
+)
 from zccm.launch.supervisor import Supervisor, Tracked
 from zccm.model.lifecycle import LIVE_STATES, State
 from zccm.model.message import Message
@@ -154,8 +159,13 @@ class Launcher:
                 self.display.line(line)
             failed = [t for t in self.tracked.values() if t.state == State.ERROR.value]
             recording_failed = self.recorder is not None and bool(self.recorder.stats.failure)
-            code = 130 if self.interrupted else (1 if failed or recording_failed else 0)
             reason = self.supervisor.reason
+            unsuccessful = unsuccessful_results(self.tracked)
+            if unsuccessful and not self.interrupted:
+                reason = reason or f"{', '.join(unsuccessful)}: the result says the run failed"
+                self.display.line(f"error: {reason} (success false)")
+            code = 130 if self.interrupted else (
+                1 if failed or recording_failed or unsuccessful else 0)
         write_outcome(self.out_dir, self.plan, self.nodes, self.tracked, code=code,
                       seconds=time.monotonic() - started, interrupted=self.interrupted,
                       reason=reason)

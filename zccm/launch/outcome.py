@@ -8,6 +8,7 @@ from pathlib import Path
 from zccm.deploy.plan import Plan
 from zccm.files import check_output, write_file
 from zccm.launch.supervisor import Tracked
+from zccm.model.lifecycle import State
 
 
 def write_outcome(out_dir: Path, plan: Plan, nodes: list[str], tracked: dict[str, Tracked], *,
@@ -25,6 +26,14 @@ def write_outcome(out_dir: Path, plan: Plan, nodes: list[str], tracked: dict[str
               "reason": reason, "instances": instances}
     write_file(outcome_file(out_dir, plan, nodes), json.dumps(report, indent=2).encode(),
                "--out", inputs=[plan.source])
+
+
+def unsuccessful_results(tracked: dict[str, Tracked]) -> list[str]:
+    """The instances that finished with a result saying the run failed (a mapping with
+    ``success: false``, as the thesis's Experiment reports): a failed experiment is a failed
+    launch, so a script or CI that runs it sees it in the exit code."""
+    return [name for name, t in tracked.items() if t.state == State.FINISHED.value
+            and isinstance(t.result, dict) and t.result.get("success") is False]
 
 
 def outcome_file(out_dir: Path, plan: Plan, nodes: list[str]) -> Path:

@@ -57,7 +57,8 @@ class Context:
     ``senders`` and ``invokers`` are the transport of source ports and receptacles, by port
     name, made by the host before the component. Without them the component runs detached,
     for unit tests: what each source port pushed is kept in ``outputs[port]``, what it
-    finished with in ``results``, and receptacles are not connected.
+    finished with in ``results``, what it rejected in ``rejected``, and receptacles are not
+    connected.
     """
 
     def __init__(
@@ -81,6 +82,7 @@ class Context:
         self.outputs: dict[str, list[Message]] = {}
         self.results: list[Any] = []
         self.progress_reports: list[tuple[float, float, str]] = []
+        self.rejected: list[tuple[str, str]] = []
         self.lock = threading.Lock()
 
     def sender(self, port: EventSource[Any]) -> Send:
@@ -97,6 +99,9 @@ class Context:
 
     def report_progress(self, done: float, total: float, text: str) -> None:
         self.progress_reports.append((done, total, text))
+
+    def report_rejected(self, port: str, reason: str) -> None:
+        self.rejected.append((port, reason))
 
 
 class Component:
@@ -220,6 +225,12 @@ class Component:
 
     def progress(self, done: float, total: float, *, text: str = "") -> None:
         self.context.report_progress(done, total, text)
+
+    def reject(self, port: EventSink[Any], reason: str) -> None:
+        """Drop a message that arrived well formed but is not for this instance, such as
+        the answer to a request another instance made: counted and logged with the
+        framework's own drops, so a stray or forged message is seen, never acted on."""
+        self.context.report_rejected(port.name, reason)
 
     # -- lifecycle hooks (override what you need) ----------------------------------------
     def configure(self) -> None:

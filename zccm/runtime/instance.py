@@ -62,6 +62,9 @@ class HostedContext(Context):
     def report_progress(self, done: float, total: float, text: str) -> None:
         self.runtime.announce("progress", done=done, total=total, text=text)
 
+    def report_rejected(self, port: str, reason: str) -> None:
+        self.runtime.drops(keys.data(self.deployment, self.name, port), reason)
+
 
 class InstanceRuntime:
     """One live instance: its component, the bindings of its ports from its wiring, its

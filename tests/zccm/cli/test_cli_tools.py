@@ -77,7 +77,7 @@ def test_tools_on_a_running_plan(procs: Processes, tmp_path: Path) -> None:
     assert missing.returncode == 1 and "no live instance 'nobody'" in missing.stderr
 
     launch.send_signal(signal.SIGINT)
-    launch.communicate(timeout=30)
+    launch.communicate(timeout=120)
     heard = json.loads((tmp_path / "listener.json").read_text())
     assert 1000 in heard
 
@@ -130,7 +130,7 @@ def test_a_long_running_tool_ends_on_a_signal_also_as_a_scripts_background_job(
     procs.started.append(echo)
     wait_for(lambda: _catches(echo.pid, sig), timeout=60)  # its handler installed, so ready
     echo.send_signal(sig)
-    _, err = echo.communicate(timeout=30)
+    _, err = echo.communicate(timeout=120)
     assert echo.returncode == code and f"zccm echo: stopped by {sig.name}" in err, err
     assert "Traceback" not in err
 

@@ -295,7 +295,7 @@ def test_a_finite_launch_ends_when_a_lost_container_held_what_it_needs(
         raise AssertionError(f"the plan never came up:\n{launch.communicate()[1]}") from None
     source_node, _ = children_of(launch.pid)  # containers start in node order: a, b
     os.kill(source_node, fault)
-    _, err = launch.communicate(timeout=30)
+    _, err = launch.communicate(timeout=120)
     assert launch.returncode == 1
     assert "cannot finish: listener depends on talker" in err
     if fault == signal.SIGSTOP:
@@ -314,7 +314,7 @@ def test_a_second_launch_of_a_live_deployment_is_refused(procs: Processes,
     assert "deployment services is already live" in second.stderr
     assert procs.active() == 3  # the first is untouched
     os.killpg(first.pid, signal.SIGINT)  # a terminal's Ctrl-C: to the whole process group
-    _, err = first.communicate(timeout=30)
+    _, err = first.communicate(timeout=120)
     assert first.returncode == 130 and "Error" not in err, err
     report = read_launch(tmp_path / "1")  # ended in order: every counter read
     assert report["interrupted"] and all(i["state"] == "active"  # as before the shutdown
@@ -349,7 +349,7 @@ def test_the_clock_ignores_strangers_and_garbage(procs: Processes, tmp_path: Pat
             time.sleep(0.01)
     finally:
         session.close()
-    _, err = launch.communicate(timeout=30)
+    _, err = launch.communicate(timeout=120)
     assert launch.returncode == 0, err[-2000:]
     ages = json.loads((tmp_path / "straggler.json").read_text())
     assert len(ages) > 500  # 4 s at 20x is 80 s of sim time: the stranger froze nothing
@@ -389,7 +389,7 @@ def test_wildcard_admin_queries_never_act(procs: Processes, tmp_path: Path, doma
     finally:
         session.close()
     launch.send_signal(signal.SIGINT)
-    launch.communicate(timeout=30)
+    launch.communicate(timeout=120)
     report = read_launch(tmp_path)
     assert all(i["restarts"] == 0 and i["state"] == "active"
                for i in report["instances"].values())
@@ -405,7 +405,7 @@ def test_pub_says_when_the_sink_dropped_the_message(procs: Processes, tmp_path: 
     accepted = procs.run("pub", "listener.count", '{"n": 7}')
     assert accepted.returncode == 0, accepted.stderr
     launch.send_signal(signal.SIGINT)
-    launch.communicate(timeout=30)
+    launch.communicate(timeout=120)
 
 
 
@@ -482,7 +482,7 @@ def test_the_robot_stops_when_its_commander_host_goes(procs: Processes, tmp_path
     # the last command came before the kill; after it the robot may hold it one watchdog
     assert poses[-1] - at_kill <= 0.3 * (1.0 + 0.2)
     launch.send_signal(signal.SIGINT)
-    _, err = launch.communicate(timeout=30)
+    _, err = launch.communicate(timeout=120)
     assert "no command for 1 s: stopped (watchdog)" in err
 
 

@@ -68,6 +68,20 @@ def test_a_component_that_raises_is_restarted(procs: Processes, tmp_path: Path) 
     assert read_launch(tmp_path)["instances"]["talker"]["state"] == "active"
 
 
+def test_a_run_whose_result_says_it_failed_is_a_failed_launch(procs: Processes,
+                                                              tmp_path: Path) -> None:
+    failed = procs.run("launch", str(PLANS / "verdict.yaml"), "--out", str(tmp_path))
+    assert failed.returncode == 1, failed.stderr[-2000:]
+    assert "error: verdict: the result says the run failed (success false)" in failed.stderr
+    outcome = json.loads((tmp_path / "launch.json").read_text())
+    assert outcome["exit_code"] == 1
+    assert outcome["reason"] == "verdict: the result says the run failed"
+    assert outcome["instances"]["verdict"]["result"] == {"success": False}
+    passed = procs.run("launch", str(PLANS / "verdict.yaml"), "--set", "verdict.success=true",
+                       "--out", str(tmp_path / "passed"))
+    assert passed.returncode == 0, passed.stderr[-2000:]
+
+
 def test_a_launch_whose_reader_went_away_still_shuts_down(procs: Processes, tmp_path: Path,
                                                          domain_port: int) -> None:
     """A parent that dies leaves the launcher writing to a broken pipe: it must still stop."""
