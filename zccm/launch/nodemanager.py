@@ -111,8 +111,9 @@ class NodeManager:
         if host is None:
             protocol.answer(query, ContainerStatus(alive=False))
             return
-        status = host.status()
-        protocol.answer(query, status.model_copy(update={"alive": host.alive()}))
+        # whether its process runs, not whether its token is seen: a stopped or hung
+        # container is still there, and the launcher must have it stopped, not drop it
+        protocol.answer(query, host.status())
 
     def _on_stop(self, query: zenoh.Query) -> None:
         request = self._handle_of(query)

@@ -65,6 +65,7 @@ class BringUp(Protocol):
 
     hosts: dict[str, Any]
     lease: float
+    stuck_after: float  # no progress for this long is a hang (Domain.stuck_after)
 
     def restart_instance(self, name: str) -> StateReply: ...
 
@@ -93,6 +94,7 @@ class Supervisor:
         self.reason = ""  # why the launch ended before its finite instances finished
         self.needs = _upstream(plan)
         self.unreachable: dict[str, Unreachable] = {}
+        self.late: set[str] = set()  # nodes whose container is unheard but still working
 
     def run(self, duration: float | None, stop: threading.Event) -> None:
         """Until ``duration`` has passed, ``stop`` is set, or every finite instance settled."""
@@ -190,19 +192,34 @@ class Supervisor:
         hosts = self.launcher.hosts
         for node, host in list(hosts.items()):
             if host.alive():
+                if node in self.late:
+                    self.late.discard(node)
+                    self.display.line(f"{node}: its container is heard again")
+                continue
+            status = host.status()
+            if (status is not None and status.alive
+                    and status.idle < self.launcher.stuck_after):
+                if node not in self.late:  # a slow link, or a busy host: not a loss
+                    self.late.add(node)
+                    self.display.line(
+                        f"{node}: no word from its container for the domain's lease "
+                        f"({self.launcher.lease:g} s), but its process runs (idle "
+                        f"{status.idle:.1f} s): waiting while it makes progress, up to "
+                        f"{self.launcher.stuck_after:g} s without")
                 continue
             del hosts[node]
+            self.late.discard(node)
             lost = [n for n in self.names if self.plan.instances[n].node == node]
-            status = host.status()
             if status is None:
                 self._unreachable(node, host, lost)
                 continue
             if status.alive:  # its process is there, silent: stopped (SIGSTOP) or hung
                 host.stop(grace=0.5)  # stopped or hung: it will not shut down in order
-                what = (f"container stopped answering: no word from it for the domain's lease"
-                        f" ({self.launcher.lease:g} s) while its process lives (stopped or"
-                        " hung); ended it")
-                why = f"its container on {node} stopped answering"
+                what = (f"container stalled: no word from it for the domain's lease"
+                        f" ({self.launcher.lease:g} s) while its node manager reports its"
+                        f" process running (stopped or hung, idle {status.idle:.1f} s);"
+                        " ended it")
+                why = f"its container on {node} stalled"
             else:
                 what = f"container ended (exit code {status.exit_code})"
                 why = f"its container on {node} ended"

@@ -74,9 +74,10 @@ class ContainerHandle(Message):
 
 
 class ContainerStatus(Message):
-    """What a node manager knows of a container: ``phase`` its last ContainerPhase, and
-    ``idle`` the seconds since it last showed progress (a new phase, or CPU time used by
-    its main thread)."""
+    """What a node manager knows of a container: ``alive`` whether its process runs (a
+    stopped or hung one too: its silence is the launcher's to judge), ``phase`` its last
+    ContainerPhase, and ``idle`` the seconds since it last showed progress (a new phase, or
+    CPU time used by its main thread)."""
 
     __type_name__ = "zccm.ContainerStatus"
     alive: bool

@@ -299,7 +299,7 @@ def test_a_finite_launch_ends_when_a_lost_container_held_what_it_needs(
     assert launch.returncode == 1
     assert "cannot finish: listener depends on talker" in err
     if fault == signal.SIGSTOP:
-        assert "a: container stopped answering" in err and "ended it" in err
+        assert "a: container stalled" in err and "ended it" in err
         assert not Path(f"/proc/{source_node}").exists()  # ended, not left stopped
     report = read_launch(tmp_path)
     assert "listener depends on talker" in report["reason"] and report["exit_code"] == 1
