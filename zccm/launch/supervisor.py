@@ -216,9 +216,8 @@ class Supervisor:
             if status.alive:  # its process is there, silent: stopped (SIGSTOP) or hung
                 host.stop(grace=0.5)  # stopped or hung: it will not shut down in order
                 what = (f"container stalled: no word from it for the domain's lease"
-                        f" ({self.launcher.lease:g} s) while its node manager reports its"
-                        f" process running (stopped or hung, idle {status.idle:.1f} s);"
-                        " ended it")
+                        f" ({self.launcher.lease:g} s) while its process runs without"
+                        f" progress (stopped or hung, idle {status.idle:.1f} s); ended it")
                 why = f"its container on {node} stalled"
             else:
                 what = f"container ended (exit code {status.exit_code})"
