@@ -19,6 +19,7 @@ import signal
 import sys
 import threading
 import time
+from typing import NamedTuple
 
 import zenoh
 
@@ -32,6 +33,14 @@ from zccm.wire.protocol import Ack, Assignment, ContainerHandle, ContainerStatus
 log = logging.getLogger("zccm.node")
 
 
+class Started(NamedTuple):
+    """For whom a container runs: its launcher's claim, when it started, its deployment."""
+
+    claim: str | None
+    at: float  # monotonic
+    deployment: str
+
+
 class NodeManager:
     """The daemon of one host: starts, reports on and stops that node's containers for
     launchers elsewhere, and ends those whose launcher has gone."""
@@ -41,8 +50,7 @@ class NodeManager:
         self.node = node
         self.orphan_grace = orphan_grace
         self.containers: dict[str, LocalHost] = {}
-        self._launcher_of: dict[str, tuple[str | None, float]] = {}  # handle -> claim, start
-        self._deployment_of: dict[str, str] = {}
+        self._started: dict[str, Started] = {}  # by handle
         self._claims_seen: set[str] = set()
         self._claims_gone: dict[str, float] = {}
         self._lock = threading.Lock()
@@ -78,8 +86,7 @@ class NodeManager:
             assert host.process is not None
             handle = str(host.process.pid)
             self.containers[handle] = host
-            self._launcher_of[handle] = (assignment.launcher, time.monotonic())
-            self._deployment_of[handle] = deployment
+            self._started[handle] = Started(assignment.launcher, time.monotonic(), deployment)
         log.info("%s: started container %s for %s", self.node, handle,
                  assignment.part.get("deployment"))
         protocol.answer(query, ContainerHandle(handle=handle))
@@ -87,9 +94,9 @@ class NodeManager:
     def _other_launch(self, deployment: str, launcher: str | None) -> Holder | None:
         """Who else runs ``deployment`` here: a live container of it that another launcher
         started (its own are restarts)."""
-        for handle, (claim, _) in self._launcher_of.items():
+        for handle, (claim, _, theirs) in self._started.items():
             host = self.containers.get(handle)
-            if (self._deployment_of.get(handle) == deployment and claim != launcher
+            if (theirs == deployment and claim != launcher
                     and host is not None and host.running()):
                 return holder_of_claim(keys.parse_launch_claim(claim)[1]) if claim else None
         return None
@@ -121,8 +128,7 @@ class NodeManager:
             return
         with self._lock:
             host = self.containers.pop(request.handle, None)
-            self._launcher_of.pop(request.handle, None)
-            self._deployment_of.pop(request.handle, None)
+            self._started.pop(request.handle, None)
 
         def stop() -> None:
             if host is not None:
@@ -145,7 +151,7 @@ class NodeManager:
         now = time.monotonic()
         orphans = []
         with self._lock:
-            for handle, (claim, started) in list(self._launcher_of.items()):
+            for handle, (claim, started, _) in list(self._started.items()):
                 if claim is None:
                     continue
                 gone = self._claims_gone.get(claim)
@@ -153,10 +159,9 @@ class NodeManager:
                     gone = started  # its launcher vanished before it was seen
                 if gone is not None and now - gone > self.orphan_grace:
                     orphans.append((handle, self.containers.pop(handle, None), now - gone))
-                    del self._launcher_of[handle]
-                    self._deployment_of.pop(handle, None)
+                    del self._started[handle]
         for handle, host, silent in orphans:
-            if host is not None and host.alive():
+            if host is not None and host.running():  # a stopped or hung one too
                 log.warning("%s: stopping container %s: its launcher has been gone for %.1f s",
                             self.node, handle, silent)
                 host.stop()

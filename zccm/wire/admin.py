@@ -62,11 +62,11 @@ def info(session: zenoh.Session, live: LiveInstance, *,
 def infos(session: zenoh.Session, lives: list[LiveInstance], *,
           timeout: float = ANSWER_WAIT) -> dict[LiveInstance, InstanceInfo | str]:
     """Ask every instance at once: what each answered, or why it did not."""
-    asked = {live: session.get(keys.admin(live.deployment, live.instance, "info"),
-                               timeout=timeout) for live in lives}
+    asked = {live: keys.admin(live.deployment, live.instance, "info") for live in lives}
+    replies_of = {live: session.get(key, timeout=timeout) for live, key in asked.items()}
     found: dict[LiveInstance, InstanceInfo | str] = {}
-    for live, replies in asked.items():
-        key = keys.admin(live.deployment, live.instance, "info")
+    for live, key in asked.items():
+        replies = replies_of[live]
         try:
             found[live] = protocol.decoded(key, replies.recv(), InstanceInfo)
         except zenoh.ZError:
