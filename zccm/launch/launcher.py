@@ -246,27 +246,35 @@ class Launcher:
         self.hosts[node] = host
 
     def await_alive(self, names: set[str]) -> None:
-        """Wait until ``names`` are alive, for as long as their containers make progress
+        """Wait until ``names`` are alive and their containers done declaring what they
+        serve (their tokens), for as long as those containers make progress
         (hosts.py); give up on one that ended, or that made none for the lease, naming the
         phase it stopped in."""
         assert self.session is not None
         silent_since: dict[str, float] = {}
         next_check = time.monotonic()
+        node_of = {n: self.plan.instances[n].node for n in names}
         while True:
             alive = {i.instance for i in live_instances(
                 self.session, deployment=self.plan.name, timeout=self.lease)}
-            if names <= alive:
+            seen = {node for node in set(node_of.values()) if self._container_seen(node)}
+            coming = {n for n in names if n not in alive or node_of[n] not in seen}
+            if not coming:
                 return
             if self.stop.is_set():
-                raise LaunchError("stopped while instances came up: "
-                                  f"{', '.join(sorted(names - alive))}")
+                raise LaunchError(f"stopped while instances came up: {', '.join(sorted(coming))}")
             if time.monotonic() >= next_check:
-                for node in sorted({self.plan.instances[n].node for n in names - alive}):
-                    missing = sorted(n for n in names - alive
-                                     if self.plan.instances[n].node == node)
+                for node in sorted({node_of[n] for n in coming}):
+                    missing = sorted(n for n in coming if node_of[n] == node)
                     self._follow_coming_up(node, ", ".join(missing), silent_since)
                 next_check = time.monotonic() + 0.5
             time.sleep(0.05)
+
+    def _container_seen(self, node: str) -> bool:
+        """Whether the container of ``node`` declared its token, the last thing it does:
+        its instances answer before it is done, the clock's control after them."""
+        assert self.watch is not None
+        return self.watch.present(node, self.hosts[node].pid)
 
     def _follow_coming_up(self, node: str, missing: str, silent_since: dict[str, float]) -> None:
         status = self.hosts[node].status(timeout=1.0)
