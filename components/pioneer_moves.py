@@ -298,8 +298,12 @@ class MoveSchedule:
                                                     strict=True))
         if all(abs(e) <= t for e, t in zip(left, self.tolerance, strict=True)):
             return False
-        plan = (cycles_for((left[0], left[1]), 0.0, self.cycle, self.tops, self.ramps)
-                if move.corrections < self.corrections else [])
+        # slow enough that a cycle's travel is within the tolerance (or one unit): a packet
+        # a cycle late, which made what is corrected, then costs no more than that
+        cycles = max(math.ceil(abs(e) / max(t, self.cycle) - 1e-9)
+                     for e, t in zip(left, self.tolerance, strict=True))
+        plan = (cycles_for((left[0], left[1]), cycles * self.cycle, self.cycle, self.tops,
+                           self.ramps) if move.corrections < self.corrections else [])
         if not plan:
             self.short += 1
             return False

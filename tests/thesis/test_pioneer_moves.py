@@ -243,7 +243,8 @@ def test_speeds_sent_away_from_where_the_simulator_reads_hold_whole_cycles(
     for seq in range(1, 41):
         bench.move(1.0 if seq % 2 else -1.0, 0.0, 0.02, seq)
     schedule = bench.driver.schedule
-    assert bench.robot.robot.pose[0] == pytest.approx(0.0, abs=2e-4)  # each made, at last
+    # each made, at last: exact where nothing was corrected, else to the tolerance (2 mm)
+    assert bench.robot.robot.pose[0] == pytest.approx(0.0, abs=2e-4 if clean else 2.1e-3)
     if clean:
         assert (schedule.lost, schedule.corrected) == (0, 0)
     else:
@@ -264,6 +265,24 @@ def test_packets_that_come_up_to_a_cycle_late_are_corrected_on_odometry() -> Non
     assert bench.robot.robot.pose[:2] == pytest.approx(pose[:2], abs=6e-3)
     assert bench.robot.robot.pose[2] == pytest.approx(pose[2], abs=1e-2)
     assert bench.driver.schedule.corrected > 0 and bench.driver.schedule.short == 0
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_a_correction_is_driven_slowly_enough_that_a_late_packet_costs_little(
+        seed: int) -> None:
+    """A 100 ms simulator behind a link (or a loaded machine) whose latency wanders over
+    0-150 ms: the stop after a one-cycle correction pulse, a cycle late, would double the
+    pulse and miss the other way each time. Corrections go at most the tolerance a cycle."""
+    bench = Bench(firmware(0.1, UNCAPPED), latency=(0.0, 0.15), seed=seed,
+                  acceleration=20000, rotational_acceleration=20000)
+    pose = np.zeros(3)
+    for seq, (u1, u2, duration) in enumerate(MOVES * 2, 1):
+        bench.move(u1, u2, duration, seq)
+        pose = arc(pose, u1, u2, duration)
+    # ten moves, each within a few tolerances of its own (2 mm, 0.176 degree)
+    assert bench.robot.robot.pose[:2] == pytest.approx(pose[:2], abs=1.5e-2)
+    assert bench.robot.robot.pose[2] == pytest.approx(pose[2], abs=1e-2)
+    assert bench.driver.schedule.corrected > 0
 
 
 def test_sent_as_they_are_the_speeds_of_a_short_move_fall_short() -> None:
