@@ -11,8 +11,8 @@ from pathlib import Path
 
 import zenoh
 
-from zccm.deploy.domain import join, load_domain, open_session, unlinked
-from zccm.errors import UsageError, ZccmError, clipped
+from zccm.deploy.domain import identity, join, load_domain, open_session, unlinked
+from zccm.errors import AdminError, UsageError, ZccmError, clipped
 from zccm.files import check_output
 from zccm.wire import keys
 
@@ -134,6 +134,34 @@ def plan_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("plan", help="deployment plan (YAML)")
     parser.add_argument("--set", action="append", default=[], metavar="INSTANCE.ATTR=VALUE",
                         help="override an attribute (VALUE is YAML); repeatable")
+
+
+def sending(message: str, key_of: Callable[[argparse.Namespace], str]
+            ) -> Callable[[Handler], Handler]:
+    """A tool that sends ``message`` on the key ``key_of`` its arguments name: refused before
+    it connects where the domain's access rules deny that to its identity, since a denied
+    message is dropped unanswered and the tool could only say nobody answered."""
+
+    def wrap(handler: Handler) -> Handler:
+        def run(args: argparse.Namespace) -> int:
+            from zccm.security.access import permits
+
+            rules = load_domain(args.domain).access_control
+            who, key = identity(None), key_of(args)
+            try:
+                denied = rules is not None and not permits(rules, who, message, key)
+            except zenoh.ZError:  # not a key: the tool itself says what is wrong with it
+                denied = False
+            if denied:
+                raise AdminError(
+                    f"denied: the access rules of {args.domain} let '{who}' send no {message}"
+                    f" on {key} (`zccm {args.verb}` is the operator's: run it with the "
+                    "operator's certificate, ZCCM_IDENTITY unset)")
+            return handler(args)
+
+        return run
+
+    return wrap
 
 
 def on_a_session(tool: Callable[[zenoh.Session, argparse.Namespace], int]) -> Handler:

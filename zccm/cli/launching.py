@@ -46,7 +46,7 @@ def launch(args: argparse.Namespace) -> int:
 
     plan = load_plan(args.plan, args.set)
     domain = load_domain(args.domain)
-    for warning in plan.warnings:
+    for warning in (*domain.warnings(), *plan.warnings):
         print(f"warning: {warning}", file=sys.stderr)
     record = None
     if args.record:
@@ -70,7 +70,10 @@ def launch(args: argparse.Namespace) -> int:
 def node(args: argparse.Namespace) -> int:
     from zccm.launch.nodemanager import serve
 
-    return serve(args.name, load_domain(args.domain))
+    domain = load_domain(args.domain)
+    for warning in domain.warnings():
+        print(f"warning: {warning}", file=sys.stderr)
+    return serve(args.name, domain)
 
 
 def container(args: argparse.Namespace) -> int:
@@ -82,4 +85,7 @@ def container(args: argparse.Namespace) -> int:
 def router(args: argparse.Namespace) -> int:
     from zccm.launch.router import serve
 
-    return serve(load_domain(args.domain), args.listen)
+    domain = load_domain(args.domain)
+    for warning in domain.warnings():
+        print(f"warning: {warning}", file=sys.stderr)
+    return serve(domain, args.listen)

@@ -10,8 +10,19 @@ import time
 import zenoh
 
 from zccm.cli import introspect
-from zccm.cli.arguments import Verbs, count, deployment, on_a_session, port, positive, rate, seconds
+from zccm.cli.arguments import (
+    Verbs,
+    count,
+    deployment,
+    on_a_session,
+    port,
+    positive,
+    rate,
+    seconds,
+    sending,
+)
 from zccm.errors import UsageError
+from zccm.wire import keys
 
 
 def add_verbs(verbs: Verbs) -> None:
@@ -87,17 +98,42 @@ def hz(session: zenoh.Session, args: argparse.Namespace) -> int:
                          every=args.every, window=args.window)
 
 
+def _instance_pattern(name: str) -> tuple[str, str]:
+    """``DEPLOYMENT/INSTANCE`` or ``INSTANCE`` as (deployment or ``*``, instance)."""
+    deployment, _, instance = name.rpartition("/")
+    return deployment or "*", instance
+
+
+def _pub_key(args: argparse.Namespace) -> str:
+    if keys.is_key_expression(args.key) or "." not in args.key:
+        return str(args.key)
+    instance, _, port = args.key.rpartition(".")
+    return keys.data(*_instance_pattern(instance), port)
+
+
+def _call_key(args: argparse.Namespace) -> str:
+    instance, facet, op = [*args.target.split("."), "*", "*", "*"][:3]
+    return keys.operation(*_instance_pattern(instance), facet, op)
+
+
+def _config_key(args: argparse.Namespace) -> str:
+    return keys.admin(*_instance_pattern(args.instance), args.action)
+
+
+@sending("put", _pub_key)
 @on_a_session
 def pub(session: zenoh.Session, args: argparse.Namespace) -> int:
     return introspect.pub(session, args.key, args.json, sys.stdout, type_name=args.type,
                           count=args.count, rate=args.rate)
 
 
+@sending("query", _call_key)
 @on_a_session
 def call(session: zenoh.Session, args: argparse.Namespace) -> int:
     return introspect.call(session, args.target, args.json, sys.stdout, timeout=args.timeout)
 
 
+@sending("query", _config_key)
 @on_a_session
 def config(session: zenoh.Session, args: argparse.Namespace) -> int:
     return introspect.config(session, args.action, args.instance, sys.stdout, attr=args.attr,

@@ -28,6 +28,8 @@ def validate(args: argparse.Namespace) -> int:
         if missing:
             raise PlanError([f"{args.domain}: nodes: no entry for plan node(s)"
                              f" {', '.join(missing)}"])
+        for warning in domain.warnings():
+            print(f"warning: {args.domain}: {warning}", file=sys.stderr)
     for warning in plan.warnings:
         print(f"warning: {warning}", file=sys.stderr)
     print(f"{args.plan}: ok ({len(plan.instances)} instances on {len(plan.nodes)} node(s),"
@@ -37,6 +39,7 @@ def validate(args: argparse.Namespace) -> int:
 
 
 def certs(args: argparse.Namespace) -> int:
+    from zccm.security.access import reach
     from zccm.security.certs import make
 
     if not args.domain:
@@ -44,9 +47,13 @@ def certs(args: argparse.Namespace) -> int:
                          "certificates")
     plan = load_plan(args.plan, args.set)
     out = output_folder(args.out, "--out")
-    written = make(plan, load_domain(args.domain), out, days=args.days,
+    written = make(plan, load_domain(args.domain, plain=True), out, days=args.days,
                    inputs=(plan.source, Path(args.domain)))
     print(f"wrote {len(written)} files to {out}: {', '.join(written)}", file=sys.stderr)
     print(f"give each host {out}/domain.yaml, ca.pem and its own NAME.pem and NAME.key; "
           "keep ca.key to yourself", file=sys.stderr)
+    print("what each node's key lets its host do to the instances of other nodes (the "
+          "operator's: everything):", file=sys.stderr)
+    for node, lines in reach(plan).items():
+        print(f"  {node}: {'; '.join(lines) or 'nothing'}", file=sys.stderr)
     return 0

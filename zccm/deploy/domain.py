@@ -21,7 +21,7 @@ import zenoh
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError
 
 from zccm.deploy.loopback import sessions_on
-from zccm.deploy.yamlsrc import Located
+from zccm.deploy.yamlsrc import KeyPath, Located
 from zccm.deploy.yamlsrc import load as load_yaml
 from zccm.errors import PlanError, ZccmError, clipped, reason_of, zenoh_reason
 
@@ -37,6 +37,10 @@ TLS_KEYS = (
 )
 
 NETWORK_PROTOCOLS = ("tcp", "udp", "tls", "quic", "ws")
+SECURED_PROTOCOLS = ("tls", "quic")  # Zenoh's TLS settings apply to these links only
+INSECURE_POWERS = ("may drive the robots (any instance's input), change settings (`zccm config "
+                   "set`), call every facet, start and stop containers through the node managers"
+                   " and read everything")
 HOSTNAME = re.compile(r"^(?=.{1,253}$)[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?"
                       r"(\.[A-Za-z0-9]([A-Za-z0-9-]{0,61}[A-Za-z0-9])?)*$")
 
@@ -69,6 +73,20 @@ def checked_endpoint(text: str) -> str:
 def endpoint_host(endpoint: str) -> str:
     """The host part of a checked ``proto/host:port`` endpoint."""
     return _address(endpoint.partition("/")[2]).rpartition(":")[0]
+
+
+def _local(endpoint: str) -> bool:
+    """Whether only this machine reaches ``endpoint``: a Unix socket, or a loopback address."""
+    if endpoint.startswith("unixsock-stream/"):
+        return True
+    host = endpoint_host(endpoint)
+    bare = host[1:-1] if host.startswith("[") else host
+    if bare == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(bare).is_loopback
+    except ValueError:
+        return False
 
 
 def _bindable(host: str) -> bool:
@@ -134,6 +152,8 @@ class Domain(BaseModel):
     # pushes in a burst travel as batches (zccm/runtime/batching.py): false for readers that take
     # one message per sample and cannot split them
     batching: bool = True
+    # a domain on the network without mutual TLS, accepted knowingly (a warning at each start)
+    insecure: bool = False
     embedded: bool = True
 
     @property
@@ -153,6 +173,36 @@ class Domain(BaseModel):
         """How long a node manager keeps a launch's containers once their launcher is gone
         (so a launcher cut off for a while can still adopt them back)."""
         return 2 * self.lease
+
+    def exposed(self) -> list[tuple[KeyPath, str]]:
+        """The endpoints that other hosts reach without a certificate of the domain's
+        authority: not loopback, and not ``tls/`` or ``quic/`` under mutual TLS."""
+        if self.embedded:
+            return []
+        places: list[tuple[KeyPath, str]] = [
+            (("nodes", node, kind, i), endpoint) for node, entry in self.nodes.items()
+            for kind in ("listen", "connect")
+            for i, endpoint in enumerate(getattr(entry, kind))]
+        places += [(("router", i), endpoint) for i, endpoint in enumerate(self.router)]
+        return [(path, endpoint) for path, endpoint in places if self.unsecured(endpoint)]
+
+    def unsecured(self, endpoint: str) -> bool:
+        """Whether other hosts reach ``endpoint`` without a certificate."""
+        mtls = self.tls is not None and self.tls.enable_mtls and bool(
+            self.tls.certificates or self.tls.root_ca_certificate)
+        return not _local(endpoint) and not (
+            mtls and endpoint.split("/", 1)[0] in SECURED_PROTOCOLS)
+
+    def warnings(self) -> list[str]:
+        """What to say at each start of a domain accepted as ``insecure``."""
+        exposed = self.exposed()
+        if not self.insecure or not exposed:
+            return []
+        endpoints = list(dict.fromkeys(endpoint for _, endpoint in exposed))
+        shown = ", ".join(endpoints[:3])
+        more = f" and {len(endpoints) - 3} more" if len(endpoints) > 3 else ""
+        return [f"this domain is insecure (insecure: true): any host that reaches {shown}{more}"
+                f" {INSECURE_POWERS}"]
 
     def endpoints_for(self, node: str | None) -> tuple[list[str], list[str]]:
         """(listen, connect) endpoints of a process hosting ``node`` (None: a domain tool)."""
@@ -229,7 +279,9 @@ def embedded_port() -> int:
     return int(text)
 
 
-def load_domain(path: Path | str | None) -> Domain:
+def load_domain(path: Path | str | None, *, plain: bool = False) -> Domain:
+    """The domain of ``path`` (None: the embedded one). One on the network needs mutual
+    TLS or ``insecure: true``; ``plain`` takes it as it is (`zccm certs` secures it)."""
     if path is None:
         return Domain()
     located = load_yaml(path)
@@ -259,7 +311,18 @@ def load_domain(path: Path | str | None) -> Domain:
         raise PlanError(problems)
     # a file that places no node and names no router keeps the embedded loopback domain
     # and only changes its settings (``shared_memory: false``, ``lease``)
-    return domain.model_copy(update={"embedded": not (domain.nodes or domain.router)})
+    domain = domain.model_copy(update={"embedded": not (domain.nodes or domain.router)})
+    if not (plain or domain.insecure):
+        exposed = domain.exposed()
+        if exposed:
+            raise PlanError([located.problem(place, f"{endpoint}: a link over the network "
+                                                    "without mutual TLS") for place, endpoint
+                             in exposed] + [
+                f"{path}: without certificates any host of the network {INSECURE_POWERS}. "
+                f"`zccm certs PLAN --domain {path} --out DIR` makes DIR/domain.yaml, the same "
+                "domain over mutual TLS with the plan as its access rules; or say "
+                "`insecure: true` in the domain file to accept it (a trusted, closed network)"])
+    return domain
 
 
 def _problem(located: Located, err: Any) -> str:

@@ -23,6 +23,11 @@ def serve(domain: Domain, listen: list[str]) -> int:
     if not endpoints:
         raise UsageError("zccm router: the domain file lists no 'router' endpoint; "
                          "give one there or with --listen ENDPOINT")
+    unsecured = [ep for ep in listen if domain.unsecured(ep)]
+    if unsecured and not domain.insecure:
+        raise UsageError(f"zccm router --listen {', '.join(unsecured)}: reached from other hosts"
+                         " without a certificate; give a domain over mutual TLS (`zccm certs`)"
+                         " or one that says `insecure: true`")
     settings = domain.settings(ROUTER) | {"mode": "router", "listen/endpoints": endpoints,
                                           "connect/endpoints": []}
     try:

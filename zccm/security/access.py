@@ -19,6 +19,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+import zenoh
+
 from zccm.deploy.domain import OPERATOR, ROUTER
 from zccm.deploy.plan import Plan
 from zccm.deploy.wiring import NodePart
@@ -124,3 +126,44 @@ def access_rules(plan: Plan, router: bool = False) -> dict[str, Any]:
         policies.append({"id": node, "rules": [r["id"] for r in granted], "subjects": [node]})
     return {"enabled": True, "default_permission": "deny", "rules": rules,
             "subjects": subjects, "policies": policies}
+
+
+def reach(plan: Plan) -> dict[str, list[str]]:
+    """What each node's certificate lets its host do to instances placed elsewhere: the
+    inputs it feeds and the facets it calls, as the rules above allow them. Any content on
+    those keys is allowed, so a node that feeds a robot's command input can drive it."""
+    node_of = {name: spec.node for name, spec in plan.instances.items()}
+    found: dict[str, list[str]] = {node: [] for node in plan.nodes}
+    for source, sinks in plan.events.items():
+        for sink in sinks:
+            if node_of[sink.instance] != node_of[source.instance]:
+                found[node_of[source.instance]].append(
+                    f"feeds {sink.instance}.{sink.port} on {node_of[sink.instance]} "
+                    f"(from {source.instance}.{source.port})")
+    for user, provider in plan.facets.items():
+        if node_of[provider.instance] != node_of[user.instance]:
+            found[node_of[user.instance]].append(
+                f"calls {provider.instance}.{provider.port} on {node_of[provider.instance]} "
+                f"(for {user.instance}.{user.port})")
+    return {node: sorted(set(lines)) for node, lines in found.items()}
+
+
+def permits(section: dict[str, Any], identity: str, message: str, key: str) -> bool:
+    """Whether Zenoh's ``access_control`` section lets ``identity`` (a certificate's common
+    name) send ``message`` on keys matching ``key`` to the processes that apply it: some
+    rule of its policies allows it on a key that meets ``key``, and none denies it."""
+    if not section.get("enabled", False):
+        return True
+    subjects = {subject["id"] for subject in section.get("subjects", [])
+                if identity in subject.get("cert_common_names", [])}
+    ruled = {rule_id for policy in section.get("policies", [])
+             if subjects & set(policy.get("subjects", [])) for rule_id in policy.get("rules", [])}
+    asked = zenoh.KeyExpr(key)
+    verdicts = {rule["permission"] for rule in section.get("rules", [])
+                if rule["id"] in ruled and "ingress" in rule.get("flows", ["ingress"])
+                and message in rule.get("messages", [])
+                and any(zenoh.KeyExpr(expr).intersects(asked) for expr in rule["key_exprs"])}
+    if "deny" in verdicts:
+        return False
+    return "allow" in verdicts or section.get("default_permission") == "allow"
+

@@ -51,6 +51,44 @@ def test_tls_settings_reach_the_zenoh_config(tmp_path: Path) -> None:
     assert settings["scouting/multicast/enabled"] is False
 
 
+NETWORK = ("nodes:\n  robot: {listen: [tcp/192.0.2.10:7447]}\n"
+           "  station: {listen: [tcp/192.0.2.20:7447], connect: [tcp/192.0.2.10:7447]}\n")
+
+
+def test_a_domain_on_the_network_needs_mutual_tls_or_says_it_is_insecure(
+        tmp_path: Path) -> None:
+    path = tmp_path / "domain.yaml"
+    path.write_text(NETWORK)
+    with pytest.raises(PlanError) as caught:
+        load_domain(path)
+    text = "\n".join(caught.value.problems)
+    assert "domain.yaml:2:20: nodes.robot.listen[0]: tcp/192.0.2.10:7447: a link over the " \
+           "network without mutual TLS" in text
+    assert "nodes.station.connect[0]" in text and "may drive the robots" in text
+    assert "zccm certs PLAN --domain" in text and "insecure: true" in text
+    assert load_domain(path, plain=True).warnings() == []  # as `zccm certs` reads it
+    path.write_text("insecure: true\n" + NETWORK)
+    warning, = load_domain(path).warnings()
+    assert "tcp/192.0.2.10:7447, tcp/192.0.2.20:7447 may drive the robots" in warning
+    # TLS without client certificates, or a plain link beside TLS ones, is still open
+    (tmp_path / "ca.pem").write_text("x")
+    path.write_text("nodes:\n  robot: {listen: [tls/192.0.2.10:7447, tcp/192.0.2.10:7448]}\n"
+                    "tls: {root_ca_certificate: ca.pem, enable_mtls: true}\n")
+    with pytest.raises(PlanError, match=r"listen\[1\]: tcp/192.0.2.10:7448"):
+        load_domain(path)
+    path.write_text("nodes:\n  robot: {listen: [tls/192.0.2.10:7447]}\n"
+                    "tls: {root_ca_certificate: ca.pem}\n")
+    with pytest.raises(PlanError, match=r"listen\[0\]: tls/192.0.2.10:7447"):
+        load_domain(path)
+    path.write_text("nodes:\n  robot: {listen: [tls/192.0.2.10:7447]}\n"
+                    "tls: {root_ca_certificate: ca.pem, enable_mtls: true}\n")
+    assert load_domain(path).warnings() == []
+    # loopback and Unix sockets reach this machine only
+    path.write_text("nodes:\n  a: {listen: [tcp/127.0.0.2:7447, 'tcp/[::1]:7448', "
+                    "tcp/localhost:7449, unixsock-stream/z.sock]}\n")
+    assert load_domain(path).exposed() == []
+
+
 class FakeTerminal(io.StringIO):
     def isatty(self) -> bool:
         return True

@@ -73,6 +73,7 @@ class Hosts:
         self.domain = folder / "domain.yaml"
         self.domain.write_text(f"""
 lease: {lease}
+insecure: true  # the test's own lab network
 nodes:
   robot: {{listen: [tcp/{robot}:7447]}}
   station: {{listen: [tcp/{station}:7447], connect: [tcp/{robot}:7447]}}
@@ -243,6 +244,10 @@ def test_the_robot_stops_within_its_watchdog_when_the_commander_host_is_cut(
     hosts = Hosts(lab, tmp_path)
     launcher, _ = hosts.launch(PLANS / "watchdog.yaml", "--duration", "30")
     launcher.wait("instances active", timeout=60)
+    # a plain domain on a network, accepted knowingly: said at every start
+    launcher.wait("warning: this domain is insecure (insecure: true): any host that reaches "
+                  f"tcp/{lab.hosts['robot']}:7447", timeout=1)
+    assert "this domain is insecure" in hosts.managers["robot"].text
     time.sleep(1.0)
     cut = time.monotonic()
     lab.cut("station")

@@ -77,7 +77,7 @@ def test_no_pool_at_all_is_one_warning_and_every_frame_counted(
 
 def test_only_nodes_listening_on_this_machine_share_its_memory(tmp_path: Path) -> None:
     domain_file = tmp_path / "domain.yaml"
-    domain_file.write_text("nodes:\n"
+    domain_file.write_text("insecure: true\nnodes:\n"
                            "  here: {listen: ['tcp/127.0.0.1:17441']}\n"
                            "  there: {listen: ['tcp/192.0.2.7:17441']}\n"
                            "  client: {connect: ['tcp/127.0.0.1:17441']}\n")
