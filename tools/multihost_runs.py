@@ -35,7 +35,8 @@ def hosts(lab: Lab, folder: Path, lease: float) -> Path:
         lab.host(name, emulated=name == "robot")
     robot, station = lab.hosts["robot"], lab.hosts["station"]
     domain = folder / "domain.yaml"
-    domain.write_text(f"lease: {lease}\ninsecure: true\nnodes:\n  robot: {{listen: [tcp/{robot}:7447]}}\n"
+    domain.write_text(f"lease: {lease}\ninsecure: true\n"  # the lab's own network
+                      f"nodes:\n  robot: {{listen: [tcp/{robot}:7447]}}\n"
                       f"  station: {{listen: [tcp/{station}:7447], connect: [tcp/{robot}:7447]}}\n")
     lab.wait_reachable("station", "robot")
     lab.wait_reachable("operator", "robot")

@@ -154,6 +154,8 @@ class Domain(BaseModel):
     batching: bool = True
     # a domain on the network without mutual TLS, accepted knowingly (a warning at each start)
     insecure: bool = False
+    # s the nodes keep a run once its launcher is gone (None: three leases)
+    operator_grace: float | None = Field(None, ge=0.0, le=86400.0)
     embedded: bool = True
 
     @property
@@ -171,8 +173,9 @@ class Domain(BaseModel):
     @property
     def orphan_grace(self) -> float:
         """How long a node manager keeps a launch's containers once their launcher is gone
-        (so a launcher cut off for a while can still adopt them back)."""
-        return 2 * self.lease
+        (so a launcher cut off for a while can still take them back): ``operator_grace``,
+        or three leases, since a dead link can take up to a lease more to be noticed."""
+        return 3 * self.lease if self.operator_grace is None else self.operator_grace
 
     def exposed(self) -> list[tuple[KeyPath, str]]:
         """The endpoints that other hosts reach without a certificate of the domain's

@@ -101,6 +101,10 @@ class LocalHost:
     def running(self) -> bool:
         return self.process is not None and self.process.poll() is None
 
+    def silent_for(self) -> float | None:
+        """Seconds since its token went (None: it is there, or was never seen)."""
+        return None if self.watch is None else self.watch.lapsed(self.node, self.pid)
+
     def exit_code(self) -> int | None:
         return None if self.process is None else self.process.poll()
 
@@ -223,6 +227,10 @@ class RemoteHost:
         if lapsed is not None:
             return lapsed < LAPSE_GRACE
         return not self._seen
+
+    def silent_for(self) -> float | None:
+        """Seconds since its token went (None: it is there, or was never seen)."""
+        return None if self.handle is None else self.watch.lapsed(self.node, self.handle)
 
     def status(self, timeout: float = 1.0) -> ContainerStatus | None:
         """What its node manager says of it; None when the node manager does not answer."""

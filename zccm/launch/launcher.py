@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any, TypeVar
 
 import zenoh
 
-from zccm.deploy.domain import Domain, join, open_session, unlinked
+from zccm.deploy.domain import Domain, NodeEntry, endpoint_host, join, open_session, unlinked
 from zccm.deploy.plan import Plan
 from zccm.errors import AdminError, DecodeError, LaunchError, ZccmError
 from zccm.launch.claims import MachineClaim, claim, take_on_machine
@@ -68,6 +68,7 @@ class Launcher:
         self.domain = domain
         self.lease = domain.lease
         self.stuck_after = domain.stuck_after  # a container coming up with no progress
+        self.orphan_grace = domain.orphan_grace  # the nodes keep a run without its launcher
         self.out_dir = out_dir
         self.nodes = nodes or plan.nodes
         unknown = set(self.nodes) - set(plan.nodes)
@@ -269,6 +270,34 @@ class Launcher:
                     self._follow_coming_up(node, ", ".join(missing), silent_since)
                 next_check = time.monotonic() + 0.5
             time.sleep(0.05)
+
+    def heard(self, node: str) -> bool:
+        """Whether the container of ``node`` is heard now: its token is there, and, where
+        a node manager runs it, that answers (a token can outlive a dead link)."""
+        host = self.hosts[node]
+        if not host.alive() or host.silent_for() is not None:
+            return False
+        return node not in self.remote_nodes or host.status() is not None
+
+    def cut_off(self) -> list[str]:
+        """The nodes elsewhere, if it is this host that the others do not hear (else
+        none): its session has no link left to any other process, or, where it has
+        containers of its own, every token of the nodes elsewhere went and those are on
+        more than one host (an address each, or a node that listens nowhere). Tokens alone
+        do not tell: one can outlive its link by more than the lease."""
+        remote = sorted(n for n in self.remote_nodes if n in self.hosts)
+        if not remote:
+            return []
+        assert self.session is not None
+        if not (list(self.session.info.peers_zid()) or list(self.session.info.routers_zid())):
+            return remote
+        if len(remote) == len(self.hosts) or any(self.hosts[n].silent_for() is None
+                                                 for n in remote):
+            return []
+        places = {endpoint_host(ep) for n in remote if n in self.domain.nodes
+                  for ep in self.domain.nodes[n].listen}
+        places |= {n for n in remote if not self.domain.nodes.get(n, NodeEntry()).listen}
+        return remote if len(places) > 1 else []
 
     def _container_seen(self, node: str) -> bool:
         """Whether the container of ``node`` declared its token, the last thing it does:

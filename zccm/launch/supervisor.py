@@ -35,6 +35,7 @@ from zccm.model.lifecycle import State
 from zccm.wire.protocol import AdminEvent, StateReply
 
 UNREACHABLE = "unreachable"  # a tracked state of its own: not an error until given up on
+LINGER = 12.0  # s a dead link's tokens and a third host's answers may lag past the lease
 
 
 @dataclass
@@ -45,6 +46,15 @@ class Unreachable:
     since: float
     names: list[str]
     adopt: bool  # every instance on it may restart: wait for it and take it back
+
+
+@dataclass
+class Isolation:
+    """This host hears none of the others since ``since``: the nodes keep the run."""
+
+    since: float
+    nodes: list[str]
+    rejoined: float | None = None  # when some of them were heard again
 
 
 @dataclass
@@ -66,6 +76,11 @@ class BringUp(Protocol):
     hosts: dict[str, Any]
     lease: float
     stuck_after: float  # no progress for this long is a hang (Domain.stuck_after)
+    orphan_grace: float  # how long node managers keep a run whose launcher is gone
+
+    def heard(self, node: str) -> bool: ...
+
+    def cut_off(self) -> list[str]: ...
 
     def restart_instance(self, name: str) -> StateReply: ...
 
@@ -95,6 +110,8 @@ class Supervisor:
         self.needs = _upstream(plan)
         self.unreachable: dict[str, Unreachable] = {}
         self.late: set[str] = set()  # nodes whose container is unheard but still working
+        self.isolated: Isolation | None = None  # this host cut off from the others
+        self.undecided: set[str] = set()  # silent nodes, until the others tell who is cut
 
     def run(self, duration: float | None, stop: threading.Event) -> None:
         """Until ``duration`` has passed, ``stop`` is set, or every finite instance settled."""
@@ -190,6 +207,8 @@ class Supervisor:
 
     def _check_hosts(self) -> None:
         hosts = self.launcher.hosts
+        if self._isolated():
+            return
         for node, host in list(hosts.items()):
             if host.alive():
                 if node in self.late:
@@ -202,11 +221,13 @@ class Supervisor:
                 if node not in self.late:  # a slow link, or a busy host: not a loss
                     self.late.add(node)
                     self.display.line(
-                        f"{node}: no word from its container for the domain's lease "
-                        f"({self.launcher.lease:g} s), but its process runs (idle "
+                        f"{node}: {_token_gone(host)}, but its process runs (idle "
                         f"{status.idle:.1f} s): waiting while it makes progress, up to "
                         f"{self.launcher.stuck_after:g} s without")
                 continue
+            if status is None and self._undecided(node, host):
+                continue
+            self.undecided.discard(node)
             del hosts[node]
             self.late.discard(node)
             lost = [n for n in self.names if self.plan.instances[n].node == node]
@@ -215,12 +236,12 @@ class Supervisor:
                 continue
             if status.alive:  # its process is there, silent: stopped (SIGSTOP) or hung
                 host.stop(grace=0.5)  # stopped or hung: it will not shut down in order
-                what = (f"container stalled: no word from it for the domain's lease"
-                        f" ({self.launcher.lease:g} s) while its process runs without"
-                        f" progress (stopped or hung, idle {status.idle:.1f} s); ended it")
+                what = (f"container stalled: {_token_gone(host)} while its process runs "
+                        f"without progress (stopped or hung, idle {status.idle:.1f} s); "
+                        "ended it")
                 why = f"its container on {node} stalled"
             else:
-                what = f"container ended (exit code {status.exit_code})"
+                what = f"container ended (exit code {status.exit_code}; {_token_gone(host)})"
                 why = f"its container on {node} ended"
             self.display.line(f"{node}: {what}; lost {', '.join(lost)}")
             for name in lost:
@@ -230,6 +251,73 @@ class Supervisor:
                 self._restart_container(node, again)
         for node, gone in list(self.unreachable.items()):
             self._follow_unreachable(node, gone)
+
+    def _undecided(self, node: str, host: Any) -> bool:
+        """Whether it may yet be this host that is cut off, not ``node``'s: the other
+        nodes' tokens are still there, but no node manager answers. A dead link can keep
+        its tokens for up to ``LINGER`` past the lease, and while one host is cut off the
+        others' answers can stall for as long, so the verdict waits that long at most."""
+        others = [n for n in self.launcher.hosts if n != node]
+        silent = host.silent_for() or 0.0
+        if not others or silent > LINGER or any(self.launcher.heard(n) for n in others):
+            return False
+        if node not in self.undecided:
+            self.undecided.add(node)
+            self.display.line(f"{node}: {_token_gone(host)} and its node manager does not "
+                              "answer, nor does any other node's: waiting up to "
+                              f"{LINGER:g} s to tell whether it or this host is cut off")
+        return True
+
+    def _isolated(self) -> bool:
+        """While this host hears no other, nothing is lost: the nodes keep the run for
+        the orphan grace, and what they did meanwhile is taken back when they are heard
+        again. True while waiting for them."""
+        now, grace = time.monotonic(), self.launcher.orphan_grace
+        hosts = self.launcher.hosts
+        gone = self.isolated
+        if gone is None:
+            silent = self.launcher.cut_off()
+            if not silent:
+                return False
+            self.isolated = Isolation(now, silent)
+            self.display.line(f"no host of the domain answers ({', '.join(silent)}): it is this"
+                              " host that is cut off from them (or the router it reaches them "
+                              f"through); their nodes keep the run for {grace:g} s without a "
+                              "launcher: waiting for the link")
+            return True
+        waited = now - gone.since
+        back = [node for node in gone.nodes if node in hosts and self.launcher.heard(node)]
+        if back and gone.rejoined is None:
+            gone.rejoined = now
+        if len(back) < len(gone.nodes) and waited <= grace and (
+                gone.rejoined is None or now - gone.rejoined <= self.launcher.lease):
+            return True
+        self.isolated = None
+        self._take_back(back, waited)
+        if waited > grace:
+            self.display.line(f"still cut off after {waited:.0f} s, past the {grace:g} s that "
+                              "the nodes keep a run without its launcher: they end it")
+        return False  # the nodes not heard again are followed as any lost node
+
+    def _take_back(self, nodes: list[str], waited: float) -> None:
+        """The instances of ``nodes``, heard again, as they are now: what they did while
+        this host was cut off (finished, failed) is handled as their events would have
+        been."""
+        states = []
+        for name in (n for n in self.names if self.plan.instances[n].node in nodes):
+            try:
+                reply = self.launcher.state_of(name)
+            except AdminError as exc:
+                self._lose(name, f"heard again, but it does not answer: {exc}")
+                continue
+            if reply.state != self.tracked[name].state:
+                self.handle(AdminEvent(instance=name, node=self.plan.instances[name].node,
+                                       kind="state", state=reply.state, text=reply.text,
+                                       result=reply.result))
+            states.append(f"{name} {self.tracked[name].state}")
+        if nodes:
+            self.display.line(f"the domain answers again after {waited:.1f} s: "
+                              f"{', '.join(nodes)} taken back ({', '.join(states)})")
 
     def _may_restart(self, name: str) -> bool:
         spec = self.plan.instances[name]
@@ -242,15 +330,16 @@ class Supervisor:
 
     def adoption_window(self) -> float:
         """How long an unreachable node is waited for: its node manager keeps the container
-        for the orphan grace (two leases) after losing the launcher; then a new one starts."""
-        return 3 * self.launcher.lease
+        for the orphan grace after it lost the launcher (a lease after the launcher lost
+        it); then a new one starts."""
+        return self.launcher.lease + self.launcher.orphan_grace
 
     def _unreachable(self, node: str, host: Any, lost: list[str]) -> None:
         adopt = all(self._may_restart(n) for n in lost)
         then = (f"waiting up to {self.adoption_window():g} s for it to come back" if adopt
                 else "restart: never, so they are in error for good")
-        self.display.line(f"{node}: unreachable: no word from its host for the domain's lease"
-                          f" ({self.launcher.lease:g} s); lost {', '.join(lost)}; {then}")
+        self.display.line(f"{node}: unreachable: {_token_gone(host)} and its node manager does"
+                          f" not answer; lost {', '.join(lost)}; {then}")
         for name in lost:
             self._lose(name, f"{node} unreachable", UNREACHABLE if adopt else State.ERROR.value)
         self.unreachable[node] = Unreachable(host, time.monotonic(), lost, adopt)
@@ -305,6 +394,14 @@ class Supervisor:
             self.display.line(f"{node}: container restarted with {', '.join(names)}")
         except LaunchError as exc:
             self.display.line(f"{node}: restart failed: {exc}")
+
+
+def _token_gone(host: Any) -> str:
+    """When the container's liveliness token went: at once when its session closed, a
+    lease after its last word when it fell silent."""
+    silent = host.silent_for()
+    return ("no word from its container" if silent is None
+            else f"its container's token went {silent:.1f} s ago")
 
 
 def _upstream(plan: Plan) -> dict[str, set[str]]:

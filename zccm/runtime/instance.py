@@ -91,6 +91,7 @@ class InstanceRuntime:
         self.publishers: dict[str, Publisher] = {}
         self.local_sinks: dict[str, LocalSink] = {}
         self.state = State.CREATED
+        self.state_text = ""  # what the last state event said (an error's reason)
         self.counters = Counters()
         self.restarts = restarts
         self.result: Any = None
@@ -288,7 +289,7 @@ class InstanceRuntime:
         self._set_state(State.ERROR, text=f"{where}: {self.last_error}")
 
     def _set_state(self, state: State, text: str = "", result: Any = None) -> None:
-        self.state = state
+        self.state, self.state_text = state, text
         self.announce("state", state=state.value, text=text, result=result)
 
     def announce(self, kind: str, **fields: Any) -> None:

@@ -44,6 +44,7 @@ class Served(Protocol):
     cls: type[Component]
     component: Component
     state: State
+    state_text: str
     restarts: int
     counters: Counters
     last_error: str
@@ -77,8 +78,9 @@ class Servant:
         runtime = self.runtime
         own = keys.admin(runtime.wiring.deployment, runtime.wiring.instance, op)
         if op == "state":
-            protocol.answer(query, StateReply(state=runtime.state.value,
-                                              restarts=runtime.restarts), key=own)
+            protocol.answer(query, StateReply(
+                state=runtime.state.value, restarts=runtime.restarts,
+                text=runtime.state_text, result=runtime.result), key=own)
         elif op == "counters":
             protocol.answer(query, CountersReply(
                 counters=dataclasses.asdict(runtime.counters)), key=own)

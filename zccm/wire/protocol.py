@@ -88,9 +88,15 @@ class ContainerStatus(Message):
 
 # -- the admin facet of an instance ------------------------------------------------------
 class StateReply(Message):
+    """An instance's state, with what its last state event carried (the result of a
+    finished one, the error of one in error): a launcher that missed the event (cut off
+    for a while) still reports it."""
+
     __type_name__ = "zccm.StateReply"
     state: str
     restarts: int = 0
+    text: str = ""
+    result: Any = None
 
 
 class CountersReply(Message):

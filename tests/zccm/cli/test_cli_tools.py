@@ -69,7 +69,7 @@ def test_tools_on_a_running_plan(procs: Processes, tmp_path: Path) -> None:
     illegal = procs.run("call", "talker.@admin.remove", "{}")
     assert illegal.returncode == 1 and "cannot remove from state 'active'" in illegal.stderr
     state = json.loads(procs.run("call", "talker.@admin.state").stdout)  # a StateReply
-    assert state == {"state": "active", "restarts": 0}
+    assert state == {"state": "active", "restarts": 0, "text": "", "result": None}
 
     published = procs.run("pub", "listener.count", '{"n": 1000}')
     assert published.returncode == 0 and "demo_components.Count" in published.stdout

@@ -64,7 +64,7 @@ class Hosts:
     """Robot and station with their node managers, an operator host for the launcher."""
 
     def __init__(self, lab: Lab, folder: Path, lease: float = 10.0,
-                 emulated: tuple[str, ...] = ()) -> None:
+                 emulated: tuple[str, ...] = (), grace: float | None = None) -> None:
         self.lab = lab
         self.folder = folder
         for host in ("robot", "station", "operator"):
@@ -73,6 +73,7 @@ class Hosts:
         self.domain = folder / "domain.yaml"
         self.domain.write_text(f"""
 lease: {lease}
+operator_grace: {"null" if grace is None else grace}
 insecure: true  # the test's own lab network
 nodes:
   robot: {{listen: [tcp/{robot}:7447]}}
@@ -175,13 +176,16 @@ def test_a_lost_host_is_named_the_run_fails_fast_and_nothing_is_left(lab: Lab,
     cut = time.monotonic()
     lab.cut("robot")
     named = launcher.wait("robot: unreachable", timeout=30)
-    assert named - cut <= lease + 2.0 + 1.0  # lease, the 2 s goal, one check period and slack
+    # the lease, the token's 2 s, and while the station's answers stall with the robot's
+    # link (docs/results.md, "Across hosts") up to the supervisor's LINGER
+    assert named - cut <= lease + 2.0 + 12.0 + 1.0, launcher.text
+    print(f"robot named {named - cut:.2f} s after the cut")
     assert finished(launcher, timeout=60) == 1, launcher.text
     assert (out / "launch.json").exists(), launcher.text
     report = json.loads((out / "launch.json").read_text())
     assert report["exit_code"] == 1 and "robot unreachable" in report["reason"], report
     # the robot host, alone: its node manager stops the orphaned container
-    hosts.managers["robot"].wait("its launcher has been gone", timeout=3 * lease + 5)
+    hosts.managers["robot"].wait("its launcher has been gone", timeout=4 * lease + 15)
     deadline = time.monotonic() + 10
     while hosts.containers("robot") and time.monotonic() < deadline:
         time.sleep(0.2)
@@ -205,12 +209,12 @@ def test_a_node_placed_on_a_host_without_its_node_manager_is_never_started_here(
 
 def test_a_host_back_after_the_lease_has_its_container_adopted(lab: Lab,
                                                                tmp_path: Path) -> None:
-    hosts = Hosts(lab, tmp_path, lease=3.0)
-    launcher, out = hosts.launch(PLANS / "adopt.yaml", "--duration", "25")
+    hosts = Hosts(lab, tmp_path, lease=3.0, grace=30.0)  # kept through the verdict
+    launcher, out = hosts.launch(PLANS / "adopt.yaml", "--duration", "35")
     launcher.wait("instances active", timeout=60)
     time.sleep(1.0)
     lab.cut("robot")
-    launcher.wait("robot: unreachable", timeout=15)
+    launcher.wait("robot: unreachable", timeout=30)
     lab.restore("robot")
     launcher.wait("its container is adopted back (talker active)", timeout=20)
     assert finished(launcher, timeout=60) == 0, launcher.text
@@ -219,6 +223,35 @@ def test_a_host_back_after_the_lease_has_its_container_adopted(lab: Lab,
     assert talker["state"] == "active" and talker["restarts"] == 1
     assert talker["counters"]["sent"] > 20 * 15  # it went on talking after the outage
     assert listener["counters"]["received"] > 20 * 10
+    assert hosts.containers("robot") == [] and hosts.containers("station") == []
+
+
+def test_the_operators_host_cut_off_is_named_and_its_run_taken_back(lab: Lab,
+                                                                   tmp_path: Path) -> None:
+    """Cut off, the launcher hears no host: it blames none of them and loses nothing; the
+    nodes keep the run, and it is taken back, untouched, once the link returns."""
+    lease = 3.0
+    hosts = Hosts(lab, tmp_path, lease=lease, grace=30.0)
+    launcher, out = hosts.launch(PLANS / "adopt.yaml", "--duration", "30")
+    launcher.wait("instances active", timeout=60)
+    time.sleep(1.0)
+    cut = time.monotonic()
+    lab.cut("operator")
+    named = launcher.wait("no host of the domain answers (robot, station): it is this host "
+                          "that is cut off", timeout=30)
+    # once its session has no link left: at the lease, or up to 10 s later, for as long as
+    # Zenoh keeps a dead link (docs/results.md, "Across hosts")
+    assert named - cut <= lease + 12.0, "\n".join(f"{w - cut:.2f} {t[:150]}"
+                                                for w, t in launcher.lines)
+    print(f"named {named - cut:.2f} s after the cut")
+    lab.restore("operator")
+    launcher.wait("the domain answers again after", timeout=30)
+    assert finished(launcher, timeout=60) == 0, launcher.text
+    assert "unreachable" not in launcher.text and "lost" not in launcher.text, launcher.text
+    report = json.loads((out / "launch.json").read_text())
+    talker = report["instances"]["talker"]
+    assert talker["state"] == "active" and talker["restarts"] == 0
+    assert "its launcher has been gone" not in hosts.managers["robot"].text
     assert hosts.containers("robot") == [] and hosts.containers("station") == []
 
 
@@ -236,7 +269,7 @@ def test_the_containers_of_a_launcher_that_died_are_stopped(lab: Lab, tmp_path: 
             time.monotonic() < deadline:
         time.sleep(0.2)
     assert hosts.containers("robot") == [] and hosts.containers("station") == []
-    assert time.monotonic() - killed < 2 * 3.0 + 10
+    assert time.monotonic() - killed < 3 * 3.0 + 10  # the operator grace: three leases
 
 
 def test_the_robot_stops_within_its_watchdog_when_the_commander_host_is_cut(
@@ -285,7 +318,8 @@ def test_strangers_are_kept_out_and_the_run_next_to_them_is_untouched(lab: Lab,
     launcher, out = hosts.launch(DEPLOYMENTS / "thesis_h1.yaml", "--set", "clock.rate=1")
     launcher.wait("instances active", timeout=60)
     no_certificate = certs / "no_certificate.yaml"
-    no_certificate.write_text(hosts.domain.read_text().replace("certificates: .", "")
+    no_certificate.write_text("insecure: true\n" + hosts.domain.read_text()
+                              .replace("certificates: .", "")
                               .replace("enable_mtls: true", "enable_mtls: false"))
 
     def stranger(identity: str, domain: Path, *args: str) -> subprocess.CompletedProcess[str]:
@@ -316,6 +350,8 @@ def test_strangers_are_kept_out_and_the_run_next_to_them_is_untouched(lab: Lab,
         assert result.returncode == 1, (what, result.stdout, result.stderr)
         assert "Traceback" not in result.stderr and "published" not in result.stderr
     assert "cannot reach the domain" in refusals["no certificate: list"].stderr
+    for what in ("station: drive", "station: reconfigure"):  # known from the rules at once
+        assert "denied: the access rules of" in refusals[what].stderr, refusals[what].stderr
     # a node manager assignment from the station's identity gets no answer
     start = ("import sys; from zccm.deploy.domain import load_domain, open_session\n"
              "s = open_session(load_domain(sys.argv[1]))\n"
