@@ -36,6 +36,7 @@ from typing import Literal
 from zccm.interfaces.thesis import MotionDone, VelocityCommand
 
 Pair = tuple[float, float]
+SLOW_CORRECTION = 1.0  # s a correction may take beyond the move's own speeds
 
 
 @dataclass(frozen=True)
@@ -299,11 +300,16 @@ class MoveSchedule:
         if all(abs(e) <= t for e, t in zip(left, self.tolerance, strict=True)):
             return False
         # slow enough that a cycle's travel is within the tolerance (or one unit): a packet
-        # a cycle late, which made what is corrected, then costs no more than that
+        # a cycle late, which made what is corrected, then costs no more than that. At most
+        # SLOW_CORRECTION slower than the move's own speeds: a move the firmware never took
+        # is made again at about its pace, and what its stop leaves is corrected slowly
         cycles = max(math.ceil(abs(e) / max(t, self.cycle) - 1e-9)
                      for e, t in zip(left, self.tolerance, strict=True))
-        plan = (cycles_for((left[0], left[1]), cycles * self.cycle, self.cycle, self.tops,
-                           self.ramps) if move.corrections < self.corrections else [])
+        own = move.duration * max((abs(e) / abs(w) for e, w in zip(left, move.want, strict=True)
+                                   if abs(w) > 1e-9), default=0.0)
+        duration = max(own, min(cycles * self.cycle, own + SLOW_CORRECTION))
+        plan = (cycles_for((left[0], left[1]), duration, self.cycle, self.tops, self.ramps)
+                if move.corrections < self.corrections else [])
         if not plan:
             self.short += 1
             return False
