@@ -94,8 +94,11 @@ def test_the_reference_controllers_drive_the_plans(procs: Processes, tmp_path: P
             # machine the plan's lead (5 steps) let one launch in 8 end 27 mm away, its law
             # out of time before the robot got there; with 2 steps, 8 of 8 ended within 3.2 mm
             ("thesis_h1_known.yaml", "[[-2, 0.5, 0.785398], [1.5, -1.0, 2.8]]", 0.01, "0.02"),
+            # the adaptive tracker from (1.5, 1, -0.4): 0.4 to 8.2 mm beside three spinners
+            # with the plan's lead, 0.3 to 5.1 mm with 2 steps; on the exact clock 0.37 mm
+            # every time, however loaded the machine
             ("thesis_overhead_adaptive.yaml", "[[-2, 0.5, 0.785398], [1.5, 1.0, -0.4]]", 0.005,
-             None)):
+             "0")):
         out = tmp_path / plan
         lead_args = ["--set", f"clock.lead={lead}"] if lead else []
         result = procs.run("launch", str(ROOT / "deployments" / plan), "--set",

@@ -18,7 +18,8 @@ Three parts, one per place they run:
 - ``ClockFollower`` (each container): follows the ticks and reports, whenever it goes idle
   with news, its time, whether it is idle, what is due next and its deliveries.
 - ``ClockDriver`` (the container of the clock's source): learns who follows by asking, then
-  paces the ticks with ``TickPacer``, waiting for the followers through ``Followers``.
+  paces the ticks with ``TickPacer``, waiting for the followers through ``Followers``, and
+  for a launcher of the run through ``LauncherWatch``.
 """
 
 from __future__ import annotations
@@ -358,10 +359,12 @@ class ClockDriver:
             allowed_destination=(zenoh.Locality.REMOTE if local is not None
                                  else zenoh.Locality.ANY))
         audience = Audience(publisher)
-        self._entities += [audience, publisher]
+        launcher = LauncherWatch(self.session, self.deployment)
+        self._entities += [audience, publisher, launcher]
         rate = self.spec.rate
 
         def publish(t: float, wake: bool = False) -> None:
+            launcher.hold(t, self.stop)
             listed = followers.listed() if followers is not None and followers.exact else None
             audience.put(ClockTick(t=t, rate=rate, wake=wake, followers=listed).encode()[0])
             if local is not None:
@@ -430,6 +433,48 @@ class ClockDriver:
             self.follower.local = None
         for entity in self._entities:
             entity.undeclare()
+
+
+class LauncherWatch:
+    """Whether a launcher of the run is seen (its claims' liveliness tokens). Once one was,
+    simulated time waits while none is: the launcher records the run, on its own host, and
+    may come back within the domain's operator grace (after which the node managers end the
+    run). A run no launcher ever claimed (a container of a test) never waits."""
+
+    def __init__(self, session: zenoh.Session, deployment: str) -> None:
+        self._present: set[str] = set()
+        self._seen = False
+        self._changed = threading.Condition()
+        self._subscriber = session.liveliness().declare_subscriber(
+            keys.launch_claims(deployment), self._on_sample, history=True)
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        with self._changed:
+            if sample.kind == zenoh.SampleKind.PUT:
+                self._present.add(str(sample.key_expr))
+                self._seen = True
+            else:
+                self._present.discard(str(sample.key_expr))
+            self._changed.notify_all()
+
+    def hold(self, t: float, stop: threading.Event) -> None:
+        """Return while a launcher is seen, or none ever was; else once one is, or on
+        ``stop``."""
+        with self._changed:
+            if self._present or not self._seen:
+                return
+        since = time.monotonic()
+        log.warning("clock: no launcher of the run is seen: simulated time holds at %.2f s "
+                    "until one is", t)
+        with self._changed:
+            while not self._present and not stop.is_set():
+                self._changed.wait(0.1)
+        if not stop.is_set():
+            log.info("clock: a launcher is seen again after %.1f s: simulated time goes on",
+                     time.monotonic() - since)
+
+    def undeclare(self) -> None:
+        self._subscriber.undeclare()
 
 
 @dataclass

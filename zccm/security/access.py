@@ -73,7 +73,7 @@ def node_keys(part: NodePart) -> NodeKeys:
         used.serves.add(keys.clock_control(name))
         used.reads.add(keys.clock_reached(name))
         used.calls.add(keys.clock_reached(name))
-        used.watches.add(keys.container_alive(name))
+        used.watches.update({keys.container_alive(name), keys.launch_claims(name)})
     return used
 
 

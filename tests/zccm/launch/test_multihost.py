@@ -229,10 +229,11 @@ def test_a_host_back_after_the_lease_has_its_container_adopted(lab: Lab,
 def test_the_operators_host_cut_off_is_named_and_its_run_taken_back(lab: Lab,
                                                                    tmp_path: Path) -> None:
     """Cut off, the launcher hears no host: it blames none of them and loses nothing; the
-    nodes keep the run, and it is taken back, untouched, once the link returns."""
+    nodes keep the run, its simulated time waiting for the launcher, and it is taken back,
+    untouched, once the link returns."""
     lease = 3.0
     hosts = Hosts(lab, tmp_path, lease=lease, grace=30.0)
-    launcher, out = hosts.launch(PLANS / "adopt.yaml", "--duration", "30")
+    launcher, out = hosts.launch(PLANS / "lockstep.yaml", "--duration", "30")
     launcher.wait("instances active", timeout=60)
     time.sleep(1.0)
     cut = time.monotonic()
@@ -249,9 +250,12 @@ def test_the_operators_host_cut_off_is_named_and_its_run_taken_back(lab: Lab,
     assert finished(launcher, timeout=60) == 0, launcher.text
     assert "unreachable" not in launcher.text and "lost" not in launcher.text, launcher.text
     report = json.loads((out / "launch.json").read_text())
-    talker = report["instances"]["talker"]
-    assert talker["state"] == "active" and talker["restarts"] == 0
-    assert "its launcher has been gone" not in hosts.managers["robot"].text
+    assert all(i["restarts"] == 0 and not i["error"] for i in report["instances"].values())
+    robot = hosts.managers["robot"]
+    assert "its launcher has been gone" not in robot.text
+    held = robot.wait("no launcher of the run is seen: simulated time holds at", timeout=1)
+    resumed = robot.wait("a launcher is seen again after", timeout=1)
+    print(f"simulated time held from {held - cut:.1f} to {resumed - cut:.1f} s after the cut")
     assert hosts.containers("robot") == [] and hosts.containers("station") == []
 
 

@@ -9,10 +9,12 @@ import time
 from pathlib import Path
 
 import pytest
+import zenoh
 
-from tests.conftest import PLANS, Processes
+from tests.conftest import PLANS, Processes, wait_for
 from zccm.model.clock import SimClock
-from zccm.runtime.lockstep import Activity, Followers, TickPacer, missing, quiet
+from zccm.runtime.lockstep import Activity, Followers, LauncherWatch, TickPacer, missing, quiet
+from zccm.wire import keys
 from zccm.wire.protocol import ClockReached
 
 
@@ -234,3 +236,28 @@ def test_a_slow_consumer_slows_the_clock_instead_of_falling_behind(procs: Proces
     # the lead, and what was in flight between processes when the clock moved on
     assert held[len(held) // 2] <= 0.05 and held[-1] < 0.5
     assert max(ages["null"]) > 1.0  # free-running, the backlog grows by seconds
+
+
+def test_simulated_time_holds_while_no_launcher_of_the_run_is_seen(
+        sessions: tuple[zenoh.Session, zenoh.Session]) -> None:
+    """Its launcher records the run and may come back: the clock waits for it, once seen."""
+    clock_side, launcher_side = sessions
+    watch, stop = LauncherWatch(clock_side, "demo"), threading.Event()
+    try:
+        watch.hold(0.0, stop)  # never claimed (a container of a test): no wait
+        claim = launcher_side.liveliness().declare_token(keys.launch_claim("demo", "robot", "1"))
+        wait_for(lambda: watch._present, timeout=30)
+        watch.hold(1.0, stop)
+        claim.undeclare()
+        wait_for(lambda: not watch._present, timeout=30)
+        held = threading.Thread(target=watch.hold, args=(2.0, stop), daemon=True)
+        held.start()
+        time.sleep(0.5)
+        assert held.is_alive()  # simulated time stands at 2.0
+        claim = launcher_side.liveliness().declare_token(keys.launch_claim("demo", "robot", "2"))
+        held.join(timeout=30)
+        assert not held.is_alive()
+        claim.undeclare()
+    finally:
+        stop.set()
+        watch.undeclare()
