@@ -259,6 +259,19 @@ def test_the_operators_host_cut_off_is_named_and_its_run_taken_back(lab: Lab,
     assert hosts.containers("robot") == [] and hosts.containers("station") == []
 
 
+def test_two_launches_from_two_hosts_at_once_one_runs(lab: Lab, tmp_path: Path) -> None:
+    """The same plan launched from two operator hosts at the same instant: exactly one runs,
+    the other is refused naming the live launch (20 rounds at staggers of 0 to 2 s:
+    python tools/claim_races.py --across-hosts)."""
+    from claim_races import host_round
+
+    hosts = Hosts(lab, tmp_path, lease=3.0)
+    lab.host("operator2")
+    lab.wait_reachable("operator2", "robot")
+    assert host_round(lab, hosts.domain, PLANS / "adopt.yaml", 0.0, tmp_path / "out") == ""
+    assert hosts.containers("robot") == [] and hosts.containers("station") == []
+
+
 def test_the_containers_of_a_launcher_that_died_are_stopped(lab: Lab, tmp_path: Path) -> None:
     hosts = Hosts(lab, tmp_path, lease=3.0)
     launcher, _ = hosts.launch(PLANS / "adopt.yaml")
