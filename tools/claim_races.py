@@ -154,9 +154,13 @@ def host_round(lab: Any, domain: Path, plan: Path, stagger: float, out: Path) ->
         if "instances active" not in "".join(said[winner]):
             return "the running launch never came up"
         os.killpg(winner.pid, signal.SIGINT)
-        if winner.wait(120) != 130:
-            return f"the running launch exited {winner.returncode} on Ctrl-C: " \
-                   f"{''.join(said[winner])[-300:]}"
+        try:
+            code = winner.wait(120)
+        except subprocess.TimeoutExpired:
+            return f"the running launch did not end within 120 s of Ctrl-C: " \
+                   f"{''.join(said[winner])[-600:]}"
+        if code != 130:
+            return f"the running launch exited {code} on Ctrl-C: {''.join(said[winner])[-300:]}"
         return ""
     finally:
         for process in said:

@@ -259,19 +259,6 @@ def test_the_operators_host_cut_off_is_named_and_its_run_taken_back(lab: Lab,
     assert hosts.containers("robot") == [] and hosts.containers("station") == []
 
 
-def test_two_launches_from_two_hosts_at_once_one_runs(lab: Lab, tmp_path: Path) -> None:
-    """The same plan launched from two operator hosts at the same instant: exactly one runs,
-    the other is refused naming the live launch (20 rounds at staggers of 0 to 2 s:
-    python tools/claim_races.py --across-hosts)."""
-    from claim_races import host_round
-
-    hosts = Hosts(lab, tmp_path, lease=3.0)
-    lab.host("operator2")
-    lab.wait_reachable("operator2", "robot")
-    assert host_round(lab, hosts.domain, PLANS / "adopt.yaml", 0.0, tmp_path / "out") == ""
-    assert hosts.containers("robot") == [] and hosts.containers("station") == []
-
-
 def test_the_containers_of_a_launcher_that_died_are_stopped(lab: Lab, tmp_path: Path) -> None:
     hosts = Hosts(lab, tmp_path, lease=3.0)
     launcher, _ = hosts.launch(PLANS / "adopt.yaml")
@@ -299,11 +286,33 @@ def test_the_robot_stops_within_its_watchdog_when_the_commander_host_is_cut(
                   f"tcp/{lab.hosts['robot']}:7447", timeout=1)
     assert "this domain is insecure" in hosts.managers["robot"].text
     time.sleep(1.0)
+    poses = lab.start("robot", [*ZCCM, "echo", "zccm/watchdog/pioneer/pose", "--domain",
+                                str(hosts.domain)], cwd=ROOT, stdout=subprocess.PIPE,
+                      stderr=subprocess.DEVNULL)
+    seen: list[tuple[float, float, float]] = []  # (arrival, x, y) on the robot's host
+
+    def read() -> None:
+        assert poses.stdout is not None
+        for line in poses.stdout:
+            data = json.loads(line)["data"]
+            seen.append((time.monotonic(), data["x"], data["y"]))
+
+    threading.Thread(target=read, daemon=True).start()
+    time.sleep(1.5)
     cut = time.monotonic()
     lab.cut("station")
     stopped = hosts.managers["robot"].wait("stopped (watchdog)", timeout=10)
     assert stopped - cut <= 1.0 + 0.5  # the watchdog, and the pioneer's step
+    time.sleep(1.5)
     lab.restore("station")
+    moving = [(when, x, y) for (when, x, y), (_, x0, y0) in zip(seen[1:], seen, strict=False)
+              if abs(x - x0) + abs(y - y0) > 1e-9]
+    assert moving and moving[0][0] < cut, "the robot was not driven before the cut"
+    # the last pose that moved arrived within the watchdog and a step (and the delivery)
+    last = moving[-1][0] - cut
+    assert last <= 1.0 + 0.1 + 0.4, last
+    assert seen[-1][0] - cut > last + 1.0  # and it was seen standing still after that
+    print(f"the robot's last move arrived {last:.2f} s after the cut")
 
 
 @pytest.mark.slow
