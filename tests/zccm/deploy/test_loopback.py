@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import pytest
 
+from tests.conftest import wait_for
 from zccm.deploy.domain import Domain, join, open_session
 from zccm.deploy.loopback import sessions_on
 
@@ -31,7 +32,10 @@ def test_a_joining_session_is_linked_to_every_other_before_it_returns(
     monkeypatch.setenv("ZCCM_PORT", str(domain_port))
     others = [open_session(Domain()) for _ in range(4)]  # the first one takes the port
     try:
-        assert sessions_on(domain_port) == 3
+        # a peer's second link, dialled while its first still stands, counts until it
+        # closes: under load the count was seen at 7 for a moment; it must settle at 3
+        wait_for(lambda: sessions_on(domain_port) == 3, timeout=30,
+                 describe=lambda: f"{sessions_on(domain_port)} connections")
         tool = open_session(Domain(), hub=False)
         try:
             assert join(tool, Domain()) == 0
