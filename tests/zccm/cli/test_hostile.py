@@ -352,7 +352,10 @@ def test_the_clock_ignores_strangers_and_garbage(procs: Processes, tmp_path: Pat
     _, err = launch.communicate(timeout=120)
     assert launch.returncode == 0, err[-2000:]
     ages = json.loads((tmp_path / "straggler.json").read_text())
-    assert len(ages) > 500  # 4 s at 20x is 80 s of sim time: the stranger froze nothing
+    # the stranger froze nothing: 4 s at 20x is 80 s of sim time, over 500 ticks on a quiet
+    # machine; on a busy one the lockstep clock slows to its slowest container (292 beside
+    # two spinners), while a clock frozen by the stranger would stop within its first second
+    assert len(ages) > 100
     assert "ignoring reports from evil/1" in err and "Traceback" not in err
     assert "dropped a tick that does not decode" in err
 
