@@ -107,6 +107,14 @@ class Bench:
             self.run(0.001)
         return self.clock.at - start
 
+    def drive(self, moves: list[tuple[float, float, float]]) -> np.ndarray:
+        """Each of ``moves`` in turn; the pose they should take the robot to."""
+        pose = np.zeros(3)
+        for seq, (u1, u2, duration) in enumerate(moves, 1):
+            self.move(u1, u2, duration, seq)
+            pose = arc(pose, u1, u2, duration)
+        return pose
+
 
 def firmware(cycle: float, limits: Limits, read_at: float | None = None) -> Firmware:
     robot = Firmware(Robot(), limits=Limits(**vars(limits)), cycle=cycle, watchdog=1e6,
@@ -256,10 +264,7 @@ def test_packets_that_come_up_to_a_cycle_late_are_corrected_on_odometry() -> Non
     cycle long or short; the odometry shows it and the driver drives what is left."""
     bench = Bench(firmware(0.01, P3DX), latency=(0.0, 0.015), seed=3, acceleration=2000,
                   rotational_acceleration=500)
-    pose = np.zeros(3)
-    for seq, (u1, u2, duration) in enumerate(MOVES * 2, 1):
-        bench.move(u1, u2, duration, seq)
-        pose = arc(pose, u1, u2, duration)
+    pose = bench.drive(MOVES * 2)
     # each move within the odometry's tolerance (2 mm, 0.176 degree = 3 mrad) of its own,
     # ten of them adding up as a random walk
     assert bench.robot.robot.pose[:2] == pytest.approx(pose[:2], abs=6e-3)
@@ -275,10 +280,7 @@ def test_a_correction_is_driven_slowly_enough_that_a_late_packet_costs_little(
     pulse and miss the other way each time. Corrections go at most the tolerance a cycle."""
     bench = Bench(firmware(0.1, UNCAPPED), latency=(0.0, 0.15), seed=seed,
                   acceleration=20000, rotational_acceleration=20000)
-    pose = np.zeros(3)
-    for seq, (u1, u2, duration) in enumerate(MOVES * 2, 1):
-        bench.move(u1, u2, duration, seq)
-        pose = arc(pose, u1, u2, duration)
+    pose = bench.drive(MOVES * 2)
     # ten moves, each within a few tolerances of its own (2 mm, 0.176 degree)
     assert bench.robot.robot.pose[:2] == pytest.approx(pose[:2], abs=1.5e-2)
     assert bench.robot.robot.pose[2] == pytest.approx(pose[2], abs=1e-2)

@@ -166,4 +166,3 @@ def permits(section: dict[str, Any], identity: str, message: str, key: str) -> b
     if "deny" in verdicts:
         return False
     return "allow" in verdicts or section.get("default_permission") == "allow"
-
