@@ -276,6 +276,12 @@ def test_the_containers_of_a_launcher_that_died_are_stopped(lab: Lab, tmp_path: 
     assert time.monotonic() - killed < 3 * 3.0 + 10  # the operator grace: three leases
 
 
+def moved(seen: list[tuple[float, float, float]]) -> list[tuple[float, float, float]]:
+    """The poses (arrival, x, y) that differ from the one before."""
+    return [(when, x, y) for (when, x, y), (_, x0, y0) in zip(seen[1:], seen, strict=False)
+            if abs(x - x0) + abs(y - y0) > 1e-9]
+
+
 def test_the_robot_stops_within_its_watchdog_when_the_commander_host_is_cut(
         lab: Lab, tmp_path: Path) -> None:
     hosts = Hosts(lab, tmp_path)
@@ -298,16 +304,18 @@ def test_the_robot_stops_within_its_watchdog_when_the_commander_host_is_cut(
             seen.append((time.monotonic(), data["x"], data["y"]))
 
     threading.Thread(target=read, daemon=True).start()
-    time.sleep(1.5)
+    deadline = time.monotonic() + 20  # the echo's session joins at the machine's pace
+    while not moved(seen) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert moved(seen), "the robot was not driven before the cut"
+    time.sleep(0.5)
     cut = time.monotonic()
     lab.cut("station")
     stopped = hosts.managers["robot"].wait("stopped (watchdog)", timeout=10)
     assert stopped - cut <= 1.0 + 0.5  # the watchdog, and the pioneer's step
     time.sleep(1.5)
     lab.restore("station")
-    moving = [(when, x, y) for (when, x, y), (_, x0, y0) in zip(seen[1:], seen, strict=False)
-              if abs(x - x0) + abs(y - y0) > 1e-9]
-    assert moving and moving[0][0] < cut, "the robot was not driven before the cut"
+    moving = moved(seen)
     # the last pose that moved arrived within the watchdog and a step (and the delivery)
     last = moving[-1][0] - cut
     assert last <= 1.0 + 0.1 + 0.4, last
