@@ -20,7 +20,7 @@ from typing import Annotated, Any, Literal
 import zenoh
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError
 
-from zccm.deploy.loopback import sessions_on
+from zccm.deploy.loopback import SocketOwners, sessions_on
 from zccm.deploy.yamlsrc import KeyPath, Located
 from zccm.deploy.yamlsrc import load as load_yaml
 from zccm.errors import PlanError, ZccmError, clipped, reason_of, zenoh_reason
@@ -427,8 +427,9 @@ def join(session: zenoh.Session, domain: Domain) -> int:
         settle(session)
         return 0
     best, progress_at = -1, time.monotonic()
+    owners = SocketOwners()
     while True:
-        expected = sessions_on(embedded_port())
+        expected = sessions_on(embedded_port(), owners=owners)
         linked = len(list(session.info.peers_zid()))
         if expected is None:  # no socket table here
             settle(session)
