@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import json
 import queue
@@ -30,7 +31,7 @@ from zccm.runtime.audience import heard
 from zccm.wire import keys, protocol
 from zccm.wire.admin import ANSWER_WAIT, find_instance, info, infos, live_instances, unanswered
 from zccm.wire.batch import message_count, messages_of
-from zccm.wire.protocol import AttributeValues, InstanceInfo
+from zccm.wire.protocol import AttributeValues, EndedRun, InstanceInfo, NodeRuns
 
 
 def list_instances(session: zenoh.Session, out: TextIO) -> int:
@@ -50,7 +51,23 @@ def list_instances(session: zenoh.Session, out: TextIO) -> int:
     managers = node_managers(session)
     if managers:
         print(f"node managers: {', '.join(managers)}", file=out)
+    for node, ended in ended_runs(session, managers):
+        at = time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(ended.at))
+        print(f"ended by node {node} at {at}: {ended.deployment} (container {ended.handle}):"
+              f" {ended.reason}", file=out)
     return 0
+
+
+def ended_runs(session: zenoh.Session, managers: list[str]) -> list[tuple[str, EndedRun]]:
+    """The runs that these node managers ended on their own lately (one that does not
+    answer, or is too old to say, is left out)."""
+    found = []
+    for node in managers:
+        with contextlib.suppress(AdminError):
+            runs = protocol.ask(session, keys.node_manager(node, "runs"), NodeRuns,
+                                timeout=ANSWER_WAIT)
+            found += [(node, ended) for ended in runs.ended]
+    return sorted(found, key=lambda pair: pair[1].at)
 
 
 def node_managers(session: zenoh.Session) -> list[str]:

@@ -31,6 +31,10 @@ def add_verbs(verbs: Verbs) -> None:
                    help="serve the run live to Foxglove (WebSocket, --view-port)")
     p.add_argument("--view-port", type=port, default=8765, metavar="PORT",
                    help="the live view's port (default: 8765; 0: any free one)")
+    p.add_argument("--adopt", action="store_true",
+                   help="take over the live run of PLAN whose launcher is gone (its node "
+                        "managers keep it for the domain's operator_grace) and end it as "
+                        "this launch")
     p = verbs.add("node", node, "run the node manager of a host")
     p.add_argument("name", type=node_name, help="logical node name")
     verbs.add("container", container, "host instances (started by launch or node)",
@@ -63,7 +67,7 @@ def launch(args: argparse.Namespace) -> int:
         view = partial(LiveView, deployment=plan.name, port=args.view_port, plan=plan)
     launcher = Launcher(plan, domain, output_folder(args.out, "--out"),
                         nodes=[args.node] if args.node else None, duration=args.duration,
-                        record=record, view=view)
+                        record=record, view=view, adopt=args.adopt)
     return launcher.run()
 
 

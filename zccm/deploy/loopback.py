@@ -77,7 +77,7 @@ class SocketOwners:
         return found
 
 
-def sessions_on(port: int, table: str | None = None,
+def sessions_on(port: int, *, table: str | None = None,
                 owners: Callable[[Iterable[str]], dict[str, int]] | None = None
                 ) -> int | None:
     """The sessions connected to 127.0.0.1:``port``: one per other process, one per

@@ -81,7 +81,8 @@ def domain_key(domain: Domain) -> str:
             + network)
 
 
-def take_on_machine(domain: Domain, plan: Plan, nodes: list[str]) -> MachineClaim:
+def take_on_machine(domain: Domain, plan: Plan, nodes: list[str], *,
+                    adopting: bool = False) -> MachineClaim:
     """Lock each node for this launcher, or refuse naming the launch that holds it. Where
     the lock folder cannot be used (another user's, read-only), the liveliness claim is
     all there is."""
@@ -105,7 +106,8 @@ def take_on_machine(domain: Domain, plan: Plan, nodes: list[str]) -> MachineClai
             holder = _holder_of(handle)
             handle.close()
             claim.release()
-            raise LaunchError(refusal(plan.name, node, holder))
+            raise LaunchError(has_launcher(plan.name, node, holder) if adopting
+                              else refusal(plan.name, node, holder))
         with contextlib.suppress(OSError):
             handle.seek(0)
             handle.truncate()
@@ -147,6 +149,12 @@ def refusal(deployment: str, node: str, holder: object) -> str:
             "first")
 
 
+def has_launcher(deployment: str, node: str, holder: object) -> str:
+    return (f"deployment {deployment} has its launcher (node {node} is "
+            f"{holder or 'held by another launch on this machine'}): --adopt takes over only"
+            " a run whose launcher is gone")
+
+
 def claim_id(session: zenoh.Session) -> str:
     """The liveliness name of a launcher's claim: when it started (so the first one goes
     on), its session and its host (for the refusal)."""
@@ -162,30 +170,32 @@ def holder_of_claim(claim: str) -> Holder:
 
 
 def claim(session: zenoh.Session, plan: Plan, nodes: list[str], *,
-          patience: float = 10.0) -> tuple[str, list[Any]]:
+          patience: float = 10.0, adopting: bool = False) -> tuple[str, list[Any]]:
     """Refuse to bring up a node of a deployment that is live, or that another launcher
     is bringing up: of two launchers, the one that started first goes on. The session has
     joined the domain, so every reply set is complete; ``patience`` only bounds a reply
     that never ends. Returns the claim's name and the liveliness tokens that hold it
     while the launch runs (node managers stop the containers of a launcher whose tokens
-    are gone)."""
+    are gone). ``adopting`` a live run: refused while any other launcher claims it."""
     mine = claim_id(session)
     tokens = [session.liveliness().declare_token(keys.launch_claim(plan.name, node, mine))
               for node in nodes]
-    running = [i for i in live_instances(session, deployment=plan.name, timeout=patience)
-               if i.node in nodes]
+    running = [] if adopting else [
+        i for i in live_instances(session, deployment=plan.name, timeout=patience)
+        if i.node in nodes]
     earlier: dict[str, str] = {}
     for reply in session.liveliness().get(keys.launch_claims(plan.name), timeout=patience):
         if reply.ok is not None:
             node, other = keys.parse_launch_claim(str(reply.ok.key_expr))
-            if node in nodes and other < mine:
+            if node in nodes and other != mine and (adopting or other < mine):
                 earlier.setdefault(node, other)
     if running or earlier:
         for token in tokens:
             token.undeclare()
         if earlier:
             node, other = sorted(earlier.items())[0]
-            raise LaunchError(refusal(plan.name, node, holder_of_claim(other)))
+            raise LaunchError((has_launcher if adopting else refusal)(
+                plan.name, node, holder_of_claim(other)))
         what = ", ".join(sorted(f"{i.instance} on {i.node}" for i in running))
         raise LaunchError(refusal(plan.name, running[0].node, f"running {what}"))
     return mine, tokens

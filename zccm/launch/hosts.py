@@ -30,8 +30,16 @@ from pathlib import Path
 import zenoh
 
 from zccm.errors import AdminError, DecodeError
+from zccm.launch.claims import holder_of_claim
 from zccm.wire import keys, protocol
-from zccm.wire.protocol import Ack, Assignment, ContainerHandle, ContainerPhase, ContainerStatus
+from zccm.wire.protocol import (
+    Ack,
+    Assignment,
+    ContainerHandle,
+    ContainerPhase,
+    ContainerStatus,
+    NodeRuns,
+)
 
 LineSink = Callable[[str], None]
 LAPSE_GRACE = 2.0  # s
@@ -113,6 +121,10 @@ class LocalHost:
         return ContainerStatus(alive=self.running(), exit_code=self.exit_code(),
                                phase=self.phase, idle=round(self.idle(), 3))
 
+    def adopted_by(self, status: ContainerStatus | None) -> str:
+        """A child process is this launcher's own: nobody adopts it."""
+        return ""
+
     def stop(self, grace: float = 5.0) -> None:
         """SIGTERM, then SIGKILL once it made no progress (CPU time) for ``grace``, or
         after ``STOP_LIMIT`` at most: a loaded machine slows an orderly end, never stops it."""
@@ -181,6 +193,7 @@ class RemoteHost:
         self.node = node
         self.watch = watch
         self.handle: str | None = None
+        self.claim: str | None = None  # the launcher's claim it is held by
         self._seen = False
 
     @staticmethod
@@ -205,10 +218,23 @@ class RemoteHost:
 
     def start(self, assignment: Assignment, limit: float = 60.0) -> None:
         """Asked of its node manager, for as long as that is alive (up to ``limit``)."""
+        self.claim = assignment.launcher
         self.handle = protocol.ask(
             self.session, keys.node_manager(self.node, "start"), ContainerHandle,
             request=assignment, timeout=limit,
             alive=lambda: RemoteHost.answers(self.session, self.node, timeout=limit)).handle
+
+    @staticmethod
+    def runs(session: zenoh.Session, node: str, timeout: float) -> NodeRuns:
+        """What the node manager of ``node`` runs, and what it ended lately."""
+        return protocol.ask(session, keys.node_manager(node, "runs"), NodeRuns,
+                            timeout=timeout)
+
+    def adopt(self, handle: str, claim: str, timeout: float) -> None:
+        """Hold the running container ``handle`` by ``claim`` from now on."""
+        protocol.ask(self.session, keys.node_manager(self.node, "adopt"), Ack,
+                     request=ContainerHandle(handle=handle, launcher=claim), timeout=timeout)
+        self.handle, self.claim = handle, claim
 
     @property
     def pid(self) -> str:
@@ -237,10 +263,18 @@ class RemoteHost:
         try:
             return protocol.ask(self.session, keys.node_manager(self.node, "status"),
                                 ContainerStatus,
-                                request=ContainerHandle(handle=self.handle or ""),
+                                request=ContainerHandle(handle=self.handle or "",
+                                                        launcher=self.claim),
                                 timeout=timeout)
         except AdminError:
             return None
+
+    def adopted_by(self, status: ContainerStatus | None) -> str:
+        """Who holds it now, by its node manager's ``status``, if another launcher adopted
+        it (its run, if that one ended it since); empty while it is this launcher's."""
+        if status is None or status.launcher is None or status.launcher == self.claim:
+            return ""
+        return str(holder_of_claim(keys.parse_launch_claim(status.launcher)[1]))
 
     def exit_code(self) -> int | None:
         status = self.status()
@@ -251,5 +285,6 @@ class RemoteHost:
             return
         with contextlib.suppress(AdminError):
             protocol.ask(self.session, keys.node_manager(self.node, "stop"), Ack,
-                         request=ContainerHandle(handle=self.handle, grace=grace),
+                         request=ContainerHandle(handle=self.handle, grace=grace,
+                                                 launcher=self.claim),
                          timeout=grace + 5.0)

@@ -6,6 +6,10 @@ configures and activates the instances in dependency order, starts the deploymen
 once every instance of the plan is active, hands over to the supervisor (zccm/launch/supervisor.py)
 until the run is over, then passivates and removes everything and ends every container it
 started.
+
+With ``adopt`` it starts nothing: it takes over a live run whose launcher is gone (cut off,
+or killed), from the node managers that keep it for the domain's operator grace, and ends it
+as its own. A launcher that comes back to a run adopted meanwhile leaves it to its successor.
 """
 
 from __future__ import annotations
@@ -23,7 +27,13 @@ import zenoh
 from zccm.deploy.domain import Domain, NodeEntry, endpoint_host, join, open_session, unlinked
 from zccm.deploy.plan import Plan
 from zccm.errors import AdminError, DecodeError, LaunchError, ZccmError
-from zccm.launch.claims import MachineClaim, claim, take_on_machine
+from zccm.launch.claims import (
+    MachineClaim,
+    claim,
+    has_launcher,
+    holder_of_claim,
+    take_on_machine,
+)
 from zccm.launch.console import Display
 from zccm.launch.hosts import ContainerWatch, LocalHost, RemoteHost
 from zccm.launch.outcome import (
@@ -59,7 +69,8 @@ class Launcher:
                  record: Callable[[zenoh.Session], Recorder] | None = None,
                  replaced: set[str] | None = None,
                  on_active: Callable[[Launcher], None] | None = None,
-                 view: Callable[[zenoh.Session], LiveView] | None = None) -> None:
+                 view: Callable[[zenoh.Session], LiveView] | None = None,
+                 adopt: bool = False) -> None:
         """``record`` makes the recorder that runs from before the first message to the end,
         ``view`` the live view that serves it for as long;
         ``replaced`` instances are not started (a replay stands in for them) and
@@ -82,6 +93,8 @@ class Launcher:
         if unknown:
             raise LaunchError(f"plan {plan.name} has no instance {', '.join(sorted(unknown))}")
         self.record, self.on_active, self.view = record, on_active, view
+        self.adopt = adopt
+        self.adopted = False  # every container adopted: the run is this launcher's to end
         self.recorder: Recorder | None = None
         self.viewer: LiveView | None = None
         self.names = [n for n in plan.start_order() if plan.instances[n].node in self.nodes
@@ -105,7 +118,8 @@ class Launcher:
             signal.signal(sig, self._on_signal)
         self.out_dir.mkdir(parents=True, exist_ok=True)
         outcome_file(self.out_dir, self.plan, self.nodes)  # refused now, not after the run
-        self.machine_claim = take_on_machine(self.domain, self.plan, self.nodes)
+        self.machine_claim = take_on_machine(self.domain, self.plan, self.nodes,
+                                             adopting=self.adopt)
         try:
             self.session = open_session(self.domain)
         except ZccmError:
@@ -114,7 +128,7 @@ class Launcher:
         try:
             self._join()
             self.claim_id, self._claims = claim(self.session, self.plan, self.nodes,
-                                                patience=self.lease)
+                                                patience=self.lease, adopting=self.adopt)
         except LaunchError:
             self.session.close()
             self.machine_claim.release()
@@ -137,12 +151,22 @@ class Launcher:
             keys.admin_events(self.plan.name), self._on_event)
         started = time.monotonic()
         try:
-            self._start_hosts()
-            self.await_alive(set(self.names))
-            self.bring_up(self.names)
-            self.display.line(f"{self.plan.name}: {len(self.names)} instances active on "
-                              f"{', '.join(self.nodes)} in {time.monotonic() - started:.2f} s")
-            self._start_clock()
+            if self.adopt:
+                self._adopt_hosts()
+                self.await_alive(set(self.names))
+                states = self.supervisor.take_back(list(self.hosts))
+                self.adopted = True
+                self.display.line(f"{self.plan.name}: adopted {len(self.names)} instances on "
+                                  f"{', '.join(n for n in self.nodes if n in self.hosts)} "
+                                  f"({', '.join(states)})")
+            else:
+                self._start_hosts()
+                self.await_alive(set(self.names))
+                self.bring_up(self.names)
+                self.display.line(f"{self.plan.name}: {len(self.names)} instances active on "
+                                  f"{', '.join(self.nodes)} in "
+                                  f"{time.monotonic() - started:.2f} s")
+                self._start_clock()
             if self.on_active is not None:
                 self.on_active(self)
             self.supervisor.run(self.duration, self.stop)
@@ -151,7 +175,16 @@ class Launcher:
             error = str(exc)
         else:
             error = ""
-        self._shutdown()
+        successor = self.adopted_away()
+        if successor:  # the run goes on under the launcher that adopted it
+            error = f"the run was adopted while this host was cut off: {successor}"
+            self.display.line(f"{self.plan.name}: {error}; leaving it to that launcher")
+        elif self.adopt and not self.adopted:  # not this launcher's run: left as it was
+            self.display.line(f"{self.plan.name}: not adopted; the run is left running (a "
+                              "new --adopt can take it over within the domain's operator "
+                              "grace, after which its node managers end it)")
+        else:
+            self._shutdown()
         self._end_session(subscriber)
         if error:
             code, reason = 1, error
@@ -218,6 +251,53 @@ class Launcher:
             hosted = [n for n in self.names if self.plan.instances[n].node == node]
             if hosted:
                 self.start_host(node, hosted if self.replaced else None)
+
+    def _adopt_hosts(self) -> None:
+        """Find each node's container of the run and have its node manager hold it for
+        this launcher: all of them, or none (a node with nothing left says why)."""
+        assert self.session is not None and self.watch is not None
+        found: dict[str, str] = {}
+        hosting = {self.plan.instances[n].node for n in self.names}
+        for node in (n for n in self.nodes if n in hosting):
+            try:
+                runs = RemoteHost.runs(self.session, node, timeout=self.lease)
+            except AdminError as exc:
+                raise LaunchError(f"cannot adopt {self.plan.name}: the node manager of {node}"
+                                  f" does not answer ({exc})") from None
+            live = sorted((c for c in runs.running
+                           if c.deployment == self.plan.name and c.alive),
+                          key=lambda c: c.started)
+            if live and live[-1].launcher_seen and live[-1].launcher:
+                _, other = keys.parse_launch_claim(live[-1].launcher)
+                raise LaunchError(has_launcher(self.plan.name, node, holder_of_claim(other)))
+            if live:
+                found[node] = live[-1].handle
+                continue
+            ended = [e for e in runs.ended if e.deployment == self.plan.name]
+            why = (f"its node manager ended it at "
+                   f"{time.strftime('%H:%M:%S', time.localtime(ended[-1].at))}: "
+                   f"{ended[-1].reason}" if ended else
+                   "its node manager runs no container of it (a container its launcher "
+                   "started itself, with no node manager, ends with that launcher)")
+            raise LaunchError(f"nothing to adopt of {self.plan.name} on node {node}: {why}")
+        for node, handle in found.items():
+            host = RemoteHost(self.session, node, self.watch)
+            try:
+                host.adopt(handle, keys.launch_claim(self.plan.name, node, self.claim_id),
+                           timeout=self.lease)
+            except AdminError as exc:
+                raise LaunchError(f"cannot adopt node {node}: {exc}") from None
+            self.remote_nodes.add(node)
+            self.hosts[node] = host
+            self.display.line(f"{node}: container {handle} adopted from its node manager")
+
+    def adopted_away(self) -> str:
+        """Who holds this run's containers now, if another launcher adopted them (asked
+        of their node managers; empty when this launcher still holds them all)."""
+        for node, host in self.hosts.items():
+            if taken := host.adopted_by(host.status()):
+                return f"node {node} is {taken}"
+        return ""
 
     def start_host(self, node: str, instances: list[str] | None = None) -> None:
         assert self.session is not None and self.watch is not None

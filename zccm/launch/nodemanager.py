@@ -10,6 +10,12 @@ It is also where launchers on different hosts meet: it runs a deployment's part 
 launch at a time, and refuses (``NodeBusy``) to start one for another launcher while a
 container of that deployment lives, naming the launch it runs. Checked and started under
 one lock, so two launchers asking at once cannot both pass, however close together.
+
+A run whose launcher is gone can be adopted (`zccm launch --adopt`): ``runs`` says what it
+runs and for whom, ``adopt`` hands a container to a new launcher's claim, refused while the
+old claim is seen. From then on a stop from the old launcher is refused (``Adopted``), so a
+launcher that comes back from a cut cannot end the run its successor took over. What it
+ended on its own (the orphan grace) it keeps, with the reason, for ``runs`` to tell.
 """
 
 from __future__ import annotations
@@ -25,12 +31,21 @@ import zenoh
 
 from zccm.deploy.domain import Domain, open_session
 from zccm.errors import DecodeError
-from zccm.launch.claims import Holder, holder_of_claim, refusal
+from zccm.launch.claims import Holder, has_launcher, holder_of_claim, refusal
 from zccm.launch.hosts import LocalHost
 from zccm.wire import keys, protocol
-from zccm.wire.protocol import Ack, Assignment, ContainerHandle, ContainerStatus
+from zccm.wire.protocol import (
+    Ack,
+    Assignment,
+    ContainerHandle,
+    ContainerStatus,
+    EndedRun,
+    NodeRuns,
+    RunningContainer,
+)
 
 log = logging.getLogger("zccm.node")
+ENDED_KEPT = 20  # runs ended here whose reason `runs` still tells
 
 
 class Started(NamedTuple):
@@ -39,6 +54,7 @@ class Started(NamedTuple):
     claim: str | None
     at: float  # monotonic
     deployment: str
+    wall: float = 0.0  # Unix time, for the answer to ``runs``
 
 
 class NodeManager:
@@ -53,13 +69,16 @@ class NodeManager:
         self._started: dict[str, Started] = {}  # by handle
         self._claims_seen: set[str] = set()
         self._claims_gone: dict[str, float] = {}
+        self.ended: list[EndedRun] = []
+        self._adopted: dict[str, Started] = {}  # a claim given up by adoption: its successor
         self._lock = threading.Lock()
         self._claims = session.liveliness().declare_subscriber(
             keys.launch_claim("*", node, "*"), self._on_claim, history=True)
         self._entities = [
             session.declare_queryable(keys.node_manager(node, op), handler)
             for op, handler in (("start", self._on_start), ("status", self._on_status),
-                                ("stop", self._on_stop))
+                                ("stop", self._on_stop), ("runs", self._on_runs),
+                                ("adopt", self._on_adopt))
         ]
         self._token = session.liveliness().declare_token(keys.node_alive(node))
 
@@ -77,6 +96,10 @@ class NodeManager:
             return
         deployment = str(assignment.part.get("deployment"))
         with self._lock:  # one check and start at a time: of two launchers, one is refused
+            successor = self._adopted.get(assignment.launcher or "")
+            if successor is not None:  # a launcher back from a cut: the run is not its own
+                protocol.refuse(query, "Adopted", self._adopted_by(successor))
+                return
             other = self._other_launch(deployment, assignment.launcher)
             if other is not None:
                 protocol.refuse(query, "NodeBusy", refusal(deployment, self.node, other))
@@ -86,7 +109,8 @@ class NodeManager:
             assert host.process is not None
             handle = str(host.process.pid)
             self.containers[handle] = host
-            self._started[handle] = Started(assignment.launcher, time.monotonic(), deployment)
+            self._started[handle] = Started(assignment.launcher, time.monotonic(), deployment,
+                                            time.time())
         log.info("%s: started container %s for %s", self.node, handle,
                  assignment.part.get("deployment"))
         protocol.answer(query, ContainerHandle(handle=handle))
@@ -94,7 +118,7 @@ class NodeManager:
     def _other_launch(self, deployment: str, launcher: str | None) -> Holder | None:
         """Who else runs ``deployment`` here: a live container of it that another launcher
         started (its own are restarts)."""
-        for handle, (claim, _, theirs) in self._started.items():
+        for handle, (claim, _, theirs, _) in self._started.items():
             host = self.containers.get(handle)
             if (theirs == deployment and claim != launcher
                     and host is not None and host.running()):
@@ -115,18 +139,26 @@ class NodeManager:
         if request is None:
             return
         host = self.containers.get(request.handle)
-        if host is None:
-            protocol.answer(query, ContainerStatus(alive=False))
+        started = self._started.get(request.handle)
+        if host is None or started is None:  # ended; by a launcher that adopted it?
+            successor = self._adopted.get(request.launcher or "")
+            protocol.answer(query, ContainerStatus(
+                alive=False, launcher=successor.claim if successor else None))
             return
         # whether its process runs, not whether its token is seen: a stopped or hung
         # container is still there, and the launcher must have it stopped, not drop it
-        protocol.answer(query, host.status())
+        protocol.answer(query, host.status().model_copy(update={"launcher": started.claim}))
 
     def _on_stop(self, query: zenoh.Query) -> None:
         request = self._handle_of(query)
         if request is None:
             return
         with self._lock:
+            started = self._started.get(request.handle)
+            if (started is not None and request.launcher is not None
+                    and started.claim != request.launcher):
+                protocol.refuse(query, "Adopted", self._adopted_by(started))
+                return
             host = self.containers.pop(request.handle, None)
             self._started.pop(request.handle, None)
 
@@ -136,6 +168,59 @@ class NodeManager:
             protocol.answer(query, Ack(done=host is not None))
 
         threading.Thread(target=stop, daemon=True).start()
+
+    def _on_runs(self, query: zenoh.Query) -> None:
+        if not protocol.names_one_key(query):
+            return
+        with self._lock:
+            running = [RunningContainer(handle=handle, deployment=started.deployment,
+                                        launcher=started.claim, started=started.wall,
+                                        launcher_seen=self._claim_seen(started.claim),
+                                        alive=handle in self.containers
+                                        and self.containers[handle].running())
+                       for handle, started in self._started.items()]
+            answer = NodeRuns(node=self.node, running=running, ended=list(self.ended))
+        protocol.answer(query, answer)
+
+    def _on_adopt(self, query: zenoh.Query) -> None:
+        request = self._handle_of(query)
+        if request is None:
+            return
+        with self._lock:
+            started = self._started.get(request.handle)
+            host = self.containers.get(request.handle)
+            if started is None or host is None or not host.running():
+                protocol.refuse(query, "NotFound", f"node {self.node} runs no container "
+                                f"{request.handle}")
+                return
+            if not request.launcher or keys.parse_launch_claim(request.launcher)[0] != self.node:
+                protocol.refuse(query, "InvalidRequest", "adopt needs the new launcher's claim"
+                                f" on node {self.node}")
+                return
+            if started.claim != request.launcher and self._claim_seen(started.claim):
+                protocol.refuse(query, "NodeBusy", has_launcher(
+                    started.deployment, self.node, self._holder(started)))
+                return
+            # its grace counts from now: the new claim may not have reached here yet
+            self._started[request.handle] = adopted = started._replace(
+                claim=request.launcher, at=time.monotonic())
+            if started.claim is not None and started.claim != request.launcher:
+                self._adopted[started.claim] = adopted
+        log.info("%s: container %s of %s adopted by %s", self.node, request.handle,
+                 started.deployment, request.launcher)
+        protocol.answer(query, Ack())
+
+    def _claim_seen(self, claim: str | None) -> bool:
+        return claim is None or (claim in self._claims_seen and claim not in self._claims_gone)
+
+    @staticmethod
+    def _holder(started: Started) -> Holder | None:
+        return (holder_of_claim(keys.parse_launch_claim(started.claim)[1])
+                if started.claim else None)
+
+    def _adopted_by(self, started: Started) -> str:
+        return (f"the run of {started.deployment} on node {self.node} was adopted: it is "
+                f"{self._holder(started) or 'held by another launch'} now")
 
     def _on_claim(self, sample: zenoh.Sample) -> None:
         claim = str(sample.key_expr)
@@ -151,7 +236,7 @@ class NodeManager:
         now = time.monotonic()
         orphans = []
         with self._lock:
-            for handle, (claim, started, _) in list(self._started.items()):
+            for handle, (claim, started, deployment, _) in list(self._started.items()):
                 if claim is None:
                     continue
                 gone = self._claims_gone.get(claim)
@@ -160,6 +245,11 @@ class NodeManager:
                 if gone is not None and now - gone > self.orphan_grace:
                     orphans.append((handle, self.containers.pop(handle, None), now - gone))
                     del self._started[handle]
+                    reason = (f"its launcher had been gone for {now - gone:.1f} s, past the "
+                              f"domain's operator grace ({self.orphan_grace:g} s)")
+                    self.ended = [*self.ended, EndedRun(handle=handle, deployment=deployment,
+                                                        at=time.time(), reason=reason)
+                                  ][-ENDED_KEPT:]
         for handle, host, silent in orphans:
             if host is not None and host.running():  # a stopped or hung one too
                 log.warning("%s: stopping container %s: its launcher has been gone for %.1f s",

@@ -80,6 +80,8 @@ class BringUp(Protocol):
 
     def heard(self, node: str) -> bool: ...
 
+    def adopted_away(self) -> str: ...
+
     def cut_off(self) -> list[str]: ...
 
     def restart_instance(self, name: str) -> StateReply: ...
@@ -112,13 +114,14 @@ class Supervisor:
         self.late: set[str] = set()  # nodes whose container is unheard but still working
         self.isolated: Isolation | None = None  # this host cut off from the others
         self.undecided: set[str] = set()  # silent nodes, until the others tell who is cut
+        self.handed_over = False  # another launcher adopted the run while this was cut off
 
     def run(self, duration: float | None, stop: threading.Event) -> None:
         """Until ``duration`` has passed, ``stop`` is set, or every finite instance settled."""
         deadline = None if duration is None else time.monotonic() + duration
         finite = [n for n in self.names if self.plan.instances[n].finite]
         last_host_check = time.monotonic()
-        while not stop.is_set():
+        while not stop.is_set() and not self.handed_over:
             with contextlib.suppress(queue.Empty):
                 self.handle(self.events.get(timeout=0.1))
             now = time.monotonic()
@@ -216,6 +219,9 @@ class Supervisor:
                     self.display.line(f"{node}: its container is heard again")
                 continue
             status = host.status()
+            if host.adopted_by(status):
+                self.handed_over = True  # the launcher leaves the run to its successor
+                return
             if (status is not None and status.alive
                     and status.idle < self.launcher.stuck_after):
                 if node not in self.late:  # a slow link, or a busy host: not a loss
@@ -293,16 +299,22 @@ class Supervisor:
                 gone.rejoined is None or now - gone.rejoined <= self.launcher.lease):
             return True
         self.isolated = None
-        self._take_back(back, waited)
+        if back and self.launcher.adopted_away():
+            self.handed_over = True  # the launcher leaves the run to its successor
+            return True
+        states = self.take_back(back)
+        if back:
+            self.display.line(f"the domain answers again after {waited:.1f} s: "
+                              f"{', '.join(back)} taken back ({', '.join(states)})")
         if waited > grace:
             self.display.line(f"still cut off after {waited:.0f} s, past the {grace:g} s that "
                               "the nodes keep a run without its launcher: they end it")
         return False  # the nodes not heard again are followed as any lost node
 
-    def _take_back(self, nodes: list[str], waited: float) -> None:
-        """The instances of ``nodes``, heard again, as they are now: what they did while
-        this host was cut off (finished, failed) is handled as their events would have
-        been."""
+    def take_back(self, nodes: list[str]) -> list[str]:
+        """The instances of ``nodes``, heard again or adopted, as they are now: what they
+        did while no launcher heard them (finished, failed) is handled as their events
+        would have been. Returns each one's state, for the line that says so."""
         states = []
         for name in (n for n in self.names if self.plan.instances[n].node in nodes):
             try:
@@ -315,9 +327,7 @@ class Supervisor:
                                        kind="state", state=reply.state, text=reply.text,
                                        result=reply.result))
             states.append(f"{name} {self.tracked[name].state}")
-        if nodes:
-            self.display.line(f"the domain answers again after {waited:.1f} s: "
-                              f"{', '.join(nodes)} taken back ({', '.join(states)})")
+        return states
 
     def _may_restart(self, name: str) -> bool:
         spec = self.plan.instances[name]

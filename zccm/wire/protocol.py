@@ -66,11 +66,47 @@ class ContainerPhase(Message):
 
 
 class ContainerHandle(Message):
-    """Names one container a node manager started; ``grace`` for a stop."""
+    """Names one container a node manager started; ``grace`` for a stop. ``launcher``: the
+    claim the asker holds it by (a stop from a launcher whose run was adopted by another
+    is refused), or for ``adopt`` the claim it is to be held by from now on."""
 
     __type_name__ = "zccm.ContainerHandle"
     handle: str
     grace: float = 5.0
+    launcher: str | None = None
+
+
+class RunningContainer(Message):
+    """A container a node manager runs: for which deployment and launcher claim, since
+    when (Unix time), and whether that launcher is seen now."""
+
+    __type_name__ = "zccm.RunningContainer"
+    handle: str
+    deployment: str
+    launcher: str | None = None
+    started: float = 0.0
+    launcher_seen: bool = True
+    alive: bool = True
+
+
+class EndedRun(Message):
+    """A deployment's container that its node manager ended on its own, and why: what
+    `zccm launch --adopt` and `zccm list` show once there is nothing left to adopt."""
+
+    __type_name__ = "zccm.EndedRun"
+    handle: str
+    deployment: str
+    at: float  # Unix time
+    reason: str
+
+
+class NodeRuns(Message):
+    """A node manager's answer to ``runs``: what it runs now, and what it ended lately."""
+
+    __type_name__ = "zccm.NodeRuns"
+    node: str
+    running: list[RunningContainer] = Field(default_factory=list)
+    ended: list[EndedRun] = Field(default_factory=list)
 
 
 class ContainerStatus(Message):
@@ -84,6 +120,7 @@ class ContainerStatus(Message):
     exit_code: int | None = None
     phase: str = ""
     idle: float = 0.0
+    launcher: str | None = None  # the claim it runs for now (another, once adopted)
 
 
 # -- the admin facet of an instance ------------------------------------------------------
@@ -261,6 +298,8 @@ CONTROL: list[ControlKey] = [
     ControlKey(keys.node_manager("*", "status"), "node manager", ContainerHandle,
                ContainerStatus, False),
     ControlKey(keys.node_manager("*", "stop"), "node manager", ContainerHandle, Ack, True),
+    ControlKey(keys.node_manager("*", "runs"), "node manager", None, NodeRuns, False),
+    ControlKey(keys.node_manager("*", "adopt"), "node manager", ContainerHandle, Ack, True),
     ControlKey(keys.node_alive("*"), "node manager", None, None, False),
     ControlKey(keys.launch_claims("*"), "launcher", None, None, True),
 ]

@@ -28,14 +28,14 @@ TABLE = """\
 def test_the_connections_to_the_port_are_counted_from_their_connecting_side() -> None:
     # the listener (0), the hub's side of a link (2), a closing one (4) and another
     # address (5) are not sessions of the embedded domain on port 7447 (0x1D17)
-    assert sessions_on(7447, TABLE, owners=lambda inodes: {}) == 2
-    assert sessions_on(7448, TABLE) == 0
+    assert sessions_on(7447, table=TABLE, owners=lambda inodes: {}) == 2
+    assert sessions_on(7448, table=TABLE) == 0
 
 
 def test_a_process_with_two_links_to_the_port_counts_once() -> None:
-    assert sessions_on(7447, TABLE, owners=lambda inodes: {"2": 10, "4": 10}) == 1
-    assert sessions_on(7447, TABLE, owners=lambda inodes: {"2": 10, "4": 11}) == 2
-    assert sessions_on(7447, TABLE, owners=lambda inodes: {"2": os.getpid(),
+    assert sessions_on(7447, table=TABLE, owners=lambda inodes: {"2": 10, "4": 10}) == 1
+    assert sessions_on(7447, table=TABLE, owners=lambda inodes: {"2": 10, "4": 11}) == 2
+    assert sessions_on(7447, table=TABLE, owners=lambda inodes: {"2": os.getpid(),
                                                            "4": os.getpid()}) == 2
     with socket.create_server(("127.0.0.1", 0)) as server:
         port = server.getsockname()[1]

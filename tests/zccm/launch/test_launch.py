@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 from pathlib import Path
 
@@ -196,6 +197,72 @@ def test_two_node_managers_run_one_plan(procs: Processes, tmp_path: Path,
         manager.communicate(timeout=15)
         assert manager.returncode == 0
     wait_for(lambda: not processes_with_env("ZCCM_PORT", str(domain_port)))
+
+
+def two_managers(procs: Processes, tmp_path: Path, extra: str = "") -> Path:
+    """Node managers of robot and station on loopback ports of their own; their domain."""
+    from tests.conftest import free_port
+
+    domain = tmp_path / "domain.yaml"
+    domain.write_text(extra + (PLANS / "domain_two_hosts.yaml.in").read_text()
+                      .replace("@ROBOT@", str(free_port()))
+                      .replace("@STATION@", str(free_port())))
+    for name in ("robot", "station"):
+        procs.start("node", name, "--domain", str(domain))
+    wait_for(lambda: "node managers: robot, station" in
+             procs.run("list", "--domain", str(domain)).stdout)
+    return domain
+
+
+def test_a_run_whose_launcher_died_is_adopted_and_ended_with_its_report(
+        procs: Processes, tmp_path: Path, domain_port: int) -> None:
+    domain = two_managers(procs, tmp_path)
+    plan = str(PLANS / "adopt.yaml")
+    first = procs.start("launch", plan, "--domain", str(domain), "--out", str(tmp_path / "a"))
+    wait_for(lambda: procs.active(domain) == 2, timeout=60)
+    alive = procs.run("launch", plan, "--adopt", "--domain", str(domain),
+                      "--out", str(tmp_path / "refused"))
+    assert alive.returncode == 1 and "Traceback" not in alive.stderr, alive.stderr
+    assert ("error: deployment adopt has its launcher (node robot is launched from "
+            f"{plan} on ") in alive.stderr
+    assert "--adopt takes over only a run whose launcher is gone" in alive.stderr
+    os.killpg(first.pid, signal.SIGKILL)  # its containers are the node managers'
+    first.communicate()
+    result = procs.run("launch", plan, "--adopt", "--domain", str(domain),
+                       "--out", str(tmp_path / "b"), "--duration", "2")
+    assert result.returncode == 0 and "Traceback" not in result.stderr, result.stderr
+    assert "robot: container " in result.stderr and "adopted from its node manager" in result.stderr
+    assert "adopt: adopted 2 instances on robot, station (listener active, talker active)" \
+        in result.stderr
+    report = read_launch(tmp_path / "b")
+    assert report["exit_code"] == 0
+    assert {i["state"] for i in report["instances"].values()} == {"active"}
+    assert report["instances"]["listener"]["counters"]["received"] > 0
+    # the adopter ended the run: only the two managers are left
+    wait_for(lambda: len(processes_with_env("ZCCM_PORT", str(domain_port))) == 2)
+
+
+def test_a_run_its_node_managers_ended_says_why_to_adopt_and_list(
+        procs: Processes, tmp_path: Path) -> None:
+    domain = two_managers(procs, tmp_path, extra="operator_grace: 1\n")
+    plan = str(PLANS / "adopt.yaml")
+    first = procs.start("launch", plan, "--domain", str(domain), "--out", str(tmp_path / "a"))
+    wait_for(lambda: procs.active(domain) == 2, timeout=60)
+    os.killpg(first.pid, signal.SIGKILL)
+    first.communicate()
+    listed = wait_for(lambda: (out := procs.run("list", "--domain", str(domain)).stdout)
+                      .count("ended by node") == 2 and out, timeout=30,
+                      describe=lambda: procs.run("list", "--domain", str(domain)))
+    assert "no live instances" in listed
+    assert re.search(r"ended by node robot at \d{4}-\d\d-\d\d \d\d:\d\d:\d\d: adopt "
+                     r"\(container \d+\): its launcher had been gone for \d+\.\d s, past "
+                     r"the domain's operator grace \(1 s\)", listed), listed
+    result = procs.run("launch", plan, "--adopt", "--domain", str(domain),
+                       "--out", str(tmp_path / "b"))
+    assert result.returncode == 1 and "Traceback" not in result.stderr, result.stderr
+    assert re.search(r"error: nothing to adopt of adopt on node robot: its node manager ended "
+                     r"it at \d\d:\d\d:\d\d: its launcher had been gone for", result.stderr)
+    assert read_launch(tmp_path / "b")["exit_code"] == 1
 
 
 def test_of_two_launches_together_or_beside_a_live_one_exactly_one_runs(

@@ -259,6 +259,58 @@ def test_the_operators_host_cut_off_is_named_and_its_run_taken_back(lab: Lab,
     assert hosts.containers("robot") == [] and hosts.containers("station") == []
 
 
+def test_a_run_adopted_from_another_host_is_left_to_it_by_the_launcher_that_comes_back(
+        lab: Lab, tmp_path: Path) -> None:
+    """The operator's laptop cut off; `zccm launch --adopt` on another host takes the run
+    over (its simulated time goes on), and the first launcher, back, leaves it alone."""
+    lease = 3.0
+    hosts = Hosts(lab, tmp_path, lease=lease, grace=60.0)
+    lab.host("laptop")
+    lab.wait_reachable("laptop", "robot")
+    first, _ = hosts.launch(PLANS / "lockstep.yaml")
+    first.wait("instances active", timeout=60)
+    cut = time.monotonic()
+    lab.cut("operator")
+    adopt = [*ZCCM, "launch", str(PLANS / "lockstep.yaml"), "--adopt", "--domain",
+             str(hosts.domain), "--out", str(tmp_path / "adopted"), "--duration", "25"]
+    while True:  # refused while the nodes still see the first launcher's claim
+        second = Lines(lab.start("laptop", adopt, cwd=ROOT))
+        if finished_or_none(second, "adopted 2 instances on robot, station", timeout=60):
+            break
+        assert "has its launcher" in second.text, second.text
+        assert "the run is left running" in second.text, second.text
+        assert time.monotonic() - cut < lease + 12.0 + 10.0, second.text
+    adopted = time.monotonic()
+    print(f"adopted {adopted - cut:.1f} s after the cut")
+    robot = hosts.managers["robot"]
+    if "no launcher of the run is seen" in robot.text:  # simulated time held meanwhile
+        robot.wait("a launcher is seen again after", timeout=10)
+    time.sleep(2.0)
+    lab.restore("operator")
+    first.wait("the run was adopted while this host was cut off: node robot is launched on",
+               timeout=60)
+    assert finished(first, timeout=30) == 1, first.text
+    assert finished(second, timeout=60) == 0, second.text  # ended by the adopter, in order
+    report = json.loads((tmp_path / "adopted" / "launch.json").read_text())
+    assert report["exit_code"] == 0
+    assert all(not i["error"] for i in report["instances"].values()), report
+    assert hosts.containers("robot") == [] and hosts.containers("station") == []
+    assert "its launcher has been gone" not in robot.text
+
+
+def finished_or_none(lines: Lines, text: str, timeout: float) -> bool:
+    """Whether ``text`` came before the process ended."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if text in lines.text:
+            return True
+        if lines.process.poll() is not None:
+            time.sleep(0.2)  # its last lines
+            return text in lines.text
+        time.sleep(0.1)
+    raise AssertionError(f"neither {text!r} nor an end in {timeout} s:\n{lines.text}")
+
+
 def test_the_containers_of_a_launcher_that_died_are_stopped(lab: Lab, tmp_path: Path) -> None:
     hosts = Hosts(lab, tmp_path, lease=3.0)
     launcher, _ = hosts.launch(PLANS / "adopt.yaml")
