@@ -379,6 +379,14 @@ class Launcher:
         places |= {n for n in remote if not self.domain.nodes.get(n, NodeEntry()).listen}
         return remote if len(places) > 1 else []
 
+    def routers_lost(self) -> list[str]:
+        """The domain's routers, if this session has a link to none of them (a client
+        has nothing else)."""
+        assert self.session is not None
+        if not self.domain.router or list(self.session.info.routers_zid()):
+            return []
+        return list(self.domain.router)
+
     def _container_seen(self, node: str) -> bool:
         """Whether the container of ``node`` declared its token, the last thing it does:
         its instances answer before it is done, the clock's control after them."""

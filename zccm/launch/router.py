@@ -2,7 +2,8 @@
 
 A domain file that lists ``router`` endpoints puts the router there; nodes and tools then
 connect to it (``mode: client`` sends everything through it, ``mode: peer`` also links the
-peers to each other). The router's own identity, for the certificates and the access rules,
+peers to each other). With two or more, each router listens on its own (``--listen``) and
+connects to the others, and a client that loses its router goes to another. The router's own identity, for the certificates and the access rules,
 is ``router``. The Python binding opens the session in router mode, so no zenohd is needed.
 """
 
@@ -28,8 +29,10 @@ def serve(domain: Domain, listen: list[str]) -> int:
         raise UsageError(f"zccm router --listen {', '.join(unsecured)}: reached from other hosts"
                          " without a certificate; give a domain over mutual TLS (`zccm certs`)"
                          " or one that says `insecure: true`")
+    # the domain's other routers: meshed, so that clients of either reach each other
+    others = [ep for ep in domain.router if ep not in endpoints]
     settings = domain.settings(ROUTER) | {"mode": "router", "listen/endpoints": endpoints,
-                                          "connect/endpoints": []}
+                                          "connect/endpoints": others}
     try:
         session = zenoh.open(config_of(settings))
     except zenoh.ZError as exc:

@@ -84,6 +84,8 @@ class BringUp(Protocol):
 
     def cut_off(self) -> list[str]: ...
 
+    def routers_lost(self) -> list[str]: ...
+
     def restart_instance(self, name: str) -> StateReply: ...
 
     def state_of(self, name: str) -> StateReply: ...
@@ -286,9 +288,11 @@ class Supervisor:
             if not silent:
                 return False
             self.isolated = Isolation(now, silent)
-            self.display.line(f"no host of the domain answers ({', '.join(silent)}): it is this"
-                              " host that is cut off from them (or the router it reaches them "
-                              f"through); their nodes keep the run for {grace:g} s without a "
+            routers = self.launcher.routers_lost()
+            where = (f"this host reaches no router of the domain ({', '.join(routers)})"
+                     if routers else "it is this host that is cut off from them")
+            self.display.line(f"no host of the domain answers ({', '.join(silent)}): {where};"
+                              f" their nodes keep the run for {grace:g} s without a "
                               "launcher: waiting for the link")
             return True
         waited = now - gone.since

@@ -64,23 +64,35 @@ class Hosts:
     """Robot and station with their node managers, an operator host for the launcher."""
 
     def __init__(self, lab: Lab, folder: Path, lease: float = 10.0,
-                 emulated: tuple[str, ...] = (), grace: float | None = None) -> None:
+                 emulated: tuple[str, ...] = (), grace: float | None = None,
+                 routers: int = 0) -> None:
+        """``routers``: that many router hosts (router1, ...), every other host their
+        client; else robot and station are peers."""
         self.lab = lab
         self.folder = folder
         for host in ("robot", "station", "operator"):
             lab.host(host, emulated=host in emulated)
         robot, station = lab.hosts["robot"], lab.hosts["station"]
         self.domain = folder / "domain.yaml"
-        self.domain.write_text(f"""
+        common = f"""
 lease: {lease}
 operator_grace: {"null" if grace is None else grace}
 insecure: true  # the test's own lab network
-nodes:
+"""
+        self.routers = {f"router{i + 1}": f"tcp/{lab.host(f'router{i + 1}')}:7447"
+                        for i in range(routers)}
+        if routers:
+            listed = ", ".join(self.routers.values())
+            self.domain.write_text(common + f"mode: client\nrouter: [{listed}]\n"
+                                   "nodes: {robot: {}, station: {}}\n")
+            self.router_lines = {name: self.start_router(name) for name in self.routers}
+        else:
+            self.domain.write_text(common + f"""nodes:
   robot: {{listen: [tcp/{robot}:7447]}}
   station: {{listen: [tcp/{station}:7447], connect: [tcp/{robot}:7447]}}
 """)
-        lab.wait_reachable("station", "robot")
-        lab.wait_reachable("operator", "robot")
+            lab.wait_reachable("station", "robot")
+            lab.wait_reachable("operator", "robot")
         self.managers = {node: self.start(node, "node", node, "--domain", str(self.domain))
                          for node in ("robot", "station")}
         for node, lines in self.managers.items():
@@ -88,6 +100,12 @@ nodes:
 
     def start(self, host: str, *args: str) -> Lines:
         return Lines(self.lab.start(host, [*ZCCM, *args], cwd=ROOT))
+
+    def start_router(self, name: str) -> Lines:
+        router = self.start(name, "router", "--domain", str(self.domain), "--listen",
+                            self.routers[name])
+        router.wait("router ready on", timeout=30)
+        return router
 
     def launch(self, plan: Path, *args: str) -> tuple[Lines, Path]:
         out = self.folder / "out"
@@ -309,6 +327,36 @@ def finished_or_none(lines: Lines, text: str, timeout: float) -> bool:
             return text in lines.text
         time.sleep(0.1)
     raise AssertionError(f"neither {text!r} nor an end in {timeout} s:\n{lines.text}")
+
+
+def test_clients_ride_out_a_router_killed_and_move_to_the_domains_other_router(
+        lab: Lab, tmp_path: Path) -> None:
+    """Two routers, every host a client: the first router killed mid-run, its clients go
+    to the second; restarted, and the second killed, they go back. Nothing is lost or
+    restarted, and the launch ends as without it."""
+    hosts = Hosts(lab, tmp_path, lease=3.0, grace=30.0, routers=2)
+    launcher, out = hosts.launch(PLANS / "lockstep.yaml", "--duration", "20")
+    launcher.wait("instances active", timeout=60)
+    time.sleep(2.0)
+    for name in ("router1", "router2"):
+        hosts.router_lines[name].process.kill()
+        hosts.router_lines[name].process.wait()
+        time.sleep(4.0)  # longer than the lease
+        if name == "router1":
+            hosts.router_lines[name] = hosts.start_router(name)
+            time.sleep(2.0)
+    assert finished(launcher, timeout=60) == 0, launcher.text
+    for word in ("unreachable", "lost", "ended", "restarted", "error:"):
+        assert word not in launcher.text, launcher.text
+    report = json.loads((out / "launch.json").read_text())
+    ticker, straggler = report["instances"]["ticker"], report["instances"]["straggler"]
+    assert ticker["restarts"] == straggler["restarts"] == 0
+    # what was in flight through a killed router is lost with it (Zenoh is reliable hop by
+    # hop): a few ticks at most, 0 to 9 of about 5800 in this test
+    sent, received = ticker["counters"]["sent"], straggler["counters"]["received"]
+    assert sent - 50 <= received <= sent, (received, sent)
+    print(f"received {received} of {sent}")
+    assert hosts.containers("robot") == [] and hosts.containers("station") == []
 
 
 def test_the_containers_of_a_launcher_that_died_are_stopped(lab: Lab, tmp_path: Path) -> None:
