@@ -11,6 +11,7 @@ from pydantic import Field
 from zccm import Component, EventSink, EventSource, Facet, NotConnected, Receptacle
 from zccm.algorithms.exploration import ExplorationConfig, ExplorationMethod
 from zccm.components.answers import answers_own_move
+from zccm.errors import DeviceError
 from zccm.interfaces.thesis import (
     Exploration,
     ExplorationDataset,
@@ -62,9 +63,13 @@ class Explorer(Component):
         seq = self.seq
         self.command.push(VelocityCommand(stamp=self.now(), u1=u1, u2=u2, duration=duration,
                                           seq=seq, sender=self.name))
-        if not self.wait_for(lambda: self.done_seq >= seq,
-                             timeout=duration + self.attributes.move_timeout):
-            raise TimeoutError(f"move {seq} ({duration:.3f} s) was never reported done")
+        limit = duration + self.attributes.move_timeout
+        if not self.wait_for(lambda: self.done_seq >= seq, timeout=limit):
+            raise DeviceError(
+                f"move {seq} ({duration:.3f} s) was never reported done: no MotionDone from "
+                f"the robot within {limit:.3f} s of simulated time (its duration and "
+                "move_timeout). Over a slow link a free-running clock runs past that while "
+                "the answer travels; the lockstep clock (clock.lead) waits for it")
 
     def observe(self) -> np.ndarray:
         """The mean of the first ``average`` observations sensed after the robot stopped."""
@@ -72,7 +77,9 @@ class Explorer(Component):
         if not self.wait_for(lambda: len(self.recent) == wanted
                              and self.recent[0].stamp >= settled,
                              timeout=self.attributes.move_timeout):
-            raise TimeoutError(f"no {wanted} observation(s) arrived after the robot stopped")
+            raise DeviceError(f"no {wanted} observation(s) arrived within "
+                              f"{self.attributes.move_timeout:g} s of simulated time after the "
+                              f"robot stopped (at {settled:.3f} s)")
         return np.mean([o.s for o in list(self.recent)], axis=0)
 
     def run(self) -> None:

@@ -10,6 +10,7 @@ from zccm.components.explorer import Explorer
 from zccm.components.odometry import Odometry, dead_reckon
 from zccm.components.pioneer import PioneerSim, TimedDrive
 from zccm.components.sensor_map import SensorMap
+from zccm.errors import DeviceError
 from zccm.interfaces.thesis import (
     MotionDone,
     Pose2D,
@@ -93,6 +94,15 @@ def test_the_robot_answers_a_timed_move_to_its_sender() -> None:
     pioneer.step()
     [done] = pioneer.context.outputs["motion_done"]
     assert isinstance(done, MotionDone) and (done.seq, done.sender) == (5, "explorer")
+
+
+def test_a_move_never_answered_is_named_as_the_robots_silence_not_a_crash() -> None:
+    explorer = Explorer({"move_timeout": 0.05})
+    explorer.configure()
+    with pytest.raises(DeviceError, match=r"move 1 \(0\.020 s\) was never reported done: no "
+                                          r"MotionDone from the robot within 0\.070 s of "
+                                          "simulated time"):
+        explorer.move(1.0, 0.0, 0.02)
 
 
 def test_the_explorer_averages_observations_sensed_after_the_stop() -> None:

@@ -3,8 +3,9 @@
 A domain file that lists ``router`` endpoints puts the router there; nodes and tools then
 connect to it (``mode: client`` sends everything through it, ``mode: peer`` also links the
 peers to each other). With two or more, each router listens on its own (``--listen``) and
-connects to the others, and a client that loses its router goes to another. The router's own identity, for the certificates and the access rules,
-is ``router``. The Python binding opens the session in router mode, so no zenohd is needed.
+connects to the others, and a client that loses its router goes to another. The router's
+own identity, for the certificates and the access rules, is ``router``. The Python binding
+opens the session in router mode, so no zenohd is needed.
 """
 
 from __future__ import annotations
