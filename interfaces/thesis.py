@@ -29,9 +29,9 @@ class Pose2D(Message):
 
     def to_ros2(self) -> tuple[str, dict[str, Any]]:
         """The true pose, in the world frame."""
-        return "geometry_msgs/PoseStamped", {"header": ros2.header(self.stamp, "world"),
-                                             "pose": ros2.planar_pose(self.x, self.y,
-                                                                      self.theta)}
+        return "geometry_msgs/msg/PoseStamped", {"header": ros2.header(self.stamp, "world"),
+                                                 "pose": ros2.planar_pose(self.x, self.y,
+                                                                          self.theta)}
 
     @classmethod
     def from_foxglove(cls, shape: dict[str, Any]) -> Pose2D:
@@ -113,13 +113,19 @@ class OdometryEstimate(Message):
                                         "zccm_covariance": self.covariance}
 
     def to_ros2(self) -> tuple[str, dict[str, Any]]:
-        """nav_msgs/Odometry from ``odom`` to ``base_link``, with no twist."""
+        """nav_msgs/Odometry from ``odom`` to ``base_link``; the export fills its twist from
+        the step before (zccm/data/ros2export.py)."""
         zero = {"x": 0.0, "y": 0.0, "z": 0.0}
-        return "nav_msgs/Odometry", {
+        return "nav_msgs/msg/Odometry", {
             "header": ros2.header(self.stamp, "odom"), "child_frame_id": "base_link",
             "pose": {"pose": ros2.planar_pose(self.x, self.y, self.theta),
                      "covariance": ros2.planar_covariance(self.covariance)},
             "twist": {"twist": {"linear": zero, "angular": zero}, "covariance": [0.0] * 36}}
+
+    def ros2_extras(self) -> list[tuple[str, str, dict[str, Any]]]:
+        """The robot's frame on /tf, as ROS 2 odometry publishes it: odom -> base_link."""
+        return [("/tf", "tf2_msgs/msg/TFMessage", {"transforms": [ros2.planar_transform(
+            self.stamp, "odom", "base_link", self.x, self.y, self.theta)]})]
 
     @classmethod
     def from_foxglove(cls, shape: dict[str, Any]) -> OdometryEstimate:

@@ -34,12 +34,12 @@ class Image(Message):
     def to_ros2(self) -> tuple[str, dict[str, Any]]:
         header = ros2.header(self.stamp, self.frame_id)
         if self.format == "jpeg":
-            return "sensor_msgs/CompressedImage", {"header": header, "format": "jpeg",
+            return "sensor_msgs/msg/CompressedImage", {"header": header, "format": "jpeg",
                                                    "data": self.data}
-        return "sensor_msgs/Image", {"header": header, "height": self.height,
-                                     "width": self.width, "encoding": self.format,
-                                     "is_bigendian": 0, "step": self.width * 3,
-                                     "data": self.data}
+        return "sensor_msgs/msg/Image", {"header": header, "height": self.height,
+                                         "width": self.width, "encoding": self.format,
+                                         "is_bigendian": 0, "step": self.width * 3,
+                                         "data": self.data}
 
     @classmethod
     def from_foxglove(cls, shape: dict[str, Any]) -> Image:
@@ -80,6 +80,23 @@ class CameraModel(Message):
             **foxglove.exact_stamp(self.stamp),
             "zccm_pose": {"position": list(self.position),
                           "orientation": list(self.orientation)}}
+
+    def to_ros2(self) -> tuple[str, dict[str, Any]]:
+        """sensor_msgs/msg/CameraInfo (plumb_bob, no rectification)."""
+        fx, _, cx, _, fy, cy = self.K[:6]
+        return "sensor_msgs/msg/CameraInfo", {
+            "header": ros2.header(self.stamp, self.frame_id), "height": self.height,
+            "width": self.width, "distortion_model": "plumb_bob", "d": list(self.D),
+            "k": list(self.K), "r": [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+            "p": [fx, 0.0, cx, 0.0, 0.0, fy, cy, 0.0, 0.0, 0.0, 1.0, 0.0],
+            "binning_x": 0, "binning_y": 0,
+            "roi": {"x_offset": 0, "y_offset": 0, "height": 0, "width": 0,
+                    "do_rectify": False}}
+
+    def ros2_extras(self) -> list[tuple[str, str, dict[str, Any]]]:
+        """The camera's frame on /tf: world -> ``frame_id`` (it pans and tilts)."""
+        return [("/tf", "tf2_msgs/msg/TFMessage", {"transforms": [ros2.transform(
+            self.stamp, "world", self.frame_id, self.position, self.orientation)]})]
 
     @classmethod
     def from_foxglove(cls, shape: dict[str, Any]) -> CameraModel:
@@ -137,6 +154,33 @@ class BeaconDetection(Message):
             **foxglove.exact_stamp(self.stamp),
             "zccm_detection": {"frame_id": self.frame_id, "radius": self.radius,
                                "confidence": self.confidence}}
+
+    def to_ros2(self) -> tuple[str, dict[str, Any]]:
+        """The front disc as visualization_msgs/msg/ImageMarker (image_view and Foxglove
+        draw them over the image); the rear disc and the line between come beside it."""
+        return "visualization_msgs/msg/ImageMarker", self._marker(0, 0, [self.front],
+                                                                  (1.0, 0.2, 0.2))
+
+    def ros2_extras(self) -> list[tuple[str, str, dict[str, Any]]]:
+        return [("", "visualization_msgs/msg/ImageMarker",
+                 self._marker(1, 0, [self.rear], (0.2, 0.4, 1.0))),
+                ("", "visualization_msgs/msg/ImageMarker",
+                 self._marker(2, 1, [self.rear, self.front], (1.0, 1.0, 0.2)))]
+
+    def _marker(self, number: int, kind: int, at: list[tuple[float, float]],
+                rgb: tuple[float, float, float]) -> dict[str, Any]:
+        """A circle (``kind`` 0) at ``at[0]``, or a line strip (1) through ``at``; each
+        replaces the one of the frame before (same ns and id, kept until then)."""
+        color = {"r": rgb[0], "g": rgb[1], "b": rgb[2], "a": 1.0}
+        points = [{"x": x, "y": y, "z": 0.0} for x, y in at]
+        return {"header": ros2.header(self.stamp, self.frame_id), "ns": "beacon",
+                "id": number, "type": kind, "action": 0,
+                "position": points[0] if kind == 0 else {"x": 0.0, "y": 0.0, "z": 0.0},
+                "scale": float(self.radius + 3) if kind == 0 else 2.0,
+                "outline_color": color, "filled": 0,
+                "fill_color": {"r": 0.0, "g": 0.0, "b": 0.0, "a": 0.0},
+                "lifetime": {"sec": 0, "nanosec": 0},
+                "points": [] if kind == 0 else points, "outline_colors": []}
 
     @classmethod
     def from_foxglove(cls, shape: dict[str, Any]) -> BeaconDetection:

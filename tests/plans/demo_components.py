@@ -58,7 +58,8 @@ class Talker(Component):
 
 
 class Listener(Component):
-    """Remembers what it heard; writes it to out_dir on passivate."""
+    """Remembers what it heard, and when (on the deployment clock); writes both to out_dir
+    on passivate."""
 
     class Attributes(Component.Attributes):
         crash_at: int = 0
@@ -71,11 +72,13 @@ class Listener(Component):
 
     def configure(self) -> None:
         self.heard: list[int] = []
+        self.heard_at: list[float] = []
 
     def on_count(self, message: Count) -> None:
         if self.attributes.crash_at and message.n == self.attributes.crash_at:
             raise RuntimeError(f"crash on message {message.n}")
         self.heard.append(message.n)
+        self.heard_at.append(self.now())
         if self.attributes.expect and len(self.heard) >= self.attributes.expect:
             self.finish({"heard": len(self.heard)})
 
@@ -84,6 +87,7 @@ class Listener(Component):
 
     def passivate(self) -> None:
         (self.out_dir / f"{self.name}.json").write_text(json.dumps(self.heard))
+        (self.out_dir / f"{self.name}.at.json").write_text(json.dumps(self.heard_at))
 
 
 class Laggard(Component):

@@ -18,6 +18,7 @@ from zccm.cli.arguments import (
 )
 from zccm.deploy.domain import join, load_domain, open_session, unlinked
 from zccm.errors import UsageError, ZccmError
+from zccm.files import regular_input
 
 
 def add_verbs(verbs: Verbs) -> None:
@@ -39,12 +40,17 @@ def add_verbs(verbs: Verbs) -> None:
     p.add_argument("file")
     p.add_argument("--plan", action="store_true", help="also print the stored plan and metadata")
     p.add_argument("--json", action="store_true", help="the summary as one JSON object")
-    p = verbs.add("mcap", mcap, "MCAP file tools: recover IN OUT, export --ros2 IN OUT",
-                  domain=False)
+    p = verbs.add("mcap", mcap, "MCAP file tools: recover IN OUT, export --ros2 IN OUT, "
+                  "export --rosbag2 IN DIR", domain=False)
     p.add_argument("action", choices=("recover", "export"))
     p.add_argument("input")
     p.add_argument("output")
-    p.add_argument("--ros2", action="store_true", help="export: standard ROS 2 types (CDR)")
+    form = p.add_mutually_exclusive_group()
+    form.add_argument("--ros2", action="store_true",
+                      help="export: one .mcap in standard ROS 2 types (CDR)")
+    form.add_argument("--rosbag2", action="store_true",
+                      help="export: the same as a rosbag2 folder OUT (the .mcap and "
+                           "metadata.yaml, for `ros2 bag`)")
     p = verbs.add("replay", replay, "publish a recording's messages on their keys")
     p.add_argument("file")
     p.add_argument("--rate", type=seconds, default=1.0, help="0: as fast as possible")
@@ -129,11 +135,17 @@ def info(args: argparse.Namespace) -> int:
 
 def mcap(args: argparse.Namespace) -> int:
     if args.action == "export":
-        from zccm.data.ros2export import export
+        from zccm.data.ros2export import export, export_rosbag2
 
-        if not args.ros2:
-            raise UsageError("zccm mcap export needs --ros2 (the one format it writes)")
-        counts = export(Path(args.input), output_file(args.output, "OUT", inputs=[args.input]))
+        if args.rosbag2:
+            regular_input(args.input, "IN")
+            counts = export_rosbag2(Path(args.input), Path(args.output))
+        elif args.ros2:
+            counts = export(Path(args.input),
+                            output_file(args.output, "OUT", inputs=[args.input]))
+        else:
+            raise UsageError("zccm mcap export needs --ros2 (one .mcap) or --rosbag2 (a "
+                             "rosbag2 folder)")
         made = ", ".join(f"{n} {t}" for t, n in sorted(counts.items())) or "no messages"
         print(f"wrote {args.output}: {made}")
         return 0

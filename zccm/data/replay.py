@@ -60,8 +60,10 @@ class Player:
                  start: float | None = None, end: float | None = None, loop: bool = False,
                  remap: dict[str, str] | None = None, clock: bool = False,
                  stop: threading.Event | None = None, within: list[str] | None = None,
-                 timing: str = "log") -> None:
+                 timing: str = "log", admin: bool = False) -> None:
         """``within``: keys must also match one of these (the outputs of replaced instances);
+        ``admin``: read the instances' admin events and logs too (an export; replay leaves
+        them out, since the instances that made them are not running);
         ``timing``: pace by the MCAP log time ("log", wall time when recorded) or by each
         message's own stamp ("stamp", the deployment clock, simulated time in a plan with a
         clock source); a message without a stamp keeps the pace of the one before it."""
@@ -73,7 +75,8 @@ class Player:
         if start is not None and end is not None and end <= start:
             raise RecordingError(f"--end {end:g} must come after --start {start:g}")
         self.session, self.path, self.rate = session, Path(path), rate
-        self.topics, self.exclude = list(topics or []), [*(exclude or []), keys.ADMIN_GLOB]
+        self.topics = list(topics or [])
+        self.exclude = [*(exclude or []), *(() if admin else (keys.ADMIN_GLOB,))]
         if not clock:
             self.exclude.append(keys.CLOCK_GLOB)
         self.within = within

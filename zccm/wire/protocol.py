@@ -210,6 +210,14 @@ class LogEvent(Message):
                                 "file": self.file, "line": self.line,
                                 **foxglove.exact_stamp(self.stamp)}
 
+    def to_ros2(self) -> tuple[str, dict[str, Any]]:
+        """rcl_interfaces/msg/Log, as ROS 2 nodes write /rosout."""
+        return "rcl_interfaces/msg/Log", {"stamp": ros2.stamp(self.stamp),
+                                          "level": ros2.LOG_LEVELS.get(self.level, 20),
+                                          "name": self.logger, "msg": self.message,
+                                          "file": self.file, "function": "",
+                                          "line": max(0, self.line)}
+
     @classmethod
     def from_foxglove(cls, shape: dict[str, Any]) -> LogEvent:
         levels = {number: name for name, number in foxglove.LOG_LEVELS.items()}
@@ -225,13 +233,13 @@ class ClockTick(Message):
 
     __type_name__ = "zccm.ClockTick"
     t: float
-    rate: float | None
+    rate: float | None = None  # a default: a recording leaves a None out, replay needs it back
     wake: bool = False  # the exact lockstep's second word on t: wake the sleepers of t
     followers: list[str] | None = None  # exact: the containers the clock waits for
 
     def to_ros2(self) -> tuple[str, dict[str, Any]]:
         """/clock, which ROS 2 nodes with use_sim_time follow."""
-        return "rosgraph_msgs/Clock", {"clock": ros2.stamp(self.t)}
+        return "rosgraph_msgs/msg/Clock", {"clock": ros2.stamp(self.t)}
 
 
 class ClockCommand(Message):

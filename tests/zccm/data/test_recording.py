@@ -15,6 +15,7 @@ import numpy as np
 from mcap.reader import make_reader
 
 from tests.conftest import PLANS, ROOT, Processes, wait_for
+from tests.zccm.data.rosbags_check import converted_count, read_rosbag2
 from zccm.data.mcapfile import summarise as contents
 from zccm.data.replay import Player
 from zccm.deploy.domain import load_domain, open_session
@@ -73,6 +74,18 @@ def test_every_recorded_message_matches_its_channels_schema(procs: Processes,
     assert metadata["zccm"]["plan_path"] == str(plan.resolve())
     images = [m for t, _, _, m in messages(recording) if t.endswith("camera/image")]
     assert [m.sequence for m in images] == list(range(1, 31))  # the sender's sequence numbers
+
+    # the same run for ROS 2 tools: every message read back by rosbags, and converted
+    bag = tmp_path / "video_bag"
+    exported = procs.run("mcap", "export", "--rosbag2", str(recording), str(bag))
+    assert exported.returncode == 0, exported.stderr
+    counts, kept = read_rosbag2(bag)
+    assert counts["/video/camera/image"] == 30
+    assert counts["/video/detector/annotations"] == 3 * 30  # two discs and a line a frame
+    front, rear, line = kept["/video/detector/annotations"]
+    assert (front.type, rear.type, line.type, len(line.points)) == (0, 0, 1, 2)
+    assert front.__msgtype__ == "visualization_msgs/msg/ImageMarker"
+    assert converted_count(bag, tmp_path / "video.bag") == sum(counts.values())
     info = procs.run("info", str(recording))
     assert "foxglove.CompressedImage" in info.stdout and "complete" in info.stdout
     assert "compression zstd" in info.stdout and "MB" in info.stdout

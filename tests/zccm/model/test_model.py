@@ -125,3 +125,20 @@ def test_a_payload_is_described_whatever_it_holds() -> None:
                                                                          "<bytes>": 0}
     with pytest.raises(ValueError, match="nested too deep"):
         load_json("[" * 100_000)
+
+
+def test_every_field_that_may_be_none_has_a_default() -> None:
+    """A recording leaves None values out of a message (Foxglove's schemas have no null),
+    and replay takes them back from the type's defaults: a rate-max clock's ticks were all
+    skipped on replay and export, their `rate` left out and required."""
+    from zccm.model.message import message_type
+    from zccm.wire.protocol import known_message_types
+
+    missing = []
+    for name in known_message_types():
+        cls = message_type(name)
+        assert cls is not None
+        for field_name, info in cls.model_fields.items():
+            if info.is_required() and "None" in str(info.annotation):
+                missing.append(f"{name}.{field_name}")
+    assert missing == []
