@@ -5,8 +5,10 @@
 A publisher process puts a small JSON message carrying its wall time at ``--rate`` Hz on a
 data key. In the same run: a plain Zenoh subscriber in a process of its own (the baseline:
 put to Zenoh callback), and `zccm view` with a WebSocket client of the Foxglove protocol in
-this process (put to the frame's arrival). Both read the machine's wall clock; the bench
-prints the median and p99 of each and their ratios.
+this process (put to the frame's arrival), twice at once: one client offering the
+protocol's current name (foxglove.sdk.v1), one only its older name (foxglove.websocket.v1,
+as Lichtblick and older Foxglove Studio builds do), both on the view's one port. All read the
+machine's wall clock; the bench prints the median and p99 of each and their ratios to raw.
 """
 
 from __future__ import annotations
@@ -58,11 +60,14 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-async def through_view(port: int, seconds: float) -> list[int]:
+SUBPROTOCOLS = ("foxglove.sdk.v1", "foxglove.websocket.v1")
+
+
+async def through_view(port: int, seconds: float, offered: str) -> list[int]:
     latencies: list[int] = []
-    async with websockets.connect(f"ws://127.0.0.1:{port}",
-                                  subprotocols=["foxglove.sdk.v1", "foxglove.websocket.v1"],
+    async with websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=[offered],
                                   max_size=None) as ws:
+        assert ws.subprotocol == offered, ws.subprotocol
         end = time.monotonic() + seconds
         subscribed = False
         while time.monotonic() < end:
@@ -107,17 +112,24 @@ def main() -> None:
     time.sleep(1.5)
     publisher = subprocess.Popen([sys.executable, "-c", PUBLISHER, str(args.seconds),
                                   str(args.rate), KEY], env=env)
-    viewed = asyncio.run(through_view(port, listen - 1.5))
+    async def both() -> list[list[int]]:
+        return list(await asyncio.gather(*(through_view(port, listen - 1.5, name)
+                                           for name in SUBPROTOCOLS)))
+
+    viewed = asyncio.run(both())
     publisher.wait(30)
     raw_latencies = json.loads(raw.communicate(timeout=30)[0])
     view.wait(30)
     raw_median, raw_p99 = summary(raw_latencies)
-    view_median, view_p99 = summary(viewed)
-    print(f"{len(raw_latencies)} messages to raw Zenoh, {len(viewed)} through the view")
-    print(f"raw Zenoh, put to callback:      median {raw_median:.0f} us, p99 {raw_p99:.0f} us")
-    print(f"zccm view, put to WebSocket frame: median {view_median:.0f} us, p99 {view_p99:.0f}"
-          f" us")
-    print(f"ratio: median {view_median / raw_median:.2f}, p99 {view_p99 / raw_p99:.2f}")
+    counts = zip(SUBPROTOCOLS, viewed, strict=True)
+    print(f"{len(raw_latencies)} messages to raw Zenoh; through the view: "
+          + ", ".join(f"{len(v)} to the {n} client" for n, v in counts))
+    print(f"raw Zenoh, put to callback: median {raw_median:.0f} us, p99 {raw_p99:.0f} us")
+    for name, latencies in zip(SUBPROTOCOLS, viewed, strict=True):
+        median, p99 = summary(latencies)
+        print(f"zccm view, {name}, put to WebSocket frame: median {median:.0f} us, "
+              f"p99 {p99:.0f} us; ratio to raw: median {median / raw_median:.2f}, "
+              f"p99 {p99 / raw_p99:.2f}")
 
 
 if __name__ == "__main__":

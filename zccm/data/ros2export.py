@@ -165,7 +165,7 @@ class Ros2Writer:
         self.writer.start(profile="ros2", library="zccm")
 
     def write(self, topic: str, datatype: str, message: dict[str, Any], log_ns: int,
-              publish_ns: int, sequence: int = 0) -> None:
+              publish_ns: int, *, sequence: int = 0) -> None:
         if datatype not in self.schemas:
             text = msgdef(datatype)
             self.schemas[datatype] = self.writer.register_schema(
@@ -254,7 +254,8 @@ def export_rosbag2(source: Path, folder: Path) -> dict[str, int]:
 def _write(source: Path, stream: IO[bytes], counts: dict[str, int]) -> Ros2Writer:
     bag = Ros2Writer(stream)
     for topic, datatype, message, sample in shaped_messages(source, counts):
-        bag.write(topic, datatype, message, sample.log_ns, sample.publish_ns, sample.sequence)
+        bag.write(topic, datatype, message, sample.log_ns, sample.publish_ns,
+                  sequence=sample.sequence)
         counts[datatype] = counts.get(datatype, 0) + 1
     bag.finish()
     return bag

@@ -1,10 +1,12 @@
 """`zccm view`: the live domain in Foxglove, over the Foxglove WebSocket protocol.
 
-foxglove-sdk serves ``foxglove.websocket.v1`` (the protocol foxglove_bridge speaks, on its port
-8765 by default); every data key of the deployment becomes a channel once its first sample
-arrives, with the schema and message form a recording of it would have (images and poses as
-Foxglove's own types, everything else shaped for Foxglove's JSON reader; zccm/data/recording.py),
-the deployment clock and admin events included. Log times are wall time, as in a recording,
+foxglove-sdk serves the protocol (the one foxglove_bridge speaks, on its port 8765 by
+default) on loopback, and the front (zccm/data/front.py) takes clients on the public port
+under either of its names, ``foxglove.sdk.v1`` or the older ``foxglove.websocket.v1``.
+Every data key of the deployment becomes a channel once its first sample arrives, with the
+schema and message form a recording of it would have (images and poses as Foxglove's own
+types, everything else shaped for Foxglove's JSON reader; zccm/data/recording.py), the
+deployment clock and admin events included. Log times are wall time, as in a recording,
 or with ``--time stamp`` each message's own stamp, the deployment clock (simulated time in
 a plan with a clock source), so Foxglove's timeline runs on the plan's time.
 
@@ -21,6 +23,7 @@ from typing import Any
 
 import zenoh
 
+from zccm.data.front import Front
 from zccm.data.recording import ChannelInfo, channel_form, foxglove_data, foxglove_extras
 from zccm.deploy.plan import Plan
 from zccm.errors import DecodeError, SetupError, ZccmError, clipped
@@ -79,11 +82,19 @@ class LiveView:
         self.session, self.deployment, self.by_stamp = session, deployment, time_of == "stamp"
         self.context = sdk.Context()
         try:
-            self.server = sdk.start_server(name=f"zccm {deployment}", host=host, port=port,
-                                           context=self.context)
-        except RuntimeError as exc:  # a host that does not resolve, a port in use
+            self.front = Front(host, port, upstream=0)
+        except (OSError, OverflowError) as exc:  # a host that does not resolve, a port in use
+            reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
             raise ViewError(f"cannot serve the live view on {clipped(host, 60)}:{port}:"
-                            f" {str(exc).removeprefix('FoxgloveError: ')}") from None
+                            f" {reason}") from None
+        try:
+            self.server = sdk.start_server(name=f"zccm {deployment}", host="127.0.0.1",
+                                           port=0, context=self.context)
+        except RuntimeError as exc:
+            self.front.close()
+            raise ViewError(f"cannot start the live view's server: "
+                            f"{str(exc).removeprefix('FoxgloveError: ')}") from None
+        self.front.upstream = int(self.server.port)
         self.forms: dict[str, ChannelInfo] = {}
         self.channels: dict[str, Any] = {}
         self.undecodable = 0
@@ -112,7 +123,7 @@ class LiveView:
 
     @property
     def port(self) -> int:
-        return int(self.server.port)
+        return self.front.port
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
         """Each message of a batch (zccm/wire/batch.py) is logged as if it came alone."""
@@ -168,6 +179,7 @@ class LiveView:
             self.graph.join()
         for subscriber in self.subscribers:
             subscriber.undeclare()
+        self.front.close()
         self.server.stop()
 
 

@@ -18,10 +18,11 @@ websockets = pytest.importorskip("websockets")
 SUBPROTOCOLS = ["foxglove.sdk.v1", "foxglove.websocket.v1"]
 
 
-async def first_message(port: int, suffix: str) -> tuple[str, dict, dict]:
+async def first_message(port: int, suffix: str,
+                        offered: list[str] = SUBPROTOCOLS) -> tuple[str, dict, dict]:
     """(subprotocol, the channel advertised for the key ending in ``suffix``, its first
     message) as a Foxglove client sees them."""
-    async with websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=SUBPROTOCOLS) as ws:
+    async with websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=offered) as ws:
         channel = None
         while channel is None:
             frame = await asyncio.wait_for(ws.recv(), 20)
@@ -52,7 +53,12 @@ def test_the_live_domain_is_served_to_a_foxglove_client(procs: Processes,
     view = procs.start("view", "--port", str(port), "--duration", "60")
     wait_for(lambda: view.poll() is None and _listening(port))
     protocol, channel, message = asyncio.run(first_message(port, "talker/count"))
-    assert protocol in SUBPROTOCOLS
+    assert protocol == "foxglove.sdk.v1"  # the newer name, when both are offered
+    # a client of the older name (Lichtblick, older Foxglove Studio) on the same port
+    old, old_channel, old_message = asyncio.run(first_message(
+        port, "talker/count", offered=["foxglove.websocket.v1"]))
+    assert old == "foxglove.websocket.v1" and old_channel["topic"] == channel["topic"]
+    assert json.loads(old_message["json"])["text"] == "hello"
     assert channel["topic"] == "zccm/services/talker/count" and channel["encoding"] == "json"
     assert channel["schemaEncoding"] == "jsonschema"
     assert json.loads(channel["schema"])["type"] == "object"
