@@ -64,7 +64,8 @@ def launch(args: argparse.Namespace) -> int:
     if args.view:
         from zccm.data.view import LiveView
 
-        view = partial(LiveView, deployment=plan.name, port=args.view_port, plan=plan)
+        view = partial(LiveView, deployment=plan.name, port=args.view_port, plan=plan,
+                       domain=domain)
     launcher = Launcher(plan, domain, output_folder(args.out, "--out"),
                         nodes=[args.node] if args.node else None, duration=args.duration,
                         record=record, view=view, adopt=args.adopt)

@@ -21,6 +21,7 @@ from zccm.cli.arguments import (
     seconds,
     sending,
 )
+from zccm.deploy.domain import load_domain
 from zccm.errors import UsageError
 from zccm.wire import keys
 
@@ -165,7 +166,7 @@ def view(session: zenoh.Session, args: argparse.Namespace) -> int:
     from zccm.data.view import LiveView
 
     live = LiveView(session, deployment=args.deployment, host=args.host, port=args.port,
-                    time_of=args.time)
+                    time_of=args.time, domain=load_domain(args.domain))
     print(f"serving {args.deployment if args.deployment != '*' else 'every deployment'} over"
           f" the Foxglove WebSocket protocol at ws://{args.host}:{live.port} (Foxglove: Open"
           " connection, Foxglove WebSocket); Ctrl-C ends it", file=sys.stderr, flush=True)

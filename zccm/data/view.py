@@ -19,21 +19,26 @@ import json
 import logging
 import threading
 import time
+from functools import partial
 from typing import Any
 
 import zenoh
 
+from zccm.data.actions import Actions
 from zccm.data.front import Front
 from zccm.data.recording import ChannelInfo, channel_form, foxglove_data, foxglove_extras
+from zccm.deploy.domain import Domain, identity
 from zccm.deploy.plan import Plan
 from zccm.errors import DecodeError, SetupError, ZccmError, clipped
 from zccm.model import foxglove
 from zccm.model.message import Envelope
+from zccm.security.access import permits
 from zccm.wire import keys
 from zccm.wire.batch import messages_of
 
 try:
     import foxglove as sdk
+    from foxglove.websocket import Capability, ServerListener
 except ImportError as exc:
     raise SetupError(f"zccm view needs the view extra: pip install -e '.[view]' ({exc})") from None
 
@@ -75,11 +80,15 @@ class LiveView:
     events, each message in the shape a recording gives it."""
 
     def __init__(self, session: zenoh.Session, *, deployment: str = "*", host: str = "127.0.0.1",
-                 port: int = 8765, time_of: str = "wall", plan: Plan | None = None) -> None:
+                 port: int = 8765, time_of: str = "wall", plan: Plan | None = None,
+                 domain: Domain | None = None) -> None:
         """``time_of``: the log time of each message, "wall" (its arrival) or "stamp" (its
         envelope's deployment-clock stamp); ``plan``: serve its graph on ``zccm/NAME/@plan``
-        (a launch knows it; `zccm view` alone does not)."""
+        (a launch knows it; `zccm view` alone does not); ``domain``: whose access rules
+        the clients' actions are checked against (zccm/data/actions.py)."""
         self.session, self.deployment, self.by_stamp = session, deployment, time_of == "stamp"
+        self.actions = Actions(session, deployment, allowed=partial(_allowed, domain),
+                               report=self._report)
         self.context = sdk.Context()
         try:
             self.front = Front(host, port, upstream=0)
@@ -88,8 +97,10 @@ class LiveView:
             raise ViewError(f"cannot serve the live view on {clipped(host, 60)}:{port}:"
                             f" {reason}") from None
         try:
-            self.server = sdk.start_server(name=f"zccm {deployment}", host="127.0.0.1",
-                                           port=0, context=self.context)
+            self.server = sdk.start_server(
+                name=f"zccm {deployment}", host="127.0.0.1", port=0, context=self.context,
+                capabilities=[Capability.ClientPublish, Capability.Parameters],
+                supported_encodings=["json"], server_listener=Listener(self.actions))
         except RuntimeError as exc:
             self.front.close()
             raise ViewError(f"cannot start the live view's server: "
@@ -124,6 +135,10 @@ class LiveView:
     @property
     def port(self) -> int:
         return self.front.port
+
+    def _report(self, text: str) -> None:
+        log.warning("view: a client's action refused: %s", text)
+        self.server.publish_status(text, sdk.websocket.StatusLevel.Warning)
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
         """Each message of a batch (zccm/wire/batch.py) is logged as if it came alone."""
@@ -181,6 +196,55 @@ class LiveView:
             subscriber.undeclare()
         self.front.close()
         self.server.stop()
+        self.actions.close()
+
+
+class Listener(ServerListener):
+    """foxglove-sdk's callbacks, handed to the view's actions (the rest keep the SDK's
+    defaults)."""
+
+    def __init__(self, actions: Actions) -> None:
+        self.actions = actions
+
+    def on_client_advertise(self, client: Any, channel: Any) -> None:
+        self.actions.advertised(client.id, channel.id, channel.topic)
+
+    def on_client_unadvertise(self, client: Any, client_channel_id: int) -> None:
+        self.actions.unadvertised(client.id, client_channel_id)
+
+    def on_message_data(self, client: Any, client_channel_id: int, data: bytes) -> None:
+        self.actions.publish(client.id, client_channel_id, data)
+
+    def on_get_parameters(self, client: Any, param_names: list[str],
+                          request_id: str | None = None) -> list[Any]:
+        return [sdk.Parameter(name, value=_parameter_value(value))
+                for name, value in self.actions.parameters(param_names)]
+
+    def on_set_parameters(self, client: Any, parameters: list[Any],
+                          request_id: str | None = None) -> list[Any]:
+        done = self.actions.set_parameters([(p.name, p.get_value()) for p in parameters])
+        return [sdk.Parameter(name, value=_parameter_value(value)) for name, value in done]
+
+
+def _parameter_value(value: Any) -> Any:
+    """An attribute as a parameter: numbers, text, flags and lists of them as they are;
+    anything else (a nested setting) as its JSON."""
+    if value is None or isinstance(value, bool | int | float | str):
+        return value
+    if isinstance(value, list | tuple) and all(isinstance(v, bool | int | float | str)
+                                                for v in value):
+        return list(value)
+    return json.dumps(value)
+
+
+def _allowed(domain: Domain | None, message: str, key: str) -> str:
+    """Why the domain's access rules deny ``message`` on ``key`` to this process's
+    identity; empty where they do not (or there are none)."""
+    rules = domain.access_control if domain is not None else None
+    if rules is None or permits(rules, identity(None), message, key):
+        return ""
+    return (f"denied: the domain's access rules let '{identity(None)}' send no {message} on"
+            f" {key} (serve the view with the operator's certificate)")
 
 
 def _json(value: object) -> bytes:

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.conftest import PLANS, Processes, free_port, wait_for
+from tests.conftest import PLANS, Processes, free_port, read_launch, wait_for
 
 pytest.importorskip("foxglove", reason="the view extra is not installed: pip install -e "
                     "'.[view]'")
@@ -125,3 +125,56 @@ def test_a_view_that_cannot_serve_says_why_and_leaves_nothing(procs: Processes,
     assert taken.returncode == 1 and "Address already in use" in taken.stderr
     assert not list(tmp_path.glob("run.mcap*"))
     first.terminate()
+
+
+async def act(port: int) -> dict[str, object]:
+    """A client of the older subprotocol reading and setting an attribute and publishing
+    on a sink, as Foxglove's Parameters and Publish panels do."""
+    seen: dict[str, object] = {}
+    async with websockets.connect(f"ws://127.0.0.1:{port}",
+                                  subprotocols=["foxglove.websocket.v1"]) as ws:
+
+        async def answer(op: str) -> dict:
+            while True:
+                frame = await asyncio.wait_for(ws.recv(), 20)
+                if isinstance(frame, str) and json.loads(frame)["op"] == op:
+                    return json.loads(frame)
+
+        seen["info"] = await answer("serverInfo")
+        await ws.send(json.dumps({"op": "getParameters", "parameterNames": [], "id": "all"}))
+        seen["parameters"] = await answer("parameterValues")
+        await ws.send(json.dumps({"op": "setParameters", "id": "set", "parameters": [
+            {"name": "talker.rate", "value": 80.0}]}))
+        seen["set"] = await answer("parameterValues")
+        await ws.send(json.dumps({"op": "advertise", "channels": [
+            {"id": 1, "topic": "zccm/services/listener/count", "encoding": "json",
+             "schemaName": "demo_components.Count"},
+            {"id": 2, "topic": "zccm/services/nobody/here", "encoding": "json",
+             "schemaName": "x"}]}))
+        await asyncio.sleep(0.5)
+        for _ in range(3):
+            await ws.send(struct.pack("<BI", 1, 1) + json.dumps({"n": -5, "text": "fox"}).encode())
+        await ws.send(struct.pack("<BI", 1, 2) + b"{}")
+        seen["status"] = await answer("status")
+    return seen
+
+
+def test_a_foxglove_client_sets_attributes_and_publishes_on_sinks(procs: Processes,
+                                                                   tmp_path: Path) -> None:
+    port = free_port()
+    launch = procs.start("launch", str(PLANS / "services.yaml"), "--out", str(tmp_path),
+                         "--view", "--view-port", str(port), "--duration", "12")
+    wait_for(lambda: _listening(port) and procs.active() == 3)
+    seen = asyncio.run(act(port))
+    info = seen["info"]
+    assert {"clientPublish", "parameters"} <= set(info["capabilities"])
+    assert info["supportedEncodings"] == ["json"]
+    values = {p["name"]: p["value"] for p in seen["parameters"]["parameters"]}
+    assert values["talker.rate"] == 50.0 and "listener.expect" in values
+    assert seen["set"]["parameters"] == [{"name": "talker.rate", "value": 80.0,
+                                          "type": "float64"}]
+    assert "zccm/services/nobody/here is no sink of a live instance" in seen["status"]["message"]
+    launch.communicate(timeout=60)
+    heard = json.loads((tmp_path / "listener.json").read_text())
+    assert heard.count(-5) == 3  # what the client published, beside the talker's counts
+    assert read_launch(tmp_path)["exit_code"] == 0
