@@ -14,7 +14,6 @@ from collections import deque
 from typing import Any, TextIO
 
 import zenoh
-from pydantic import ValidationError
 
 from zccm.deploy.yamlsrc import parse_value
 from zccm.errors import AdminError, DecodeError, clipped, zenoh_reason
@@ -22,9 +21,9 @@ from zccm.model.message import (
     Envelope,
     describe_payload,
     json_depth,
+    json_problem,
     load_json,
     message_type,
-    short_reason,
     split_encoding,
 )
 from zccm.runtime.audience import heard
@@ -211,14 +210,8 @@ def pub(session: zenoh.Session, target: str, text: str, out: TextIO, *,
         raise AdminError(f"--type {type_name[:40]!r}: a type name is letters, digits, '.', "
                          "'_', ':' and '-', at most 200 of them")
     type_name = type_name or _port_type(session, key)
-    cls = message_type(type_name)
-    if cls is not None:
-        if cls.__blob_field__:
-            raise AdminError(f"{type_name} carries raw bytes; it cannot be published from JSON")
-        try:
-            cls.model_validate(data)
-        except ValidationError as exc:
-            raise AdminError(f"not a valid {type_name}: {short_reason(exc)}") from None
+    if problem := json_problem(type_name, data):
+        raise AdminError(problem)
     receiver = keys.split_data_key(key)
     before = _receipt(session, receiver)
     encoding = zenoh.Encoding(f"application/json;{type_name}")

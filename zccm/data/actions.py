@@ -25,10 +25,9 @@ from collections.abc import Callable
 from typing import Any
 
 import zenoh
-from pydantic import ValidationError
 
 from zccm.errors import AdminError, clipped
-from zccm.model.message import Envelope, message_type, short_reason
+from zccm.model.message import Envelope, json_problem
 from zccm.wire import keys, protocol
 from zccm.wire.admin import infos, live_instances
 from zccm.wire.protocol import AttributeValues, InstanceInfo
@@ -82,14 +81,8 @@ def message_for(data: Any, type_name: str) -> bytes:
     if type_name == COMMAND_TYPE and isinstance(data, dict) and (
             "linear" in data or "angular" in data):
         data = twist_command(data)
-    cls = message_type(type_name)
-    if cls is not None:
-        if cls.__blob_field__:
-            raise ActionRefused(f"{type_name} carries raw bytes; it cannot be sent as JSON")
-        try:
-            cls.model_validate(data)
-        except ValidationError as exc:
-            raise ActionRefused(f"not a valid {type_name}: {short_reason(exc)}") from None
+    if problem := json_problem(type_name, data):
+        raise ActionRefused(problem)
     return json.dumps(data).encode()
 
 

@@ -140,6 +140,21 @@ def short_reason(exc: Exception) -> str:
     return str(exc)
 
 
+def json_problem(type_name: str, data: Any) -> str:
+    """Why ``data`` cannot be sent as a ``type_name`` in JSON (empty: it can, or the type
+    is not known here, and its receiver judges): what a tool checks before it publishes."""
+    cls = message_type(type_name)
+    if cls is None:
+        return ""
+    if cls.__blob_field__:
+        return f"{type_name} carries raw bytes; it cannot be sent as JSON"
+    try:
+        cls.model_validate(data)
+    except ValidationError as exc:
+        return f"not a valid {type_name}: {short_reason(exc)}"
+    return ""
+
+
 @dataclass(frozen=True, slots=True)
 class Envelope:
     """What travels beside a payload: when it was sent and in which order."""
