@@ -15,6 +15,7 @@ Needs the ``view`` extra (``pip install -e '.[view]'``).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import threading
@@ -35,6 +36,7 @@ from zccm.model.message import Envelope
 from zccm.security.access import permits
 from zccm.wire import keys
 from zccm.wire.batch import messages_of
+from zccm.wire.protocol import ClockTick
 
 try:
     import foxglove as sdk
@@ -75,6 +77,31 @@ def plan_graph(plan: Plan) -> dict[str, Any]:
                        for user, provider in plan.facets.items()]}
 
 
+class TimeBase:
+    """The log time of each message, on one clock for every channel: wall time, or with
+    ``by_stamp`` the deployment clock, a message's own stamp where it has one, the tick's
+    time on ``@clock``, and the latest of those for what has none (admin events, the plan's
+    graph), so Foxglove's timeline never mixes the two."""
+
+    def __init__(self, *, by_stamp: bool) -> None:
+        self.by_stamp = by_stamp
+        self.latest = 0
+
+    def log_time(self, encoding: str, payload: bytes, envelope: Envelope | None) -> int:
+        if not self.by_stamp:
+            return time.time_ns()
+        if envelope is not None:
+            self.latest = max(self.latest, envelope.stamp_ns)
+            return envelope.stamp_ns
+        if encoding.endswith(f";{ClockTick.type_name()}"):
+            with contextlib.suppress(DecodeError):
+                self.latest = max(self.latest, round(ClockTick.decode(payload).t * 1e9))
+        return self.latest
+
+    def now(self) -> int:
+        return self.latest if self.by_stamp else time.time_ns()
+
+
 class LiveView:
     """A Foxglove WebSocket server fed by a subscription to the domain's data and admin
     events, each message in the shape a recording gives it."""
@@ -86,7 +113,8 @@ class LiveView:
         envelope's deployment-clock stamp); ``plan``: serve its graph on ``zccm/NAME/@plan``
         (a launch knows it; `zccm view` alone does not); ``domain``: whose access rules
         the clients' actions are checked against (zccm/data/actions.py)."""
-        self.session, self.deployment, self.by_stamp = session, deployment, time_of == "stamp"
+        self.session, self.deployment = session, deployment
+        self.clock = TimeBase(by_stamp=time_of == "stamp")
         self.actions = Actions(session, deployment, allowed=partial(_allowed, domain),
                                report=self._report)
         self.context = sdk.Context()
@@ -129,7 +157,7 @@ class LiveView:
                                                 data=_json(GRAPH_SCHEMA)))
         graph = _json(plan_graph(plan))
         while not self.stopped.is_set():
-            channel.log(graph, log_time=time.time_ns())
+            channel.log(graph, log_time=self.clock.now())
             self.stopped.wait(GRAPH_EVERY)
 
     @property
@@ -174,7 +202,7 @@ class LiveView:
         if data is None:
             self.undecodable += 1
             return
-        now = envelope.stamp_ns if self.by_stamp and envelope is not None else time.time_ns()
+        now = self.clock.log_time(encoding, payload, envelope)
         channel.log(data, log_time=now)
         for suffix, schema_name, shape in foxglove_extras(form, payload, envelope):
             self._extra(f"{key}/{suffix}", schema_name).log(_json(shape), log_time=now)

@@ -178,3 +178,20 @@ def test_a_foxglove_client_sets_attributes_and_publishes_on_sinks(procs: Process
     heard = json.loads((tmp_path / "listener.json").read_text())
     assert heard.count(-5) == 3  # what the client published, beside the talker's counts
     assert read_launch(tmp_path)["exit_code"] == 0
+
+
+def test_with_stamps_every_channel_is_on_the_deployment_clock() -> None:
+    """`--time stamp` once gave poses simulated time and @clock, @plan and admin events
+    wall time: a timeline of 57 years."""
+    from zccm.data.view import TimeBase
+    from zccm.model.message import Envelope
+    from zccm.wire.protocol import ClockTick
+
+    clock = TimeBase(by_stamp=True)
+    tick = ClockTick(t=12.5, rate=None)
+    assert clock.log_time(tick.wire_encoding(), tick.encode()[0], None) == 12_500_000_000
+    assert clock.log_time("application/json;thesis.Pose2D", b"{}",
+                          Envelope(1_797_000_000_000_000_000, 12_510_000_000, 1)) == 12_510_000_000
+    assert clock.log_time("application/json;zccm.AdminEvent", b"{}", None) == 12_510_000_000
+    assert clock.now() == 12_510_000_000  # the plan's graph, beside them
+    assert TimeBase(by_stamp=False).now() > 1_700_000_000_000_000_000  # wall time
