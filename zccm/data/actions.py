@@ -1,6 +1,7 @@
 """What a Foxglove client may do to a live run: publish on a sink (the Publish and Teleop
-panels) and read and set the instances' attributes (the Parameters panel), as `zccm pub`
-and `zccm config` do from the shell.
+panels), read and set the instances' attributes (the Parameters panel) and call their facets'
+operations (the Service Call panel), as `zccm pub`, `zccm config` and `zccm call` do from the
+shell.
 
 A client's message on a channel it advertised goes to the sink that the channel's topic
 names: an instance's sink key (``zccm/DEPLOYMENT/INSTANCE/PORT``, as `zccm pub` takes it),
@@ -37,6 +38,7 @@ log = logging.getLogger("zccm.view")
 TELEOP_TOPIC = "/cmd_vel"
 COMMAND_TYPE = "thesis.VelocityCommand"
 SENDER = "foxglove"
+CALL_TIMEOUT = 10.0  # s a service call waits for its provider
 
 
 class ActionRefused(Exception):
@@ -190,6 +192,33 @@ class Actions:
             except (ActionRefused, AdminError) as refused:
                 self.report(f"parameter {clipped(name, 80)}: {refused}")
         return done
+
+    # -- services ------------------------------------------------------------------------
+    def operations(self) -> dict[str, str]:
+        """Every facet operation of the live instances: its service name
+        (``[DEPLOYMENT/]INSTANCE.FACET.OPERATION``, as `zccm call` names it) and its key."""
+        return {parameter_name(info, f"{port.name}.{op}", self.deployment):
+                keys.operation(info.deployment, info.instance, port.name, op)
+                for info in self._live() for port in info.ports if port.kind == "facet"
+                for op in port.operations}
+
+    def call(self, key: str, payload: bytes) -> bytes:
+        """One operation called with the client's JSON arguments; its JSON result, or
+        ActionRefused with the provider's error."""
+        if why := self.allowed("query", key):
+            raise ActionRefused(why)
+        try:
+            arguments = json.loads(payload or b"{}")
+        except ValueError:
+            raise ActionRefused("the arguments are not JSON") from None
+        for reply in self.session.get(key, payload=json.dumps(arguments).encode(),
+                                      timeout=CALL_TIMEOUT):
+            if reply.ok is not None:
+                return bytes(reply.ok.payload.to_bytes())
+            error = protocol.error_of(protocol.error_payload(reply))
+            raise ActionRefused(f"{error.type}: {error.message}" if error else
+                                f"{key}: the call failed")
+        raise ActionRefused(f"no answer on {key} within {CALL_TIMEOUT:g} s")
 
     def close(self) -> None:
         with self.lock:

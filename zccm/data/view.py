@@ -25,7 +25,7 @@ from typing import Any
 
 import zenoh
 
-from zccm.data.actions import Actions
+from zccm.data.actions import ActionRefused, Actions
 from zccm.data.front import Front
 from zccm.data.recording import ChannelInfo, channel_form, foxglove_data, foxglove_extras
 from zccm.deploy.domain import Domain, identity
@@ -52,6 +52,8 @@ class ViewError(ZccmError):
 
 
 GRAPH_EVERY = 2.0  # s between the plan graph's messages, for clients that join later
+SERVICES_EVERY = 2.0  # s between looks for new facet operations to serve
+OPERATION_SCHEMA = "zccm.Operation"  # a facet operation: JSON arguments, its JSON result
 GRAPH_SCHEMA = {
     "type": "object", "title": "zccm.PlanGraph",
     "properties": {
@@ -127,7 +129,8 @@ class LiveView:
         try:
             self.server = sdk.start_server(
                 name=f"zccm {deployment}", host="127.0.0.1", port=0, context=self.context,
-                capabilities=[Capability.ClientPublish, Capability.Parameters],
+                capabilities=[Capability.ClientPublish, Capability.Parameters,
+                              Capability.Services],
                 supported_encodings=["json"], server_listener=Listener(self.actions))
         except RuntimeError as exc:
             self.front.close()
@@ -149,6 +152,33 @@ class LiveView:
             self.graph = threading.Thread(target=self._serve_graph, args=(plan,), daemon=True,
                                           name="zccm-view-graph")
             self.graph.start()
+        self.served: set[str] = set()
+        self.services = threading.Thread(target=self._serve_operations, daemon=True,
+                                         name="zccm-view-services")
+        self.services.start()
+
+    def _serve_operations(self) -> None:
+        """Every facet operation of the live instances as a service, added as instances
+        come up (asked again every ``SERVICES_EVERY``)."""
+        while not self.stopped.is_set():
+            try:
+                found = self.actions.operations()
+            except Exception as exc:  # a stranger's answer must not stop the view
+                log.warning("view: cannot list the facets' operations: %s", exc)
+                found = {}
+            new = [sdk.Service(name, schema=sdk.ServiceSchema(OPERATION_SCHEMA),
+                               handler=partial(self._call, key))
+                   for name, key in sorted(found.items()) if name not in self.served]
+            if new:
+                self.server.add_services(new)
+                self.served |= {service.name for service in new}
+            self.stopped.wait(SERVICES_EVERY)
+
+    def _call(self, key: str, request: Any) -> bytes:
+        try:
+            return self.actions.call(key, request.payload)
+        except ActionRefused as refused:
+            raise RuntimeError(str(refused)) from None  # the client's call fails with it
 
     def _serve_graph(self, plan: Plan) -> None:
         channel = sdk.Channel(keys.plan_graph(plan.name), message_encoding="json",
@@ -220,6 +250,7 @@ class LiveView:
         self.stopped.set()
         if self.graph is not None:
             self.graph.join()
+        self.services.join()
         for subscriber in self.subscribers:
             subscriber.undeclare()
         self.front.close()

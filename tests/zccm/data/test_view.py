@@ -134,11 +134,15 @@ async def act(port: int) -> dict[str, object]:
     async with websockets.connect(f"ws://127.0.0.1:{port}",
                                   subprotocols=["foxglove.websocket.v1"]) as ws:
 
+        inbox: dict[str, list[dict]] = {}  # what came before it was waited for
+
         async def answer(op: str) -> dict:
-            while True:
+            while not inbox.get(op):
                 frame = await asyncio.wait_for(ws.recv(), 20)
-                if isinstance(frame, str) and json.loads(frame)["op"] == op:
-                    return json.loads(frame)
+                if isinstance(frame, str):
+                    message = json.loads(frame)
+                    inbox.setdefault(message["op"], []).append(message)
+            return inbox[op].pop(0)
 
         seen["info"] = await answer("serverInfo")
         await ws.send(json.dumps({"op": "getParameters", "parameterNames": [], "id": "all"}))
@@ -156,10 +160,20 @@ async def act(port: int) -> dict[str, object]:
             await ws.send(struct.pack("<BI", 1, 1) + json.dumps({"n": -5, "text": "fox"}).encode())
         await ws.send(struct.pack("<BI", 1, 2) + b"{}")
         seen["status"] = await answer("status")
-    return seen
+        services = (await answer("advertiseServices"))["services"]
+        add = next(s["id"] for s in services if s["name"] == "calculator.arithmetic.add")
+        request = json.dumps({"a": 2, "b": 3}).encode()
+        await ws.send(struct.pack("<BIII", 2, add, 9, 4) + b"json" + request)
+        while True:
+            frame = await asyncio.wait_for(ws.recv(), 20)
+            if isinstance(frame, bytes) and frame[0] == 3:  # a service call's response
+                service, call, length = struct.unpack_from("<III", frame, 1)
+                assert (service, call) == (add, 9) and frame[13:13 + length] == b"json"
+                seen["add"] = json.loads(frame[13 + length:])
+                return seen
 
 
-def test_a_foxglove_client_sets_attributes_and_publishes_on_sinks(procs: Processes,
+def test_a_foxglove_client_sets_attributes_publishes_and_calls_facets(procs: Processes,
                                                                    tmp_path: Path) -> None:
     port = free_port()
     launch = procs.start("launch", str(PLANS / "services.yaml"), "--out", str(tmp_path),
@@ -167,7 +181,8 @@ def test_a_foxglove_client_sets_attributes_and_publishes_on_sinks(procs: Process
     wait_for(lambda: _listening(port) and procs.active() == 3)
     seen = asyncio.run(act(port))
     info = seen["info"]
-    assert {"clientPublish", "parameters"} <= set(info["capabilities"])
+    assert {"clientPublish", "parameters", "services"} <= set(info["capabilities"])
+    assert seen["add"] == 5.0  # a facet operation, as Foxglove's Service Call panel calls it
     assert info["supportedEncodings"] == ["json"]
     values = {p["name"]: p["value"] for p in seen["parameters"]["parameters"]}
     assert values["talker.rate"] == 50.0 and "listener.expect" in values
