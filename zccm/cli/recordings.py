@@ -51,6 +51,10 @@ def add_verbs(verbs: Verbs) -> None:
     form.add_argument("--rosbag2", action="store_true",
                       help="export: the same as a rosbag2 folder OUT (the .mcap and "
                            "metadata.yaml, for `ros2 bag`)")
+    p.add_argument("--start", type=seconds, metavar="S",
+                   help="export: from S seconds into the recording")
+    p.add_argument("--end", type=seconds, metavar="S",
+                   help="export: up to S seconds into the recording")
     p = verbs.add("replay", replay, "publish a recording's messages on their keys")
     p.add_argument("file")
     p.add_argument("--rate", type=seconds, default=1.0, help="0: as fast as possible")
@@ -139,10 +143,12 @@ def mcap(args: argparse.Namespace) -> int:
 
         if args.rosbag2:
             regular_input(args.input, "IN")
-            counts = export_rosbag2(Path(args.input), Path(args.output))
+            counts = export_rosbag2(Path(args.input), Path(args.output), start=args.start,
+                                    end=args.end)
         elif args.ros2:
-            counts = export(Path(args.input),
-                            output_file(args.output, "OUT", inputs=[args.input]))
+            counts = export(Path(args.input), output_file(args.output, "OUT",
+                                                          inputs=[args.input]),
+                            start=args.start, end=args.end)
         else:
             raise UsageError("zccm mcap export needs --ros2 (one .mcap) or --rosbag2 (a "
                              "rosbag2 folder)")

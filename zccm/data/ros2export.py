@@ -189,11 +189,12 @@ class Ros2Writer:
         self.writer.finish()
 
 
-def shaped_messages(source: Path, counts: dict[str, int]
+def shaped_messages(source: Path, counts: dict[str, int], *, start: float | None = None,
+                    end: float | None = None
                     ) -> Iterator[tuple[str, str, dict[str, Any], Any]]:
     """(topic, ROS 2 type, fields, the sample) for every message of the recording and what
     is derived beside it; what is skipped or left out is counted in ``counts``."""
-    reader = Player(None, source, rate=0.0, clock=True, admin=True)
+    reader = Player(None, source, rate=0.0, clock=True, admin=True, start=start, end=end)
     last_odometry: dict[str, dict[str, Any]] = {}
     static_sent = False
     for sample in reader.samples():
@@ -226,16 +227,18 @@ def shaped_messages(source: Path, counts: dict[str, int]
                 yield extra_topic or topic, extra_type, extra, sample
 
 
-def export(source: Path, target: Path) -> dict[str, int]:
+def export(source: Path, target: Path, *, start: float | None = None,
+           end: float | None = None) -> dict[str, int]:
     """Write ``target``; the count of messages per ROS 2 type written (and of those
-    skipped or left out)."""
+    skipped or left out). ``start``, ``end``: seconds into the recording, as replay's."""
     counts: dict[str, int] = {}
     with written(target) as stream:
-        _write(source, stream, counts)
+        _write(source, stream, counts, start=start, end=end)
     return counts
 
 
-def export_rosbag2(source: Path, folder: Path) -> dict[str, int]:
+def export_rosbag2(source: Path, folder: Path, *, start: float | None = None,
+                   end: float | None = None) -> dict[str, int]:
     """Write the rosbag2 folder ``folder`` (refused if it exists, as `ros2 bag record -o`
     refuses): its .mcap and the metadata.yaml that `ros2 bag info` reads."""
     if folder.exists():
@@ -246,14 +249,16 @@ def export_rosbag2(source: Path, folder: Path) -> dict[str, int]:
     folder.mkdir()
     name = f"{folder.name}_0.mcap"
     with written(folder / name) as stream:
-        bag = _write(source, stream, counts)
+        bag = _write(source, stream, counts, start=start, end=end)
     (folder / "metadata.yaml").write_text(yaml.safe_dump(metadata(bag, name), sort_keys=False))
     return counts
 
 
-def _write(source: Path, stream: IO[bytes], counts: dict[str, int]) -> Ros2Writer:
+def _write(source: Path, stream: IO[bytes], counts: dict[str, int], *,
+           start: float | None, end: float | None) -> Ros2Writer:
     bag = Ros2Writer(stream)
-    for topic, datatype, message, sample in shaped_messages(source, counts):
+    for topic, datatype, message, sample in shaped_messages(source, counts, start=start,
+                                                            end=end):
         bag.write(topic, datatype, message, sample.log_ns, sample.publish_ns,
                   sequence=sample.sequence)
         counts[datatype] = counts.get(datatype, 0) + 1

@@ -131,7 +131,7 @@ class LiveView:
                 name=f"zccm {deployment}", host="127.0.0.1", port=0, context=self.context,
                 capabilities=[Capability.ClientPublish, Capability.Parameters,
                               Capability.Services],
-                supported_encodings=["json"], server_listener=Listener(self.actions))
+                supported_encodings=["json"], server_listener=_Listener(self.actions))
         except RuntimeError as exc:
             self.front.close()
             raise ViewError(f"cannot start the live view's server: "
@@ -258,7 +258,7 @@ class LiveView:
         self.actions.close()
 
 
-class Listener(ServerListener):
+class _Listener(ServerListener):
     """foxglove-sdk's callbacks, handed to the view's actions (the rest keep the SDK's
     defaults)."""
 

@@ -85,6 +85,7 @@ def test_every_recorded_message_matches_its_channels_schema(procs: Processes,
     front, rear, line = kept["/video/detector/annotations"]
     assert (front.type, rear.type, line.type, len(line.points)) == (0, 0, 1, 2)
     assert front.__msgtype__ == "visualization_msgs/msg/ImageMarker"
+    assert {log.name for log in kept["/rosout"]} >= {"zccm.camera"}  # components' logs
     assert converted_count(bag, tmp_path / "video.bag") == sum(counts.values())
     info = procs.run("info", str(recording))
     assert "foxglove.CompressedImage" in info.stdout and "complete" in info.stdout
