@@ -8,7 +8,6 @@ from pathlib import Path
 import pytest
 
 from tests.conftest import ROOT, Processes
-from tests.zccm.data.rosbags_check import read_rosbag2
 from zccm.data.mcapfile import summarise
 
 
@@ -40,16 +39,6 @@ def test_h1_experiment_reproduces_the_thesis(procs: Processes, tmp_path: Path) -
         "zccm/thesis-h1/pioneer/pose/tf"]  # the robot's frame for Foxglove's 3D panel
     assert frame.schema == "foxglove.FrameTransform" and frame.count == pose.count
     assert channels["zccm/thesis-h1/explorer/@admin/event/log"].schema == "foxglove.Log"
-    # and for ROS 2 tools: every message read back by rosbags, the frame tree, the twist
-    bag = tmp_path / "h1_bag"
-    exported = procs.run("mcap", "export", "--rosbag2", str(recording), str(bag), "--end",
-                         "3", timeout=300)  # the first 3 s: every kind of message, quicker
-    assert exported.returncode == 0, exported.stderr
-    counts, kept = read_rosbag2(bag)
-    assert counts["/thesis_h1/odometry/estimate"] == counts["/tf"] > 1000
-    assert counts["/clock"] > 1000  # a rate-max clock's ticks: once all skipped
-    assert {(t.header.frame_id, t.child_frame_id) for m in kept["/tf_static"]
-            for t in m.transforms} == {("world", "odom")}
     refit = tmp_path / "refit"
     result = procs.run("replay", str(recording), "--replace", "pioneer,odometry,sensor",
                        "--replace", "explorer", "--replace", "controller,experiment",

@@ -74,6 +74,25 @@ def test_a_rosbag2_folder_reads_in_rosbags_and_converts_to_a_ros1_bag(
     assert again.returncode == 2 and f"--rosbag2 {bag}: exists" in again.stderr
 
 
+def test_a_simulated_run_exports_its_clock_frames_and_odometry(procs: Processes,
+                                                                tmp_path: Path) -> None:
+    """H1 for a few seconds, its clock unpaced (rate max): every tick on /clock (all were
+    once skipped: a recording leaves the tick's `rate: null` out), the frame tree, the
+    odometry's twist."""
+    recording = tmp_path / "h1.mcap"
+    launched = procs.run("launch", str(ROOT / "deployments" / "thesis_h1.yaml"), "--duration",
+                         "3", "--record", str(recording), "--out", str(tmp_path / "out"))
+    assert launched.returncode == 0, launched.stderr[-2000:]
+    bag = tmp_path / "h1_bag"
+    exported = procs.run("mcap", "export", "--rosbag2", str(recording), str(bag))
+    assert exported.returncode == 0, exported.stderr
+    counts, kept = read_rosbag2(bag)
+    assert counts["/clock"] > 100 and counts["/thesis_h1/odometry/estimate"] == counts["/tf"]
+    assert {(t.header.frame_id, t.child_frame_id) for m in kept["/tf_static"]
+            for t in m.transforms} == {("world", "odom")}
+    assert kept["/thesis_h1/sensor/observation"][0].__msgtype__ == "std_msgs/msg/String"
+
+
 def test_export_needs_its_format(procs: Processes, tmp_path: Path) -> None:
     result = procs.run("mcap", "export", str(OLD), str(tmp_path / "x.mcap"))
     assert result.returncode == 2 and "needs --ros2 (one .mcap) or --rosbag2" in result.stderr
