@@ -186,8 +186,8 @@ class Launcher:
         else:
             self._shutdown()
         self._end_session(subscriber)
-        if error:
-            code, reason = 1, error
+        if error:  # stopped by Ctrl-C or SIGTERM while coming up: still 130, as any stop
+            code, reason = (130 if self.interrupted else 1), error
         else:
             for line in summary_lines(self.plan, self.names, self.tracked):
                 self.display.line(line)

@@ -292,6 +292,17 @@ def test_of_two_launches_together_or_beside_a_live_one_exactly_one_runs(
     assert winner.returncode == 130 and "Error" not in err, err
 
 
+def test_a_launch_stopped_while_coming_up_exits_130(procs: Processes, tmp_path: Path) -> None:
+    """Ctrl-C or SIGTERM is 130 however far the launch got; in bring-up it used to be 1."""
+    launch = procs.start("launch", str(PLANS / "stuck.yaml"), "--out", str(tmp_path))
+    wait_for(lambda: processes_with_env("ZCCM_PORT", procs.env["ZCCM_PORT"])[1:])
+    launch.send_signal(signal.SIGTERM)
+    _, said = launch.communicate(timeout=60)
+    assert launch.returncode == 130, said
+    assert "stopped while instances came up" in said
+    assert read_launch(tmp_path)["interrupted"] is True
+
+
 def test_a_container_stuck_coming_up_is_named_with_its_phase(procs: Processes,
                                                              tmp_path: Path) -> None:
     """No progress (no phase, no CPU time) for the domain's stuck time, 10 s: given up on,

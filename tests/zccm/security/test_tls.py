@@ -92,7 +92,10 @@ nodes:
     wrong = procs.run("list", "--domain", str(domain("wrong.yaml", "guess")))
     assert wrong.returncode == 1 and "cannot reach the domain" in wrong.stderr
     launch.terminate()
-    launch.communicate(timeout=30)
+    # its shutdown waits up to three leases for each answer: a refused client's link, being
+    # closed, can hold the listeners' Zenoh runtime for its socket's linger (zenoh#1101)
+    _, said = launch.communicate(timeout=120)
+    assert launch.returncode == 130, said
 
 
 def test_a_router_with_tls_and_the_plans_rules_carries_the_run_and_keeps_strangers_out(
