@@ -68,8 +68,9 @@ class Explorer(Component):
             raise DeviceError(
                 f"move {seq} ({duration:.3f} s) was never reported done: no MotionDone from "
                 f"the robot within {limit:.3f} s of simulated time (its duration and "
-                "move_timeout). Over a slow link a free-running clock runs past that while "
-                "the answer travels; the lockstep clock (clock.lead) waits for it")
+                "move_timeout). A robot that makes a move again takes longer (raise "
+                "explorer.move_timeout); over a slow link a free-running clock runs past it "
+                "while the answer travels (the lockstep clock, clock.lead, waits for it)")
 
     def observe(self) -> np.ndarray:
         """The mean of the first ``average`` observations sensed after the robot stopped."""

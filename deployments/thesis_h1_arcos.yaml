@@ -17,7 +17,9 @@ instances:
   pioneer: {type: Pioneer, node: robot, attributes: {address: tcp/127.0.0.1:8101}}
   odometry: {type: Odometry, node: robot}
   sensor: {type: SensorMap, node: robot, attributes: {map: H1}}
-  explorer: {type: Explorer, node: station}
+  # a move the firmware did not take is made again, at about its own pace: the wait for its
+  # MotionDone covers that (the default, 5 s beyond its duration, is for a simulator)
+  explorer: {type: Explorer, node: station, attributes: {move_timeout: 10.0}}
   mapper: {type: Mapper, node: station}
   controller: {type: Controller, node: station, attributes: {step: 0.1}}
   experiment:

@@ -27,7 +27,9 @@ instances:
       place_wait: 30
       watchdog: 1.0
   odometry: {type: Odometry, node: robot}
-  explorer: {type: Explorer, node: robot}
+  # a move the firmware did not take is made again, at about its own pace: the wait for its
+  # MotionDone covers that (the default, 5 s beyond its duration, is for a simulator)
+  explorer: {type: Explorer, node: robot, attributes: {move_timeout: 10.0}}
   controller: {type: Controller, node: robot, attributes: {step: 0.1}}
   camera:
     type: Camera
