@@ -197,8 +197,12 @@ def replay(args: argparse.Namespace) -> int:
                            **playing).run()
         finally:
             session.close()
+    if stats is not None and stats.published == 0 and code == 0:  # selected nothing
+        skipped = "; ".join(f"skipped {n}: {reason}" for reason, n in stats.skipped.items())
+        raise ZccmError(f"nothing was published from {args.file}: " + (
+            skipped or "no message matches --topics, --exclude, --start and --end"))
     if stats is not None:
         print(f"published {stats.published} messages", file=sys.stderr)
-        for reason, skipped in stats.skipped.items():
-            print(f"skipped {skipped}: {reason}", file=sys.stderr)
+        for reason, skipped_count in stats.skipped.items():
+            print(f"skipped {skipped_count}: {reason}", file=sys.stderr)
     return code
