@@ -353,13 +353,14 @@ def test_h1_through_the_driver_on_a_firmware_that_steps_as_amrisim(procs: Proces
                                                                     tmp_path: Path) -> None:
     """thesis_h1_arcos against ArcosSim stepping every 100 ms, reading its client's packets
     just after each SIP, taking any ramp and reporting whole degrees, as AMRISim does; a
-    shorter exploration (3 samples an axis) at 2x: the method still finds its way, and the
+    shorter exploration (3 samples an axis) in real time, as AMRISim runs (at 2x the suite
+    beside it held speeds late enough to make moves again four times and fail the run): the
+    method still finds its way, and the
     driver says so. A probe the firmware did not take is made again and said: on a quiet
     machine none is (docs/results.md, issue 27); beside the rest of the suite, where a speed
     that should go out 10 ms of wall time after a SIP can go out later, at most one. The
-    link's own loss is another test's: here the driver waits 3 s of simulated time for a SIP
-    (1.5 s of wall time at 2x), since the suite beside it once held the simulator's SIPs
-    for more than the default's 0.5 s."""
+    link's own loss is another test's: here the driver waits 3 s for a SIP, since the suite
+    beside it once held the simulator's SIPs for more than the default's 1 s."""
     port = free_port()
     result = procs.run("launch", str(ROOT / "deployments" / "thesis_h1_arcos.yaml"), "--out",
                        str(tmp_path), "--set", f"robot.listen=tcp/127.0.0.1:{port}", "--set",
@@ -367,8 +368,8 @@ def test_h1_through_the_driver_on_a_firmware_that_steps_as_amrisim(procs: Proces
                        "--set", "robot.read_at=0.001", "--set", "robot.cap_ramps=false",
                        "--set", "robot.whole_degrees=true", "--set",
                        "pioneer.odometry_tolerance=[2.0, 1.0]", "--set",
-                       "explorer.samples_per_axis=3", "--set", "clock.rate=2", "--set",
-                       "pioneer.sip_timeout=3", timeout=300)
+                       "explorer.samples_per_axis=3", "--set", "clock.rate=1", "--set",
+                       "pioneer.sip_timeout=3", timeout=600)
     assert result.returncode == 0, result.stderr[-3000:]
     report = read_launch(tmp_path, "report.json")
     assert report["success"], report["runs"]

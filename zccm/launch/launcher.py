@@ -294,7 +294,8 @@ class Launcher:
     def adopted_away(self) -> str:
         """Who holds this run's containers now, if another launcher adopted them (asked
         of their node managers; empty when this launcher still holds them all)."""
-        for node, host in self.hosts.items():
+        lost = {node: gone.host for node, gone in self.supervisor.unreachable.items()}
+        for node, host in {**self.hosts, **lost}.items():
             if taken := host.adopted_by(host.status()):
                 return f"node {node} is {taken}"
         return ""

@@ -360,6 +360,9 @@ class Supervisor:
 
     def _follow_unreachable(self, node: str, gone: Unreachable) -> None:
         waited = time.monotonic() - gone.since
+        if gone.host.alive() and gone.host.adopted_by(gone.host.status()):
+            self.handed_over = True  # another launcher took the run while this was away
+            return
         if gone.host.alive():  # its container is seen again
             del self.unreachable[node]
             if gone.adopt:
@@ -372,6 +375,9 @@ class Supervisor:
         if not gone.adopt:
             return
         status = gone.host.status(timeout=0.5)
+        if gone.host.adopted_by(status):  # ended by the launcher that adopted it
+            self.handed_over = True
+            return
         if status is not None and not status.alive:  # the manager is back, the container not
             del self.unreachable[node]
             self.display.line(f"{node}: reachable again after {waited:.1f} s without its "

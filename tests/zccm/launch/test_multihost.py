@@ -305,8 +305,8 @@ def test_a_run_adopted_from_another_host_is_left_to_it_by_the_launcher_that_come
         robot.wait("a launcher is seen again after", timeout=10)
     time.sleep(2.0)
     lab.restore("operator")
-    first.wait("the run was adopted while this host was cut off: node robot is launched on",
-               timeout=60)
+    first.wait("the run was adopted while this host was cut off: node ", timeout=60)
+    assert "container stopped" not in first.text, first.text
     assert finished(first, timeout=30) == 1, first.text
     assert finished(second, timeout=60) == 0, second.text  # ended by the adopter, in order
     report = json.loads((tmp_path / "adopted" / "launch.json").read_text())
