@@ -101,7 +101,7 @@ class Front:
 
     def __init__(self, host: str, port: int, upstream: int) -> None:
         self.upstream = upstream
-        self.listener = socket.create_server((host, port), reuse_port=False)
+        self.listener = socket.create_server((host, port))
         self.port = int(self.listener.getsockname()[1])
         self.stopped = threading.Event()
         self.connections: set[socket.socket] = set()

@@ -40,7 +40,7 @@ from zccm.model import ros2
 from zccm.model.message import Message, message_type, split_encoding
 from zccm.model.ros2 import DEFINITIONS, full_name
 from zccm.wire import keys
-from zccm.wire.protocol import AdminEvent, ClockTick  # noqa: F401  (registers the tick type)
+from zccm.wire.protocol import AdminEvent
 
 SEPARATOR = "=" * 80
 STRING = "std_msgs/msg/String"
