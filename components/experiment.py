@@ -12,21 +12,29 @@ from typing import Any
 import numpy as np
 from pydantic import Field
 
-from zccm import Component, EventSink, Receptacle
+from zccm import Component, EventSink, EventSource, Receptacle
 from zccm.interfaces.thesis import (
     Control,
     Exploration,
     ExplorationDataset,
     FitReport,
+    GoalDistance,
     Pose2D,
     RunResult,
     SensorObservation,
     Simulator,
+    VelocityCommand,
 )
 from zccm.interfaces.vision import Image
 
 from .images import decode
-from .report import plot_camera_view, plot_sensor_space, plot_trajectories, write_report
+from .report import (
+    plot_camera_view,
+    plot_sensor_space,
+    plot_timeline,
+    plot_trajectories,
+    write_report,
+)
 
 
 def goal_line_crossing(before: tuple[float, float, float],
@@ -56,6 +64,8 @@ class Experiment(Component):
     result = EventSink(RunResult)
     pose = EventSink(Pose2D)
     image = EventSink(Image, latest_only=True)  # camera plans: for the camera-view figure
+    command = EventSink(VelocityCommand)  # the controller's, for the timeline figure
+    distance = EventSource(GoalDistance)
     simulator = Receptacle(Simulator, timeout=5.0)
     exploration = Receptacle(Exploration, timeout=5.0, optional=True)  # not with explore: false
     control = Receptacle(Control, timeout=5.0)
@@ -68,6 +78,8 @@ class Experiment(Component):
         self.results: dict[int, RunResult] = {}
         self.awaited: int | None = None  # the run under way
         self.trail: list[tuple[float, float, float]] = []
+        self.times: list[float] = []  # the stamp of each pose of the trail
+        self.commands: list[tuple[float, float, float]] = []  # (stamp, u1, u2) in the run
         self.recording = False
         self.lock = threading.Lock()
         self.frame: Image | None = None
@@ -94,6 +106,11 @@ class Experiment(Component):
     def on_image(self, image: Image) -> None:
         self.frame = image
 
+    def on_command(self, command: VelocityCommand) -> None:
+        if self.recording:
+            with self.lock:
+                self.commands.append((command.stamp, command.u1, command.u2))
+
     def on_pose(self, pose: Pose2D) -> None:
         if self.recording:
             with self.lock:
@@ -101,6 +118,9 @@ class Experiment(Component):
                     self.crossing = goal_line_crossing(self.trail[-1], (pose.x, pose.y,
                                                                         pose.theta))
                 self.trail.append((pose.x, pose.y, pose.theta))
+                self.times.append(pose.stamp)
+            self.distance.push(GoalDistance(stamp=pose.stamp, run=self.awaited or 0,
+                                            distance=float(np.hypot(pose.x, pose.y))))
 
     def run(self) -> None:
         a = self.attributes
@@ -112,11 +132,12 @@ class Experiment(Component):
                 raise TimeoutError("exploration and fit did not finish in time")
         runs: list[dict[str, Any]] = []
         paths: list[np.ndarray] = []
+        timelines: list[dict[str, np.ndarray]] = []
         for index, start in enumerate(a.starts):
             self.progress(index, len(a.starts), text=f"control run {index + 1}")
             self.simulator.teleport(*start)
             with self.lock:
-                self.trail, self.crossing = [], None
+                self.trail, self.times, self.commands, self.crossing = [], [], [], None
             self.sleep(0.05)  # a fresh observation from the new pose
             self.recording = True
             self.awaited = index
@@ -139,9 +160,11 @@ class Experiment(Component):
                          "final_chained": result.final_chained if result else None})
             with self.lock:
                 paths.append(np.array(self.trail).reshape(-1, 3))
+                timelines.append({"pose_time": np.array(self.times),
+                                  "commands": np.array(self.commands).reshape(-1, 3)})
         self.progress(len(a.starts), len(a.starts), text="report")
         report = self._report(runs)
-        self._figures(runs, paths)
+        self._figures(runs, paths, timelines)
         fit = report["fit"]
         self.finish({"success": report["success"],
                      "fit_max_error": fit["max_error"] if fit else None,
@@ -172,8 +195,10 @@ class Experiment(Component):
         write_report(self.out_dir / "report.json", report)
         return report
 
-    def _figures(self, runs: list[dict], paths: list[np.ndarray]) -> None:
+    def _figures(self, runs: list[dict], paths: list[np.ndarray],
+                 timelines: list[dict[str, np.ndarray]]) -> None:
         plot_trajectories(self.out_dir / "trajectory.png", runs, paths)
+        plot_timeline(self.out_dir / "timeline.png", runs, paths, timelines)
         if self.data is not None and self.fitted is not None:
             plot_sensor_space(self.out_dir / "sensor_space.png",
                               np.array(self.data.observations), self.data.stages,

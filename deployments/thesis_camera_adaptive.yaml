@@ -29,7 +29,7 @@ connections:
   - {from: pioneer.pose, to: [camera.pose, experiment.pose]}
   - {from: camera.image, to: [detector.image, experiment.image]}
   - {from: detector.observation, to: [controller.observation, experiment.observation]}
-  - {from: controller.command, to: pioneer.command}
+  - {from: controller.command, to: [pioneer.command, experiment.command]}
   - {from: controller.result, to: experiment.result}
   - {uses: experiment.simulator, provides: pioneer.simulator}
   - {uses: experiment.control, provides: controller.control}

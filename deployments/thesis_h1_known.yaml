@@ -19,7 +19,7 @@ connections:
   - {from: odometry.estimate, to: controller.odometry}
   - {from: pioneer.motion_done, to: controller.motion_done}
   - {from: sensor.observation, to: experiment.observation}
-  - {from: controller.command, to: pioneer.command}
+  - {from: controller.command, to: [pioneer.command, experiment.command]}
   - {from: controller.result, to: experiment.result}
   - {uses: experiment.simulator, provides: pioneer.simulator}
   - {uses: experiment.control, provides: controller.control}

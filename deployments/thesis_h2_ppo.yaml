@@ -18,7 +18,7 @@ instances:
 connections:
   - {from: pioneer.pose, to: [sensor.pose, experiment.pose]}
   - {from: sensor.observation, to: [controller.observation, experiment.observation]}
-  - {from: controller.command, to: pioneer.command}
+  - {from: controller.command, to: [pioneer.command, experiment.command]}
   - {from: controller.result, to: experiment.result}
   - {uses: experiment.simulator, provides: pioneer.simulator}
   - {uses: experiment.control, provides: controller.control}

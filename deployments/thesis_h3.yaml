@@ -21,7 +21,7 @@ connections:
   - {from: pioneer.motion_done, to: [explorer.motion_done, controller.motion_done]}
   - {from: sensor.observation, to: [explorer.observation, controller.observation, experiment.observation]}
   - {from: explorer.command, to: pioneer.command}
-  - {from: controller.command, to: pioneer.command}
+  - {from: controller.command, to: [pioneer.command, experiment.command]}
   - {from: explorer.dataset, to: [mapper.dataset, experiment.dataset]}
   - {from: mapper.fit, to: experiment.fit}
   - {from: controller.result, to: experiment.result}

@@ -51,7 +51,7 @@ connections:
   - {from: camera.image, to: [detector.image, experiment.image]}
   - {from: detector.observation, to: [explorer.observation, controller.observation, experiment.observation]}
   - {from: explorer.command, to: pioneer.command}
-  - {from: controller.command, to: pioneer.command}
+  - {from: controller.command, to: [pioneer.command, experiment.command]}
   - {from: explorer.dataset, to: [mapper.dataset, experiment.dataset]}
   - {from: mapper.fit, to: experiment.fit}
   - {from: controller.result, to: experiment.result}

@@ -14,6 +14,7 @@ class Pose2D(Message):
     """The simulator's true pose: for the sensor model, the camera and the report only."""
 
     __type_name__ = "thesis.Pose2D"
+    __foxglove_schemas__ = ("foxglove.PoseInFrame",)
     __wire_aliases__ = ("zccm.interfaces.thesis.Pose2D",)  # release 0.1
 
     stamp: float
@@ -94,6 +95,7 @@ class WheelTicks(Message):
 
 class OdometryEstimate(Message):
     __type_name__ = "thesis.OdometryEstimate"
+    __foxglove_schemas__ = ("foxglove.PoseInFrame",)
     __wire_aliases__ = ("zccm.interfaces.thesis.OdometryEstimate",)  # release 0.1
 
     stamp: float
@@ -208,6 +210,17 @@ class RunResult(Message):
     sim_time_s: float
     final_chained: list[float]
     observation_age_s: float = 0.0  # mean sim time from an observation's stamp to its command
+
+
+class GoalDistance(Message):
+    """How far the true pose is from the goal during a control run: the experiment's measure,
+    published as it goes so a live view can plot it."""
+
+    __type_name__ = "thesis.GoalDistance"
+
+    stamp: float
+    run: int
+    distance: float  # m, from (x, y) to the exploration origin
 
 
 class Simulator(Interface):

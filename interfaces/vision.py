@@ -12,6 +12,7 @@ class Image(Message):
     """One frame; ``data`` travels as raw bytes, the rest as its header."""
 
     __type_name__ = "vision.Image"
+    __foxglove_schemas__ = ("foxglove.CompressedImage", "foxglove.RawImage")
     __wire_aliases__ = ("zccm.interfaces.vision.Image",)  # release 0.1
 
     stamp: float  # capture time on the deployment clock, s
@@ -60,6 +61,7 @@ class CameraModel(Message):
     y down, z along the view)."""
 
     __type_name__ = "vision.CameraModel"
+    __foxglove_schemas__ = ("foxglove.CameraCalibration",)
 
     stamp: float  # the deployment clock
     frame_id: str = "camera"
@@ -120,6 +122,7 @@ class BeaconDetection(Message):
     for Foxglove's Image panel, as annotations over the image."""
 
     __type_name__ = "vision.BeaconDetection"
+    __foxglove_schemas__ = ("foxglove.ImageAnnotations",)
 
     stamp: float  # the frame's capture stamp
     frame_id: str = "camera"

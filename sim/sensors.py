@@ -39,6 +39,11 @@ class SensorModel:
         self.expression = NAMED.get(spec.strip(), spec)
         self._terms = parse(self.expression)
 
+    @property
+    def expressions(self) -> list[str]:
+        """Each coordinate's expression as written, for labels."""
+        return [ast.unparse(term) for term in self._terms]
+
     def __call__(self, q: np.ndarray) -> np.ndarray:
         q = np.asarray(q, dtype=float)
         scope = {"x": q[..., 0], "y": q[..., 1], "theta": q[..., 2]}

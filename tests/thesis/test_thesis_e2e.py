@@ -27,7 +27,7 @@ def test_h1_experiment_reproduces_the_thesis(procs: Processes, tmp_path: Path) -
     assert run["start"] == [-2.0, 0.5, 0.785398]
     assert run["converged"] and run["final_distance"] <= 0.0114  # the thesis's figure
     assert report["success"] is True
-    for figure in ("trajectory.png", "sensor_space.png"):
+    for figure in ("trajectory.png", "sensor_space.png", "timeline.png"):
         assert (tmp_path / figure).stat().st_size > 10_000
     assert (tmp_path / "map.json").exists()
     assert "progress explorer:" in result.stderr and "stage 2: exploring" in result.stderr

@@ -52,3 +52,26 @@ def test_options_are_keyword_only() -> None:
             offenders += [f"{relative}: {what}"
                           for what in positional_options(ast.parse(path.read_text()))]
     assert not offenders, "options to make keyword-only:\n" + "\n".join(offenders)
+
+
+def test_the_readmes_component_and_plan_validate_and_work(tmp_path, monkeypatch) -> None:
+    """The README's ten-line example is what a newcomer copies first: it must run."""
+    import re
+    import sys
+
+    from zccm.deploy.plan import load_plan
+
+    blocks = dict(re.findall(r"```(python|yaml)\n(.*?)```", (ROOT / "README.md").read_text(),
+                             re.S))
+    (tmp_path / "demo.py").write_text(blocks["python"])
+    (tmp_path / "demo.yaml").write_text(blocks["yaml"])
+    monkeypatch.syspath_prepend(str(tmp_path))
+    plan = load_plan(tmp_path / "demo.yaml")
+    assert set(plan.instances) == {"counter", "printer"}
+    demo = sys.modules["demo"]
+    counter = demo.Counter()
+    counter.configure()
+    counter.tick()
+    counter.tick()
+    assert [m.n for m in counter.context.outputs["count"]] == [1, 2]
+    demo.Printer().on_count(demo.Count(n=3))

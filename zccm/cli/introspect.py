@@ -17,6 +17,7 @@ import zenoh
 
 from zccm.deploy.yamlsrc import parse_value
 from zccm.errors import AdminError, DecodeError, clipped, zenoh_reason
+from zccm.model import foxglove
 from zccm.model.message import (
     Envelope,
     describe_payload,
@@ -105,8 +106,11 @@ def resolve_key(session: zenoh.Session, target: str) -> str:
 
 
 def echo(session: zenoh.Session, target: str, out: TextIO, *, count: int | None = None,
-         timeout: float | None = None) -> int:
+         timeout: float | None = None, field: str | None = None) -> int:
+    """Each message as a JSON line; with ``field``, only that field of its data, which the
+    first message must have (a misspelt field is said at once, not printed as nulls)."""
     key = resolve_key(session, target)
+    path = field_path(field) if field else None
     samples: queue.SimpleQueue[zenoh.Sample] = queue.SimpleQueue()
     subscriber = session.declare_subscriber(key, samples.put)
     seen = 0
@@ -126,12 +130,45 @@ def echo(session: zenoh.Session, target: str, out: TextIO, *, count: int | None 
                 print(f"{sample.key_expr}: a batch that does not split: {exc}", file=sys.stderr)
                 continue
             for encoding, payload, head in messages[:None if count is None else count - seen]:
-                print(json.dumps(_describe(str(sample.key_expr), encoding, payload, head)),
-                      file=out, flush=True)
+                described = _describe(str(sample.key_expr), encoding, payload, head)
+                shown = described if path is None else field_of(
+                    described["data"], path, f"{described['type']} on {described['key']}")
+                print(json.dumps(shown), file=out, flush=True)
                 seen += 1
     finally:
         subscriber.undeclare()
     return 0
+
+
+def field_path(text: str) -> list[str | int]:
+    """``a.b.0`` or ``a.b[0]`` as the names and indexes it walks."""
+    parts: list[str | int] = []
+    for part in text.replace("[", ".").replace("]", "").split("."):
+        if not part:
+            raise AdminError(f"--field {text}: an empty part (expected a.b, a.0 or a[0])")
+        parts.append(int(part) if part.lstrip("-").isdigit() else part)
+    return parts
+
+
+def field_of(data: Any, path: list[str | int], what: str) -> Any:
+    """The value at ``path`` in a message's data; AdminError naming what is there instead."""
+    value = data
+    for depth, part in enumerate(path):
+        walked = ".".join(map(str, path[:depth])) or "the message"
+        indexed = isinstance(part, int) and isinstance(value, list) \
+            and -len(value) <= part < len(value)
+        if indexed or (isinstance(part, str) and isinstance(value, dict) and part in value):
+            value = value[part]
+        elif isinstance(value, dict):
+            raise AdminError(f"--field: {walked} of {what} has no field '{part}' (fields:"
+                             f" {', '.join(map(str, value)) or 'none'})")
+        elif isinstance(value, list):
+            raise AdminError(f"--field: {walked} of {what} is a list of {len(value)}, so"
+                             f" '{part}' is not an index of it")
+        else:
+            raise AdminError(f"--field: {walked} of {what} is {json.dumps(value)[:40]}, which"
+                             f" has no '{part}'")
+    return value
 
 
 def _describe(key: str, encoding: str, payload: bytes, head: bytes | None) -> dict[str, Any]:
@@ -356,8 +393,13 @@ def topics(session: zenoh.Session) -> dict[str, dict[str, Any]]:
     return dict(sorted(found.items()))
 
 
-def topic_list(session: zenoh.Session, out: TextIO, *, as_json: bool = False) -> int:
+def topic_list(session: zenoh.Session, out: TextIO, *, as_json: bool = False,
+               names: bool = False) -> int:
     found = topics(session)
+    if names:
+        for key in found:
+            print(key, file=out)
+        return 0
     if as_json:
         print(json.dumps(list(found.values()), indent=1), file=out)
         return 0
@@ -384,11 +426,44 @@ def topic_info(session: zenoh.Session, target: str, out: TextIO, *, as_json: boo
     return 0
 
 
+def foxglove_writers() -> dict[str, list[str]]:
+    """Each Foxglove schema zccm writes, and the zccm types written in it."""
+    found: dict[str, list[str]] = {}
+    for name in protocol.known_message_types():
+        cls = message_type(name)
+        if cls is None or cls.type_name() != name:  # an older name of a type: listed once
+            continue
+        for schema in cls.__foxglove_schemas__:
+            found.setdefault(schema, []).append(name)
+    return found
+
+
+def interface_list(out: TextIO) -> int:
+    for name in protocol.known_message_types():
+        shown = getattr(message_type(name), "__foxglove_schemas__", ())
+        print(name + (f"  (in Foxglove: {', '.join(shown)})" if shown else ""), file=out)
+    for schema, writers in sorted(foxglove_writers().items()):
+        print(f"{schema}  (Foxglove's; zccm writes {', '.join(writers)} in it)", file=out)
+    return 0
+
+
 def interface_show(name: str, out: TextIO) -> int:
+    """A zccm type's JSON Schema, or one of Foxglove's by the name Foxglove shows for a
+    channel, with the zccm types written in it."""
     cls = message_type(name)
+    if cls is None and name in foxglove.SCHEMAS:
+        writers = foxglove_writers().get(name, [])
+        print(f"Foxglove's {name}; zccm writes {', '.join(writers) or 'no type'} in it"
+              " (`zccm interface show TYPE` for the type itself)", file=sys.stderr)
+        print(json.dumps(foxglove.SCHEMAS[name], indent=1), file=out)
+        return 0
     if cls is None:
-        known = ", ".join(protocol.known_message_types())
+        known = ", ".join([*protocol.known_message_types(), *sorted(foxglove.SCHEMAS)])
         raise AdminError(f"{name}: no such message type here (known: {known})")
+    shown = cls.__foxglove_schemas__
+    if shown:
+        print(f"in recordings and the live view, Foxglove shows it as {' or '.join(shown)}"
+              f" (`zccm interface show {shown[0]}`)", file=sys.stderr)
     print(json.dumps(cls.model_json_schema(), indent=1), file=out)
     return 0
 

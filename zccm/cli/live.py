@@ -30,19 +30,10 @@ def add_verbs(verbs: Verbs) -> None:
     verbs.add("list", list_instances, "list live instances with node, type and state")
     p = verbs.add("ports", ports, "show an instance's ports and connections")
     p.add_argument("instance", help="INSTANCE or DEPLOYMENT/INSTANCE")
-    p = verbs.add("echo", echo, "print the messages on a key, one JSON line each")
-    p.add_argument("key", help="key expression or INSTANCE.PORT")
-    p.add_argument("--count", type=count, help="exit after N messages")
-    p.add_argument("--timeout", type=positive, help="give up after S seconds without a message")
-    p = verbs.add("hz", hz, "print the rate of messages on a key")
-    p.add_argument("key", help="key expression or INSTANCE.PORT")
-    p.add_argument("-w", "--window", type=count, default=10000, metavar="N",
-                   help="the rate over the last N messages, as ros2 topic hz (default: 10000)")
-    p.add_argument("--every", type=positive, default=1.0, metavar="S",
-                   help="report every S seconds (default: 1)")
-    p.add_argument("--duration", type=seconds, help="exit after S seconds")
+    echo_arguments(verbs.add("echo", echo, "print the messages on a key, one JSON line each"))
+    hz_arguments(verbs.add("hz", hz, "print the rate of messages on a key"))
     p = verbs.add("pub", pub, "publish a JSON message on a key")
-    p.add_argument("key", help="key or INSTANCE.PORT")
+    live_key(p.add_argument("key", help="key or INSTANCE.PORT"))
     p.add_argument("json", help="the message as JSON")
     p.add_argument("--type", help="message type name (default: the port's)")
     p.add_argument("--count", type=count, default=1)
@@ -56,15 +47,23 @@ def add_verbs(verbs: Verbs) -> None:
     p.add_argument("instance")
     p.add_argument("attr", nargs="?")
     p.add_argument("value", nargs="?", help="YAML value (for set)")
-    p = verbs.add("topic", topic, "the live data keys: list, or info KEY (type, who"
-                  " publishes and reads it)")
-    p.add_argument("action", choices=("list", "info"))
-    p.add_argument("key", nargs="?", help="for info: key or INSTANCE.PORT")
-    p.add_argument("--json", action="store_true")
+    p = verbs.add("topic", topic, "the live data keys, as ros2 topic: list, info KEY (type, who"
+                  " publishes and reads it), echo KEY, hz KEY", domain=False)
+    actions = p.add_subparsers(dest="action", required=True, metavar="ACTION")
+    listing = _domain(actions.add_parser("list", help="every live data key"))
+    listing.add_argument("--json", action="store_true")
+    listing.add_argument("--names", action="store_true",
+                         help="only the keys, one per line (for scripts and completion)")
+    about = _domain(actions.add_parser("info", help="a key's type, publishers and readers"))
+    live_key(about.add_argument("key", help="key or INSTANCE.PORT"))
+    about.add_argument("--json", action="store_true")
+    echo_arguments(_domain(actions.add_parser("echo", help="as zccm echo")))
+    hz_arguments(_domain(actions.add_parser("hz", help="as zccm hz")))
     p = verbs.add("interface", interface, "message types: list, or show TYPE (its JSON"
                   " Schema)", domain=False)
     p.add_argument("action", choices=("list", "show"))
-    p.add_argument("type", nargs="?", help="for show: a type name, e.g. thesis.Pose2D")
+    p.add_argument("type", nargs="?", help="for show: a type name, e.g. thesis.Pose2D, or one"
+                   " of Foxglove's as Foxglove shows it, e.g. foxglove.PoseInFrame")
     p = verbs.add("view", view, "serve the live domain to Foxglove (WebSocket, port 8765)")
     p.add_argument("--deployment", type=deployment, default="*", metavar="NAME",
                    help="default: every one")
@@ -75,6 +74,48 @@ def add_verbs(verbs: Verbs) -> None:
                    help="the log time Foxglove gets: when the view received the message"
                    " (default) or its stamp (the deployment clock)")
     p.add_argument("--duration", type=seconds, metavar="S", help="stop after S seconds")
+
+
+# what completes a key argument in a shell: the live data keys, as keys and INSTANCE.PORT
+LIVE_KEYS = "zccm topic list --names 2>/dev/null"
+AS_INSTANCE_PORT = r"sed -n 's#^zccm/[^/]*/\([^/]*\)/\(.*\)$#\1.\2#p'"
+BASH_LIVE_KEYS = f"""
+_zccm_live_keys() {{
+  local found="$({LIVE_KEYS})"
+  compgen -W "$found $(printf '%s\\n' "$found" | {AS_INSTANCE_PORT})" -- "$1"
+}}"""
+
+
+def live_key(action: argparse.Action) -> None:
+    action.complete = {  # type: ignore[attr-defined]
+        "bash": "_zccm_live_keys", "zsh": f"($({LIVE_KEYS}))", "tcsh": f"`{LIVE_KEYS}`",
+        "preamble": {"bash": BASH_LIVE_KEYS}}
+
+
+def _domain(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    parser.add_argument("--domain", metavar="FILE",
+                        help="domain file (default: everything on this machine)")
+    return parser
+
+
+def echo_arguments(p: argparse.ArgumentParser) -> None:
+    p.set_defaults(run=echo)
+    live_key(p.add_argument("key", help="key expression or INSTANCE.PORT"))
+    p.add_argument("--count", type=count, help="exit after N messages")
+    p.add_argument("--timeout", type=positive, help="give up after S seconds without a message")
+    p.add_argument("--field", metavar="A.B",
+                   help="print only this field of each message's data (as ros2 topic echo"
+                   " --field; an index as s.0 or s[0])")
+
+
+def hz_arguments(p: argparse.ArgumentParser) -> None:
+    p.set_defaults(run=hz)
+    live_key(p.add_argument("key", help="key expression or INSTANCE.PORT"))
+    p.add_argument("-w", "--window", type=count, default=10000, metavar="N",
+                   help="the rate over the last N messages, as ros2 topic hz (default: 10000)")
+    p.add_argument("--every", type=positive, default=1.0, metavar="S",
+                   help="report every S seconds (default: 1)")
+    p.add_argument("--duration", type=seconds, help="exit after S seconds")
 
 
 @on_a_session
@@ -90,7 +131,7 @@ def ports(session: zenoh.Session, args: argparse.Namespace) -> int:
 @on_a_session
 def echo(session: zenoh.Session, args: argparse.Namespace) -> int:
     return introspect.echo(session, args.key, sys.stdout, count=args.count,
-                           timeout=args.timeout)
+                           timeout=args.timeout, field=args.field)
 
 
 @on_a_session
@@ -144,18 +185,13 @@ def config(session: zenoh.Session, args: argparse.Namespace) -> int:
 @on_a_session
 def topic(session: zenoh.Session, args: argparse.Namespace) -> int:
     if args.action == "list":
-        return introspect.topic_list(session, sys.stdout, as_json=args.json)
-    if not args.key:
-        raise UsageError("zccm topic info needs a KEY (or INSTANCE.PORT)")
+        return introspect.topic_list(session, sys.stdout, as_json=args.json, names=args.names)
     return introspect.topic_info(session, args.key, sys.stdout, as_json=args.json)
 
 
 def interface(args: argparse.Namespace) -> int:
-    from zccm.wire.protocol import known_message_types
-
     if args.action == "list":
-        print("\n".join(known_message_types()))
-        return 0
+        return introspect.interface_list(sys.stdout)
     if not args.type:
         raise UsageError("zccm interface show needs a TYPE (`zccm interface list` names them)")
     return introspect.interface_show(args.type, sys.stdout)

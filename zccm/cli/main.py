@@ -12,12 +12,12 @@ from typing import Any
 
 import zenoh
 
-from zccm.cli import doctor, graph, launching, live, plan, recordings
+from zccm.cli import doctor, graph, launching, layout, live, plan, playback, recordings
 from zccm.cli.arguments import Verbs
 from zccm.cli.terminal import escaped_output
 from zccm.errors import PlanError, UsageError, ZccmError, zenoh_reason
 
-VERB_MODULES = (plan, launching, recordings, graph, live, doctor)
+VERB_MODULES = (plan, launching, recordings, playback, graph, layout, live, doctor)
 
 
 def parser() -> argparse.ArgumentParser:

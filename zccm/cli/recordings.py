@@ -4,8 +4,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import zenoh
 
 from zccm.cli.arguments import (
     Verbs,
@@ -19,6 +23,9 @@ from zccm.cli.arguments import (
 from zccm.deploy.domain import join, load_domain, open_session, unlinked
 from zccm.errors import UsageError, ZccmError
 from zccm.files import regular_input
+
+if TYPE_CHECKING:
+    from zccm.data.replay import ReplayStats
 
 
 def add_verbs(verbs: Verbs) -> None:
@@ -40,11 +47,15 @@ def add_verbs(verbs: Verbs) -> None:
     p.add_argument("file")
     p.add_argument("--plan", action="store_true", help="also print the stored plan and metadata")
     p.add_argument("--json", action="store_true", help="the summary as one JSON object")
-    p = verbs.add("mcap", mcap, "MCAP file tools: recover IN OUT, export --ros2 IN OUT, "
-                  "export --rosbag2 IN DIR", domain=False)
-    p.add_argument("action", choices=("recover", "export"))
+    p = verbs.add("mcap", mcap, "MCAP file tools: cat FILE (its messages as JSON lines), "
+                  "recover IN OUT, export --ros2 IN OUT, export --rosbag2 IN DIR", domain=False)
+    p.add_argument("action", choices=("cat", "recover", "export"))
     p.add_argument("input")
-    p.add_argument("output")
+    p.add_argument("output", nargs="?", help="recover, export: what to write")
+    p.add_argument("--topics", action="extend", type=listed, default=[], metavar="GLOB",
+                   help="cat: only these keys; repeatable, or A,B")
+    p.add_argument("--exclude", action="extend", type=listed, default=[], metavar="GLOB",
+                   help="cat: repeatable, or A,B")
     form = p.add_mutually_exclusive_group()
     form.add_argument("--ros2", action="store_true",
                       help="export: one .mcap in standard ROS 2 types (CDR)")
@@ -52,9 +63,9 @@ def add_verbs(verbs: Verbs) -> None:
                       help="export: the same as a rosbag2 folder OUT (the .mcap and "
                            "metadata.yaml, for `ros2 bag`)")
     p.add_argument("--start", type=seconds, metavar="S",
-                   help="export: from S seconds into the recording")
+                   help="cat, export: from S seconds into the recording")
     p.add_argument("--end", type=seconds, metavar="S",
-                   help="export: up to S seconds into the recording")
+                   help="cat, export: up to S seconds into the recording")
     p = verbs.add("replay", replay, "publish a recording's messages on their keys")
     p.add_argument("file")
     p.add_argument("--rate", type=seconds, default=1.0, help="0: as fast as possible")
@@ -65,6 +76,8 @@ def add_verbs(verbs: Verbs) -> None:
     p.add_argument("--start", type=seconds, metavar="S", help="seconds into the recording")
     p.add_argument("--end", type=seconds, metavar="S")
     p.add_argument("--loop", action="store_true")
+    p.add_argument("--start-paused", action="store_true",
+                   help="begin paused (space or `zccm replay-control resume` starts it)")
     p.add_argument("--remap", action="extend", type=listed, default=[], metavar="OLD=NEW",
                    help="repeatable, or A,B")
     p.add_argument("--clock", action="store_true", help="also publish the deployment clock")
@@ -138,23 +151,13 @@ def info(args: argparse.Namespace) -> int:
 
 
 def mcap(args: argparse.Namespace) -> int:
+    if args.action == "cat":
+        return cat(args)
+    if args.output is None:
+        raise UsageError(f"zccm mcap {args.action} needs an output: `zccm mcap {args.action}"
+                         f"{' --ros2' if args.action == 'export' else ''} IN OUT`")
     if args.action == "export":
-        from zccm.data.ros2export import export, export_rosbag2
-
-        if args.rosbag2:
-            regular_input(args.input, "IN")
-            counts = export_rosbag2(Path(args.input), Path(args.output), start=args.start,
-                                    end=args.end)
-        elif args.ros2:
-            counts = export(Path(args.input), output_file(args.output, "OUT",
-                                                          inputs=[args.input]),
-                            start=args.start, end=args.end)
-        else:
-            raise UsageError("zccm mcap export needs --ros2 (one .mcap) or --rosbag2 (a "
-                             "rosbag2 folder)")
-        made = ", ".join(f"{n} {t}" for t, n in sorted(counts.items())) or "no messages"
-        print(f"wrote {args.output}: {made}")
-        return 0
+        return export(args)
     from zccm.data.mcapfile import recover
 
     target = output_file(args.output, "OUT", inputs=[args.input])
@@ -164,8 +167,56 @@ def mcap(args: argparse.Namespace) -> int:
     return 0
 
 
+def cat(args: argparse.Namespace) -> int:
+    from zccm.data.listing import cat as rows
+
+    printed = 0
+    for row in rows(Path(args.input), topics=args.topics, exclude=args.exclude,
+                    start=args.start, end=args.end):
+        if "problem" in row:
+            print(f"warning: {row['problem']}", file=sys.stderr)
+            continue
+        print(json.dumps(row))
+        printed += 1
+    if not printed:
+        raise ZccmError(f"nothing to print from {args.input}: no message matches --topics,"
+                        " --exclude, --start and --end")
+    return 0
+
+
+def export(args: argparse.Namespace) -> int:
+    from zccm.cli.playback import progress_lines, recording_span
+    from zccm.data.ros2export import LEFT_OUT, SKIPPED, export_rosbag2
+    from zccm.data.ros2export import export as to_mcap
+
+    if not args.rosbag2 and not args.ros2:
+        raise UsageError("zccm mcap export needs --ros2 (one .mcap) or --rosbag2 (a "
+                         "rosbag2 folder)")
+    regular_input(args.input, "IN")
+    where = {"at": 0.0, "count": 0}
+
+    def progress(at: float, count: int) -> None:
+        where["at"], where["count"] = at, count
+
+    selection = {"start": args.start, "end": args.end, "progress": progress}
+    with progress_lines("export", recording_span(Path(args.input)),
+                        lambda: (where["at"], int(where["count"]), "")):
+        if args.rosbag2:
+            counts = export_rosbag2(Path(args.input), Path(args.output), **selection)
+        else:
+            counts = to_mcap(Path(args.input), output_file(args.output, "OUT",
+                                                           inputs=[args.input]), **selection)
+    made = ", ".join(f"{n} {t}" for t, n in sorted(counts.items())) or "no messages"
+    if not set(counts) - {SKIPPED, LEFT_OUT}:  # an empty bag is no export: none is left
+        output = Path(args.output)
+        shutil.rmtree(output) if args.rosbag2 else output.unlink()
+        raise ZccmError(f"nothing exported from {args.input} ({made}): no message within"
+                        " --start and --end")
+    print(f"wrote {args.output}: {made}")
+    return 0
+
+
 def replay(args: argparse.Namespace) -> int:
-    from zccm.data.replay import Player, ReplayStats
 
     remap = {}
     for item in args.remap:
@@ -193,8 +244,7 @@ def replay(args: argparse.Namespace) -> int:
             missing = join(session, domain)
             if missing:
                 print(f"warning: {unlinked(missing, domain.stuck_after)}", file=sys.stderr)
-            stats = Player(session, Path(args.file), loop=args.loop, clock=args.clock,
-                           **playing).run()
+            stats = _play(session, args, playing)
         finally:
             session.close()
     if stats is not None and stats.published == 0 and code == 0:  # selected nothing
@@ -206,3 +256,36 @@ def replay(args: argparse.Namespace) -> int:
         for reason, skipped_count in stats.skipped.items():
             print(f"skipped {skipped_count}: {reason}", file=sys.stderr)
     return code
+
+
+def _play(session: zenoh.Session, args: argparse.Namespace,
+          playing: dict[str, Any]) -> ReplayStats:
+    """Play the file with its controls: keys on a terminal, queries on the domain, and a
+    progress line every few seconds."""
+    from zccm.cli.playback import KEYS, progress_lines, recording_span, terminal_keys
+    from zccm.data.replay import PlayControl, Player, player_name, serve_control
+
+    control = PlayControl(paused=args.start_paused)
+    name = player_name()
+    keyed = sys.stdin.isatty()
+
+    def announce() -> None:
+        how = KEYS if keyed else f"`zccm replay-control pause|resume|step --player {name}`"
+        state = "paused" if args.start_paused else "playing"
+        print(f"replay {name}: {state} {args.file} ({how})", file=sys.stderr, flush=True)
+
+    player = Player(session, Path(args.file), loop=args.loop, clock=args.clock,
+                    control=control, announce=announce, **playing)
+
+    def status() -> tuple[float, int, str]:
+        return player.span, player.stats.published, ", paused" if control.paused else ""
+
+    served = serve_control(session, control, name, lambda: {
+        "file": args.file, "offset_s": round(player.span, 3),
+        "published": player.stats.published})
+    try:
+        with terminal_keys(control), progress_lines(
+                "replay", recording_span(Path(args.file)), status):
+            return player.run()
+    finally:
+        served.undeclare()

@@ -40,6 +40,7 @@ from zccm.model.message import Envelope, message_type, split_encoding
 from zccm.model.message import Message as ZccmMessage
 from zccm.wire import keys
 from zccm.wire.batch import messages_of
+from zccm.wire.protocol import LogEvent
 
 log = logging.getLogger("zccm.recording")
 COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
@@ -97,7 +98,7 @@ class ChannelInfo:
 class RecordStats:
     samples: int = 0  # taken off the subscriptions, selected: each written or dropped
     written: int = 0  # the samples' messages (a batch is several)
-    derived: int = 0  # written beside them for Foxglove (a pose's frame transform)
+    derived: int = 0  # written beside them for Foxglove (a pose's frame, the gathered log)
     files: list[Path] = field(default_factory=list)
     dropped: dict[str, dict[str, int]] = field(default_factory=dict)  # key -> reason -> count
     failure: str = ""  # why the recording ended before it was stopped; empty if it did not
@@ -109,7 +110,8 @@ class RecordStats:
     def summary(self) -> list[str]:
         """What a recording says when it ends: true to the files, every drop accounted for."""
         files = ", ".join(map(str, self.files))
-        derived = f" ({self.derived} of them Foxglove frame transforms)" if self.derived else ""
+        derived = (f" ({self.derived} of them derived for Foxglove: frame transforms and the"
+                   " gathered log)") if self.derived else ""
         lines = [f"recorded {self.written + self.derived} messages to {files}{derived}"]
         if self.dropped:
             lines.append(f"dropped {self.undecodable} samples that could not be recorded:")
@@ -301,11 +303,11 @@ class Recorder:
             if data is None:
                 raise Unrecordable(f"does not decode as {info.type_name or 'its type'}")
             out.append((info.id, data, published, sequence, False))
-            for suffix, schema_name, shape in foxglove_extras(info, payload, envelope):
-                channel = self._derived.get(f"{key}/{suffix}")
+            for derived, schema_name, shape in foxglove_extras(key, info, payload, envelope):
+                channel = self._derived.get(derived)
                 if channel is None:
-                    channel = self._derived[f"{key}/{suffix}"] = self._register(
-                        f"{key}/{suffix}", schema_name, foxglove.SCHEMAS[schema_name],
+                    channel = self._derived[derived] = self._register(
+                        derived, schema_name, foxglove.SCHEMAS[schema_name],
                         {"zccm.kind": "derived", "zccm.from": key})
                 out.append((channel, json.dumps(shape).encode(), published, sequence, True))
         return out
@@ -347,14 +349,23 @@ def channel_form(encoding: str, payload: bytes, envelope: Envelope | None) -> Ch
     return ChannelInfo(0, kind, cls, schema, schema_name, type_name)
 
 
-def foxglove_extras(info: ChannelInfo, payload: bytes,
+def foxglove_extras(key: str, info: ChannelInfo, payload: bytes,
                     envelope: Envelope | None) -> list[tuple[str, str, dict[str, Any]]]:
-    """What a message adds for Foxglove beside itself (a pose's frame transform), each
-    (channel suffix, schema name, shape); written on channels of their own, never replayed."""
-    if info.cls is None or not hasattr(info.cls, "foxglove_extras"):
+    """What a message adds for Foxglove beside itself, each (channel key, schema name, shape);
+    written on channels of their own, never replayed: a pose's frame transform under its own
+    key, and every log record once more on the deployment's ``@log``, since a Log panel
+    shows one topic."""
+    extended = info.cls is LogEvent or hasattr(info.cls, "foxglove_extras")
+    if info.cls is None or not extended:
         return []
     message = _decode(info.cls, payload, envelope)
-    return [] if message is None else message.foxglove_extras()  # type: ignore[attr-defined]
+    if message is None:
+        return []
+    extras = [(f"{key}/{suffix}", schema_name, shape) for suffix, schema_name, shape
+              in getattr(message, "foxglove_extras", list)()]
+    if isinstance(message, LogEvent):
+        extras.append((keys.log(keys.deployment_of(key)), *message.to_foxglove()))
+    return extras
 
 
 def foxglove_data(info: ChannelInfo, payload: bytes, envelope: Envelope | None) -> bytes | None:

@@ -11,11 +11,14 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import socket
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import zenoh
 from mcap.records import Schema as McapSchema
@@ -51,6 +54,73 @@ class Sample:
     sequence: int
 
 
+class PlayControl:
+    """Pause, resume and step for a player, from keys on a terminal or a query on the
+    domain, as ros2 bag play's pause, resume and play_next: paused, the player holds the next
+    message and its pace; each step lets one message out at once."""
+
+    def __init__(self, *, paused: bool = False) -> None:
+        self._changed = threading.Condition()
+        self.paused = paused
+        self._steps = 0
+
+    def pause(self) -> None:
+        with self._changed:
+            self.paused = True
+
+    def resume(self) -> None:
+        with self._changed:
+            self.paused, self._steps = False, 0
+            self._changed.notify_all()
+
+    def toggle(self) -> None:
+        self.resume() if self.paused else self.pause()
+
+    def step(self) -> None:
+        """One message now, the player staying paused (pausing it if it was playing)."""
+        with self._changed:
+            self.paused = True
+            self._steps += 1
+            self._changed.notify_all()
+
+    def gate(self, stop: threading.Event) -> tuple[float, bool]:
+        """Wait while paused; (seconds waited, whether a step let this message out)."""
+        began = time.perf_counter()
+        with self._changed:
+            while self.paused and not self._steps and not stop.is_set():
+                self._changed.wait(0.1)
+            stepped = self.paused and self._steps > 0
+            if stepped:
+                self._steps -= 1
+        return time.perf_counter() - began, stepped
+
+
+CONTROL_OPS = ("pause", "resume", "toggle", "step", "status")
+
+
+def player_name() -> str:
+    """This process's name as a player on the domain: host and process id."""
+    host = "".join(c if c.isalnum() or c in "-_" else "-" for c in socket.gethostname())
+    return f"{host or 'host'}-{os.getpid()}"
+
+
+def serve_control(session: zenoh.Session, control: PlayControl, name: str,
+                  status: Callable[[], dict[str, Any]]) -> zenoh.Queryable:
+    """Answer ``zccm/@replay/NAME/OP`` queries: the op done, then the player's status."""
+
+    def answer(query: zenoh.Query) -> None:
+        op = str(query.key_expr).rsplit("/", 1)[-1]
+        if op not in CONTROL_OPS:
+            query.reply_err(json.dumps({"error": f"no op '{op}' (ops: {', '.join(CONTROL_OPS)})"}))
+            return
+        if op != "status":
+            getattr(control, op)()
+        query.reply(query.key_expr, json.dumps({"player": name, "paused": control.paused,
+                                                **status()}))
+
+    return session.declare_queryable(keys.replay_control(name, "*"), answer)
+
+
 class Player:
     """Reads a recording back (``samples``) and, with a session, puts each message on its
     key again at the recorded timing scaled by ``rate`` (``run``)."""
@@ -60,13 +130,17 @@ class Player:
                  start: float | None = None, end: float | None = None, loop: bool = False,
                  remap: dict[str, str] | None = None, clock: bool = False,
                  stop: threading.Event | None = None, within: list[str] | None = None,
-                 timing: str = "log", admin: bool = False) -> None:
+                 timing: str = "log", admin: bool = False,
+                 control: PlayControl | None = None,
+                 announce: Callable[[], None] | None = None) -> None:
         """``within``: keys must also match one of these (the outputs of replaced instances);
         ``admin``: read the instances' admin events and logs too (an export; replay leaves
         them out, since the instances that made them are not running);
         ``timing``: pace by the MCAP log time ("log", wall time when recorded) or by each
         message's own stamp ("stamp", the deployment clock, simulated time in a plan with a
-        clock source); a message without a stamp keeps the pace of the one before it."""
+        clock source); a message without a stamp keeps the pace of the one before it;
+        ``control``: pause and step it while it plays; ``announce``: called once, before
+        the first message goes out (a replay that selects nothing says only that)."""
         if timing not in ("log", "stamp"):
             raise RecordingError(f"--timing {timing}: expected log or stamp")
         self.timing = timing
@@ -86,6 +160,8 @@ class Player:
         self.remap = remap or {}
         self.stop = stop or threading.Event()
         self.stats = ReplayStats()
+        self.control = control
+        self.announce = announce
         self._publishers: dict[tuple[str, str], zenoh.Publisher] = {}
         self._keys_checked: dict[str, bool] = {}
         self._schemas: dict[int, dict] = {}
@@ -221,7 +297,7 @@ class Player:
         """Publish at the recorded pace; False if there was nothing to publish."""
         origin_log: int | None = None
         origin_wall = time.perf_counter() + 0.05
-        paced = 0
+        paced, target = 0, 0.0
         for sample in samples:
             if self.stop.is_set():
                 return True
@@ -232,20 +308,44 @@ class Player:
                 paced = sample.log_ns
             if origin_log is None:
                 origin_log = paced
-            if self.rate > 0:
+                if self.announce is not None:
+                    self.announce()
+                    self.announce = None
+            while True:  # until this sample's turn: its time come, or a step
+                stepped = False
+                if self.control is not None:
+                    waited, stepped = self.control.gate(self.stop)
+                    # paused time is no part of the recording's pace; a stepped message goes
+                    # now, and the pace goes on from it
+                    origin_wall += waited
+                    if stepped and self.rate > 0:
+                        origin_wall = time.perf_counter() - (paced - origin_log) / 1e9 / \
+                            self.rate
+                if self.stop.is_set():
+                    return True
+                if self.rate == 0 or stepped:
+                    break
                 target = origin_wall + (paced - origin_log) / 1e9 / self.rate
-                while (ahead := target - time.perf_counter()) > SPIN:
-                    time.sleep(ahead - SPIN)
-                while time.perf_counter() < target:
-                    pass
+                if self._wait_until(target):
+                    break
             attachment = Envelope(time.time_ns(), sample.publish_ns, sample.sequence,
                                   sample.attachment_header).pack()
             self._publisher(sample.key, sample.encoding).put(sample.payload,
                                                              attachment=attachment)
-            if self.rate > 0:
+            if self.rate > 0 and not stepped:
                 self.stats.errors_ms.append((time.perf_counter() - target) * 1e3)
             self.stats.published += 1
         return origin_log is not None
+
+    def _wait_until(self, target: float) -> bool:
+        """Sleep, then spin, to ``target``; False if paused or stopped on the way."""
+        while (ahead := target - time.perf_counter()) > SPIN:
+            if self.stop.is_set() or (self.control is not None and self.control.paused):
+                return False
+            time.sleep(min(ahead - SPIN, 0.1))
+        while time.perf_counter() < target:
+            pass
+        return True
 
 
 def stamp_ns(sample: Sample) -> int | None:

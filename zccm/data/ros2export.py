@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
@@ -46,6 +46,7 @@ SEPARATOR = "=" * 80
 STRING = "std_msgs/msg/String"
 ODOMETRY = "nav_msgs/msg/Odometry"
 FIXED_TOPICS = {"rosgraph_msgs/msg/Clock": "/clock", "rcl_interfaces/msg/Log": "/rosout"}
+Progress = Callable[[float, int], None]
 SKIPPED = "skipped: did not decode as their type"
 LEFT_OUT = "left out: admin events (states, progress)"
 _FOREVER = "    sec: 2147483647\n    nsec: 4294967295"
@@ -228,17 +229,19 @@ def shaped_messages(source: Path, counts: dict[str, int], *, start: float | None
 
 
 def export(source: Path, target: Path, *, start: float | None = None,
-           end: float | None = None) -> dict[str, int]:
+           end: float | None = None, progress: Progress | None = None) -> dict[str, int]:
     """Write ``target``; the count of messages per ROS 2 type written (and of those
-    skipped or left out). ``start``, ``end``: seconds into the recording, as replay's."""
+    skipped or left out). ``start``, ``end``: seconds into the recording, as replay's;
+    ``progress``: told (seconds into the recording, messages written) as it goes."""
     counts: dict[str, int] = {}
     with written(target) as stream:
-        _write(source, stream, counts, start=start, end=end)
+        _write(source, stream, counts, start=start, end=end, progress=progress)
     return counts
 
 
 def export_rosbag2(source: Path, folder: Path, *, start: float | None = None,
-                   end: float | None = None) -> dict[str, int]:
+                   end: float | None = None, progress: Progress | None = None
+                   ) -> dict[str, int]:
     """Write the rosbag2 folder ``folder`` (refused if it exists, as `ros2 bag record -o`
     refuses): its .mcap and the metadata.yaml that `ros2 bag info` reads."""
     if folder.exists():
@@ -249,19 +252,23 @@ def export_rosbag2(source: Path, folder: Path, *, start: float | None = None,
     folder.mkdir()
     name = f"{folder.name}_0.mcap"
     with written(folder / name) as stream:
-        bag = _write(source, stream, counts, start=start, end=end)
+        bag = _write(source, stream, counts, start=start, end=end, progress=progress)
     (folder / "metadata.yaml").write_text(yaml.safe_dump(metadata(bag, name), sort_keys=False))
     return counts
 
 
 def _write(source: Path, stream: IO[bytes], counts: dict[str, int], *,
-           start: float | None, end: float | None) -> Ros2Writer:
+           start: float | None, end: float | None, progress: Progress | None) -> Ros2Writer:
     bag = Ros2Writer(stream)
-    for topic, datatype, message, sample in shaped_messages(source, counts, start=start,
-                                                            end=end):
+    first: int | None = None
+    for number, (topic, datatype, message, sample) in enumerate(
+            shaped_messages(source, counts, start=start, end=end)):
         bag.write(topic, datatype, message, sample.log_ns, sample.publish_ns,
                   sequence=sample.sequence)
         counts[datatype] = counts.get(datatype, 0) + 1
+        first = sample.log_ns if first is None else first
+        if progress is not None and number % 500 == 0:
+            progress((sample.log_ns - first) / 1e9 + (start or 0.0), number + 1)
     bag.finish()
     return bag
 

@@ -234,8 +234,8 @@ class LiveView:
             return
         now = self.clock.log_time(encoding, payload, envelope)
         channel.log(data, log_time=now)
-        for suffix, schema_name, shape in foxglove_extras(form, payload, envelope):
-            self._extra(f"{key}/{suffix}", schema_name).log(_json(shape), log_time=now)
+        for derived, schema_name, shape in foxglove_extras(key, form, payload, envelope):
+            self._extra(derived, schema_name).log(_json(shape), log_time=now)
 
     def _extra(self, key: str, schema_name: str) -> Any:
         with self.lock:

@@ -44,6 +44,8 @@ class Message(BaseModel):
     __type_name__: ClassVar[str] = ""
     __wire_aliases__: ClassVar[tuple[str, ...]] = ()
     __blob_field__: ClassVar[str | None] = None
+    # the Foxglove schemas ``to_foxglove`` writes a message in (Foxglove shows those names)
+    __foxglove_schemas__: ClassVar[tuple[str, ...]] = ()
     __header_fields__: ClassVar[set[str]] = set()
     __header_model__: ClassVar[type[BaseModel] | None] = None
 

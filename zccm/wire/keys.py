@@ -179,6 +179,17 @@ def deployment_of(key: str) -> str:
     return key.split("/")[1]
 
 
+def replay_control(player: str = "*", op: str = "*") -> str:
+    """Where a running `zccm replay` answers pause, resume, toggle, step and status."""
+    return f"{ROOT}/@replay/{player}/{op}"
+
+
+def log(deployment: str) -> str:
+    """Where recordings and the live view gather every instance's log records, for the one
+    topic a Foxglove Log panel shows."""
+    return f"{ROOT}/{deployment}/@log"
+
+
 def plan_graph(deployment: str) -> str:
     """Where the live view serves a launched plan's component graph."""
     return f"{ROOT}/{deployment}/@plan"

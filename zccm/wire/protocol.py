@@ -196,6 +196,7 @@ class LogEvent(Message):
     so that recordings and the live view hold the logs as Foxglove's Log."""
 
     __type_name__ = "zccm.LogEvent"
+    __foxglove_schemas__ = ("foxglove.Log",)
     stamp: float  # the deployment clock
     level: str  # DEBUG, INFO, WARNING, ERROR, CRITICAL
     logger: str

@@ -28,6 +28,18 @@ def test_tools_on_a_running_plan(procs: Processes, tmp_path: Path) -> None:
     assert lines[1]["seq"] == lines[0]["seq"] + 1 and lines[0]["data"]["text"] == "hello"
     full_key = procs.run("echo", "zccm/services/talker/count", "--count", "1")
     assert full_key.returncode == 0 and '"key": "zccm/services/talker/count"' in full_key.stdout
+    field = procs.run("topic", "echo", "talker.count", "--count", "2", "--field", "text")
+    assert field.stdout.splitlines() == ['"hello"', '"hello"'], field.stderr
+    misspelt = procs.run("echo", "talker.count", "--count", "1", "--field", "txt")
+    assert misspelt.returncode == 1 and "has no field 'txt' (fields: " in misspelt.stderr
+    assert "zccm/services/talker/count" in procs.run("topic", "list", "--names").stdout.split()
+    completing = ('source <(zccm completion bash); COMP_WORDS=(zccm echo talk); COMP_CWORD=2;'
+                  ' _shtab_zccm; printf "%s\\n" "${COMPREPLY[@]}"')
+    bin_dir = str(Path(ZCCM[0]).parent)
+    completed = subprocess.run(["bash", "-c", completing], capture_output=True, text=True,
+                               env=dict(procs.env, PATH=f"{bin_dir}:{procs.env['PATH']}"),
+                               timeout=60, check=False)
+    assert "talker.count" in completed.stdout.split(), completed.stderr  # a live key
 
     rate = procs.run("hz", "talker.count", "-w", "20", "--every", "0.5", "--duration", "2.2",
                      timeout=20).stdout
@@ -63,7 +75,7 @@ def test_tools_on_a_running_plan(procs: Processes, tmp_path: Path) -> None:
     assert "valid number" in refused.stderr and "Traceback" not in refused.stderr
     unknown = procs.run("config", "set", "talker", "speed", "1")
     assert unknown.returncode == 1 and "unknown attributes: speed" in unknown.stderr
-    slower = procs.run("hz", "talker.count", "--duration", "2.2", timeout=20).stdout
+    slower = procs.run("topic", "hz", "talker.count", "--duration", "2.2", timeout=20).stdout
     assert float(slower.strip().splitlines()[-1].split(": ")[1].split(" Hz")[0]) < 10
 
     illegal = procs.run("call", "talker.@admin.remove", "{}")
@@ -87,8 +99,12 @@ def test_version_interfaces_and_completion(procs: Processes) -> None:
     assert version.returncode == 0 and version.stdout.startswith("zccm ")
     assert "eclipse-zenoh 1." in version.stdout
     assert "thesis.Pose2D" in procs.run("interface", "list").stdout.split()
-    schema = json.loads(procs.run("interface", "show", "thesis.Pose2D").stdout)
-    assert set(schema["properties"]) >= {"x", "y", "theta", "stamp"}
+    shown = procs.run("interface", "show", "thesis.Pose2D")
+    assert set(json.loads(shown.stdout)["properties"]) >= {"x", "y", "theta", "stamp"}
+    assert "Foxglove shows it as foxglove.PoseInFrame" in shown.stderr
+    foxglove = procs.run("interface", "show", "foxglove.PoseInFrame")  # as Foxglove names it
+    assert set(json.loads(foxglove.stdout)["properties"]) >= {"pose", "frame_id"}
+    assert "zccm writes thesis.OdometryEstimate, thesis.Pose2D in it" in foxglove.stderr
     unknown = procs.run("interface", "show", "thesis.Nothing")
     assert unknown.returncode == 1 and "no such message type" in unknown.stderr
     script = procs.run("completion", "bash").stdout
@@ -117,7 +133,7 @@ def test_graph_draws_events_and_facets_differently(procs: Processes, tmp_path: P
     written = procs.run("graph", str(PLANS / "two_nodes.yaml"), "-o", str(tmp_path / "g.dot"))
     assert written.returncode == 0 and (tmp_path / "g.dot").read_text() == dot
     bad = procs.run("graph", str(PLANS / "two_nodes.yaml"), "-o", str(tmp_path / "g.jpg"))
-    assert bad.returncode == 1 and "unknown format 'jpg'" in bad.stderr
+    assert bad.returncode == 2 and "unknown format 'jpg'" in bad.stderr
 
 
 @pytest.mark.parametrize(("sig", "code"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])

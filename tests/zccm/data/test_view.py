@@ -93,23 +93,6 @@ def test_a_launch_serves_its_own_run(procs: Processes, tmp_path: Path) -> None:
     assert {i["name"] for i in graph["instances"]} == {"talker", "listener", "calculator"}
 
 
-def test_the_shipped_layout_names_the_camera_plans_keys() -> None:
-    from tests.conftest import ROOT
-    from zccm.deploy.plan import load_plan
-
-    layout = json.loads((ROOT / "deployments" / "foxglove_layout.json").read_text())
-    plan = load_plan(ROOT / "deployments" / "thesis_camera.yaml")
-    outputs = {f"zccm/{plan.name}/{name}/{port.name}" for name, spec in plan.instances.items()
-               for port in spec.cls.ports().values() if port.kind == "source"}
-    images = [config.get("imageMode", {}) for config in layout["configById"].values()]
-    topics = {m.get(k) for m in images for k in ("imageTopic", "calibrationTopic")} | {
-        key for m in images for key in m.get("annotations", {})} | {
-        path["value"].split(".")[0] for config in layout["configById"].values()
-        for path in config.get("paths", [])} | set(layout["configById"]["3D!scene"]["topics"])
-    topics.discard(None)
-    assert topics and topics <= outputs, topics - outputs
-
-
 def test_a_view_that_cannot_serve_says_why_and_leaves_nothing(procs: Processes,
                                                               tmp_path: Path) -> None:
     """A host that does not resolve, a port in use: one line, and `launch --view --record`
