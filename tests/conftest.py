@@ -155,6 +155,33 @@ def procs(domain_port: int) -> Iterator[Processes]:
         os.kill(pid, signal.SIGKILL)
 
 
+class InProcess:
+    """`zccm ARGS` run in the test's own process on the test's domain port: a tool's whole
+    path (arguments, session, output, exit code) without an interpreter's start, which on
+    a busy 2-core machine costs a few seconds each."""
+
+    def __init__(self, capsys: pytest.CaptureFixture[str]) -> None:
+        self.capsys = capsys
+
+    def run(self, *args: str) -> subprocess.CompletedProcess[str]:
+        from zccm.cli.main import main
+
+        self.capsys.readouterr()
+        try:
+            code = main(list(args))
+        except SystemExit as exc:  # argparse's usage errors
+            code = exc.code if isinstance(exc.code, int) else 2
+        out, err = self.capsys.readouterr()
+        return subprocess.CompletedProcess(["zccm", *args], code, out, err)
+
+
+@pytest.fixture
+def here(domain_port: int, monkeypatch: pytest.MonkeyPatch,
+         capsys: pytest.CaptureFixture[str]) -> InProcess:
+    monkeypatch.setenv("ZCCM_PORT", str(domain_port))
+    return InProcess(capsys)
+
+
 @pytest.fixture
 def cpu_load() -> Iterator[None]:
     """Two processes spinning on the CPU beside the test, as other jobs share a 2-core CI

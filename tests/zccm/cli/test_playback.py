@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 import zenoh
 
-from tests.conftest import ROOT, Processes, wait_for
+from tests.conftest import ROOT, InProcess, Processes, wait_for
 from zccm.cli import playback
 from zccm.data.replay import PlayControl, Player, player_name, serve_control
 from zccm.wire import keys
@@ -115,41 +115,41 @@ def test_progress_lines_say_how_far_of_how_long(monkeypatch: pytest.MonkeyPatch,
     assert playback.recording_span(OLD) == pytest.approx(4.154, abs=0.01)
 
 
-def test_replay_control_drives_a_running_replay(procs: Processes) -> None:
+def test_replay_control_drives_a_running_replay(procs: Processes, here: InProcess) -> None:
     replay = procs.start("replay", str(OLD), "--topics", ODOMETRY[0], "--start-paused")
-    wait_for(lambda: procs.run("replay-control", "status").returncode == 0, timeout=60)
-    status = json.loads(procs.run("replay-control", "status").stdout)
+    wait_for(lambda: here.run("replay-control", "status").returncode == 0, timeout=60)
+    status = json.loads(here.run("replay-control", "status").stdout)
     assert status["paused"] is True and status["published"] == 0
-    stepped = procs.run("replay-control", "step")
+    stepped = here.run("replay-control", "step")
     assert stepped.returncode == 0, stepped.stderr
-    assert procs.run("replay-control", "resume").returncode == 0
+    assert here.run("replay-control", "resume").returncode == 0
     _, err = replay.communicate(timeout=60)
     assert replay.returncode == 0 and "published 599 messages" in err, err
     assert "`zccm replay-control pause|resume|step --player" in err
-    gone = procs.run("replay-control", "status", "--timeout", "0.5")
+    gone = here.run("replay-control", "status", "--timeout", "0.5")
     assert gone.returncode == 1 and "no `zccm replay` is running" in gone.stderr
 
 
 def test_mcap_cat_prints_each_message_and_refuses_a_selection_of_nothing(
-        procs: Processes, tmp_path: Path) -> None:
-    result = procs.run("mcap", "cat", str(OLD), "--topics", "explorer/command")
+        here: InProcess, tmp_path: Path) -> None:
+    result = here.run("mcap", "cat", str(OLD), "--topics", "explorer/command")
     rows = [json.loads(line) for line in result.stdout.splitlines()]
     assert result.returncode == 0 and len(rows) == 18
     assert rows[0]["topic"] == "zccm/thesis-camera/explorer/command"
     assert set(rows[0]["data"]) >= {"u1", "u2", "stamp"}
     exported = tmp_path / "ros2.mcap"
-    assert procs.run("mcap", "export", "--ros2", str(OLD), str(exported)).returncode == 0
-    tf = procs.run("mcap", "cat", str(exported), "--topics", "/tf_static").stdout
+    assert here.run("mcap", "export", "--ros2", str(OLD), str(exported)).returncode == 0
+    tf = here.run("mcap", "cat", str(exported), "--topics", "/tf_static").stdout
     [static] = [json.loads(line) for line in tf.splitlines()]
     assert static["data"]["transforms"][0]["child_frame_id"] == "odom"  # CDR, decoded
-    nothing = procs.run("mcap", "cat", str(OLD), "--topics", "nobody/*")
+    nothing = here.run("mcap", "cat", str(OLD), "--topics", "nobody/*")
     assert nothing.returncode == 1 and "nothing to print" in nothing.stderr
 
 
 def test_an_export_that_selects_nothing_says_so_and_leaves_nothing(
-        procs: Processes, tmp_path: Path) -> None:
+        here: InProcess, tmp_path: Path) -> None:
     for form, target in (("--ros2", tmp_path / "out.mcap"), ("--rosbag2", tmp_path / "bag")):
-        result = procs.run("mcap", "export", form, str(OLD), str(target), "--start", "0.2",
+        result = here.run("mcap", "export", form, str(OLD), str(target), "--start", "0.2",
                            "--end", "0.7")
         assert result.returncode == 1 and "nothing exported" in result.stderr, result.stderr
         assert not target.exists()

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.conftest import ROOT, Processes
+from tests.conftest import ROOT, InProcess
 from zccm.data.layout import (
     MessagePathError,
     layout_problems,
@@ -89,14 +89,14 @@ def test_a_renamed_layout_shows_another_deployment_of_the_same_shape() -> None:
 
 
 def test_the_layout_tool_exits_1_on_problems_and_2_on_a_file_that_is_no_layout(
-        procs: Processes, tmp_path: Path) -> None:
+        here: InProcess, tmp_path: Path) -> None:
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps({"configById": {"RawMessages!x": {
         "topicPath": "zccm/thesis-h1/experiment/@admin/event/progress"}},
         "layout": "RawMessages!x"}))
-    result = procs.run("layout", "check", str(bad))
+    result = here.run("layout", "check", str(bad))
     assert result.returncode == 1 and "column 27: '@' cannot follow here" in result.stdout
     (tmp_path / "no.json").write_text("{\n  \"a\": [1,\n")
-    result = procs.run("layout", "check", str(tmp_path / "no.json"))
+    result = here.run("layout", "check", str(tmp_path / "no.json"))
     assert result.returncode == 2 and "no.json:3:1: not JSON" in result.stderr
     assert "Traceback" not in result.stderr

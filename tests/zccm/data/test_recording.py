@@ -14,7 +14,7 @@ import jsonschema
 import numpy as np
 from mcap.reader import make_reader
 
-from tests.conftest import PLANS, ROOT, Processes, wait_for
+from tests.conftest import PLANS, ROOT, InProcess, Processes, wait_for
 from tests.zccm.data.rosbags_check import converted_count, read_rosbag2
 from zccm.data.mcapfile import summarise as contents
 from zccm.data.replay import Player
@@ -44,7 +44,7 @@ def messages(path: Path) -> list[tuple[str, str, bytes, object]]:
                 for schema, channel, message in make_reader(stream).iter_messages()]
 
 
-def test_every_recorded_message_matches_its_channels_schema(procs: Processes,
+def test_every_recorded_message_matches_its_channels_schema(here: InProcess, procs: Processes,
                                                             tmp_path: Path) -> None:
     plan = video_plan(tmp_path)
     recording = tmp_path / "run.mcap"
@@ -77,7 +77,7 @@ def test_every_recorded_message_matches_its_channels_schema(procs: Processes,
 
     # the same run for ROS 2 tools: every message read back by rosbags, and converted
     bag = tmp_path / "video_bag"
-    exported = procs.run("mcap", "export", "--rosbag2", str(recording), str(bag))
+    exported = here.run("mcap", "export", "--rosbag2", str(recording), str(bag))
     assert exported.returncode == 0, exported.stderr
     counts, kept = read_rosbag2(bag)
     assert counts["/video/camera/image"] == 30
@@ -87,18 +87,18 @@ def test_every_recorded_message_matches_its_channels_schema(procs: Processes,
     assert front.__msgtype__ == "visualization_msgs/msg/ImageMarker"
     assert {log.name for log in kept["/rosout"]} >= {"zccm.camera"}  # components' logs
     assert converted_count(bag, tmp_path / "video.bag") == sum(counts.values())
-    info = procs.run("info", str(recording))
+    info = here.run("info", str(recording))
     assert "foxglove.CompressedImage" in info.stdout and "complete" in info.stdout
     assert "compression zstd" in info.stdout and "MB" in info.stdout
     assert "[zccm.plan]" not in info.stdout and "--plan shows it" in info.stdout
-    assert "[zccm.plan]" in procs.run("info", str(recording), "--plan").stdout
-    summary = json.loads(procs.run("info", str(recording), "--json").stdout)
+    assert "[zccm.plan]" in here.run("info", str(recording), "--plan").stdout
+    summary = json.loads(here.run("info", str(recording), "--json").stdout)
     assert summary["complete"] and summary["compression"] == "zstd"
     assert {c["topic"]: c["count"] for c in summary["channels"]}[
         next(c["topic"] for c in summary["channels"] if c["topic"].endswith("camera/image"))] == 30
 
 
-def test_a_killed_recorder_loses_at_most_a_second(procs: Processes, tmp_path: Path,
+def test_a_killed_recorder_loses_at_most_a_second(here: InProcess, procs: Processes, tmp_path: Path,
                                                  domain_port: int, monkeypatch) -> None:
     monkeypatch.setenv("ZCCM_PORT", str(domain_port))
     recording = tmp_path / "killed.mcap"
@@ -126,12 +126,12 @@ def test_a_killed_recorder_loses_at_most_a_second(procs: Processes, tmp_path: Pa
     assert not found.complete and found.messages > 100
     kept = [stamp for stamp in sent if stamp <= found.end_ns]
     assert (killed_at - kept[-1]) / 1e9 < 1.0  # lost: at most the last second before the kill
-    info = procs.run("info", str(partial))
+    info = here.run("info", str(partial))
     assert info.returncode == 0 and "unfinished" in info.stdout
     assert "zccm mcap recover" in info.stderr and "Traceback" not in info.stderr
     again = procs.run("record", "-o", str(recording), "--duration", "1")  # the cut file stays
     assert again.returncode == 2 and "killed.mcap.partial exists" in again.stderr
-    result = procs.run("mcap", "recover", str(partial), str(recording))
+    result = here.run("mcap", "recover", str(partial), str(recording))
     assert result.returncode == 0, result.stderr
     with recording.open("rb") as stream:
         summary = make_reader(stream).get_summary()

@@ -11,7 +11,7 @@ import yaml
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-from tests.conftest import ROOT, Processes
+from tests.conftest import ROOT, InProcess, Processes
 from tests.zccm.data.rosbags_check import converted_count, read_rosbag2
 from zccm.data.ros2export import msgdef, with_twist
 from zccm.model import ros2
@@ -19,9 +19,9 @@ from zccm.model import ros2
 OLD = ROOT / "tests" / "data" / "recorded_v0_1.mcap"  # a camera run of release 0.1
 
 
-def test_a_camera_run_exports_to_standard_ros2_types(procs: Processes, tmp_path: Path) -> None:
+def test_a_camera_run_exports_to_standard_ros2_types(here: InProcess, tmp_path: Path) -> None:
     out = tmp_path / "ros2.mcap"
-    result = procs.run("mcap", "export", "--ros2", str(OLD), str(out))
+    result = here.run("mcap", "export", "--ros2", str(OLD), str(out))
     assert result.returncode == 0, result.stderr
     assert "17 sensor_msgs/msg/CompressedImage" in result.stdout
     with out.open("rb") as stream:
@@ -55,9 +55,9 @@ def test_a_camera_run_exports_to_standard_ros2_types(procs: Processes, tmp_path:
 
 
 def test_a_rosbag2_folder_reads_in_rosbags_and_converts_to_a_ros1_bag(
-        procs: Processes, tmp_path: Path) -> None:
+        here: InProcess, tmp_path: Path) -> None:
     bag = tmp_path / "camera_run"
-    result = procs.run("mcap", "export", "--rosbag2", str(OLD), str(bag))
+    result = here.run("mcap", "export", "--rosbag2", str(OLD), str(bag))
     assert result.returncode == 0, result.stderr
     assert sorted(p.name for p in bag.iterdir()) == ["camera_run_0.mcap", "metadata.yaml"]
     info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
@@ -70,11 +70,11 @@ def test_a_rosbag2_folder_reads_in_rosbags_and_converts_to_a_ros1_bag(
     assert counts["/tf_static"] == 1 and counts["/tf"] == 599
     assert kept["/clock"][0].__msgtype__ == "rosgraph_msgs/msg/Clock"
     assert converted_count(bag, tmp_path / "camera_run.bag") == 3074
-    again = procs.run("mcap", "export", "--rosbag2", str(OLD), str(bag))
+    again = here.run("mcap", "export", "--rosbag2", str(OLD), str(bag))
     assert again.returncode == 2 and f"--rosbag2 {bag}: exists" in again.stderr
 
 
-def test_a_simulated_run_exports_its_clock_frames_and_odometry(procs: Processes,
+def test_a_simulated_run_exports_its_clock_frames_and_odometry(here: InProcess, procs: Processes,
                                                                 tmp_path: Path) -> None:
     """H1 for a few seconds, its clock unpaced (rate max): every tick on /clock (all were
     once skipped: a recording leaves the tick's `rate: null` out), the frame tree, the
@@ -84,7 +84,7 @@ def test_a_simulated_run_exports_its_clock_frames_and_odometry(procs: Processes,
                          "3", "--record", str(recording), "--out", str(tmp_path / "out"))
     assert launched.returncode == 0, launched.stderr[-2000:]
     bag = tmp_path / "h1_bag"
-    exported = procs.run("mcap", "export", "--rosbag2", str(recording), str(bag))
+    exported = here.run("mcap", "export", "--rosbag2", str(recording), str(bag))
     assert exported.returncode == 0, exported.stderr
     counts, kept = read_rosbag2(bag)
     assert counts["/clock"] > 100 and counts["/thesis_h1/odometry/estimate"] == counts["/tf"]
@@ -93,8 +93,8 @@ def test_a_simulated_run_exports_its_clock_frames_and_odometry(procs: Processes,
     assert kept["/thesis_h1/sensor/observation"][0].__msgtype__ == "std_msgs/msg/String"
 
 
-def test_export_needs_its_format(procs: Processes, tmp_path: Path) -> None:
-    result = procs.run("mcap", "export", str(OLD), str(tmp_path / "x.mcap"))
+def test_export_needs_its_format(here: InProcess, tmp_path: Path) -> None:
+    result = here.run("mcap", "export", str(OLD), str(tmp_path / "x.mcap"))
     assert result.returncode == 2 and "needs --ros2 (one .mcap) or --rosbag2" in result.stderr
 
 
