@@ -104,10 +104,11 @@ def test_bad_payloads_are_dropped_counted_and_logged(here: InProcess, procs: Pro
     # active, not only listed: a payload for a configured instance is dropped for that
     wait_for(lambda: any("listener" in line and "active" in line
                          for line in here.run("list").stdout.splitlines()))
-    bad_value = here.run("pub", "listener.count", '{"n": "three"}',
+    # from a process that cannot import the type, so the sink is the one to refuse it
+    bad_value = procs.run("pub", "listener.count", '{"n": "three"}',
                           "--type", "demo_components.Count")
     assert bad_value.returncode == 1 and "listener dropped 1 of 1" in bad_value.stderr
-    wrong_type = here.run("pub", "listener.count", '{"value": 1}',
+    wrong_type = procs.run("pub", "listener.count", '{"value": 1}',
                            "--type", "demo_components.Other")
     assert wrong_type.returncode == 1 and "message type 'demo_components.Other'" in \
         wrong_type.stderr
