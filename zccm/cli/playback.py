@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import json
 import select
 import sys
 import termios
@@ -19,9 +18,10 @@ import zenoh
 from mcap.reader import make_reader
 
 from zccm.cli.arguments import Verbs, on_a_session, positive
-from zccm.data.replay import CONTROL_OPS, PlayControl
+from zccm.data.replay import PlayControl
 from zccm.errors import AdminError
-from zccm.wire import keys
+from zccm.wire import keys, protocol
+from zccm.wire.protocol import REPLAY_OPS, ReplayStatus
 
 EVERY = 5.0  # s between progress lines
 KEYS = "space pauses and resumes, s steps one message"
@@ -30,7 +30,7 @@ KEYS = "space pauses and resumes, s steps one message"
 def add_verbs(verbs: Verbs) -> None:
     p = verbs.add("replay-control", replay_control, "pause, resume, toggle or step a running "
                   "`zccm replay`, or show its status (as ros2 bag play's services)")
-    p.add_argument("action", choices=CONTROL_OPS)
+    p.add_argument("action", choices=REPLAY_OPS)
     p.add_argument("--player", metavar="NAME",
                    help="the replay to act on, as it named itself (default: the one running)")
     p.add_argument("--timeout", type=positive, default=2.0, metavar="S")
@@ -116,31 +116,29 @@ def terminal_keys(control: PlayControl) -> Iterator[bool]:
 def replay_control(session: zenoh.Session, args: argparse.Namespace) -> int:
     player = args.player
     if player is None:
-        running = _answers(session, keys.replay_control("*", "status"), args.timeout)
+        running = _statuses(session, args.timeout)
         if not running:
             raise AdminError("no `zccm replay` is running on this domain")
-        if len(running) > 1 and args.action != "status":
-            names = ", ".join(sorted(r["player"] for r in running))
-            raise AdminError(f"{len(running)} replays are running ({names}): name one with"
-                             " --player")
         if args.action == "status":
             for status in running:
-                print(json.dumps(status))
+                print(status.encode()[0].decode())
             return 0
-        player = running[0]["player"]
-    answers = _answers(session, keys.replay_control(player, args.action), args.timeout)
-    if not answers:
-        raise AdminError(f"no replay '{player}' answered within {args.timeout:g} s")
-    print(json.dumps(answers[0]))
+        if len(running) > 1:
+            names = ", ".join(sorted(r.player for r in running))
+            raise AdminError(f"{len(running)} replays are running ({names}): name one with"
+                             " --player")
+        player = running[0].player
+    try:
+        status = protocol.ask(session, keys.replay_control(player, args.action), ReplayStatus,
+                              timeout=args.timeout)
+    except AdminError:
+        raise AdminError(f"no replay '{player}' answered within {args.timeout:g} s") from None
+    print(status.encode()[0].decode())
     return 0
 
 
-def _answers(session: zenoh.Session, key: str, timeout: float) -> list[dict]:
-    found = []
-    for reply in session.get(key, timeout=timeout):
-        if reply.ok is not None:
-            with contextlib.suppress(ValueError):
-                found.append(json.loads(reply.ok.payload.to_bytes()))
-        elif reply.err is not None:
-            raise AdminError(json.loads(reply.err.payload.to_bytes()).get("error", "refused"))
-    return found
+def _statuses(session: zenoh.Session, timeout: float) -> list[ReplayStatus]:
+    """Every running replay's status, one reply each."""
+    key = keys.replay_control("*", "status")
+    return [protocol.decoded(key, reply, ReplayStatus)
+            for reply in session.get(key, timeout=timeout)]

@@ -280,9 +280,8 @@ def _play(session: zenoh.Session, args: argparse.Namespace,
     def status() -> tuple[float, int, str]:
         return player.span, player.stats.published, ", paused" if control.paused else ""
 
-    served = serve_control(session, control, name, lambda: {
-        "file": args.file, "offset_s": round(player.span, 3),
-        "published": player.stats.published})
+    served = serve_control(session, control, name,
+                           lambda: (args.file, player.span, player.stats.published))
     try:
         with terminal_keys(control), progress_lines(
                 "replay", recording_span(Path(args.file)), status):

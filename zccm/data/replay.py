@@ -18,7 +18,6 @@ import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import zenoh
 from mcap.records import Schema as McapSchema
@@ -28,7 +27,8 @@ from zccm.data.recording import key_matches, selected
 from zccm.errors import clipped
 from zccm.model import foxglove
 from zccm.model.message import Envelope, load_json, message_type
-from zccm.wire import keys
+from zccm.wire import keys, protocol
+from zccm.wire.protocol import REPLAY_OPS, ReplayStatus
 
 SPIN = 0.002  # s before a sample's time at which the player stops sleeping and spins
 
@@ -95,9 +95,6 @@ class PlayControl:
         return time.perf_counter() - began, stepped
 
 
-CONTROL_OPS = ("pause", "resume", "toggle", "step", "status")
-
-
 def player_name() -> str:
     """This process's name as a player on the domain: host and process id."""
     host = "".join(c if c.isalnum() or c in "-_" else "-" for c in socket.gethostname())
@@ -105,18 +102,23 @@ def player_name() -> str:
 
 
 def serve_control(session: zenoh.Session, control: PlayControl, name: str,
-                  status: Callable[[], dict[str, Any]]) -> zenoh.Queryable:
-    """Answer ``zccm/@replay/NAME/OP`` queries: the op done, then the player's status."""
+                  status: Callable[[], tuple[str, float, int]]) -> zenoh.Queryable:
+    """Answer ``zccm/@replay/NAME/OP`` (REPLAY_OPS): the op done, then the player's status;
+    ``status()`` gives (file, seconds into it, messages published)."""
 
     def answer(query: zenoh.Query) -> None:
         op = str(query.key_expr).rsplit("/", 1)[-1]
-        if op not in CONTROL_OPS:
-            query.reply_err(json.dumps({"error": f"no op '{op}' (ops: {', '.join(CONTROL_OPS)})"}))
+        if op not in REPLAY_OPS:
+            protocol.refuse(query, "UnknownOp", f"no replay op '{op}' (ops:"
+                                                f" {', '.join(REPLAY_OPS)})")
             return
         if op != "status":
+            if not protocol.names_one_key(query):
+                return
             getattr(control, op)()
-        query.reply(query.key_expr, json.dumps({"player": name, "paused": control.paused,
-                                                **status()}))
+        file, offset, published = status()
+        protocol.answer(query, ReplayStatus(player=name, paused=control.paused, file=file,
+                                            offset_s=round(offset, 3), published=published))
 
     return session.declare_queryable(keys.replay_control(name, "*"), answer)
 

@@ -100,6 +100,17 @@ class EndedRun(Message):
     reason: str
 
 
+class ReplayStatus(Message):
+    """A running `zccm replay`'s answer to each control op: where it is, after the op."""
+
+    __type_name__ = "zccm.ReplayStatus"
+    player: str
+    paused: bool
+    file: str
+    offset_s: float  # into the recording
+    published: int
+
+
 class NodeRuns(Message):
     """A node manager's answer to ``runs``: what it runs now, and what it ended lately."""
 
@@ -276,12 +287,14 @@ class ControlKey:
     """One key of the control plane: its pattern, who serves it, what it carries."""
 
     pattern: str
-    served_by: Literal["instance", "container", "clock source", "node manager", "launcher"]
+    served_by: Literal["instance", "container", "clock source", "node manager", "launcher",
+                       "replay"]
     request: type[Message] | None
     reply: type[Message] | None  # None: a publication, not a query
     operator_only: bool  # changes the deployment; everything else only reads it
 
 
+REPLAY_OPS = ("pause", "resume", "toggle", "step", "status")  # ros2 bag play's services
 ADMIN_READS: dict[str, type[Message]] = {
     "info": InstanceInfo, "state": StateReply, "counters": CountersReply,
     "get": AttributeValues}
@@ -311,6 +324,8 @@ CONTROL: list[ControlKey] = [
     ControlKey(keys.node_manager("*", "adopt"), "node manager", ContainerHandle, Ack, True),
     ControlKey(keys.node_alive("*"), "node manager", None, None, False),
     ControlKey(keys.launch_claims("*"), "launcher", None, None, True),
+    *(ControlKey(keys.replay_control("*", op), "replay", None, ReplayStatus, op != "status")
+      for op in REPLAY_OPS),
 ]
 
 

@@ -16,7 +16,9 @@ import zenoh
 from tests.conftest import ROOT, InProcess, Processes, wait_for
 from zccm.cli import playback
 from zccm.data.replay import PlayControl, Player, player_name, serve_control
-from zccm.wire import keys
+from zccm.errors import AdminError
+from zccm.wire import keys, protocol
+from zccm.wire.protocol import REPLAY_OPS, ReplayStatus
 
 OLD = ROOT / "tests" / "data" / "recorded_v0_1.mcap"  # 4.2 s of a camera run
 ODOMETRY = ["odometry/estimate"]  # 599 messages
@@ -68,19 +70,29 @@ def test_a_pause_holds_the_recorded_pace_back_by_the_time_paused(
 def test_the_domain_controls_a_player_by_its_name(session: zenoh.Session) -> None:
     control = PlayControl()
     name = player_name()
-    served = serve_control(session, control, name, lambda: {"published": 7})
+    served = serve_control(session, control, name, lambda: ("run.mcap", 1.25, 7))
     try:
-        def ask(op: str) -> dict:
-            [reply] = list(session.get(keys.replay_control(name, op), timeout=5))
-            return json.loads(reply.ok.payload.to_bytes())
+        def ask(op: str) -> ReplayStatus:
+            return protocol.ask(session, keys.replay_control(name, op), ReplayStatus)
 
-        assert ask("pause") == {"player": name, "paused": True, "published": 7}
-        assert ask("toggle")["paused"] is False
-        assert ask("step")["paused"] is True
-        [refused] = list(session.get(keys.replay_control(name, "rewind"), timeout=5))
-        assert "no op 'rewind'" in refused.err.payload.to_bytes().decode()
+        assert ask("pause") == ReplayStatus(player=name, paused=True, file="run.mcap",
+                                            offset_s=1.25, published=7)
+        assert ask("toggle").paused is False
+        assert ask("step").paused is True
+        with pytest.raises(AdminError, match="UnknownOp: no replay op 'rewind'"):
+            ask("rewind")
+        [refused] = list(session.get(keys.replay_control("*", "pause"), timeout=5))
+        assert "NotOneKey" in refused.err.payload.to_bytes().decode()  # a pattern changes none
     finally:
         served.undeclare()
+
+
+def test_the_replay_controls_are_the_operators_on_a_secured_domain() -> None:
+    from zccm.security.access import operator_keys
+
+    shapes = [zenoh.KeyExpr(k) for k in operator_keys()]
+    for op in REPLAY_OPS:
+        assert any(s.intersects(zenoh.KeyExpr(keys.replay_control("vm-1", op))) for s in shapes)
 
 
 def test_keys_on_a_terminal_pause_and_step_and_the_terminal_is_left_as_it_was(
