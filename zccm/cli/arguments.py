@@ -134,6 +134,9 @@ def plan_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("plan", help="deployment plan (YAML)")
     parser.add_argument("--set", action="append", default=[], metavar="INSTANCE.ATTR=VALUE",
                         help="override an attribute (VALUE is YAML); repeatable")
+    parser.add_argument("--var", action="append", default=[], metavar="NAME=VALUE",
+                        help="set one of the plan's vars (VALUE is YAML), before its repeats"
+                        " are expanded; repeatable")
 
 
 def sending(message: str, key_of: Callable[[argparse.Namespace], str]

@@ -56,11 +56,12 @@ WRAPPED_SCHEMA = {"type": "object", "properties": {"json": foxglove.JSON_TEXT},
 
 def run_metadata(plan: Plan | None, domain_file: str | None) -> dict[str, str]:
     """What a recording stores about what produced it: the plan as written and as resolved,
-    its overrides, and the domain file."""
+    its overrides and variables, and the domain file."""
     domain = read_bounded(domain_file, MAX_BYTES, "domain file").decode("utf-8", "replace") \
         if domain_file else "embedded default"
     meta = {"domain": domain,
-            "overrides": json.dumps(plan.overrides if plan else [])}
+            "overrides": json.dumps(plan.overrides if plan else []),
+            "variables": json.dumps(plan.variables if plan else [])}
     if plan is not None:
         meta |= {"plan_path": str(plan.source.resolve()), "plan": plan.text,
                  "plan_resolved": json.dumps(plan.document)}

@@ -16,6 +16,7 @@ from pydantic import ValidationError
 
 from zccm.deploy import registry
 from zccm.deploy.entries import ClockEntry, InstanceEntry, PlanEntry, RestartPolicy
+from zccm.deploy.templates import expand
 from zccm.deploy.wiring import Link, NodePart, Wiring
 from zccm.deploy.yamlsrc import KeyPath, Located, dotted, parse_value
 from zccm.deploy.yamlsrc import load as load_yaml
@@ -64,6 +65,7 @@ class Plan:
     warnings: list[str] = field(default_factory=list)
     text: str = ""  # the file as read, before overrides
     overrides: list[str] = field(default_factory=list)  # the --set settings applied to it
+    variables: list[str] = field(default_factory=list)  # the --var settings it was expanded with
 
     @property
     def nodes(self) -> list[str]:
@@ -183,15 +185,20 @@ def apply_overrides(located: Located, overrides: list[str]) -> tuple[list[str], 
     return problems, touched
 
 
-def load_plan(path: Path | str, overrides: list[str] | None = None) -> Plan:
+def load_plan(path: Path | str, overrides: list[str] | None = None, *,
+              variables: list[str] | None = None) -> Plan:
+    """The plan at ``path``, its variables (``--var``) and repeats expanded first, then its
+    ``--set`` overrides applied (so they may name a repeated instance), then checked."""
     path = Path(path)
     located = load_yaml(path)
     registry.add_search_path(path.parent)
+    expand(located, variables or [])
     problems, touched = apply_overrides(located, overrides or [])
     if problems:
         raise PlanError(problems)
     plan = check(located, touched)
     plan.overrides = list(overrides or [])
+    plan.variables = list(variables or [])
     return plan
 
 

@@ -34,6 +34,8 @@ class Located:
     data: Any
     marks: dict[KeyPath, tuple[int, int]] = field(default_factory=dict)
     text: str = ""  # the document as read, for what a recording stores of it
+    # what made an expanded part (zccm/deploy/templates.py): "(where i = 3)", by its path
+    notes: dict[KeyPath, str] = field(default_factory=dict)
 
     def where(self, path: KeyPath) -> str:
         """``file:line:col`` of the deepest part of ``path`` that is in the document."""
@@ -45,6 +47,10 @@ class Located:
 
     def problem(self, path: KeyPath, message: str) -> str:
         key = clipped(dotted(path), 120)
+        note = next((self.notes[path[:end]] for end in range(len(path), 0, -1)
+                     if path[:end] in self.notes), "")
+        if note and not message.endswith(note):
+            message += note
         return f"{self.where(path)}: {key + ': ' if key else ''}{message}"
 
 
@@ -91,7 +97,11 @@ def parse(text: str, source: str) -> Located:
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark
         where = f"{source}:{mark.line + 1}:{mark.column + 1}" if mark else source
-        raise PlanError([f"{where}: invalid YAML: {exc.problem}"]) from None
+        lines = text.splitlines()
+        written = lines[mark.line] if mark and mark.line < len(lines) else ""
+        hint = (" (inside {...} or [...], a text holding ${...} is written in quotes:"
+                ' "robot${i}")') if "${" in written else ""
+        raise PlanError([f"{where}: invalid YAML: {exc.problem}{hint}"]) from None
     except yaml.reader.ReaderError as exc:
         line = text[:exc.position].count("\n") + 1
         raise PlanError([f"{source}:{line}: invalid YAML: character {exc.character!r} is not"

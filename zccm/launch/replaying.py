@@ -31,13 +31,9 @@ def replay_replacing(recording: Path, replaced: set[str], *, domain: Domain, out
     if not source or not Path(source).exists():
         raise RecordingError(f"{recording}: --replace needs the recording's plan, and "
                              f"{source or 'no plan'} is not there")
-    try:
-        overrides = load_json(stored.get("overrides", "[]"))
-    except ValueError as exc:
-        raise RecordingError(f"{recording}: its stored overrides are not JSON: {exc}") from None
-    if not isinstance(overrides, list) or not all(isinstance(o, str) for o in overrides):
-        raise RecordingError(f"{recording}: its stored overrides are not a list of texts")
-    plan = load_plan(source, overrides)
+    overrides, variables = (_stored_list(recording, stored, name)
+                            for name in ("overrides", "variables"))
+    plan = load_plan(source, overrides, variables=variables)
     outputs = [keys.outputs(plan.name, name) for name in replaced]
     clock = plan.clock is not None and plan.clock.source in replaced
     outcome: dict[str, Any] = {}
@@ -69,3 +65,14 @@ def replay_replacing(recording: Path, replaced: set[str], *, domain: Domain, out
     if "error" in outcome:
         raise ZccmError(outcome["error"])
     return code, outcome.get("stats")
+
+
+def _stored_list(recording: Path, stored: dict[str, str], name: str) -> list[str]:
+    """The ``--set`` or ``--var`` settings a recording's run was launched with."""
+    try:
+        values = load_json(stored.get(name, "[]"))
+    except ValueError as exc:
+        raise RecordingError(f"{recording}: its stored {name} are not JSON: {exc}") from None
+    if not isinstance(values, list) or not all(isinstance(v, str) for v in values):
+        raise RecordingError(f"{recording}: its stored {name} are not a list of texts")
+    return values
