@@ -138,7 +138,7 @@ class PioneerSim(Component):
 
     def _truth(self) -> Pose2D:
         x, y, theta = self.robot.pose
-        return Pose2D(stamp=self.last, x=x, y=y, theta=theta)
+        return Pose2D(stamp=self.last, x=x, y=y, theta=theta, robot=self.name)
 
     def teleport(self, x: float, y: float, theta: float) -> Pose2D:
         self.robot.teleport(np.array([x, y, theta]))

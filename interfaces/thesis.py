@@ -21,12 +21,14 @@ class Pose2D(Message):
     x: float
     y: float
     theta: float
+    robot: str = ""  # the simulator instance it is the pose of: a fleet's world tells them apart
 
     def to_foxglove(self) -> tuple[str, dict[str, Any]]:
         return "foxglove.PoseInFrame", {"timestamp": foxglove.timestamp(self.stamp),
                                         "frame_id": "world",
                                         "pose": foxglove.planar_pose(self.x, self.y, self.theta),
-                                        **foxglove.exact_stamp(self.stamp)}
+                                        **foxglove.exact_stamp(self.stamp),
+                                        **({"zccm_robot": self.robot} if self.robot else {})}
 
     def to_ros2(self) -> tuple[str, dict[str, Any]]:
         """The true pose, in the world frame."""
@@ -38,7 +40,8 @@ class Pose2D(Message):
     def from_foxglove(cls, shape: dict[str, Any]) -> Pose2D:
         pose = shape["pose"]
         return cls(stamp=foxglove.stamp_of(shape), x=pose["position"]["x"],
-                   y=pose["position"]["y"], theta=foxglove.heading(pose["orientation"]))
+                   y=pose["position"]["y"], theta=foxglove.heading(pose["orientation"]),
+                   robot=shape.get("zccm_robot", ""))
 
     def foxglove_extras(self) -> list[tuple[str, str, dict[str, Any]]]:
         """The robot's frame for Foxglove's 3D panel: world -> base_link."""

@@ -6,9 +6,10 @@ Every expanded value keeps the line of the template it came from, and a problem 
 the value of each repeat variable (``... (where i = 3)``), so a mistake in robot 3 of 20 is
 found in the one line that wrote all twenty.
 
-``${EXPR}`` holds a variable or integer arithmetic on them (``${i + 1}``, ``${robots - 1}``,
-``+ - * // %``); a string that is one ``${EXPR}`` becomes its number, one with text around
-it the text with the number in it. ``repeat: {i: N}`` gives i = 0 .. N-1, ``{i: [A, B]}``
+``${EXPR}`` holds a variable, an item of a list variable (``${starts[i]}``) or arithmetic
+on them (``${i + 1}``, ``${-0.3 * i}``, ``+ - * /``, and ``// %`` on whole numbers); a
+string that is one ``${EXPR}`` becomes its value, one with text around it the text with the
+value in it. ``repeat: {i: N}`` gives i = 0 .. N-1, ``{i: [A, B]}``
 i = A .. B-1 (as Python's range), several names their every combination.
 """
 
@@ -29,9 +30,10 @@ NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 MAX_COPIES = 10_000  # instances or connections one repeat may make
 MAX_EXPRESSION = 200  # characters in one ${...}
 LIMIT = 2**63  # what an expression's value stays under, so no arithmetic runs away
-OPERATORS: dict[type, Callable[[int, int], int]] = {
+OPERATORS: dict[type, Callable[[Any, Any], Any]] = {
     ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul,
-    ast.FloorDiv: operator.floordiv, ast.Mod: operator.mod}
+    ast.Div: operator.truediv, ast.FloorDiv: operator.floordiv, ast.Mod: operator.mod}
+WHOLE_ONLY = (ast.FloorDiv, ast.Mod)
 
 
 class TemplateError(ValueError):
@@ -57,19 +59,32 @@ def evaluate(text: str, scope: dict[str, Any]) -> Any:
                 raise TemplateError(f"'${{{text}}}': no variable '{node.id}' (have: {known})")
             return scope[node.id]
         if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub):
-            return -value(node.operand)
+            operand = value(node.operand)
+            if isinstance(operand, bool) or not isinstance(operand, int | float):
+                raise TemplateError(f"'${{{text}}}': - of {operand!r}")
+            return -operand
+        if isinstance(node, ast.Subscript):  # one item of a list variable: ${starts[i]}
+            items, index = value(node.value), value(node.slice)
+            if not isinstance(items, list) or not isinstance(index, int) \
+                    or not -len(items) <= index < len(items):
+                raise TemplateError(f"'${{{text}}}': no item {index!r} in"
+                                    f" {str(items)[:40]}")
+            return items[index]
         if isinstance(node, ast.BinOp) and type(node.op) in OPERATORS:
             left, right = value(node.left), value(node.right)
-            if not (isinstance(left, int) and isinstance(right, int)):
-                raise TemplateError(f"'${{{text}}}': arithmetic is on integers only")
-            if isinstance(node.op, ast.FloorDiv | ast.Mod) and right == 0:
+            kinds = int if isinstance(node.op, WHOLE_ONLY) else int | float
+            if not all(isinstance(v, kinds) and not isinstance(v, bool) for v in (left, right)):
+                what = "whole numbers" if kinds is int else "numbers"
+                raise TemplateError(f"'${{{text}}}': {type(node.op).__name__} is on {what}"
+                                    " only")
+            if isinstance(node.op, ast.Div | ast.FloorDiv | ast.Mod) and right == 0:
                 raise TemplateError(f"'${{{text}}}': division by zero")
             result = OPERATORS[type(node.op)](left, right)
             if abs(result) >= LIMIT:
                 raise TemplateError(f"'${{{text}}}': {result:.3g} is beyond 2**63")
             return result
-        raise TemplateError(f"'${{{text}}}': only variables, numbers and + - * // % are"
-                            " allowed")
+        raise TemplateError(f"'${{{text}}}': only variables, numbers, items of a list"
+                            " ([i]) and + - * // % are allowed")
 
     try:
         return value(tree.body)
@@ -103,8 +118,9 @@ def variables(located: Located, given: list[str]) -> dict[str, Any]:
         if not isinstance(name, str) or not NAME.fullmatch(name):
             problems.append(located.problem(("vars", name), "a variable's name is letters,"
                                             " digits and _, not starting with a digit"))
-        elif isinstance(value, bool) or not isinstance(value, int | float | str):
-            problems.append(located.problem(("vars", name), "a variable is a number or text"))
+        elif isinstance(value, bool) or not isinstance(value, int | float | str | list):
+            problems.append(located.problem(("vars", name), "a variable is a number, a text"
+                                            " or a list"))
         else:
             scope[name] = value
     for item in given:

@@ -96,9 +96,11 @@ def test_references_are_integer_arithmetic_on_variables_only() -> None:
     assert evaluate("i + 1", scope) == 4 and evaluate("robots // 2 - i % 2", scope) == 1
     assert substitute({"robot${i}": ["${i * 2}", "x${i}y", "${name}"]}, scope) == {
         "robot3": [6, "x3y", "r"]}
-    for text, said in (("j", "no variable 'j'"), ("i / 2", "only variables, numbers"),
+    assert evaluate("-0.3 * i", scope) == pytest.approx(-0.9) and evaluate("i / 2", scope) == 1.5
+    for text, said in (("j", "no variable 'j'"), ("i ** 2", "only variables, numbers"),
                        ("__import__('os')", "only variables"), ("i // 0", "division by zero"),
-                       ("name + 1", "integers only"), ("i +", "not an expression")):
+                       ("name + 1", "Add is on numbers only"), ("i +", "not an expression"),
+                       ("1.5 % 1", "Mod is on whole numbers only")):
         with pytest.raises(TemplateError, match=said):
             evaluate(text, scope)
 

@@ -1,0 +1,80 @@
+"""VirtualStructureController: robot ``index`` of seed 004's virtual structure: it tracks
+its place by the virtual centre and couples to the errors its neighbours report
+(zccm/algorithms/virtual_structure.py). The communication graph is the plan's connections to
+``neighbour``; ``graph: disconnected`` has the robot ignore them all, the seed's second case,
+so one plan runs both."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+from pydantic import Field
+
+from zccm import Component, EventSink, EventSource
+from zccm.algorithms import virtual_structure as vs
+from zccm.interfaces.fleet import FormationError
+from zccm.interfaces.thesis import Pose2D, VelocityCommand
+
+
+def offsets(shape: str, robots: int, spacing: float) -> list[tuple[float, float]]:
+    """The places about the centre: the seed's triangle (three robots, side ``spacing``),
+    or a line abreast, ``spacing`` apart, for any number."""
+    if shape == "triangle":
+        if robots != 3:
+            raise ValueError(f"shape triangle is three robots, not {robots}")
+        return vs.triangle(spacing)
+    return [(0.0, (i - (robots - 1) / 2) * spacing) for i in range(robots)]
+
+
+class VirtualStructureController(Component):
+    attributes: Attributes
+    class Attributes(Component.Attributes):
+        index: int = Field(0, ge=0)
+        robots: int = Field(3, ge=1)
+        shape: Literal["triangle", "line"] = "triangle"
+        spacing: float = Field(0.3, gt=0)  # m
+        graph: Literal["connected", "disconnected"] = "connected"
+        centre_start: tuple[float, float] = (-1.2, -0.7)  # m, the seed's x_vs(0)
+        centre_velocity: tuple[float, float] = (0.05, 0.0)  # m/s, the seed's x_vs slope
+        cx: float = 1.0
+        cy: float = 30.0
+        ctheta: float = 0.5
+        coupling_x: float = 5.0
+        coupling_y: float = 30.0
+        coupling_theta: float = 0.1
+
+    pose = EventSink(Pose2D)  # its own robot's
+    neighbour = EventSink(FormationError)  # its neighbours' errors, as the plan connects them
+    command = EventSource(VelocityCommand)
+    error = EventSource(FormationError)
+
+    def configure(self) -> None:
+        a = self.attributes
+        if a.index >= a.robots:
+            raise ValueError(f"index {a.index} of a structure of {a.robots} robots")
+        self.place = offsets(a.shape, a.robots, a.spacing)[a.index]
+        self.gains = vs.StructureGains(a.cx, a.cy, a.ctheta, a.coupling_x, a.coupling_y,
+                                       a.coupling_theta)
+        self.heard: dict[int, np.ndarray] = {}
+
+    def attributes_changed(self, names: set[str]) -> None:
+        self.configure()
+
+    def trajectory(self, t: float) -> tuple[float, float]:
+        a = self.attributes
+        return (a.centre_start[0] + a.centre_velocity[0] * t,
+                a.centre_start[1] + a.centre_velocity[1] * t)
+
+    def on_neighbour(self, message: FormationError) -> None:
+        if self.attributes.graph == "connected" and message.index != self.attributes.index:
+            self.heard[message.index] = np.array(message.error)
+
+    def on_pose(self, pose: Pose2D) -> None:
+        target, v_d, omega_d = vs.desired(self.trajectory, self.place, pose.stamp)
+        own = vs.errors(np.array([pose.x, pose.y, pose.theta]), target)
+        v, omega = vs.structure_command(own, v_d, omega_d, list(self.heard.values()),
+                                        self.gains)
+        self.command.push(VelocityCommand(stamp=pose.stamp, u1=v, u2=omega, sender=self.name))
+        self.error.push(FormationError(stamp=pose.stamp, index=self.attributes.index,
+                                       error=tuple(own), desired=tuple(target)))
