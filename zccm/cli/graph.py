@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from zccm.cli.arguments import Verbs, output_file, plan_arguments
-from zccm.deploy.plan import Plan, load_plan
+from zccm.deploy.plan import Endpoint, Plan, load_plan
 from zccm.errors import UsageError
 from zccm.files import write_file, written
 
@@ -65,12 +65,19 @@ def to_dot(plan: Plan) -> str:
     for source, sinks in plan.events.items():
         for sink in sinks:
             lines.append(f'  "{source.instance}" -> "{sink.instance}" '
-                         f'[label="{source.port} -> {sink.port}"];')
+                         f'[label="{_label(plan, source, sink, "->")}"];')
     for user, provider in plan.facets.items():
         lines.append(f'  "{user.instance}" -> "{provider.instance}" [style=dashed, '
                      f'arrowhead=odot, color="#aa5500", label="{user.port} uses {provider.port}"];')
     lines.append("}")
     return "\n".join(lines) + "\n"
+
+
+def _label(plan: Plan, source: Endpoint, sink: Endpoint, arrow: str) -> str:
+    """A connection's ports, and what it does to its messages (sample, delay, ...)."""
+    effects = plan.effects.get((source, sink))
+    said = effects.describe() if effects is not None else ""
+    return f"{source.port} {arrow} {sink.port}" + (f" [{said}]" if said else "")
 
 
 def ranks(plan: Plan) -> dict[str, int]:
@@ -144,7 +151,7 @@ def draw(plan: Plan, output: Path, suffix: str) -> None:
     for source, sinks in plan.events.items():
         for sink in sinks:
             events.setdefault((source.instance, sink.instance), []).append(
-                f"{source.port} → {sink.port}")
+                _label(plan, source, sink, "→"))
     for (start, end), labels in events.items():
         _arrow(axes, centre[start], centre[end], "\n".join(labels), "#334455", "-")
     for user, provider in plan.facets.items():

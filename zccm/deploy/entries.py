@@ -65,6 +65,47 @@ class ClockEntry(BaseModel):
         return step
 
 
+class Quantize(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    step: float = Field(gt=0)
+    fields: list[str] | None = None  # default: every numeric field
+
+
+class LinkEffects(BaseModel):
+    """What a connection does to its messages (communication constraints, seed 004), in the
+    sink's clock, simulated time under a plan's clock: dropped with probability ``drop``
+    (seeded), ``offset`` added to fields, numbers rounded to ``quantize`` steps, held
+    ``delay`` seconds, and delivered at most every ``sample`` seconds (the newest message at
+    each sampling instant). A connection without them delivers as it comes."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
+    drop: float = Field(0.0, ge=0, lt=1)
+    seed: int = 0
+    offset: dict[str, float] = Field(default_factory=dict)
+    quantize: Quantize | None = None
+    delay: float = Field(0.0, ge=0)
+    sample: float | None = Field(None, gt=0)
+
+    @field_validator("quantize", mode="before")
+    @classmethod
+    def step_alone(cls, value: Any) -> Any:
+        return {"step": value} if isinstance(value, int | float) and \
+            not isinstance(value, bool) else value
+
+    def describe(self) -> str:
+        """As `zccm graph` labels the connection: empty for one that changes nothing."""
+        parts = [f"sample {self.sample:g} s" if self.sample else "",
+                 f"delay {self.delay:g} s" if self.delay else "",
+                 f"drop {self.drop:g}" if self.drop else "",
+                 f"quantize {self.quantize.step:g}" if self.quantize else "",
+                 "offset " + ", ".join(f"{k} {v:+g}" for k, v in self.offset.items())
+                 if self.offset else ""]
+        return ", ".join(p for p in parts if p)
+
+
+EFFECT_KEYS = set(LinkEffects.model_fields)
+
+
 class PlanEntry(BaseModel):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
     name: str

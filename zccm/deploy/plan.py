@@ -15,7 +15,14 @@ from typing import Any
 from pydantic import ValidationError
 
 from zccm.deploy import registry
-from zccm.deploy.entries import ClockEntry, InstanceEntry, PlanEntry, RestartPolicy
+from zccm.deploy.entries import (
+    EFFECT_KEYS,
+    ClockEntry,
+    InstanceEntry,
+    LinkEffects,
+    PlanEntry,
+    RestartPolicy,
+)
 from zccm.deploy.templates import expand
 from zccm.deploy.wiring import Link, NodePart, Wiring
 from zccm.deploy.yamlsrc import KeyPath, Located, dotted, parse_value
@@ -63,6 +70,8 @@ class Plan:
     facets: dict[Endpoint, Endpoint]
     clock: ClockEntry | None
     warnings: list[str] = field(default_factory=list)
+    # what a connection does to its messages, by (source, sink), where it does anything
+    effects: dict[tuple[Endpoint, Endpoint], LinkEffects] = field(default_factory=dict)
     text: str = ""  # the file as read, before overrides
     overrides: list[str] = field(default_factory=list)  # the --set settings applied to it
     variables: list[str] = field(default_factory=list)  # the --var settings it was expanded with
@@ -104,17 +113,19 @@ class Plan:
         """What ``instance`` needs of the plan to run: the far end of each of its ports."""
         spec = self.instances[instance]
 
-        def link(end: Endpoint) -> Link:
+        def link(end: Endpoint, effects: LinkEffects | None = None) -> Link:
             node = self.instances[end.instance].node
-            return Link(instance=end.instance, port=end.port, node=node)
+            return Link(instance=end.instance, port=end.port, node=node, effects=effects)
 
         sinks, sources, providers, facets = {}, {}, {}, []
         for port in spec.cls.ports().values():
             here = Endpoint(instance, port.name)
             if isinstance(port, EventSource):
-                sinks[port.name] = [link(s) for s in self.events.get(here, [])]
+                sinks[port.name] = [link(s, self.effects.get((here, s)))
+                                    for s in self.events.get(here, [])]
             elif isinstance(port, EventSink):
-                sources[port.name] = [link(s) for s in self.sources_of(here)]
+                sources[port.name] = [link(s, self.effects.get((s, here)))
+                                      for s in self.sources_of(here)]
             elif isinstance(port, Receptacle) and here in self.facets:
                 providers[port.name] = link(self.facets[here])
             elif isinstance(port, Facet):
@@ -215,12 +226,13 @@ def check(located: Located, touched: set[KeyPath]) -> Plan:
         problems.append(located.problem(("name",), f"'{clipped(entry.name)}' is not a valid"
                                         f" name ({keys.NAME_RULE})"))
     specs = _check_instances(located, entry, touched, problems)
-    events, facets = _check_connections(located, entry, specs, problems)
+    effects: dict[tuple[Endpoint, Endpoint], LinkEffects] = {}
+    events, facets = _check_connections(located, entry, specs, problems, effects)
     if entry.clock and entry.clock.source not in entry.instances:
         problems.append(located.problem(
             ("clock", "source"), f"no instance '{entry.clock.source}' to be the clock source"))
     plan = Plan(entry.name, Path(located.source), data, specs, events, facets, entry.clock,
-                text=located.text)
+                text=located.text, effects=effects)
     _check_call_cycles(located, plan, problems)
     _note_unbound_receptacles(located, plan)
     if problems:
@@ -309,7 +321,8 @@ def _endpoint(located: Located, path: KeyPath, text: Any, specs: dict[str, Insta
 
 
 def _check_connections(
-    located: Located, entry: PlanEntry, specs: dict[str, InstanceSpec], problems: list[str]
+    located: Located, entry: PlanEntry, specs: dict[str, InstanceSpec], problems: list[str],
+    effects: dict[tuple[Endpoint, Endpoint], LinkEffects]
 ) -> tuple[dict[Endpoint, list[Endpoint]], dict[Endpoint, Endpoint]]:
     events: dict[Endpoint, list[Endpoint]] = {}
     facets: dict[Endpoint, Endpoint] = {}
@@ -320,8 +333,9 @@ def _check_connections(
             problems.append(located.problem(path, "expected {from: A.PORT, to: B.PORT}"
                                             " or {uses: A.RECEPTACLE, provides: B.FACET}"))
             continue
-        shape = set(conn)
+        shape = set(conn) - EFFECT_KEYS if {"from", "to"} <= set(conn) else set(conn)
         if shape == {"from", "to"}:
+            made = _effects(located, path, conn, problems)
             found = _endpoint(located, (*path, "from"), conn["from"], specs, entry.instances,
                               (EventSource,), "'from'", problems)
             targets = conn["to"] if isinstance(conn["to"], list) else [conn["to"]]
@@ -344,6 +358,10 @@ def _check_connections(
                     continue
                 events.setdefault(src, []).append(dst)
                 sink_sources.setdefault(dst, []).append((src, src_port.type_name))
+                if made is not None and made.describe():
+                    if problem := _effects_problem(made, dst_port):
+                        problems.append(located.problem(path, problem))
+                    effects[(src, dst)] = made
         elif shape == {"uses", "provides"}:
             user = _endpoint(located, (*path, "uses"), conn["uses"], specs, entry.instances,
                              (Receptacle,), "'uses'", problems)
@@ -365,8 +383,48 @@ def _check_connections(
         else:
             problems.append(located.problem(
                 path, f"unknown connection shape with keys {sorted(shape)}: expected"
-                " {from, to} or {uses, provides}"))
+                " {from, to} (with any of " + ", ".join(sorted(EFFECT_KEYS)) + ") or"
+                " {uses, provides}"))
     return events, facets
+
+
+def _effects(located: Located, path: KeyPath, conn: dict[str, Any],
+             problems: list[str]) -> LinkEffects | None:
+    given = {k: v for k, v in conn.items() if k in EFFECT_KEYS}
+    try:
+        return LinkEffects.model_validate(given)
+    except ValidationError as exc:
+        problems.extend(_validation_problems(located, path, exc, set()))
+        return None
+
+
+def numeric_fields(port: Port) -> set[str]:
+    """The fields of a port's message type that hold numbers or lists of them."""
+    found = set()
+    for name, info in port.type.model_fields.items():  # type: ignore[union-attr]
+        text = str(info.annotation)
+        if any(word in text for word in ("float", "int")) and "str" not in text \
+                and "bool" not in text:
+            found.add(name)
+    return found
+
+
+def _effects_problem(effects: LinkEffects, sink: Port) -> str:
+    """Why a connection's quantize or offset cannot act on what its sink takes."""
+    numbers = numeric_fields(sink)
+    wanted = set(effects.offset)
+    if effects.quantize is not None:
+        if not numbers:
+            return (f"quantize: {sink.type_name} has no numeric field to round (a blob or"
+                    " text)")
+        wanted |= set(effects.quantize.fields or [])
+    if effects.offset and not numbers:
+        return f"offset: {sink.type_name} has no numeric field to offset"
+    unknown = sorted(wanted - numbers)
+    if unknown:
+        return (f"{', '.join(unknown)}: no numeric field of {sink.type_name} (its numeric"
+                f" fields: {', '.join(sorted(numbers))})")
+    return ""
 
 
 def _check_call_cycles(located: Located, plan: Plan, problems: list[str]) -> None:

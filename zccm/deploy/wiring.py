@@ -13,16 +13,18 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from zccm.deploy.entries import ClockEntry
+from zccm.deploy.entries import ClockEntry, LinkEffects
 
 
 class Link(BaseModel):
-    """The far end of a connection: an instance's port, and the node that instance runs on."""
+    """The far end of a connection: an instance's port, and the node that instance runs on;
+    for a sink's source, what the connection does to its messages."""
 
     model_config = ConfigDict(frozen=True)
     instance: str
     port: str
     node: str
+    effects: LinkEffects | None = None
 
     def __str__(self) -> str:
         return f"{self.instance}.{self.port}"

@@ -20,6 +20,7 @@ import logging
 import threading
 import time
 from collections.abc import Callable
+from functools import partial
 from typing import Any, Protocol
 
 import zenoh
@@ -41,6 +42,7 @@ from zccm.runtime.batching import Batcher, Flusher
 from zccm.runtime.counters import Counters
 from zccm.runtime.executor import OnError
 from zccm.runtime.handover import LocalSink, deliver_held, enlist, hand_over
+from zccm.runtime.link_effects import Channel
 from zccm.runtime.lockstep import Activity
 from zccm.runtime.shm import SharedMemory
 from zccm.wire import keys, protocol
@@ -195,11 +197,15 @@ class Subscription:
 
     def __init__(self, session: zenoh.Session, name: str, port: EventSink[Any],
                  sources: list[str], counters: Counters, drop: DropLog,
-                 activity: Activity | None, *, counted: int = 0) -> None:
+                 activity: Activity | None, *, counted: int = 0,
+                 channels: dict[int, Channel] | None = None) -> None:
         """``sources``: the sink's own key first, then its connections' keys, of which the
-        last ``counted`` are sources of this launch: what the lockstep counts as taken."""
+        last ``counted`` are sources of this launch: what the lockstep counts as taken;
+        ``channels``: by index in ``sources``, the connections whose effects act on their
+        messages (zccm/runtime/link_effects.py)."""
         self.name, self.port, self.counters, self.drop, self.activity = (
             name, port, counters, drop, activity)
+        self.channels = channels or {}
         self._counted = set(range(len(sources) - counted, len(sources)))
         depth = BLOB_DEPTH if port.type.__blob_field__ else EVENT_DEPTH
         self._subscribers = [session.declare_subscriber(key, zenoh.handlers.FifoChannel(depth))
@@ -212,7 +218,10 @@ class Subscription:
         ``flush`` puts the batches the handlers' pushes opened, after each wake."""
         deliver = self._delivery(handler, host, fail)
         for index, subscriber in enumerate(self._subscribers):
-            pump = threading.Thread(target=self._pump, args=(subscriber.handler, deliver, lock,
+            channel = self.channels.get(index)
+            through = deliver if channel is None else self._delivery(
+                partial(channel.take, handler=handler), host, fail)
+            pump = threading.Thread(target=self._pump, args=(subscriber.handler, through, lock,
                                                              index in self._counted, flush),
                                     name=f"zccm-{self.name}-{self.port.name}", daemon=True)
             self._pumps.append(pump)

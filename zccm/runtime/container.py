@@ -148,7 +148,7 @@ class Container:
                 publisher.local[:] = [
                     self.runtimes[sink.instance].local_sinks[sink.port]
                     for sink in runtime.wiring.sinks_of(port)
-                    if sink.instance in self.runtimes
+                    if sink.instance in self.runtimes and not sink.effects
                     and sink.port in self.runtimes[sink.instance].local_sinks]
 
     def _on_clock_control(self, query: zenoh.Query) -> None:

@@ -19,3 +19,4 @@ class Counters:
     shm_sent: int = 0  # payloads put through shared memory (zccm/runtime/shm.py)
     shm_fallbacks: int = 0  # large payloads that went over the network instead, and why
     batches: int = 0  # samples that carried several of the sent messages (zccm/wire/batch.py)
+    link_dropped: int = 0  # events a connection's ``drop`` took away (zccm/runtime/link_effects.py)

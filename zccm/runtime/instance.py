@@ -12,6 +12,7 @@ hook or ``run()`` that raises sends this instance to ``error`` and nothing else.
 from __future__ import annotations
 
 import logging
+import threading
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -20,7 +21,7 @@ import zenoh
 
 from zccm.deploy.wiring import Wiring
 from zccm.errors import DeviceError, LifecycleError
-from zccm.model.clock import Clock, WallClock
+from zccm.model.clock import Clock, SimClock, WallClock
 from zccm.model.component import Component, Context
 from zccm.model.interface import Operation
 from zccm.model.lifecycle import LIVE_STATES, State, Transition, target_of
@@ -38,6 +39,7 @@ from zccm.runtime.bindings import (
 from zccm.runtime.counters import Counters
 from zccm.runtime.executor import Executor, format_failure
 from zccm.runtime.handover import LocalSink, deliver_held
+from zccm.runtime.link_effects import Channel
 from zccm.runtime.lockstep import Activity
 from zccm.runtime.servant import Servant
 from zccm.runtime.shm import SharedMemory
@@ -129,7 +131,7 @@ class InstanceRuntime:
                 now = None if isinstance(self.clock, WallClock) else self.clock.now
                 fanout: dict[str, int] = {}
                 for sink in self.wiring.sinks_of(port.name):
-                    if sink.instance not in self.absent | self.nearby:
+                    if sink.instance not in self.absent | self.nearby or sink.effects:
                         fanout[sink.node] = fanout.get(sink.node, 0) + 1
                 publisher = Publisher(self.session, key, port.type, now, self.counters,
                                       shared=self._shared_memory(key, port),
@@ -163,26 +165,42 @@ class InstanceRuntime:
         inputs: list[Subscription | FacetServer] = []
         for port in self.cls.ports().values():
             if isinstance(port, EventSink):
+                # a connection with effects always comes through Zenoh, where they act
                 wired = [s for s in self.wiring.sources_of(port.name)
-                         if s.instance not in self.nearby]
-                sources = [keys.data(deployment, s.instance, s.port) for s in wired
-                           if s.instance in self.absent]
-                sources += [keys.data(deployment, s.instance, s.port) for s in wired
-                            if s.instance not in self.absent]
+                         if s.instance not in self.nearby or s.effects]
+                ordered = [s for s in wired if s.instance in self.absent]
+                ordered += [s for s in wired if s.instance not in self.absent]
+                sources = [keys.data(deployment, s.instance, s.port) for s in ordered]
+                channels = {index: Channel(s.effects, port.type, str(s), self.clock.now,
+                                           self._later, self.counters)
+                            for index, s in enumerate(ordered, 1) if s.effects}
                 inputs.append(Subscription(self.session, name, port,
                                            [keys.data(deployment, name, port.name), *sources],
                                            self.counters, drops, self.activity,
                                            counted=len(sources) - sum(
-                                               s.instance in self.absent for s in wired)))
+                                               s.instance in self.absent for s in wired),
+                                           channels=channels))
             elif isinstance(port, Facet):
                 inputs.append(FacetServer(self.session, deployment, name, port))
         return inputs
+
+    def _later(self, deadline: float, fn: Callable[[], None]) -> None:
+        """Run ``fn`` under the instance's lock at ``deadline`` of its clock: a connection's
+        held message, as a timer fires (zccm/runtime/link_effects.py)."""
+        clock = self.clock
+        if isinstance(clock, SimClock):
+            clock.call_at(deadline, lambda: self.executor.run_soon(fn))
+            return
+        timer = threading.Timer(max(0.0, deadline - clock.now()), self.executor.submit, (fn,))
+        timer.daemon = True
+        timer.start()
 
     def _bind_local_sinks(self) -> None:
         """A hand-over for each sink with a source in this container."""
         for port in self.cls.ports().values():
             if isinstance(port, EventSink) and any(
-                    s.instance in self.nearby for s in self.wiring.sources_of(port.name)):
+                    s.instance in self.nearby and not s.effects
+                    for s in self.wiring.sources_of(port.name)):
                 self.local_sinks[port.name] = LocalSink(
                     keys.data(self.deployment, self.name, port.name),
                     getattr(self.component, port.handler_name), self.context.lock, self,
