@@ -43,6 +43,10 @@ class VirtualStructureController(Component):
         coupling_x: float = 5.0
         coupling_y: float = 30.0
         coupling_theta: float = 0.1
+        # s of simulated time after which a neighbour's last error is no longer used: a
+        # neighbour gone (its host cut off) must not hold the robot to where it was; longer
+        # than the slowest sampling of the neighbours' link the experiments try (1 s)
+        stale_after: float = Field(2.0, gt=0)
 
     pose = EventSink(Pose2D)  # its own robot's
     neighbour = EventSink(FormationError)  # its neighbours' errors, as the plan connects them
@@ -56,7 +60,7 @@ class VirtualStructureController(Component):
         self.place = offsets(a.shape, a.robots, a.spacing)[a.index]
         self.gains = vs.StructureGains(a.cx, a.cy, a.ctheta, a.coupling_x, a.coupling_y,
                                        a.coupling_theta)
-        self.heard: dict[int, np.ndarray] = {}
+        self.heard: dict[int, tuple[float, np.ndarray]] = {}  # index -> (stamp, error)
 
     def attributes_changed(self, names: set[str]) -> None:
         self.configure()
@@ -68,13 +72,14 @@ class VirtualStructureController(Component):
 
     def on_neighbour(self, message: FormationError) -> None:
         if self.attributes.graph == "connected" and message.index != self.attributes.index:
-            self.heard[message.index] = np.array(message.error)
+            self.heard[message.index] = (message.stamp, np.array(message.error))
 
     def on_pose(self, pose: Pose2D) -> None:
         target, v_d, omega_d = vs.desired(self.trajectory, self.place, pose.stamp)
         own = vs.errors(np.array([pose.x, pose.y, pose.theta]), target)
-        v, omega = vs.structure_command(own, v_d, omega_d, list(self.heard.values()),
-                                        self.gains)
+        fresh = [error for stamp, error in self.heard.values()
+                 if pose.stamp - stamp <= self.attributes.stale_after]
+        v, omega = vs.structure_command(own, v_d, omega_d, fresh, self.gains)
         self.command.push(VelocityCommand(stamp=pose.stamp, u1=v, u2=omega, sender=self.name))
         self.error.push(FormationError(stamp=pose.stamp, index=self.attributes.index,
                                        error=tuple(own), desired=tuple(target)))

@@ -4,12 +4,13 @@
 # With a domain file that names a host per node, each robot runs on its own host.
 name: fleet-scale
 vars: {robots: 5, spacing: 0.3, graph: connected}
-clock: {source: robot0, rate: max, step: 0.01}
+clock: {source: monitor, rate: max, step: 0.01}
 instances:
   robot${i}:
     type: PioneerSim
     node: robot${i}
     repeat: {i: robots}
+    expendable: true  # a robot lost for good: the others go on (the seed's robustness)
     attributes:
       start: [-1.3, "${-0.7 + (i - (robots - 1) / 2) * spacing - 0.05}", 0.2]
       watchdog: 0.5
@@ -17,6 +18,7 @@ instances:
     type: VirtualStructureController
     node: robot${i}
     repeat: {i: robots}
+    expendable: true
     attributes:
       index: "${i}"
       robots: "${robots}"

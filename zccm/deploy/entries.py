@@ -19,6 +19,9 @@ class InstanceEntry(BaseModel):
     max_restarts: int = Field(3, ge=0)
     backoff: float = Field(0.5, ge=0)
     finite: bool | None = None
+    # the run may go on without it: lost for good, it blocks no finite instance that takes
+    # from it and fails no launch (said, and in launch.json); one robot of a fleet
+    expendable: bool = False
 
 
 MAX_TICKS_PER_SECOND = 20_000
@@ -76,7 +79,8 @@ class LinkEffects(BaseModel):
     sink's clock, simulated time under a plan's clock: dropped with probability ``drop``
     (seeded), ``offset`` added to fields, numbers rounded to ``quantize`` steps, held
     ``delay`` seconds, and delivered at most every ``sample`` seconds (the newest message at
-    each sampling instant). A connection without them delivers as it comes."""
+    each sampling instant). A connection without them delivers as it comes; ``sample: 0``
+    and ``quantize: 0`` are none, so that a plan variable can turn them off."""
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
     drop: float = Field(0.0, ge=0, lt=1)
@@ -89,8 +93,14 @@ class LinkEffects(BaseModel):
     @field_validator("quantize", mode="before")
     @classmethod
     def step_alone(cls, value: Any) -> Any:
-        return {"step": value} if isinstance(value, int | float) and \
-            not isinstance(value, bool) else value
+        if isinstance(value, int | float) and not isinstance(value, bool):
+            return None if value == 0 else {"step": value}
+        return value
+
+    @field_validator("sample", mode="before")
+    @classmethod
+    def zero_is_none(cls, value: Any) -> Any:
+        return None if value == 0 and not isinstance(value, bool) else value
 
     def describe(self) -> str:
         """As `zccm graph` labels the connection: empty for one that changes nothing."""

@@ -46,6 +46,7 @@ class InstanceSpec:
     max_restarts: int
     backoff: float
     finite: bool
+    expendable: bool = False
 
 
 @dataclass(frozen=True)
@@ -231,6 +232,10 @@ def check(located: Located, touched: set[KeyPath]) -> Plan:
     if entry.clock and entry.clock.source not in entry.instances:
         problems.append(located.problem(
             ("clock", "source"), f"no instance '{entry.clock.source}' to be the clock source"))
+    elif entry.clock and entry.instances[entry.clock.source].expendable:
+        problems.append(located.problem(
+            ("instances", entry.clock.source, "expendable"), "the clock's source cannot be"
+            " expendable: without it simulated time stops (make another instance the source)"))
     plan = Plan(entry.name, Path(located.source), data, specs, events, facets, entry.clock,
                 text=located.text, effects=effects)
     _check_call_cycles(located, plan, problems)
@@ -289,6 +294,7 @@ def _check_instances(located: Located, entry: PlanEntry, touched: set[KeyPath],
         specs[name] = InstanceSpec(
             name, inst.type, cls, inst.node, attributes.model_dump(mode="json"), inst.restart,
             inst.max_restarts, inst.backoff, cls.finite if inst.finite is None else inst.finite,
+            inst.expendable,
         )
     return specs
 

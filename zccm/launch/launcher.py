@@ -191,7 +191,14 @@ class Launcher:
         else:
             for line in summary_lines(self.plan, self.names, self.tracked):
                 self.display.line(line)
-            failed = [t for t in self.tracked.values() if t.state == State.ERROR.value]
+            failed = [t for t in self.tracked.values() if t.state == State.ERROR.value
+                      and not self.plan.instances[t.name].expendable]
+            spared = sorted(t.name for t in self.tracked.values()
+                            if t.state == State.ERROR.value
+                            and self.plan.instances[t.name].expendable)
+            if spared:
+                self.display.line(f"lost, expendable: {', '.join(spared)} (the run went on"
+                                  " without them)")
             recording_failed = self.recorder is not None and bool(self.recorder.stats.failure)
             reason = self.supervisor.reason
             unsuccessful = unsuccessful_results(self.tracked)

@@ -8,8 +8,9 @@ a container that ended is started again with the instances whose policy allows i
 
 A launch with finite instances ends as soon as it can no longer finish (``blocked``): a
 finite instance in error for good, an instance it depends on (through its sinks' sources
-or its receptacles' providers, transitively) in error for good or lost with its container,
-or the clock's source lost. A launch without finite instances says what it lost and goes on.
+or its receptacles' providers, transitively, but for those the plan marks ``expendable``)
+in error for good or lost with its container, or the clock's source lost. A launch
+without finite instances says what it lost and goes on.
 
 A container elsewhere that is no longer alive (hosts.py) has either ended (its node manager
 says so) or its host is unreachable. An unreachable node's instances wait for it, for the
@@ -425,13 +426,17 @@ def _token_gone(host: Any) -> str:
 
 
 def _upstream(plan: Plan) -> dict[str, set[str]]:
-    """For each instance, every instance it takes events or calls from, transitively."""
+    """For each instance, every instance it takes events or calls from, transitively, but
+    for those the plan says it can do without (``expendable``)."""
     direct: dict[str, set[str]] = {name: set() for name in plan.instances}
+    kept = {name for name, spec in plan.instances.items() if not spec.expendable}
     for source, sinks in plan.events.items():
         for sink in sinks:
-            direct[sink.instance].add(source.instance)
+            if source.instance in kept:
+                direct[sink.instance].add(source.instance)
     for user, provider in plan.facets.items():
-        direct[user.instance].add(provider.instance)
+        if provider.instance in kept:
+            direct[user.instance].add(provider.instance)
     closed: dict[str, set[str]] = {}
     for name in plan.instances:
         seen: set[str] = set()

@@ -122,3 +122,19 @@ connections:
     assert sorted(plan.instances) == ["listener1", "listener2", "talker0", "talker1",
                                       "talker2"]
     assert sum(len(sinks) for sinks in plan.events.values()) == 6
+
+
+def test_an_expendable_instance_blocks_no_one_and_cannot_be_the_clock(tmp_path: Path) -> None:
+    from zccm.launch.supervisor import _upstream
+
+    fleet = _plan(tmp_path, FLEET.replace("    repeat: {i: robots}\n",
+                                          "    repeat: {i: robots}\n    expendable: true\n",
+                                          1).replace(
+        "  odometry${i}: {type: Odometry,", "  odometry${i}: {expendable: true, type: Odometry,")
+        + "  - {from: robot1.pose, to: odometry0.ticks}\n".replace("pose", "ticks"))
+    assert all(fleet.instances[f"robot{i}"].expendable for i in range(3))
+    assert _upstream(fleet)["odometry0"] == set()  # it takes from robots it can do without
+    clocked = FLEET.replace("vars:", "clock: {source: robot0, rate: max}\nvars:").replace(
+        "    repeat: {i: robots}\n", "    repeat: {i: robots}\n    expendable: true\n", 1)
+    with pytest.raises(PlanError, match="the clock's source cannot be expendable"):
+        _plan(tmp_path, clocked)

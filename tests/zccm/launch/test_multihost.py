@@ -61,18 +61,18 @@ class Lines:
 
 
 class Hosts:
-    """Robot and station with their node managers, an operator host for the launcher."""
+    """The plan's nodes, each a host with its node manager (robot and station unless told),
+    and an operator host for the launcher."""
 
     def __init__(self, lab: Lab, folder: Path, lease: float = 10.0,
                  emulated: tuple[str, ...] = (), grace: float | None = None,
-                 routers: int = 0) -> None:
+                 routers: int = 0, nodes: tuple[str, ...] = ("robot", "station")) -> None:
         """``routers``: that many router hosts (router1, ...), every other host their
-        client; else robot and station are peers."""
+        client; else the nodes are peers, each connecting to those before it."""
         self.lab = lab
         self.folder = folder
-        for host in ("robot", "station", "operator"):
+        for host in (*nodes, "operator"):
             lab.host(host, emulated=host in emulated)
-        robot, station = lab.hosts["robot"], lab.hosts["station"]
         self.domain = folder / "domain.yaml"
         common = f"""
 lease: {lease}
@@ -84,17 +84,20 @@ insecure: true  # the test's own lab network
         if routers:
             listed = ", ".join(self.routers.values())
             self.domain.write_text(common + f"mode: client\nrouter: [{listed}]\n"
-                                   "nodes: {robot: {}, station: {}}\n")
+                                   "nodes: {" + ", ".join(f"{n}: {{}}" for n in nodes)
+                                   + "}\n")
             self.router_lines = {name: self.start_router(name) for name in self.routers}
         else:
-            self.domain.write_text(common + f"""nodes:
-  robot: {{listen: [tcp/{robot}:7447]}}
-  station: {{listen: [tcp/{station}:7447], connect: [tcp/{robot}:7447]}}
-""")
-            lab.wait_reachable("station", "robot")
-            lab.wait_reachable("operator", "robot")
+            entries = []
+            for k, node in enumerate(nodes):
+                before = ", ".join(f"tcp/{lab.hosts[n]}:7447" for n in nodes[:k])
+                entries.append(f"  {node}: {{listen: [tcp/{lab.hosts[node]}:7447]"
+                               + (f", connect: [{before}]" if before else "") + "}")
+            self.domain.write_text(common + "nodes:\n" + "\n".join(entries) + "\n")
+            for node in (*nodes[1:], "operator"):
+                lab.wait_reachable(node, nodes[0])
         self.managers = {node: self.start(node, "node", node, "--domain", str(self.domain))
-                         for node in ("robot", "station")}
+                         for node in nodes}
         for node, lines in self.managers.items():
             lines.wait(f"node manager '{node}' ready", timeout=20)
 
@@ -501,3 +504,29 @@ def test_strangers_are_kept_out_and_the_run_next_to_them_is_untouched(lab: Lab,
     assert finished(launcher, timeout=120) == 130, launcher.text
     report = json.loads((out / "launch.json").read_text())
     assert all(i["restarts"] == 0 and not i["error"] for i in report["instances"].values())
+
+
+def test_a_fleet_with_a_host_per_robot_keeps_its_formation(lab: Lab, tmp_path: Path) -> None:
+    """fleet_virtual.yaml, its three robots and the monitor each on a host of their own:
+    robot 3 pushed at t = 5 s and taken back, over the lab network."""
+    hosts = Hosts(lab, tmp_path, lease=3.0, nodes=("robot0", "robot1", "robot2", "station"))
+    launcher, out = hosts.launch(DEPLOYMENTS / "fleet_virtual.yaml", "--set",
+                                 "monitor.duration=8")
+    assert finished(launcher, timeout=240) == 0, launcher.text[-3000:]
+    report = json.loads((out / "fleet_report.json").read_text())
+    error = report["formation_error_m"]
+    assert error["max_after_push"] > 0.08 and error["final"] < 0.6 * error["max_after_push"]
+    for node in ("robot0", "robot1", "robot2", "station"):  # each ran its own part
+        assert read_launch_nodes(out)[node], node
+    print(f"formation error after the push {error['max_after_push']:.3f} m, at 8 s"
+          f" {error['final']:.3f} m")
+
+
+def read_launch_nodes(out: Path) -> dict[str, list[str]]:
+    """The instances launch.json says ran on each node."""
+    launched = json.loads((out / "launch.json").read_text())["instances"]
+    nodes: dict[str, list[str]] = {}
+    for name, entry in launched.items():
+        nodes.setdefault(entry["node"], []).append(name)
+    return nodes
+
