@@ -1,16 +1,11 @@
-"""The fleet's components, detached and through a launch: the world and the range sensor
-show a robot the rest, not itself; the controllers drive from what they are told; the
-virtual structure of three robots, one node each, takes a pushed robot back."""
+"""The fleet's components, detached: the world and the range sensor show a robot the rest,
+not itself; the controllers drive from what they are told. The plans run through a launch
+in tests/zccm/launch/test_multihost.py (a host per robot) and tools/fleet_experiments.py."""
 
 from __future__ import annotations
 
-import json
-from pathlib import Path
-
-import numpy as np
 import pytest
 
-from tests.conftest import ROOT, Processes
 from zccm.components.formation_controller import FormationController
 from zccm.components.potential_field_controller import PotentialFieldController
 from zccm.components.range_sensor import RangeSensor
@@ -82,17 +77,3 @@ def test_a_structure_robot_reports_its_error_and_couples_only_when_connected() -
         commands[graph] = robot.context.outputs["command"][0].u2
     assert commands["connected"] != commands["disconnected"]
 
-
-def test_three_robots_on_three_nodes_take_the_pushed_one_back(procs: Processes,
-                                                              tmp_path: Path) -> None:
-    """fleet_virtual.yaml, 8 s of simulated time: robot 3 pushed at t = 5 s."""
-    result = procs.run("launch", str(ROOT / "deployments" / "fleet_virtual.yaml"), "--out",
-                       str(tmp_path), "--set", "monitor.duration=8", timeout=240)
-    assert result.returncode == 0, result.stderr[-2000:]
-    report = json.loads((tmp_path / "fleet_report.json").read_text())
-    error = report["formation_error_m"]
-    assert error["max_after_push"] > 0.08  # the push was felt
-    assert error["final"] < 0.6 * error["max_after_push"]  # and is being taken back
-    assert set(report["final_poses"]) == {"robot0", "robot1", "robot2"}
-    assert (tmp_path / "fleet.png").stat().st_size > 10_000
-    assert np.isfinite(report["clearance_m"])

@@ -153,7 +153,7 @@ def receiver(mode: str, case_index: int, expected: int, echo: bool) -> None:
                      session.declare_queryable("bench/raw/ping", on_query), echo_pub]
         probe_key = "bench/raw/echo"
     else:
-        plan = load_plan(PLAN, [f"sink.echo={str(echo).lower()}"])
+        plan = load_plan(PLAN, overrides=[f"sink.echo={str(echo).lower()}"])
         container = Container(session, plan.part("rx"), Path("/tmp"),
                               domain=container_domain(case))
         runtime = container.runtimes["sink"]

@@ -33,7 +33,7 @@ def add_verbs(verbs: Verbs) -> None:
 
 
 def graph(args: argparse.Namespace) -> int:
-    plan = load_plan(args.plan, args.set, variables=args.var)
+    plan = load_plan(args.plan, overrides=args.set, variables=args.var)
     if args.output is None:
         sys.stdout.write(to_dot(plan))
         return 0

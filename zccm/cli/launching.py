@@ -48,7 +48,7 @@ def launch(args: argparse.Namespace) -> int:
     from zccm.deploy.plan import load_plan
     from zccm.launch.launcher import Launcher
 
-    plan = load_plan(args.plan, args.set, variables=args.var)
+    plan = load_plan(args.plan, overrides=args.set, variables=args.var)
     domain = load_domain(args.domain)
     for warning in (*domain.warnings(), *plan.warnings):
         print(f"warning: {warning}", file=sys.stderr)

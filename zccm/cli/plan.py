@@ -21,7 +21,7 @@ def add_verbs(verbs: Verbs) -> None:
 
 
 def validate(args: argparse.Namespace) -> int:
-    plan = load_plan(args.plan, args.set, variables=args.var)
+    plan = load_plan(args.plan, overrides=args.set, variables=args.var)
     if args.domain:
         domain = load_domain(args.domain)
         missing = sorted(set(plan.nodes) - set(domain.nodes))
@@ -45,7 +45,7 @@ def certs(args: argparse.Namespace) -> int:
     if not args.domain:
         raise UsageError("zccm certs needs --domain FILE: the hosts' addresses go into the "
                          "certificates")
-    plan = load_plan(args.plan, args.set, variables=args.var)
+    plan = load_plan(args.plan, overrides=args.set, variables=args.var)
     out = output_folder(args.out, "--out")
     written = make(plan, load_domain(args.domain, plain=True), out, days=args.days,
                    inputs=(plan.source, Path(args.domain)))

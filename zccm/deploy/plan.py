@@ -197,7 +197,7 @@ def apply_overrides(located: Located, overrides: list[str]) -> tuple[list[str], 
     return problems, touched
 
 
-def load_plan(path: Path | str, overrides: list[str] | None = None, *,
+def load_plan(path: Path | str, *, overrides: list[str] | None = None,
               variables: list[str] | None = None) -> Plan:
     """The plan at ``path``, its variables (``--var``) and repeats expanded first, then its
     ``--set`` overrides applied (so they may name a repeated instance), then checked."""

@@ -33,7 +33,7 @@ def replay_replacing(recording: Path, replaced: set[str], *, domain: Domain, out
                              f"{source or 'no plan'} is not there")
     overrides, variables = (_stored_list(recording, stored, name)
                             for name in ("overrides", "variables"))
-    plan = load_plan(source, overrides, variables=variables)
+    plan = load_plan(source, overrides=overrides, variables=variables)
     outputs = [keys.outputs(plan.name, name) for name in replaced]
     clock = plan.clock is not None and plan.clock.source in replaced
     outcome: dict[str, Any] = {}

@@ -18,7 +18,7 @@ def problems_of(tmp_path: Path, text: str, overrides: list[str] | None = None) -
     path = tmp_path / "plan.yaml"
     path.write_text(dedent(text).lstrip())
     with pytest.raises(PlanError) as caught:
-        load_plan(path, overrides)
+        load_plan(path, overrides=overrides)
     return caught.value.problems
 
 
@@ -49,7 +49,7 @@ def test_every_shipped_plan_validates(plan: Path, tmp_path: Path) -> None:
     if plan.name.endswith("_ppo.yaml"):  # its policy is trained, not shipped: stand one in
         (tmp_path / "policy.zip").write_bytes(b"")
         overrides = [f"controller.policy={tmp_path / 'policy.zip'}"]
-    assert load_plan(plan, overrides).instances
+    assert load_plan(plan, overrides=overrides).instances
 
 
 def test_unknown_type(tmp_path: Path) -> None:
@@ -253,7 +253,7 @@ def test_clock_lead_must_span_two_steps(tmp_path: Path) -> None:
     assert ":2:" in problem and "clock.lead" in problem
     assert "lead 0.01 s must be 0 (exact), at least two steps (0.02 s)" in problem
     path = tmp_path / "plan.yaml"
-    clock = load_plan(path, ["clock.lead=null", "clock.rate=7"]).clock
+    clock = load_plan(path, overrides=["clock.lead=null", "clock.rate=7"]).clock
     assert clock is not None and clock.lead is None and clock.rate == 7
     [problem] = problems_of(tmp_path, plan, ["clock.lead=0.001"])
     assert problem.startswith("--set clock.lead:") and "at least two steps" in problem
@@ -267,9 +267,9 @@ def test_clock_rate_max_runs_unpaced_and_needs_a_lockstep(tmp_path: Path) -> Non
           a: {type: "demo_components:Talker"}
         """
     (tmp_path / "plan.yaml").write_text(dedent(plan).lstrip())  # no tick bound unpaced
-    clock = load_plan(tmp_path / "plan.yaml", []).clock
+    clock = load_plan(tmp_path / "plan.yaml", overrides=[]).clock
     assert clock is not None and clock.rate is None and clock.lead == 0.05
-    exact = load_plan(tmp_path / "plan.yaml", ["clock.lead=0"]).clock
+    exact = load_plan(tmp_path / "plan.yaml", overrides=["clock.lead=0"]).clock
     assert exact is not None and exact.lead == 0
     [problem] = problems_of(tmp_path, plan, ["clock.lead=null"])
     assert "a free-running clock (lead: null) needs a rate" in problem
@@ -280,7 +280,7 @@ def test_clock_rate_max_runs_unpaced_and_needs_a_lockstep(tmp_path: Path) -> Non
 def test_set_overrides_are_validated_like_the_file(tmp_path: Path) -> None:
     path = tmp_path / "plan.yaml"
     path.write_text(GOOD)
-    plan = load_plan(path, ["talker.rate=5", "talker.limit=7"])
+    plan = load_plan(path, overrides=["talker.rate=5", "talker.limit=7"])
     assert plan.instances["talker"].attributes["rate"] == 5.0
     [problem] = problems_of(tmp_path, GOOD, ["talker.rate=[1, 2]"])
     assert problem.startswith("--set talker.rate:") and "valid number" in problem

@@ -28,7 +28,7 @@ connections:
 
 def _plan(tmp_path: Path, text: str, *variables: str, overrides: list[str] | None = None):
     (tmp_path / "plan.yaml").write_text(text)
-    return load_plan(tmp_path / "plan.yaml", overrides, variables=list(variables))
+    return load_plan(tmp_path / "plan.yaml", overrides=overrides, variables=list(variables))
 
 
 def test_a_plan_says_n_once_and_the_copies_follow_it(tmp_path: Path) -> None:

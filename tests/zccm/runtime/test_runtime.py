@@ -24,7 +24,7 @@ from zccm.wire.protocol import AttributeValues, InstanceInfo, StateReply, ask
 
 def running(session: zenoh.Session, plan_name: str, tmp_path: Path,
             overrides: list[str] | None = None) -> Container:
-    plan = load_plan(PLANS / plan_name, overrides or [])
+    plan = load_plan(PLANS / plan_name, overrides=overrides or [])
     container = Container(session, plan.part(plan.nodes[0]), tmp_path)
     for transition in (Transition.CONFIGURE, Transition.ACTIVATE):
         for name in plan.start_order():

@@ -92,7 +92,7 @@ def test_only_nodes_listening_on_this_machine_share_its_memory(tmp_path: Path) -
 # -- two containers of one host ----------------------------------------------------------
 def frames_deployed(sessions: tuple[zenoh.Session, zenoh.Session], tmp_path: Path,
                     domain: Domain) -> AbstractContextManager[tuple[Container, Container]]:
-    plan = load_plan(PLANS / "frames.yaml", ["painter.width=1280", "painter.height=720"])
+    plan = load_plan(PLANS / "frames.yaml", overrides=["painter.width=1280", "painter.height=720"])
     return two_nodes(sessions, plan, ("camera_pc", "viewer"), tmp_path, domain,
                      ["zccm/frames/painter/frame"])
 
