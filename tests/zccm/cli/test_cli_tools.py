@@ -12,27 +12,27 @@ import pytest
 from tests.conftest import PLANS, ZCCM, InProcess, Processes, wait_for
 
 
-def test_tools_on_a_running_plan(procs: Processes, here: InProcess, tmp_path: Path) -> None:
+def test_tools_on_a_running_plan(procs: Processes, tmp_path: Path) -> None:
     launch = procs.start("launch", str(PLANS / "services.yaml"), "--out", str(tmp_path))
-    listing = wait_for(lambda: (t := here.run("list").stdout).count("active") == 3 and t)
+    listing = wait_for(lambda: (t := procs.run("list").stdout).count("active") == 3 and t)
     assert "services    main  talker" in listing and "demo_components:Talker" in listing
 
-    ports = here.run("ports", "listener").stdout
+    ports = procs.run("ports", "listener").stdout
     assert "count  sink" in ports and "talker.count" in ports
     assert "frame  sink" in ports
     assert "services/listener on main: active" in ports
 
-    echoed = here.run("echo", "talker.count", "--count", "3")
+    echoed = procs.run("echo", "talker.count", "--count", "3", timeout=20)
     lines = [json.loads(line) for line in echoed.stdout.splitlines()]
     assert len(lines) == 3 and all(m["type"] == "demo_components.Count" for m in lines)
     assert lines[1]["seq"] == lines[0]["seq"] + 1 and lines[0]["data"]["text"] == "hello"
-    full_key = here.run("echo", "zccm/services/talker/count", "--count", "1")
+    full_key = procs.run("echo", "zccm/services/talker/count", "--count", "1")
     assert full_key.returncode == 0 and '"key": "zccm/services/talker/count"' in full_key.stdout
-    field = here.run("topic", "echo", "talker.count", "--count", "2", "--field", "text")
+    field = procs.run("topic", "echo", "talker.count", "--count", "2", "--field", "text")
     assert field.stdout.splitlines() == ['"hello"', '"hello"'], field.stderr
-    misspelt = here.run("echo", "talker.count", "--count", "1", "--field", "txt")
+    misspelt = procs.run("echo", "talker.count", "--count", "1", "--field", "txt")
     assert misspelt.returncode == 1 and "has no field 'txt' (fields: " in misspelt.stderr
-    assert "zccm/services/talker/count" in here.run("topic", "list", "--names").stdout.split()
+    assert "zccm/services/talker/count" in procs.run("topic", "list", "--names").stdout.split()
     completing = ('source <(zccm completion bash); COMP_WORDS=(zccm echo talk); COMP_CWORD=2;'
                   ' _shtab_zccm; printf "%s\\n" "${COMPREPLY[@]}"')
     bin_dir = str(Path(ZCCM[0]).parent)
@@ -41,51 +41,51 @@ def test_tools_on_a_running_plan(procs: Processes, here: InProcess, tmp_path: Pa
                                timeout=60, check=False)
     assert "talker.count" in completed.stdout.split(), completed.stderr  # a live key
 
-    rate = here.run("hz", "talker.count", "-w", "20", "--every", "0.5", "--duration",
-                    "2.2").stdout
+    rate = procs.run("hz", "talker.count", "-w", "20", "--every", "0.5", "--duration",
+                     "2.2", timeout=20).stdout
     assert "Hz" in rate and "zccm/services/talker/count" in rate
     assert "window 20 msgs" in rate.strip().splitlines()[-1]  # the last 20, as ros2 -w 20
 
-    topics = json.loads(here.run("topic", "list", "--json").stdout)
+    topics = json.loads(procs.run("topic", "list", "--json").stdout)
     count = next(t for t in topics if t["key"] == "zccm/services/talker/count")
     assert count["type"] == "demo_components.Count"
     assert count["publishers"] == ["services/talker.count"]
     assert "services/listener.count" in count["subscribers"]
-    described = here.run("topic", "info", "talker.count").stdout
+    described = procs.run("topic", "info", "talker.count").stdout
     assert "type: demo_components.Count" in described and "publishers (1)" in described
-    unknown_key = here.run("topic", "info", "zccm/services/nobody/here")
+    unknown_key = procs.run("topic", "info", "zccm/services/nobody/here")
     assert unknown_key.returncode == 1 and "no live instance publishes" in unknown_key.stderr
-    checked = here.run("doctor")
+    checked = procs.run("doctor")
     assert checked.returncode == 0, checked.stdout
     assert "live: 3 instances in services" in checked.stdout and "FAIL" not in checked.stdout
     measured = float(rate.strip().splitlines()[-1].split(": ")[1].split(" Hz")[0])
     assert 25 < measured < 75  # 50 Hz on a busy machine
 
-    added = here.run("call", "calculator.arithmetic.add", '{"a": 1, "b": 2}')
+    added = procs.run("call", "calculator.arithmetic.add", '{"a": 1, "b": 2}')
     assert added.stdout.strip() == "3.0"
-    remote = here.run("call", "calculator.arithmetic.divide", '{"a": 1, "b": 0}')
+    remote = procs.run("call", "calculator.arithmetic.divide", '{"a": 1, "b": 0}')
     assert remote.returncode == 1 and "ZeroDivisionError" in remote.stderr
-    wrong_args = here.run("call", "calculator.arithmetic.add", '{"a": "x"}')
+    wrong_args = procs.run("call", "calculator.arithmetic.add", '{"a": "x"}')
     assert wrong_args.returncode == 1 and "InvalidArguments" in wrong_args.stderr
 
-    assert here.run("config", "get", "talker", "rate").stdout.strip() == "50.0"
-    assert here.run("config", "set", "talker", "rate", "5").stdout.strip() == '{"rate": 5.0}'
-    refused = here.run("config", "set", "talker", "rate", "fast")
+    assert procs.run("config", "get", "talker", "rate").stdout.strip() == "50.0"
+    assert procs.run("config", "set", "talker", "rate", "5").stdout.strip() == '{"rate": 5.0}'
+    refused = procs.run("config", "set", "talker", "rate", "fast")
     assert refused.returncode == 1 and "InvalidAttributes" in refused.stderr
     assert "valid number" in refused.stderr and "Traceback" not in refused.stderr
-    unknown = here.run("config", "set", "talker", "speed", "1")
+    unknown = procs.run("config", "set", "talker", "speed", "1")
     assert unknown.returncode == 1 and "unknown attributes: speed" in unknown.stderr
-    slower = here.run("topic", "hz", "talker.count", "--duration", "2.2").stdout
+    slower = procs.run("topic", "hz", "talker.count", "--duration", "2.2", timeout=20).stdout
     assert float(slower.strip().splitlines()[-1].split(": ")[1].split(" Hz")[0]) < 10
 
-    illegal = here.run("call", "talker.@admin.remove", "{}")
+    illegal = procs.run("call", "talker.@admin.remove", "{}")
     assert illegal.returncode == 1 and "cannot remove from state 'active'" in illegal.stderr
-    state = json.loads(here.run("call", "talker.@admin.state").stdout)  # a StateReply
+    state = json.loads(procs.run("call", "talker.@admin.state").stdout)  # a StateReply
     assert state == {"state": "active", "restarts": 0, "text": "", "result": None}
 
-    published = here.run("pub", "listener.count", '{"n": 1000}')
+    published = procs.run("pub", "listener.count", '{"n": 1000}')
     assert published.returncode == 0 and "demo_components.Count" in published.stdout
-    missing = here.run("ports", "nobody")
+    missing = procs.run("ports", "nobody")
     assert missing.returncode == 1 and "no live instance 'nobody'" in missing.stderr
 
     launch.send_signal(signal.SIGINT)

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.conftest import PLANS, InProcess, Processes, processes_with_env, read_launch, wait_for
+from tests.conftest import PLANS, Processes, processes_with_env, read_launch, wait_for
 
 
 def test_events_and_facet_calls_cross_containers(procs: Processes, tmp_path: Path,
@@ -98,12 +98,12 @@ def test_a_launch_whose_reader_went_away_still_shuts_down(procs: Processes, tmp_
     assert (tmp_path / "listener.json").exists(), "passivate() ran on shutdown"
 
 
-def test_bad_payloads_are_dropped_counted_and_logged(here: InProcess, procs: Processes,
+def test_bad_payloads_are_dropped_counted_and_logged(procs: Processes,
                                                      tmp_path: Path, domain_port: int) -> None:
     launch = procs.start("launch", str(PLANS / "services.yaml"), "--out", str(tmp_path))
     # active, not only listed: a payload for a configured instance is dropped for that
     wait_for(lambda: any("listener" in line and "active" in line
-                         for line in here.run("list").stdout.splitlines()))
+                         for line in procs.run("list").stdout.splitlines()))
     # from a process that cannot import the type, so the sink is the one to refuse it
     bad_value = procs.run("pub", "listener.count", '{"n": "three"}',
                           "--type", "demo_components.Count")
@@ -113,7 +113,7 @@ def test_bad_payloads_are_dropped_counted_and_logged(here: InProcess, procs: Pro
     assert wrong_type.returncode == 1 and "message type 'demo_components.Other'" in \
         wrong_type.stderr
     def dropped_twice() -> str | None:
-        text = here.run("ports", "listener").stdout
+        text = procs.run("ports", "listener").stdout
         return text if "dropped=2" in text else None
 
     ports = wait_for(dropped_twice)
@@ -175,7 +175,7 @@ def test_a_bad_override_is_refused_before_launch(procs: Processes, tmp_path: Pat
     assert not (tmp_path / "launch.json").exists()
 
 
-def test_two_node_managers_run_one_plan(here: InProcess, procs: Processes, tmp_path: Path,
+def test_two_node_managers_run_one_plan(procs: Processes, tmp_path: Path,
                                         domain_port: int) -> None:
     from tests.conftest import free_port
 
@@ -185,7 +185,7 @@ def test_two_node_managers_run_one_plan(here: InProcess, procs: Processes, tmp_p
                       .replace("@ROBOT@", str(robot)).replace("@STATION@", str(station)))
     managers = [procs.start("node", name, "--domain", str(domain)) for name in ("robot", "station")]
     wait_for(lambda: "node managers: robot, station" in
-             here.run("list", "--domain", str(domain)).stdout)
+             procs.run("list", "--domain", str(domain)).stdout)
     result = procs.run("launch", str(PLANS / "two_nodes.yaml"), "--domain", str(domain),
                        "--out", str(tmp_path), "--duration", "30")
     assert result.returncode == 0, result.stderr
@@ -247,17 +247,17 @@ def test_a_run_whose_launcher_died_is_adopted_and_ended_with_its_report(
     wait_for(lambda: len(processes_with_env("ZCCM_PORT", str(domain_port))) == 2)
 
 
-def test_a_run_its_node_managers_ended_says_why_to_adopt_and_list(here: InProcess,
-        procs: Processes, tmp_path: Path) -> None:
+def test_a_run_its_node_managers_ended_says_why_to_adopt_and_list(procs: Processes,
+                                                                  tmp_path: Path) -> None:
     domain = two_managers(procs, tmp_path, extra="operator_grace: 1\n")
     plan = str(PLANS / "adopt.yaml")
     first = procs.start("launch", plan, "--domain", str(domain), "--out", str(tmp_path / "a"))
     wait_for(lambda: procs.active(domain) == 2, timeout=60)
     os.killpg(first.pid, signal.SIGKILL)
     first.communicate()
-    listed = wait_for(lambda: (out := here.run("list", "--domain", str(domain)).stdout)
+    listed = wait_for(lambda: (out := procs.run("list", "--domain", str(domain)).stdout)
                       .count("ended by node") == 2 and out, timeout=30,
-                      describe=lambda: here.run("list", "--domain", str(domain)))
+                      describe=lambda: procs.run("list", "--domain", str(domain)))
     assert "no live instances" in listed
     assert re.search(r"ended by node robot at \d{4}-\d\d-\d\d \d\d:\d\d:\d\d: adopt "
                      r"\(container \d+\): its launcher had been gone for \d+\.\d s, past "
