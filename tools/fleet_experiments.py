@@ -2,14 +2,16 @@
 launch` of a deployments/fleet_*.yaml plan, one node per robot, read back from its
 fleet_report.json.
 
-    python tools/fleet_experiments.py [--quick] [--json F] [--figures DIR]
+    python tools/fleet_experiments.py [--quick] [--json F] [--figures DIR] [--router]
 
 Prints, and writes as JSON: the navigation cases (figs. 5, 6), the potential-field
 formations (figs. 9, 10), the virtual structure with the connected and the disconnected
 graph (figs. 11, 12), the formation error against the neighbours' link sampled and
 quantized (the seed's communication constraints), and fleet_scale.yaml at N = 5, 10, 20:
 launch time, simulated seconds per wall second, formation error and CPU per robot.
-``--quick``: one sampling and one quantization case, and N = 5 only.
+``--quick``: one sampling and one quantization case, and N = 5 only. ``--router``: only
+the scale rows, every node a client of one `zccm router` on this machine (``mode: client``),
+against the peers of the default.
 """
 
 from __future__ import annotations
@@ -33,10 +35,12 @@ PORT = 19430
 
 
 def run(plan: str, *, sets: tuple[str, ...] = (), variables: tuple[str, ...] = (),
-        figure: Path | None = None) -> dict[str, Any]:
+        figure: Path | None = None, domain: Path | None = None) -> dict[str, Any]:
     """One launch: its fleet report, wall time, launch time and the CPU it took."""
     out = Path(tempfile.mkdtemp(prefix="fleet-"))
     command = [sys.executable, "-m", "zccm", "launch", str(PLANS / plan), "--out", str(out)]
+    if domain is not None:
+        command += ["--domain", str(domain)]
     for item in sets:
         command += ["--set", item]
     for item in variables:
@@ -71,6 +75,8 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--json", type=Path)
     parser.add_argument("--figures", type=Path, help="write each case's fleet.png here")
+    parser.add_argument("--router", action="store_true",
+                        help="only the scale rows, every node a client of one router")
     args = parser.parse_args()
     figures = args.figures
     if figures:
@@ -80,6 +86,9 @@ def main() -> None:
         return figures / f"{name}.png" if figures else None
 
     results: dict[str, Any] = {}
+    if args.router:
+        through_router(args, results)
+        return
     print("case | final distance to goal (m) | least clearance (m) | wall (s)")
     for name, sets in (("track: obstacles (fig. 6)", ()),
                        ("track: sinusoid (fig. 5)", ("controller.path=sinusoid",
@@ -115,17 +124,43 @@ def main() -> None:
             what = "sampled every" if variable == "period" else "quantized to"
             print(f"{what} {value} | {error['mean_after_push']} | {error['max_after_push']} |"
                   f" {error['final']}")
+    scale(args, results, picture)
+    if args.json:
+        args.json.write_text(json.dumps(results, indent=1))
+
+
+def scale(args: argparse.Namespace, results: dict[str, Any], picture: Any,
+          domain: Path | None = None) -> None:
     print("\nfleet_scale | launch (s) | sim s per wall s | formation error mean after push"
           " (m) | CPU per robot per sim s (s)")
     for robots in (5,) if args.quick else (5, 10, 20):
-        report = run("fleet_scale.yaml", variables=(f"robots={robots}",),
-                     figure=picture(f"scale_{robots}"))
-        results[f"scale: {robots}"] = report
+        report = run("fleet_scale.yaml", variables=(f"robots={robots}",), domain=domain,
+                     figure=picture(f"scale_{robots}") if domain is None else None)
+        results[f"scale{' via router' if domain else ''}: {robots}"] = report
         error = report["formation_error_m"]
         per_robot = round(report["cpu_s"] / robots / 30.0, 3)
         report["cpu_per_robot_per_sim_s"] = per_robot
         print(f"N = {robots} | {report['launch_s']} | {report.get('sim_per_wall')} |"
               f" {error['mean_after_push']} | {per_robot}")
+
+
+def through_router(args: argparse.Namespace, results: dict[str, Any]) -> None:
+    """The scale rows with every node a client of one router on this machine."""
+    folder = Path(tempfile.mkdtemp(prefix="fleet-router-"))
+    domain = folder / "clients.yaml"
+    endpoint = f"tcp/127.0.0.1:{PORT + 40}"
+    domain.write_text(f"mode: client\nrouter: [{endpoint}]\n")
+    router = subprocess.Popen([sys.executable, "-m", "zccm", "router", "--domain", str(domain),
+                               "--listen", endpoint], env=dict(os.environ, ZCCM_PORT=str(PORT)),
+                              stderr=subprocess.PIPE, text=True)
+    try:
+        assert router.stderr is not None
+        if "router ready" not in router.stderr.readline():
+            raise RuntimeError("the router did not start")
+        scale(args, results, None, domain)
+    finally:
+        router.terminate()
+        router.wait(30)
     if args.json:
         args.json.write_text(json.dumps(results, indent=1))
 
