@@ -15,7 +15,8 @@ from zccm import Component, EventSink, Receptacle
 from zccm.interfaces.fleet import FormationError, Scene
 from zccm.interfaces.thesis import Pose2D, Simulator
 
-from .fleet_report import clearance, plot_fleet, write_report
+from .fleet_report import clearance, plot_fleet
+from .report import write_report
 
 
 class Push(BaseModel):

@@ -6,9 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .report import pyplot, write_report
-
-__all__ = ["clearance", "plot_fleet", "write_report"]
+from .report import pyplot
 
 
 def clearance(paths: dict[str, np.ndarray], boxes: list[tuple[float, float, float]],

@@ -3,6 +3,7 @@ pushed from what the robot's range sensor sees (zccm/algorithms/potential_field.
 
 from __future__ import annotations
 
+from dataclasses import fields
 from typing import Literal
 
 import numpy as np
@@ -17,17 +18,16 @@ from zccm.interfaces.thesis import VelocityCommand
 class FieldAttributes(Component.Attributes):
     """The seed's gains (55) and detection range, and what a robot may do."""
 
-    xi: float = Field(1.0, gt=0)
-    eta: float = Field(8.0, ge=0)
-    k1: float = Field(1.0, gt=0)
-    k2: float = Field(4.0, gt=0)
-    rho0: float = Field(3.0, gt=0)
-    v_max: float | None = Field(None, gt=0)
-    arrive: float = Field(0.02, gt=0)
+    xi: float = Field(FieldGains.xi, gt=0)
+    eta: float = Field(FieldGains.eta, ge=0)
+    k1: float = Field(FieldGains.k1, gt=0)
+    k2: float = Field(FieldGains.k2, gt=0)
+    rho0: float = Field(FieldGains.rho0, gt=0)
+    v_max: float | None = Field(FieldGains.v_max, gt=0)
+    arrive: float = Field(FieldGains.arrive, gt=0)
 
     def gains(self) -> FieldGains:
-        return FieldGains(self.xi, self.eta, self.k1, self.k2, self.rho0, self.v_max,
-                          self.arrive)
+        return FieldGains(**{f.name: getattr(self, f.name) for f in fields(FieldGains)})
 
 
 class PotentialFieldController(Component):

@@ -6,6 +6,7 @@ so one plan runs both."""
 
 from __future__ import annotations
 
+from dataclasses import fields
 from typing import Literal
 
 import numpy as np
@@ -37,12 +38,13 @@ class VirtualStructureController(Component):
         graph: Literal["connected", "disconnected"] = "connected"
         centre_start: tuple[float, float] = (-1.2, -0.7)  # m, the seed's x_vs(0)
         centre_velocity: tuple[float, float] = (0.05, 0.0)  # m/s, the seed's x_vs slope
-        cx: float = 1.0
-        cy: float = 30.0
-        ctheta: float = 0.5
-        coupling_x: float = 5.0
-        coupling_y: float = 30.0
-        coupling_theta: float = 0.1
+        # the law's gains, the seed's table I by default
+        cx: float = vs.StructureGains.cx
+        cy: float = vs.StructureGains.cy
+        ctheta: float = vs.StructureGains.ctheta
+        coupling_x: float = vs.StructureGains.coupling_x
+        coupling_y: float = vs.StructureGains.coupling_y
+        coupling_theta: float = vs.StructureGains.coupling_theta
         # s of simulated time after which a neighbour's last error is no longer used: a
         # neighbour gone (its host cut off) must not hold the robot to where it was; longer
         # than the slowest sampling of the neighbours' link the experiments try (1 s)
@@ -58,8 +60,8 @@ class VirtualStructureController(Component):
         if a.index >= a.robots:
             raise ValueError(f"index {a.index} of a structure of {a.robots} robots")
         self.place = offsets(a.shape, a.robots, a.spacing)[a.index]
-        self.gains = vs.StructureGains(a.cx, a.cy, a.ctheta, a.coupling_x, a.coupling_y,
-                                       a.coupling_theta)
+        self.gains = vs.StructureGains(**{f.name: getattr(a, f.name)
+                                          for f in fields(vs.StructureGains)})
         self.heard: dict[int, tuple[float, np.ndarray]] = {}  # index -> (stamp, error)
 
     def attributes_changed(self, names: set[str]) -> None:

@@ -8,6 +8,7 @@ import math
 import sys
 from collections.abc import Callable, Iterable
 from pathlib import Path
+from typing import Any
 
 import zenoh
 
@@ -111,6 +112,18 @@ def output_folder(text: str, option: str) -> Path:
     except OSError as exc:
         raise UsageError(f"{option} {text}: cannot create it: {exc.strerror}") from None
     return path
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse, but ``--option=--`` is an error: argparse takes the ``--`` out of the value
+    and, left with nothing, hands the option an empty list past its type and range check
+    (``--count=--`` would be ``[]``). Verbs' parsers are of this class too."""
+
+    def _get_values(self, action: argparse.Action, arg_strings: list[str]) -> Any:
+        if action.nargs is None and action.option_strings and arg_strings == ["--"]:
+            self.error(f"argument {'/'.join(action.option_strings)}: expected a value,"
+                       " got '--'")
+        return super()._get_values(action, arg_strings)
 
 
 class Verbs:

@@ -13,7 +13,7 @@ from typing import Any
 import zenoh
 
 from zccm.cli import doctor, graph, launching, layout, live, plan, playback, recordings
-from zccm.cli.arguments import Verbs
+from zccm.cli.arguments import Parser, Verbs
 from zccm.cli.terminal import escaped_output
 from zccm.errors import PlanError, UsageError, ZccmError, zenoh_reason
 
@@ -21,7 +21,7 @@ VERB_MODULES = (plan, launching, recordings, playback, graph, layout, live, doct
 
 
 def parser() -> argparse.ArgumentParser:
-    top = argparse.ArgumentParser(
+    top = Parser(
         prog="zccm", description="validate, launch, node, and the introspection tools")
     top.add_argument("--version", action="version", version=doctor.version())
     verbs = Verbs(top)

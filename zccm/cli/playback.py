@@ -15,9 +15,9 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import zenoh
-from mcap.reader import make_reader
 
 from zccm.cli.arguments import Verbs, on_a_session, positive
+from zccm.data.mcapfile import read_summary
 from zccm.data.replay import PlayControl
 from zccm.errors import AdminError
 from zccm.wire import keys, protocol
@@ -39,11 +39,7 @@ def add_verbs(verbs: Verbs) -> None:
 def recording_span(path: Path) -> float | None:
     """Seconds from a recording's first message to its last, from its summary; None for a
     file without one (an unfinished recording)."""
-    try:
-        with path.open("rb") as stream:
-            summary = make_reader(stream).get_summary()
-    except Exception:  # no summary to read: the progress line goes without a total
-        return None
+    summary = read_summary(path)
     statistics = summary.statistics if summary is not None else None
     if statistics is None or not statistics.message_count:
         return None

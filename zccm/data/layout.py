@@ -16,10 +16,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from mcap.reader import make_reader
 from mcap.records import Channel, Schema
 
-from zccm.data.mcapfile import Records, check_input
+from zccm.data.mcapfile import Records, check_input, read_summary
 from zccm.deploy.plan import Plan
 from zccm.errors import UsageError
 from zccm.files import read_bounded
@@ -227,11 +226,7 @@ def channel_schemas(path: Path) -> dict[str, dict[str, Any]]:
     check_input(path)
     schemas: dict[int, Schema] = {}
     channels: list[Channel] = []
-    with path.open("rb") as stream:
-        try:
-            summary = make_reader(stream).get_summary()
-        except Exception:  # a file without its footer: read it through below
-            summary = None
+    summary = read_summary(path)
     if summary is not None and summary.channels:
         schemas, channels = dict(summary.schemas), list(summary.channels.values())
     else:

@@ -21,7 +21,9 @@ from typing import Any, BinaryIO
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.opcode import Opcode
+from mcap.reader import make_reader
 from mcap.records import Channel, Footer, McapRecord, Message, Metadata, Schema
+from mcap.summary import Summary
 from mcap.writer import Writer
 
 from zccm.errors import ZccmError
@@ -308,6 +310,16 @@ class Contents:
                 "complete": self.complete, "problem": self.problem,
                 "channels": self.channel_rows(),
                 **({"metadata": self.metadata} if metadata else {})}
+
+
+def read_summary(path: Path) -> Summary | None:
+    """A finished file's summary section (its channels, schemas and statistics, read without
+    the messages); None for a file without one, an unfinished recording."""
+    try:
+        with path.open("rb") as stream:
+            return make_reader(stream).get_summary()
+    except Exception:  # no footer or summary to read: the caller reads the file through
+        return None
 
 
 def utc(ns: int) -> str:

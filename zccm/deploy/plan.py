@@ -29,6 +29,7 @@ from zccm.deploy.yamlsrc import KeyPath, Located, dotted, parse_value
 from zccm.deploy.yamlsrc import load as load_yaml
 from zccm.errors import PlanError, clipped, reason_of
 from zccm.model.component import Component
+from zccm.model.message import Message, number_fields
 from zccm.model.ports import EventSink, EventSource, Facet, Port, Receptacle
 from zccm.wire import keys
 
@@ -404,32 +405,22 @@ def _effects(located: Located, path: KeyPath, conn: dict[str, Any],
         return None
 
 
-def numeric_fields(port: Port) -> set[str]:
-    """The fields of a port's message type that hold numbers or lists of them."""
-    found = set()
-    for name, info in port.type.model_fields.items():  # type: ignore[union-attr]
-        text = str(info.annotation)
-        if any(word in text for word in ("float", "int")) and "str" not in text \
-                and "bool" not in text:
-            found.add(name)
-    return found
-
-
 def _effects_problem(effects: LinkEffects, sink: Port) -> str:
     """Why a connection's quantize or offset cannot act on what its sink takes."""
-    numbers = numeric_fields(sink)
+    cls = sink.type
+    assert issubclass(cls, Message)  # a sink's port carries messages
+    numbers = set(number_fields(cls))
     wanted = set(effects.offset)
     if effects.quantize is not None:
-        if not numbers:
-            return (f"quantize: {sink.type_name} has no numeric field to round (a blob or"
-                    " text)")
+        if effects.quantize.fields is None and not number_fields(cls, floats_only=True):
+            return (f"quantize: {sink.type_name} has no float field to round (name the"
+                    f" fields to round: {{step: ..., fields: [...]}}; its numeric fields:"
+                    f" {', '.join(sorted(numbers)) or 'none'})")
         wanted |= set(effects.quantize.fields or [])
-    if effects.offset and not numbers:
-        return f"offset: {sink.type_name} has no numeric field to offset"
     unknown = sorted(wanted - numbers)
     if unknown:
         return (f"{', '.join(unknown)}: no numeric field of {sink.type_name} (its numeric"
-                f" fields: {', '.join(sorted(numbers))})")
+                f" fields: {', '.join(sorted(numbers)) or 'none'})")
     return ""
 
 

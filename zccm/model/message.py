@@ -130,6 +130,23 @@ _SET_EXTRA = BaseModel.__dict__["__pydantic_extra__"].__set__
 _SET_PRIVATE = BaseModel.__dict__["__pydantic_private__"].__set__
 
 
+def number_fields(cls: type[Message], *, floats_only: bool = False) -> list[str]:
+    """The fields of a message type that hold numbers, or lists and tuples of them (what a
+    connection's offset and quantize act on); ``floats_only``: of floats, and never the stamp
+    (what quantize rounds by default)."""
+    found = []
+    for name, info in cls.model_fields.items():
+        text = str(info.annotation)
+        if "str" in text or "bool" in text or "dict" in text:
+            continue
+        if floats_only:
+            if "float" in text and name != "stamp":
+                found.append(name)
+        elif "float" in text or "int" in text:
+            found.append(name)
+    return found
+
+
 def short_reason(exc: Exception) -> str:
     """A validation error on one line: at most three of its problems, with their fields."""
     if isinstance(exc, ValidationError):

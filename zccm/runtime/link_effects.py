@@ -20,20 +20,13 @@ from typing import Any
 import numpy as np
 
 from zccm.deploy.entries import LinkEffects
-from zccm.model.message import Message
+from zccm.model.message import Message, number_fields
 from zccm.runtime.counters import Counters
 
 Later = Callable[[float, Callable[[], None]], None]  # run fn at that time of the clock
 # a clock's time is a sum of steps, which drifts from the exact instant by float rounding:
 # what is due at an instant is asked for this much before it, so its own tick runs it
 EARLY = 1e-9
-
-
-def float_fields(cls: type[Message]) -> list[str]:
-    """The fields quantized by default: those of floats (or lists of them), not the stamp."""
-    return [name for name, info in cls.model_fields.items()
-            if "float" in str(info.annotation) and "str" not in str(info.annotation)
-            and name != "stamp"]
 
 
 def rounded(value: Any, step: float) -> Any:
@@ -55,7 +48,8 @@ class Channel:
         # a generator per connection: the same plan drops the same messages
         self.rng = np.random.default_rng([effects.seed, zlib.crc32(source.encode())])
         quantize = effects.quantize
-        self.fields = (quantize.fields or float_fields(cls)) if quantize is not None else []
+        self.fields = (quantize.fields or number_fields(cls, floats_only=True)) \
+            if quantize is not None else []
         self._newest: tuple[Message, Callable[[Message], None]] | None = None
         self._sampler_due = False
 

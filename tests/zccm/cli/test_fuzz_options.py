@@ -93,3 +93,15 @@ def test_validate_takes_any_text_as_an_override_or_a_domain(
     assert main(["validate", PLAN, f"{option}={value}"]) in (0, 2)
     err = capsys.readouterr().err
     assert "Traceback" not in err
+
+
+@pytest.mark.parametrize("argv", [["pub", "k", "{}", "--count=--"],
+                                  ["topic", "echo", "k", "--count=--"],
+                                  ["replay", "f.mcap", "--topics=--"]])
+def test_a_double_dash_is_no_value(argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:
+    """argparse gives ``--option=--`` an empty list past its type; zccm's parser refuses it
+    (hypothesis found ``pub --count=--`` reaching the verb as ``[]``)."""
+    with pytest.raises(SystemExit) as exit_, escaped_output():
+        TOP.parse_args(argv)
+    assert exit_.value.code == 2
+    assert "expected a value, got '--'" in capsys.readouterr().err

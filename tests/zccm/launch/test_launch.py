@@ -151,17 +151,17 @@ def test_simulated_clock_drives_sleeps_and_timers(procs: Processes, tmp_path: Pa
     assert result.returncode == 0, result.stderr
     prog = read_launch(tmp_path)["instances"]["prog"]
     assert prog["result"]["steps"] == 20
-    heard = json.loads((tmp_path / "listener.json").read_text())
     sim_now = prog["result"]["sim_now"]  # after 20 sleeps of 0.05 s from the first tick
+    # the clock runs on until the launcher, told prog finished, stops it: a loaded machine's
+    # reaction, so what counts is what was heard by then
+    heard_at = json.loads((tmp_path / "listener.at.json").read_text())
+    by_then = sum(t <= sim_now + 1e-9 for t in heard_at)
     if lead == "0":  # exact: the same instants on any machine
-        # (the clock runs on until the launcher, told prog finished, stops it: a loaded
-        # machine's reaction, so what counts is what was heard by then)
-        heard_at = json.loads((tmp_path / "listener.at.json").read_text())
         assert sim_now == pytest.approx(1.01)
-        assert sum(t <= sim_now + 1e-9 for t in heard_at) == 10, heard_at
+        assert by_then == 10, heard_at
     else:  # windowed: a sleep ends at most one lead late, however busy the machine
         assert 0.99 <= sim_now <= 20 * (0.05 + 0.05)
-        assert 8 <= len(heard) <= 10 * sim_now + 3  # a 10 Hz timer over that time
+        assert 8 <= by_then <= 10 * sim_now + 3, heard_at  # a 10 Hz timer over that time
     assert "progress prog: 20/20 (100%) working" in result.stderr  # plain lines, no terminal
 
 

@@ -90,6 +90,7 @@ def test_the_plan_refuses_effects_that_cannot_act_naming_the_line(tmp_path: Path
     text = (PLANS / "effects.yaml").read_text()
     for wrong, said in (("offset: {n: 1000}", "offset: {text: 1}"),
                         ("drop: 0.5, seed: 7", "drop: 1.5"),
+                        ("drop: 0.5, seed: 7", "quantize: 0.1"),
                         ("sample: 0.5", "sample: -1")):
         (tmp_path / "plan.yaml").write_text(text.replace(wrong, said))
         (tmp_path / "demo_components.py").write_text(
@@ -100,6 +101,7 @@ def test_the_plan_refuses_effects_that_cannot_act_naming_the_line(tmp_path: Path
         assert "plan.yaml:1" in problem, problem
         assert {"offset: {text: 1}": "text: no numeric field of demo_components.Count (its"
                 " numeric fields: n)", "drop: 1.5": "less than 1",
+                "quantize: 0.1": "demo_components.Count has no float field to round",
                 "sample: -1": "greater than 0"}[said] in problem
 
 
