@@ -27,6 +27,9 @@ class Push(BaseModel):
     dy: float = -0.2
 
 
+SILENT = 0.5  # s of simulated time after its last error a robot is counted as lost
+
+
 class FleetMonitor(Component):
     attributes: Attributes
     class Attributes(Component.Attributes):
@@ -88,6 +91,8 @@ class FleetMonitor(Component):
         a = self.attributes
         final = {name: path[-1, 1:].round(4).tolist() for name, path in paths.items()}
         report: dict[str, Any] = {"title": a.title, "final_poses": final,
+                                  "last_heard_s": {name: round(float(path[-1, 0]), 3)
+                                                   for name, path in paths.items()},
                                   "clearance_m": clearance(paths, self.boxes, self.radius)}
         if a.goal is not None:
             report["goal_distance_m"] = {name: round(float(np.hypot(*(p[-1, 1:3]
@@ -95,8 +100,10 @@ class FleetMonitor(Component):
                                          for name, p in paths.items()}
         if errors:
             times = sorted({round(t, 6) for rows in errors.values() for t in rows[:, 0]})
+            # over the robots still heard from: one lost for good leaves the mean
             mean = [float(np.mean([np.interp(t, rows[:, 0], rows[:, 1])
-                                   for rows in errors.values()])) for t in times]
+                                   for rows in errors.values()
+                                   if t <= rows[-1, 0] + SILENT])) for t in times]
             after = [m for t, m in zip(times, mean, strict=True)
                      if a.push is None or t >= times[0] + a.push.at]
             report["formation_error_m"] = {"final": round(mean[-1], 5),

@@ -45,10 +45,16 @@ from zccm.wire.protocol import ClockReached, ClockTick
 
 log = logging.getLogger("zccm.lockstep")
 HEARTBEAT = 0.2  # s of wall time between reports of a windowed follower, at the most
+# s of wall time an exact follower holds back news for the others to catch up (see report)
+HOLD = 0.2
 PATIENCE = 12.0  # s a live follower that does not move is waited for: the default lease + 2
 # s of wall time a clock waits, every follower idle, for deliveries it was told were sent
 # before it counts them lost (a sink whose instance went away, a sample Zenoh dropped)
 SETTLE = 2.0
+# after a follower is given up, the others are given this many times the patience: a peer
+# lost mid-run holds up, for several leases, the Zenoh sessions that were sending to it
+# (eclipse-zenoh/zenoh#1876), and the survivors must not be given up for that
+RIDE_OUT = 6
 
 
 class Sender(Protocol):
@@ -126,16 +132,18 @@ def node_of(follower: str) -> str:
     return follower.rpartition("/")[0]
 
 
-def missing(reports: dict[str, ClockReached]) -> int:
+def missing(reports: dict[str, ClockReached], sinks: set[str] | None = None) -> int:
     """Deliveries the followers say they sent and the containers of their nodes have not
-    said they took (0 if all are taken; a lagging report can make it negative)."""
+    said they took (0 if all are taken; a lagging report can make it negative), counting
+    only those sent to the nodes ``sinks`` if given."""
     expected: dict[str, int] = {}
     taken: dict[str, int] = {}
     for name, r in reports.items():
         _add(expected, r.sent)
         node = node_of(name)
         taken[node] = taken.get(node, 0) + r.received
-    gaps = [expected.get(n, 0) - taken.get(n, 0) for n in {*expected, *taken}]
+    nodes = {*expected, *taken} if sinks is None else sinks
+    gaps = [expected.get(n, 0) - taken.get(n, 0) for n in nodes]
     return sum(gaps) if any(gaps) else 0
 
 
@@ -170,6 +178,7 @@ class ClockFollower:
         self.name = f"{node}/{os.getpid()}"
         self.node = node
         self._others: dict[str, ClockReached] = {}  # exact: the other followers' last word
+        self._held: threading.Timer | None = None  # exact: the news held back, to send
         self.listed: list[str] = []  # the followers the driver waits for, from its ticks
         self.key = key = keys.clock_reached(deployment, self.name)
         self._publisher = session.declare_publisher(key, encoding=protocol.encoding_of(
@@ -251,12 +260,14 @@ class ClockFollower:
     def _on_query(self, query: zenoh.Query) -> None:
         protocol.answer(query, self.reached(), key=self.key)
 
-    def report(self) -> None:
+    def report(self, held: bool = False) -> None:
         """Say where the container is, but only on news: windowed, at most every lead/4 of
         sim time or a heartbeat. Exact: the first time it is idle at an instant, then only
         once it has taken all that the others, having reported at that instant, say they
-        sent it (what the driver waits for); and not while the instant is done everywhere
-        and its own sleepers are still to wake (it wakes them, and says so after)."""
+        sent it (what the driver waits for), or after ``HOLD`` all the same: a follower
+        that never reports again (its host cut off) must not hold back the others' word, or
+        the driver would take them all for stuck. And not while the instant is done
+        everywhere and its own sleepers are still to wake (it wakes them, says so after)."""
         lead = self.spec.lead
         if lead is None:
             return
@@ -264,7 +275,7 @@ class ClockFollower:
             self._report_windowed(lead)
             return
         now = self.reached()
-        if lead == 0 and now.idle:
+        if lead == 0 and now.idle and not held:
             with self._lock:
                 reports = {**self._others, self.name: now}
                 listed = self.listed
@@ -276,6 +287,7 @@ class ClockFollower:
                     return
                 if not first and not (all(r.t >= now.t for r in reports.values())
                                       and _taken_all(reports, self.name)):
+                    self._hold()
                     return
         news = (now.t, now.idle, now.sent, now.received, now.next, now.waking)
         with self._lock:
@@ -283,6 +295,22 @@ class ClockFollower:
                 return
             self._reported = news
         self._send(now)
+
+    def _hold(self) -> None:
+        """Send what is held back in ``HOLD``, unless news goes out before."""
+        with self._lock:
+            if self._held is not None:
+                return
+            self._held = timer = threading.Timer(HOLD, self._release)
+        timer.daemon = True
+        timer.start()
+
+    def _release(self) -> None:
+        with self._lock:
+            if self._held is None:  # closed meanwhile
+                return
+            self._held = None
+        self.report(held=True)
 
     def _report_windowed(self, lead: float) -> None:
         """Only the reach (the time if idle, else when it went busy) matters, and only
@@ -310,6 +338,10 @@ class ClockFollower:
             local(self.name, reached)
 
     def close(self) -> None:
+        with self._lock:
+            held, self._held = self._held, None
+        if held is not None:
+            held.cancel()
         for entity in self._entities:
             entity.undeclare()
 
@@ -502,6 +534,7 @@ class Followers:
         self._standing: dict[str, Standing] = {}
         self._ignored: set[str] = set()
         self._lost = 0  # deliveries sent and never taken, counted once settled
+        self._given_up_at = -math.inf  # wall time a follower was last given up
         self._changed = threading.Condition()
         self._last_change = time.monotonic()
 
@@ -540,6 +573,7 @@ class Followers:
         with self._changed:
             if follower in self._standing and follower not in self._ignored:
                 self._ignored.add(follower)
+                self._given_up_at = time.monotonic()
                 log.warning("clock: going on without %s: its container is gone", follower)
             self._changed.notify_all()
 
@@ -550,6 +584,7 @@ class Followers:
         with every delivery taken, and then, if some have threads asleep until t, ``wake``
         once and the same again; windowed: every follower within ``lead`` of t."""
         waited = woken = False
+        asked = time.monotonic()  # none could move on before: patience runs from here
         with self._changed:
             while not stop.is_set():
                 now = time.monotonic()
@@ -572,20 +607,23 @@ class Followers:
                     continue
                 if not late:
                     return waited, self._next_due()
+                patience = self.patience
+                if now - self._given_up_at < self.patience * RIDE_OUT:
+                    patience *= RIDE_OUT
                 for name in late:
                     standing = self._standing[name]
-                    if now - standing.moved > self.patience:
+                    if now - max(standing.moved, asked) > patience:
                         self._ignored.add(name)
+                        self._given_up_at = now
                         log.warning("clock: going on without %s: no progress for %g s (at"
-                                    " %.3f s of %.3f s)", name, self.patience,
+                                    " %.3f s of %.3f s)", name, patience,
                                     standing.report.t, t)
                 waited = True
                 self._changed.wait(0.05)
         return waited, math.inf
 
     def _late(self, t: float) -> list[str]:
-        live = [(name, s.report) for name, s in self._standing.items()
-                if name not in self._ignored]
+        live = [(name, self._standing[name].report) for name in self._live()]
         if self.exact:
             return [name for name, r in live if not (r.idle and r.t >= t)]
         due = t - self.lead - 1e-9  # the tolerance: sums of steps are not exact
@@ -593,10 +631,13 @@ class Followers:
 
     def _in_flight(self, now: float) -> bool:
         """Exact only: sent deliveries not yet taken; after ``settle`` still, they are
-        counted lost (the sink went away, or Zenoh dropped them) and not waited for again."""
+        counted lost (the sink went away, or Zenoh dropped them) and not waited for again.
+        What goes to a node no longer waited for is not counted: it would never be taken,
+        and each instant would wait ``settle`` for it."""
         if not self.exact:
             return False
-        gap = missing({name: s.report for name, s in self._standing.items()})
+        sinks = {node_of(name) for name in self._live()}
+        gap = missing({name: s.report for name, s in self._standing.items()}, sinks)
         if gap == self._lost:
             return False
         if now - self._last_change < self.settle:
@@ -609,7 +650,10 @@ class Followers:
     def listed(self) -> list[str]:
         """The followers waited for now."""
         with self._changed:
-            return [name for name in self._standing if name not in self._ignored]
+            return self._live()
+
+    def _live(self) -> list[str]:
+        return [name for name in self._standing if name not in self._ignored]
 
     def _waking(self) -> bool:
         return any(s.report.waking for name, s in self._standing.items()

@@ -506,20 +506,35 @@ def test_strangers_are_kept_out_and_the_run_next_to_them_is_untouched(lab: Lab,
     assert all(i["restarts"] == 0 and not i["error"] for i in report["instances"].values())
 
 
-def test_a_fleet_with_a_host_per_robot_keeps_its_formation(lab: Lab, tmp_path: Path) -> None:
+def test_a_fleet_with_a_host_per_robot_keeps_its_formation_and_goes_on_without_one_cut(
+        lab: Lab, tmp_path: Path) -> None:
     """fleet_virtual.yaml, its three robots and the monitor each on a host of their own:
-    robot 3 pushed at t = 5 s and taken back, over the lab network."""
+    robot 3 pushed at t = 5 s and taken back over the lab network, then its host cut for
+    good at 6.5 s. It is named and given up (the robots are expendable), its simulated time
+    stops with the clock's ticks and its node manager ends it; the two others stand through
+    the loss (ClockFollower.report, RIDE_OUT) and keep their places to the end."""
     hosts = Hosts(lab, tmp_path, lease=3.0, nodes=("robot0", "robot1", "robot2", "station"))
+    probe = Lines(lab.start("station", [sys.executable, "-c", CLOCK_PROBE, str(hosts.domain),
+                                        "fleet-virtual"], cwd=ROOT))
     launcher, out = hosts.launch(DEPLOYMENTS / "fleet_virtual.yaml", "--set",
-                                 "monitor.duration=8")
+                                 "monitor.duration=11")
+    probe.wait("clock 6.5", timeout=180)
+    cut = time.monotonic()
+    lab.cut("robot2")
     assert finished(launcher, timeout=240) == 0, launcher.text[-3000:]
+    named = launcher.wait("robot2: unreachable", timeout=1)
+    assert "lost, expendable: robot2, structure2" in launcher.text
+    hosts.managers["robot2"].wait("robot2: stopping container", timeout=60)
     report = json.loads((out / "fleet_report.json").read_text())
-    error = report["formation_error_m"]
-    assert error["max_after_push"] > 0.08 and error["final"] < 0.6 * error["max_after_push"]
+    heard, error = report["last_heard_s"], report["formation_error_m"]
+    assert heard["robot2"] < 7.5 and min(heard["robot0"], heard["robot1"]) > 10.5, heard
+    assert error["max_after_push"] > 0.08 and error["final"] < 0.7 * error["max_after_push"]
     for node in ("robot0", "robot1", "robot2", "station"):  # each ran its own part
         assert read_launch_nodes(out)[node], node
-    print(f"formation error after the push {error['max_after_push']:.3f} m, at 8 s"
-          f" {error['final']:.3f} m")
+    stood = [when - cut for when, line in probe.lines if line.startswith("clock 6.")]
+    print(f"formation error after the push {error['max_after_push']:.3f} m, at 11 s"
+          f" {error['final']:.3f} m; robot2 named {named - cut:.1f} s after the cut,"
+          f" simulated time stood {max(stood):.1f} s of wall time")
 
 
 def read_launch_nodes(out: Path) -> dict[str, list[str]]:

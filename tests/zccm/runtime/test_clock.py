@@ -12,8 +12,18 @@ import pytest
 import zenoh
 
 from tests.conftest import PLANS, Processes, wait_for
+from zccm.deploy.entries import ClockEntry
 from zccm.model.clock import SimClock
-from zccm.runtime.lockstep import Activity, Followers, LauncherWatch, TickPacer, missing, quiet
+from zccm.runtime.lockstep import (
+    HOLD,
+    Activity,
+    ClockFollower,
+    Followers,
+    LauncherWatch,
+    TickPacer,
+    missing,
+    quiet,
+)
 from zccm.wire import keys
 from zccm.wire.protocol import ClockReached
 
@@ -75,6 +85,67 @@ def test_exact_counts_deliveries_lost_once_settled() -> None:
     assert followers.wait_for(1.0, stop)[0] is True  # one never arrives: settled, lost
     assert time.monotonic() - began >= 0.2
     assert followers.wait_for(1.0, stop)[0] is False  # and not waited for again
+
+
+def test_exact_does_not_wait_for_deliveries_to_a_node_given_up() -> None:
+    """A robot's host cut: what the others go on sending it is never taken, and must not
+    cost every instant the settle time."""
+    followers, stop = Followers(lead=0.0, settle=5.0), threading.Event()
+    followers.report("robot/1", idle(1.0, sent={"lost": 4, "station": 1}, n=1))
+    followers.report("station/2", idle(1.0, received=1, n=1))
+    followers.report("lost/3", idle(0.5, n=1))
+    followers.lost("lost/3")
+    began = time.monotonic()
+    assert followers.wait_for(1.0, stop)[0] is False
+    assert time.monotonic() - began < 1.0
+    assert missing({"robot/1": idle(1.0, sent={"lost": 4})}, sinks={"robot"}) == 0
+
+
+def test_after_one_is_given_up_the_others_are_given_longer() -> None:
+    """Zenoh holds up the sessions that sent to a lost peer for a few leases: the survivors
+    stand meanwhile, and are not given up for it."""
+    followers, stop = Followers(lead=0.0, patience=0.2), threading.Event()
+    followers.report("robot/1", ClockReached(t=1.0, idle=False, n=1))
+    followers.report("lost/2", idle(0.5, n=1))
+    followers.lost("lost/2")
+    threading.Timer(0.6, followers.report, ("robot/1", idle(1.0, n=2))).start()
+    began = time.monotonic()
+    assert followers.wait_for(1.0, stop)[0] is True
+    assert time.monotonic() - began >= 0.55
+    assert followers.listed() == ["robot/1"]  # waited for, not given up after 0.2 s
+
+
+def test_a_follower_says_it_is_idle_even_when_one_it_waits_to_hear_never_reports(
+        session: zenoh.Session) -> None:
+    """Exact: a second idle report at an instant waits to hear the others at it; one of them
+    cut off must not hold it back for good, or the driver takes this one for stuck too."""
+    clock = SimClock()
+    activity = Activity(clock)
+    follower = ClockFollower(session, "held", "robot", ClockEntry(source="x", lead=0.0),
+                             clock, activity)
+    heard: list[ClockReached] = []
+    subscriber = session.declare_subscriber(
+        keys.clock_reached("held", follower.name),
+        lambda sample: heard.append(ClockReached.decode(sample.payload.to_bytes())))
+    try:
+        wait_for(lambda: follower._audience.heard, timeout=10)
+        follower.listed = [follower.name, "lost/9"]
+        session.put(keys.clock_reached("held", "lost/9"), idle(0.5, n=1).encode()[0])
+        wait_for(lambda: "lost/9" in follower._others, timeout=5)  # its last word, at 0.5
+        clock.advance(1.0)
+        activity.enter()
+        activity.leave()  # idle at 1.0 for the first time: said at once
+        wait_for(lambda: any(r.t == 1.0 for r in heard), timeout=5)
+        heard.clear()
+        activity.enter()
+        activity.leave(received=1)  # idle again, with news; lost/9 never reported at 1.0
+        time.sleep(HOLD / 2)
+        assert not heard  # held back for the others to catch up
+        wait_for(lambda: len(heard) == 1, timeout=5)
+        assert heard[-1].idle and heard[-1].t == 1.0 and heard[-1].received == 1
+    finally:
+        subscriber.undeclare()
+        follower.close()
 
 
 def test_exact_wakes_the_sleepers_of_an_instant_once_it_is_quiet() -> None:
