@@ -1,14 +1,28 @@
-"""PioneerSim: the simulated Pioneer 3-DX, and the deployment's clock source."""
+"""PioneerSim: the simulated Pioneer 3-DX, and the deployment's clock source.
+
+``dynamics: velocity`` (the default) moves it as its commands say, exactly; ``dynamics:
+torque`` gives it mass and inertia (seed 003's two wheel robot, sim/dynamics.py): velocity
+commands then go through a servo, as the firmware's, and ``torque`` commands drive the
+wheels directly, so the same plans run either way."""
 
 from __future__ import annotations
 
 from collections import deque
+from typing import Literal
 
 import numpy as np
 from pydantic import Field
 
 from zccm import Component, EventSink, EventSource, Facet, periodic
-from zccm.interfaces.thesis import MotionDone, Pose2D, Simulator, VelocityCommand, WheelTicks
+from zccm.interfaces.thesis import (
+    MotionDone,
+    Pose2D,
+    Simulator,
+    TorqueCommand,
+    VelocityCommand,
+    WheelTicks,
+)
+from zccm.sim.dynamics import TorqueDrivenRobot
 from zccm.sim.kinematics import PIONEER_AXLE, DriveModel, Robot
 
 
@@ -20,7 +34,8 @@ class TimedDrive:
     counts as a command until it ends.
     """
 
-    def __init__(self, robot: Robot, watchdog: float = float("inf")) -> None:
+    def __init__(self, robot: Robot | TorqueDrivenRobot, watchdog: float = float("inf")
+                 ) -> None:
         self.robot = robot
         self.watchdog = watchdog
         self.queue: deque[list[float]] = deque()  # [u1, u2, remaining, seq]
@@ -79,8 +94,13 @@ class PioneerSim(Component):
         watchdog: float = Field(1.0, gt=0)
         ticks_per_mm: float = Field(128.0, gt=0)
         seed: int = 0
+        dynamics: Literal["velocity", "torque"] = "velocity"
+        mass: float = Field(10.0, gt=0)  # kg, torque dynamics only (seed 003's m)
+        inertia: float = Field(10.0, gt=0)  # kg m^2 about the axle's centre (seed 003's J)
+        servo_time: float = Field(0.05, gt=0)  # s: the velocity servo's, torque dynamics
 
     command = EventSink(VelocityCommand)
+    torque = EventSink(TorqueCommand)
     pose = EventSource(Pose2D)
     ticks = EventSource(WheelTicks)
     motion_done = EventSource(MotionDone)
@@ -90,8 +110,13 @@ class PioneerSim(Component):
         a = self.attributes
         model = DriveModel(a.axle, a.wheel_radius_ratio, a.max_speed, a.max_turn_rate,
                            a.max_acceleration)
-        self.robot = Robot(model)
+        self.robot: Robot | TorqueDrivenRobot = (
+            Robot(model) if a.dynamics == "velocity"
+            else TorqueDrivenRobot(model, a.mass, a.inertia, a.servo_time))
         self.robot.teleport(np.array(a.start))
+        self.torques: tuple[float, float] | None = None  # held since torques_at
+        self.torques_at = 0.0
+        self.refused_torques = 0
         self.drive = TimedDrive(self.robot, a.watchdog)
         self.rng = np.random.default_rng(a.seed)
         self.measured_travel = np.zeros(2)
@@ -99,7 +124,17 @@ class PioneerSim(Component):
         self.ended: set[int] = set()  # seqs of timed moves done
         self.senders: dict[int, str] = {}  # the sender of each timed move not yet done
 
+    def on_torque(self, command: TorqueCommand) -> None:
+        if not isinstance(self.robot, TorqueDrivenRobot):
+            self.refused_torques += 1
+            if self.refused_torques == 1:
+                self.log.warning("torque commands need `dynamics: torque`: this robot takes"
+                                 " velocities; dropping them (counted in refused_torques)")
+            return
+        self.torques, self.torques_at = (command.right, command.left), self.now()
+
     def on_command(self, command: VelocityCommand) -> None:
+        self.torques = None
         duration = command.duration
         if command.until is not None:  # simulated time already done counts against it
             if command.seq in self.ended:
@@ -122,7 +157,9 @@ class PioneerSim(Component):
         if dt <= 0:
             return
         before, tripped = self.robot.wheel_travel.copy(), self.drive.tripped
-        for seq, into in self.drive.advance(dt):
+        if self.torques is not None:
+            self._apply_torques(dt)
+        for seq, into in self.drive.advance(dt) if self.torques is None else ():
             self.ended.add(seq)
             self.motion_done.push(MotionDone(seq=seq, stamp=started + into,
                                              sender=self.senders.pop(seq, "")))
@@ -136,12 +173,24 @@ class PioneerSim(Component):
         if self.drive.tripped > tripped:
             self.log.warning("no command for %g s: stopped (watchdog)", self.attributes.watchdog)
 
+    def _apply_torques(self, dt: float) -> None:
+        """The torques held, for dt, or until the watchdog's time since they came."""
+        assert isinstance(self.robot, TorqueDrivenRobot) and self.torques is not None
+        allowed = min(dt, max(0.0, self.torques_at + self.attributes.watchdog - self.last + dt))
+        self.robot.apply(self.torques, allowed)
+        if allowed < dt:
+            self.torques = None
+            self.drive.hold, self.drive.held_for = (0.0, 0.0), 0.0
+            self.drive.tripped += 1
+            self.robot.step(0.0, 0.0, dt - allowed)  # the servo brings it to rest
+
     def _truth(self) -> Pose2D:
         x, y, theta = self.robot.pose
         return Pose2D(stamp=self.last, x=x, y=y, theta=theta, robot=self.name)
 
     def teleport(self, x: float, y: float, theta: float) -> Pose2D:
         self.robot.teleport(np.array([x, y, theta]))
+        self.torques = None
         self.drive.queue.clear()
         self.drive.hold = (0.0, 0.0)
         return self._truth()

@@ -74,6 +74,20 @@ class VelocityCommand(Message):
     sender: str = ""
 
 
+class TorqueCommand(Message):
+    """The wheels' torques over their radius, as forces at the rims (N): ``right`` and
+    ``left`` (seed 003's T1 and T2), for a robot simulated with its dynamics
+    (``PioneerSim`` with ``dynamics: torque``). Held until the next command, or a velocity
+    command, for at most the robot's watchdog."""
+
+    __type_name__ = "thesis.TorqueCommand"
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+    stamp: float
+    right: float
+    left: float
+
+
 class MotionDone(Message):
     """A timed move ended: its command's seq and sender, at the simulated instant it ended."""
 

@@ -11,6 +11,10 @@ Rows, on the thesis's start (-2, 0.5, pi/4) with each of H1, H2, H3:
   plan (`deployments/thesis_hN_ppo.yaml`: Zenoh, the clock, the latest-only sink).
 - ``known-model``: the method's control law on the robot's true model and odometry
   (`deployments/thesis_h1_known.yaml`); the sensor map plays no part in it.
+- ``seed003``: seed 003's Algorithm 1, a flat plan tracked by its model-free adaptive law,
+  on the Pioneer simulated with its dynamics and driven by torques
+  (`deployments/thesis_h1_seed003.yaml`); it reads the pose, no sensor map, so it is run
+  once, under H1.
 
 And on the camera plan's four starts (map ``camera``): the method (`thesis_camera.yaml`) and
 ``adaptive-camera``, seed 002's setting of a scale-free overhead camera applied to the PTZ
@@ -19,7 +23,8 @@ view (`thesis_camera_adaptive.yaml`); the same controller on a true overhead cam
 whose maps are H1, H2, H3 and camera.
 
 ``--quick`` trains PPO on 1e4 observations instead of 1e5 and launches each plan once: a
-smoke run of every row in minutes, not the comparison. Needs the baselines extra.
+smoke run of every row in minutes, not the comparison. The PPO rows need the baselines
+extra; ``--controllers`` runs only the rows named (the others need none).
 """
 
 from __future__ import annotations
@@ -36,28 +41,40 @@ from launching import ROOT, finish_table, launch
 THESIS = {"method": (0.0114, 179), "ppo": (-0.0783, 2926)}  # H1: final distance, observations
 SUCCESS = 0.05  # m
 MAPS = ("H1", "H2", "H3")
+CONTROLLERS = ("method", "ppo-matched", "ppo-converged", "known-model", "seed003",
+               "adaptive-camera")
+# what each row's controller is given, beyond the goal
+KNOWS = {"method": "nothing: learns from the sensors",
+         "ppo-matched": "the true pose, in its reward while training",
+         "ppo-converged": "the true pose, in its reward while training",
+         "known-model": "the robot's kinematics and drive; a start mark, then odometry",
+         "seed003": "the robot's structure (constraint, which torques drive what); the pose",
+         "adaptive-camera": "an overhead camera of unknown scale; its rotation"}
 
 
 def row(controller: str, sensor_map: str, distances: list[float], observations: int,
-        wall: float, **extra: object) -> dict:
+        wall: float, control_s: float | None = None, **extra: object) -> dict:
     return {"controller": controller, "map": sensor_map, "observations": observations,
             "final_distance_mean": statistics.fmean(distances),
             "final_distance_std": statistics.pstdev(distances),
             "final_distance_worst": max(distances),
             "success_rate": sum(d < SUCCESS for d in distances) / len(distances),
-            "runs": len(distances), "wall_s": wall, "distances": distances, **extra}
+            "runs": len(distances), "wall_s": wall, "distances": distances,
+            "control_sim_s": control_s, "knows": KNOWS[controller], **extra}
 
 
 def launched(plan: str, overrides: list[str], out: Path, runs: int,
-             port: int) -> tuple[list[float], int, float]:
-    """(final distances, observations of the first launch, wall s in all) of ``runs`` launches."""
-    distances, observations, wall = [], 0, 0.0
+             port: int) -> tuple[list[float], int, float, float]:
+    """(final distances, observations of the first launch, wall s in all, mean sim s of a
+    control run) of ``runs`` launches."""
+    distances, observations, wall, times = [], 0, 0.0, []
     for k in range(runs):
         report, seconds = launch(ROOT / "deployments" / plan, overrides, out / f"run{k}", port)
         distances += [r["final_distance"] for r in report["runs"]]
+        times += [r["sim_time_s"] for r in report["runs"]]
         observations = observations or report["observations"]["total"]
         wall += seconds
-    return distances, observations, wall
+    return distances, observations, wall, statistics.fmean(times)
 
 
 def ppo_rows(budget_name: str, label: str, sensor_map: str, seeds: int, out: Path,
@@ -77,23 +94,25 @@ def ppo_rows(budget_name: str, label: str, sensor_map: str, seeds: int, out: Pat
     extra: dict[str, object] = {}
     if label == "ppo-converged" and policy is not None:
         plan = f"thesis_h{sensor_map[1]}_ppo.yaml"
-        through, _, seconds = launched(plan, [f"controller.policy={policy}"],
-                                       out / f"plan-{sensor_map}", 1, port)
+        through, _, seconds, _ = launched(plan, [f"controller.policy={policy}"],
+                                          out / f"plan-{sensor_map}", 1, port)
         extra = {"plan_final_distance": through[0], "plan_wall_s": seconds}
     return row(label, sensor_map, distances, observations, wall, **extra)
 
 
 def table(rows: list[dict]) -> list[str]:
     lines = ["| controller | map | observations | final distance mean (m) | std | worst |"
-             " success (< 0.05 m) | runs | wall (s) | through the plan (m) |",
-             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+             " success (< 0.05 m) | runs | control (sim s) | wall (s) | through the plan (m) |"
+             " knows |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|"]
     for r in rows:
-        plan = r.get("plan_final_distance")
+        plan, control = r.get("plan_final_distance"), r.get("control_sim_s")
         lines.append(f"| {r['controller']} | {r['map']} | {r['observations']} |"
                      f" {r['final_distance_mean']:.4f} | {r['final_distance_std']:.4f} |"
                      f" {r['final_distance_worst']:.4f} | {r['success_rate']:.0%} |"
-                     f" {r['runs']} | {r['wall_s']:.1f} |"
-                     f" {'-' if plan is None else f'{plan:.4f}'} |")
+                     f" {r['runs']} | {'-' if control is None else f'{control:.1f}'} |"
+                     f" {r['wall_s']:.1f} |"
+                     f" {'-' if plan is None else f'{plan:.4f}'} | {r['knows']} |")
     return lines
 
 
@@ -132,43 +151,58 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=ROOT / "out" / "baselines")
     parser.add_argument("--maps", nargs="+", choices=MAPS, default=list(MAPS))
     parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--controllers", nargs="+", choices=CONTROLLERS,
+                        default=list(CONTROLLERS))
     args = parser.parse_args()
-    try:
-        from zccm.algorithms import ppo  # noqa: F401
-    except ImportError as exc:  # a SetupError (an ImportError's wording) names the extra
-        sys.exit(str(exc))
-    except Exception as exc:
-        sys.exit(str(exc))
+    chosen = set(args.controllers)
+    if chosen & {"ppo-matched", "ppo-converged"}:
+        try:
+            from zccm.algorithms import ppo  # noqa: F401
+        except ImportError as exc:  # a SetupError (an ImportError's wording) names the extra
+            sys.exit(str(exc))
+        except Exception as exc:
+            sys.exit(str(exc))
     launches = 1 if args.quick else 3
     converged = "quick" if args.quick else "converged"
     started = time.perf_counter()
     rows: list[dict] = []
+
+    def add(new: dict) -> None:
+        rows.append(new)
+        print(table(rows)[-1], flush=True)
+
     for index, name in enumerate(args.maps):
         out = args.out / name
         port = 18400 + 10 * index
-        distances, observations, wall = launched(f"thesis_h{name[1]}.yaml", [], out / "method",
-                                                 launches, port)
-        rows.append(row("method", name, distances, observations, wall))
-        print(table(rows)[-1], flush=True)
-        rows.append(ppo_rows("matched", "ppo-matched", name, args.seeds, out, port + 1))
-        print(table(rows)[-1], flush=True)
-        rows.append(ppo_rows(converged, "ppo-converged", name, args.seeds, out, port + 2))
-        print(table(rows)[-1], flush=True)
-        distances, _, wall = launched("thesis_h1_known.yaml", [f"sensor.map={name}"],
-                                      out / "known", launches, port + 3)
-        rows.append(row("known-model", name, distances, 0, wall))
-        print(table(rows)[-1], flush=True)
+        if "method" in chosen:
+            distances, observations, wall, control = launched(
+                f"thesis_h{name[1]}.yaml", [], out / "method", launches, port)
+            add(row("method", name, distances, observations, wall, control))
+        if "ppo-matched" in chosen:
+            add(ppo_rows("matched", "ppo-matched", name, args.seeds, out, port + 1))
+        if "ppo-converged" in chosen:
+            add(ppo_rows(converged, "ppo-converged", name, args.seeds, out, port + 2))
+        if "known-model" in chosen:
+            distances, _, wall, control = launched(
+                "thesis_h1_known.yaml", [f"sensor.map={name}"], out / "known", launches,
+                port + 3)
+            add(row("known-model", name, distances, 0, wall, control))
+        if "seed003" in chosen and name == "H1":
+            distances, _, wall, control = launched("thesis_h1_seed003.yaml", [],
+                                                   out / "seed003", launches, port + 4)
+            add(row("seed003", name, distances, 0, wall, control))
     out, port = args.out / "camera", 18490
     for label, plan, launches_here in (("method", "thesis_camera.yaml", 1),
                                        ("adaptive-camera", "thesis_camera_adaptive.yaml",
                                         launches),
                                        ("adaptive-camera", "thesis_overhead_adaptive.yaml",
                                         launches)):
-        distances, observations, wall = launched(plan, [], out / plan.split(".")[0],
-                                                 launches_here, port)
+        if label not in chosen:
+            continue
+        distances, observations, wall, control = launched(
+            plan, [], out / plan.split(".")[0], launches_here, port)
         where = "overhead" if "overhead" in plan else "camera"
-        rows.append(row(label, where, distances, observations, wall))
-        print(table(rows)[-1], flush=True)
+        add(row(label, where, distances, observations, wall, control))
     lines = table(rows)
     lines.append("")
     quick = ("QUICK RUN (1e4 PPO observations, one launch per plan): not the full comparison. "

@@ -13,6 +13,11 @@ import numpy as np
 import pytest
 
 from tests.conftest import ROOT, Processes
+
+if importlib.util.find_spec("stable_baselines3") is None:  # before the env: it needs gymnasium
+    pytest.skip("the baselines extra is not installed: pip install torch==2.13.0 && "
+                "pip install -e '.[baselines]'", allow_module_level=True)
+
 from zccm.sim.steering_env import SteeringTask
 
 if TYPE_CHECKING:
@@ -20,10 +25,6 @@ if TYPE_CHECKING:
 
 # one worker runs them all, so the policy they share is trained once (tests/conftest.py)
 pytestmark = pytest.mark.xdist_group("ppo")
-
-if importlib.util.find_spec("stable_baselines3") is None:
-    pytest.skip("the baselines extra is not installed: pip install torch==2.13.0 && "
-                "pip install -e '.[baselines]'", allow_module_level=True)
 
 
 @pytest.fixture(scope="module")

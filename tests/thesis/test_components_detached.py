@@ -16,6 +16,7 @@ from zccm.interfaces.thesis import (
     Pose2D,
     RunResult,
     SensorObservation,
+    TorqueCommand,
     VelocityCommand,
     WheelTicks,
 )
@@ -181,3 +182,26 @@ def test_the_experiment_takes_only_the_result_of_the_run_under_way() -> None:
     experiment.on_result(result(1))  # a repeat
     assert list(experiment.results) == [1]
     assert [port for port, _ in experiment.context.rejected] == ["result", "result"]
+
+
+def test_a_torque_driven_pioneer_rolls_on_its_torques_until_its_watchdog() -> None:
+    pioneer = PioneerSim({"dynamics": "torque", "mass": 10.0, "inertia": 10.0,
+                          "watchdog": 0.5})
+    pioneer.configure()
+    pioneer.torques, pioneer.last = (1.0, 1.0), pioneer.now() - 0.2  # as on_torque holds them
+    pioneer.torques_at = pioneer.last
+    pioneer.step()  # 0.2 s at 2 N: v = 0.04 m/s
+    assert pioneer.robot.speed == pytest.approx(0.04, rel=1e-3)  # the wall clock ran on a little
+    pioneer.last -= 1.0  # a step of 1 s, which begins 0.3 s after they came: 0.2 s are left
+    pioneer.torques_at = pioneer.last - 0.3
+    pioneer.step()  # then the watchdog: the servo stops it
+    assert pioneer.torques is None and pioneer.drive.tripped == 1
+    assert abs(pioneer.robot.speed) < 1e-3
+
+
+def test_a_pioneer_on_velocities_refuses_torques_once_aloud_and_counts_them() -> None:
+    pioneer = PioneerSim({})
+    pioneer.configure()
+    for _ in range(3):
+        pioneer.on_torque(TorqueCommand(stamp=0.0, right=1.0, left=1.0))
+    assert pioneer.refused_torques == 3 and pioneer.torques is None
