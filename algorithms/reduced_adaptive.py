@@ -42,13 +42,35 @@ from zccm.sim.dynamics import ThreeWheelVehicle, TwoWheelRobot
 Vector = np.ndarray
 DIFF_STEP = 1e-3  # s: the plan's derivatives in time are taken on its exact curve
 NODES, WEIGHTS = np.polynomial.legendre.leggauss(24)  # the path's length, exactly enough
+LENGTH_DEGREE = 40  # of the Chebyshev series that holds it
 STEEPEST = math.tan(math.radians(80))  # a path any steeper is refused: see FlatPath
 ORIGIN = np.zeros(4)  # (x, y, theta, phi): the seed's goal
 STEERING = math.radians(80)  # the steering a vehicle's plan may ask for, short of 90
 
 
+class Polynomial:
+    """A polynomial of a float, by Horner's rule: numpy's own is slow on one value, and the
+    plans are read five times a sample."""
+
+    def __init__(self, coefficients: Vector) -> None:
+        self.coefficients = np.asarray(coefficients, dtype=float)
+        self._reversed = [float(c) for c in self.coefficients[::-1]]
+
+    def __call__(self, x: float) -> float:
+        value = 0.0
+        for c in self._reversed:
+            value = value * x + c
+        return value
+
+    def at(self, xs: Vector) -> Vector:
+        return np.polynomial.polynomial.polyval(xs, self.coefficients)
+
+    def deriv(self, order: int = 1) -> Polynomial:
+        return Polynomial(np.polynomial.polynomial.polyder(self.coefficients, order))
+
+
 def quintic(start: tuple[float, float, float], end: tuple[float, float, float],
-            span: float) -> np.polynomial.Polynomial:
+            span: float) -> Polynomial:
     """The fifth-order polynomial p on [0, span] with (p, p', p'') given at both ends."""
     rows, values = [], []
     for at, (p, dp, ddp) in ((0.0, start), (span, end)):
@@ -56,7 +78,7 @@ def quintic(start: tuple[float, float, float], end: tuple[float, float, float],
                  [k * at ** (k - 1) if k else 0.0 for k in range(6)],
                  [k * (k - 1) * at ** (k - 2) if k > 1 else 0.0 for k in range(6)]]
         values += [p, dp, ddp]
-    return np.polynomial.Polynomial(np.linalg.solve(np.array(rows), np.array(values)))
+    return Polynomial(np.linalg.solve(np.array(rows), np.array(values)))
 
 
 @dataclass
@@ -85,11 +107,19 @@ class FlatPath:
         self.y = quintic((y0, slopes[0], second[0]), (y1, slopes[1], second[1]), self.span)
         self.u = quintic((0.0, 0.0, 0.0), (self.span, 0.0, 0.0), self.duration)
         self.dy, self.ddy = self.y.deriv(), self.y.deriv(2)
-        steepest = float(np.abs(self.dy(np.linspace(0.0, self.span, 201))).max())
+        steepest = float(np.abs(self.dy.at(np.linspace(0.0, self.span, 201))).max())
         if steepest > STEEPEST:  # too close in x for its offset in y: a near-U-turn
             raise ValueError(f"no flat path from {np.round(self.start, 3).tolist()} to the"
                              f" goal: it would turn {math.degrees(math.atan(steepest)):.0f}"
                              " degrees off the goal's heading")
+        # the travel from the start to u, as a Chebyshev series fitted to its quadratures:
+        # the integrand is smooth, so the series is exact to rounding
+        fit = np.polynomial.chebyshev.chebpts2(LENGTH_DEGREE + 1)
+        at = (fit + 1) * self.span / 2
+        travel = [u / 2 * WEIGHTS @ np.sqrt(1 + self.dy.at((NODES + 1) * u / 2) ** 2)
+                  for u in at]
+        self.length = np.polynomial.Chebyshev.fit(at, travel, LENGTH_DEGREE,
+                                                  domain=sorted((0.0, self.span)))
 
     def x(self, t: float) -> float:
         return self.x0 + float(self.u(min(max(t, 0.0), self.duration)))
@@ -104,9 +134,7 @@ class FlatPath:
     def arc_length(self, t: float) -> float:
         """Travel along the heading from the start to where the plan is at t (negative
         backing up)."""
-        u = self.x(t) - self.x0
-        nodes = (NODES + 1) * u / 2
-        return float(u / 2 * WEIGHTS @ np.sqrt(1 + self.dy(nodes) ** 2))
+        return float(self.length(self.x(t) - self.x0))
 
 
 def derivatives(curve: Callable[[float], Vector], t: float) -> tuple[Vector, ...]:
@@ -154,7 +182,7 @@ class VehiclePlan:
                              start_curvature=math.tan(start[3]) / length)
         self.duration, self.length, self.travelled = duration, length, travelled
         u = np.linspace(0.0, self.path.span, 201)
-        curvature = self.path.ddy(u) / (1 + self.path.dy(u) ** 2) ** 1.5
+        curvature = self.path.ddy.at(u) / (1 + self.path.dy.at(u) ** 2) ** 1.5
         steering = float(np.abs(np.arctan(length * curvature)).max())
         if steering > STEERING:
             raise ValueError(f"no flat path from {np.round(start[:3], 3).tolist()} to the"

@@ -14,6 +14,7 @@ momentum): H(theta2) w' + the velocity products = the torques.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -38,28 +39,46 @@ class SpaceRobot:
         return np.array([(self.m1 + self.m2) * self.l1 ** 2, self.m2 * self.l2 ** 2,
                          self.m2 * self.l1 * self.l2]) / self.J
 
+    def _terms(self, theta2: float) -> tuple[float, float, float, float]:
+        """K1, K2, C and C's derivative in theta2."""
+        k1, k2 = (self.m1 + self.m2) * self.l1 ** 2, self.m2 * self.l2 ** 2
+        coupling = self.m2 * self.l1 * self.l2
+        return k1, k2, coupling * math.cos(theta2), -coupling * math.sin(theta2)
+
     def inertia(self, theta2: float) -> Vector:
         """The full inertia in (phi, theta1, theta2)."""
-        k1, k2 = (self.m1 + self.m2) * self.l1 ** 2, self.m2 * self.l2 ** 2
-        c = self.m2 * self.l1 * self.l2 * np.cos(theta2)
-        e0, e1, e2 = np.array([1.0, 0, 0]), np.array([1.0, 1, 0]), np.array([1.0, 1, 1])
-        return (self.J * np.outer(e0, e0) + k1 * np.outer(e1, e1) + k2 * np.outer(e2, e2)
-                + c * (np.outer(e1, e2) + np.outer(e2, e1)))
+        k1, k2, c, _ = self._terms(theta2)
+        arm, elbow = k1 + k2 + 2 * c, k2 + c
+        return np.array([[self.J + arm, arm, elbow], [arm, arm, elbow], [elbow, elbow, k2]])
+
+    def _arm(self, theta2: float) -> tuple[Vector, Vector]:
+        """H and dH/dtheta2, in closed form: the arm's inertia with the platform's turning
+        taken out, H = M_ss - m m^T / M_00, m = M_s0."""
+        k1, k2, c, dc = self._terms(theta2)
+        whole = self.J + k1 + k2 + 2 * c
+        m = np.array([k1 + k2 + 2 * c, k2 + c])
+        dm = np.array([2 * dc, dc])
+        shape = np.array([[m[0], m[1]], [m[1], k2]])
+        dshape = np.array([[dm[0], dm[1]], [dm[1], 0.0]])
+        mm = np.array([[m[0] * m[0], m[0] * m[1]], [m[0] * m[1], m[1] * m[1]]])
+        dmm = np.array([[2 * m[0] * dm[0], m[0] * dm[1] + dm[0] * m[1]],
+                        [m[0] * dm[1] + dm[0] * m[1], 2 * m[1] * dm[1]]])
+        h = shape - mm / whole
+        dh = dshape - dmm / whole + mm * (2 * dc) / whole ** 2
+        return h, dh
 
     def arm_inertia(self, theta2: float) -> Vector:
         """H: the arm's inertia with the platform's turning taken out."""
-        m = self.inertia(theta2)
-        return m[1:, 1:] - np.outer(m[1:, 0], m[0, 1:]) / m[0, 0]
+        return self._arm(theta2)[0]
 
     def platform_rate(self, theta2: float, joint_rates: Vector) -> float:
-        m = self.inertia(theta2)
-        return float(-(m[0, 1:] @ joint_rates) / m[0, 0])
+        k1, k2, c, _ = self._terms(theta2)
+        arm, elbow = k1 + k2 + 2 * c, k2 + c
+        return float(-(arm * joint_rates[0] + elbow * joint_rates[1]) / (self.J + arm))
 
     def derivative(self, state: Vector, torques: tuple[float, float]) -> Vector:
         theta2, rates = state[2], state[3:]
-        h = self.arm_inertia(theta2)
-        step = 1e-6
-        dh = (self.arm_inertia(theta2 + step) - self.arm_inertia(theta2 - step)) / (2 * step)
+        h, dh = self._arm(theta2)
         products = dh @ rates * rates[1] - np.array([0.0, rates @ dh @ rates / 2])
         accelerations = np.linalg.solve(h, np.asarray(torques) - products)
         return np.array([self.platform_rate(theta2, rates), rates[0], rates[1],

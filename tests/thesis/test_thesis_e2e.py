@@ -111,27 +111,25 @@ def test_the_reference_controllers_drive_the_plans(procs: Processes, tmp_path: P
         assert [r["final_distance"] < within for r in report["runs"]] == [True, True], report
 
 
-@pytest.mark.slow
 def test_seed_003s_controller_drives_the_pioneer_by_its_torques(procs: Processes,
                                                                 tmp_path: Path) -> None:
     """Algorithm 1 through the framework: the plan's torques reach the dynamic Pioneer
-    every 2 ms of the exact clock, as in the seed's simulation (there 8.9 mm from this start
-    over a 10 s plan; here a 3 s one)."""
+    every 2 ms of the exact clock, as in the seed's simulation (in-process 8.9 mm from this
+    start over a 10 s plan, 10.0 mm over the 2 s one here)."""
     result = procs.run("launch", str(ROOT / "deployments" / "thesis_h1_seed003.yaml"),
-                       "--set", "controller.duration=3", "--set", "controller.settle=1",
+                       "--set", "controller.duration=2", "--set", "controller.settle=0.5",
                        "--out", str(tmp_path), timeout=180)
     assert result.returncode == 0, result.stderr[-3000:]
     [run] = json.loads((tmp_path / "report.json").read_text())["runs"]
     assert run["converged"] and run["final_distance"] < 0.015, run
 
 
-@pytest.mark.slow
 def test_the_space_robots_arm_turns_its_platform_through_the_framework(
         procs: Processes, tmp_path: Path) -> None:
-    """seed003_space_robot.yaml, one loop of the arm (a 9 degree goal), every 2 ms of the
-    exact clock: the platform where the same law brings it in-process."""
+    """seed003_space_robot.yaml, one loop of the arm (a 9 degree goal) in 4 s, every 2 ms of
+    the exact clock: the platform where the same law brings it in-process (8.97 degrees)."""
     result = procs.run("launch", str(ROOT / "deployments" / "seed003_space_robot.yaml"),
-                       "--set", "controller.goal=0.157", "--set", "controller.loop_time=6",
+                       "--set", "controller.goal=0.157", "--set", "controller.loop_time=4",
                        "--out", str(tmp_path), timeout=180)
     assert result.returncode == 0, result.stderr[-3000:]
     [controller] = [i for name, i in json.loads((tmp_path / "launch.json").read_text())[
