@@ -124,7 +124,9 @@ class Experiment(Component):
 
     def run(self) -> None:
         a = self.attributes
-        self.wait_for(lambda: bool(self.sensor_label), timeout=10.0)
+        # the sensor's first word names it in the report; a plan without one (a controller
+        # on the pose) goes on after a simulated second
+        self.wait_for(lambda: bool(self.sensor_label), timeout=1.0)
         if a.explore:
             self.exploration.start()
             if not self.wait_for(lambda: self.fitted is not None and self.data is not None,

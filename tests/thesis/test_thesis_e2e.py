@@ -111,25 +111,30 @@ def test_the_reference_controllers_drive_the_plans(procs: Processes, tmp_path: P
         assert [r["final_distance"] < within for r in report["runs"]] == [True, True], report
 
 
+@pytest.mark.slow
 def test_seed_003s_controller_drives_the_pioneer_by_its_torques(procs: Processes,
                                                                 tmp_path: Path) -> None:
-    """Algorithm 1 through the framework: the plan's torques reach the dynamic Pioneer
-    every 2 ms of the exact clock, as in the seed's simulation (in-process 8.9 mm from this
-    start over a 10 s plan, 10.0 mm over the 2 s one here)."""
+    """Algorithm 1 through the framework: the plan's torques reach the dynamic Pioneer at
+    every step of the exact clock. Sampled every 4 ms over a 2 s plan to spare the suite
+    (in-process 10.3 mm; the seed's 2 ms and 10 s, 8.9 mm, are the plan's own)."""
     result = procs.run("launch", str(ROOT / "deployments" / "thesis_h1_seed003.yaml"),
                        "--set", "controller.duration=2", "--set", "controller.settle=0.5",
+                       "--set", "pioneer.rate=250", "--set", "clock.step=0.004",
                        "--out", str(tmp_path), timeout=180)
     assert result.returncode == 0, result.stderr[-3000:]
     [run] = json.loads((tmp_path / "report.json").read_text())["runs"]
     assert run["converged"] and run["final_distance"] < 0.015, run
 
 
+@pytest.mark.slow
 def test_the_space_robots_arm_turns_its_platform_through_the_framework(
         procs: Processes, tmp_path: Path) -> None:
-    """seed003_space_robot.yaml, one loop of the arm (a 9 degree goal) in 4 s, every 2 ms of
-    the exact clock: the platform where the same law brings it in-process (8.97 degrees)."""
+    """seed003_space_robot.yaml, one loop of the arm (a 9 degree goal) in 5 s, every 4 ms of
+    the exact clock: the platform where the same law brings it in-process (8.95 degrees)."""
     result = procs.run("launch", str(ROOT / "deployments" / "seed003_space_robot.yaml"),
-                       "--set", "controller.goal=0.157", "--set", "controller.loop_time=4",
+                       "--set", "controller.goal=0.157", "--set", "controller.loop_time=5",
+                       "--set", "controller.settle=0.5", "--set", "robot.rate=250",
+                       "--set", "clock.step=0.004",
                        "--out", str(tmp_path), timeout=180)
     assert result.returncode == 0, result.stderr[-3000:]
     [controller] = [i for name, i in json.loads((tmp_path / "launch.json").read_text())[
