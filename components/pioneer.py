@@ -25,6 +25,9 @@ from zccm.interfaces.thesis import (
 from zccm.sim.dynamics import TorqueDrivenRobot
 from zccm.sim.kinematics import PIONEER_AXLE, DriveModel, Robot
 
+REST_SPEED = 1e-3  # m/s: below it, and REST_TURN, a torque-driven robot counts as at rest
+REST_TURN = 1e-3  # rad/s
+
 
 class TimedDrive:
     """Executes timed moves exactly, and continuous commands in between, over any step.
@@ -117,6 +120,9 @@ class PioneerSim(Component):
         self.torques: tuple[float, float] | None = None  # held since torques_at
         self.torques_at = 0.0
         self.refused_torques = 0
+        # timed moves ended but the robot, with mass, still moving: a real Pioneer's
+        # firmware says a move is done when the wheels have stopped, not when it ends
+        self.settling: list[MotionDone] = []
         self.drive = TimedDrive(self.robot, a.watchdog)
         self.rng = np.random.default_rng(a.seed)
         self.measured_travel = np.zeros(2)
@@ -161,8 +167,15 @@ class PioneerSim(Component):
             self._apply_torques(dt)
         for seq, into in self.drive.advance(dt) if self.torques is None else ():
             self.ended.add(seq)
-            self.motion_done.push(MotionDone(seq=seq, stamp=started + into,
-                                             sender=self.senders.pop(seq, "")))
+            done = MotionDone(seq=seq, stamp=started + into, sender=self.senders.pop(seq, ""))
+            if isinstance(self.robot, TorqueDrivenRobot):
+                self.settling.append(done)  # said once the robot has come to rest
+            else:
+                self.motion_done.push(done)
+        if self.settling and self._at_rest():
+            for done in self.settling:
+                self.motion_done.push(done.model_copy(update={"stamp": now}))
+            self.settling.clear()
         increment = self.robot.wheel_travel - before
         if self.attributes.odometry_noise:
             increment *= 1 + self.rng.normal(0, self.attributes.odometry_noise, 2)
@@ -172,6 +185,11 @@ class PioneerSim(Component):
         self.pose.push(self._truth())
         if self.drive.tripped > tripped:
             self.log.warning("no command for %g s: stopped (watchdog)", self.attributes.watchdog)
+
+    def _at_rest(self) -> bool:
+        assert isinstance(self.robot, TorqueDrivenRobot)
+        v, omega = self.robot.body.velocity
+        return abs(v) < REST_SPEED and abs(omega) < REST_TURN
 
     def _apply_torques(self, dt: float) -> None:
         """The torques held, for dt, or until the watchdog's time since they came."""

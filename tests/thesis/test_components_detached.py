@@ -205,3 +205,19 @@ def test_a_pioneer_on_velocities_refuses_torques_once_aloud_and_counts_them() ->
     for _ in range(3):
         pioneer.on_torque(TorqueCommand(stamp=0.0, right=1.0, left=1.0))
     assert pioneer.refused_torques == 3 and pioneer.torques is None
+
+
+def test_a_torque_driven_pioneer_says_a_timed_move_is_done_once_it_has_stopped() -> None:
+    """As a real Pioneer's firmware: with mass, the robot still rolls when the move's time
+    is up, and a move reported done then would have the explorer sense it moving."""
+    pioneer = PioneerSim({"dynamics": "torque"})
+    pioneer.configure()
+    pioneer.last = pioneer.now() - 0.01
+    pioneer.on_command(VelocityCommand(stamp=0.0, u1=0.3, u2=0.0, duration=0.2, seq=4))
+    pioneer.last = pioneer.now() - 0.25
+    pioneer.step()  # past the move's end: the servo is still bringing it to rest
+    assert not pioneer.context.outputs.get("motion_done") and pioneer.settling
+    pioneer.last = pioneer.now() - 1.0
+    pioneer.step()
+    [done] = pioneer.context.outputs["motion_done"]
+    assert isinstance(done, MotionDone) and done.seq == 4 and abs(pioneer.robot.speed) < 1e-3
