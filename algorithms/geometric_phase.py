@@ -79,6 +79,9 @@ class ArmPlan:
 
     def __post_init__(self) -> None:
         most = loop_turn(self.p, ELBOW_MAX)
+        if not most > 0:  # an estimate gone astray: its map turns nothing, or backwards
+            raise ValueError(f"the map's parameters {np.round(self.p, 4).tolist()} predict no"
+                             " turn of the platform from a loop of the arm")
         self.loops = max(1, math.ceil(abs(self.turn) / most - 1e-9))
         # solve share(E) = share(0) - |turn| / (n A1) for cos E
         target = share(self.p, 0.0) - abs(self.turn) / self.loops / SHOULDER

@@ -5,7 +5,6 @@ fleet_report.json and fleet.png."""
 
 from __future__ import annotations
 
-import threading
 from typing import Any
 
 import numpy as np
@@ -46,24 +45,18 @@ class FleetMonitor(Component):
     finite = True
 
     def configure(self) -> None:
-        self.lock = threading.Lock()
         self.paths: dict[str, list[tuple[float, float, float, float]]] = {}
         self.errors: dict[int, list[tuple[float, float]]] = {}  # index -> (t, |e|)
-        self.desired: dict[int, list[tuple[float, float, float]]] = {}
         self.boxes: list[tuple[float, float, float]] = []
         self.radius = 0.0
 
     def on_pose(self, pose: Pose2D) -> None:
-        with self.lock:
-            self.paths.setdefault(pose.robot or "robot", []).append(
-                (pose.stamp, pose.x, pose.y, pose.theta))
+        self.paths.setdefault(pose.robot or "robot", []).append(
+            (pose.stamp, pose.x, pose.y, pose.theta))
 
     def on_error(self, message: FormationError) -> None:
-        with self.lock:
-            self.errors.setdefault(message.index, []).append(
-                (message.stamp, float(np.hypot(*message.error[:2]))))
-            self.desired.setdefault(message.index, []).append(
-                (message.stamp, *message.desired[:2]))
+        self.errors.setdefault(message.index, []).append(
+            (message.stamp, float(np.hypot(*message.error[:2]))))
 
     def on_scene(self, scene: Scene) -> None:
         self.boxes, self.radius = scene.boxes, scene.robot_radius
@@ -73,7 +66,7 @@ class FleetMonitor(Component):
         started = self.now()
         if a.push is not None:
             self.sleep(max(0.0, started + a.push.at - self.now()))
-            with self.lock:
+            with self.exclusive():
                 last = self.paths.get(a.push.robot, [])[-1:]
             if last:
                 _, x, y, theta = last[0]
@@ -81,7 +74,7 @@ class FleetMonitor(Component):
                 self.log.info("pushed %s by (%.2f, %.2f) m at t = %.2f s", a.push.robot,
                               a.push.dx, a.push.dy, self.now())
         self.sleep(max(0.0, started + a.duration - self.now()))
-        with self.lock:
+        with self.exclusive():
             paths = {name: np.array(rows) for name, rows in self.paths.items()}
             errors = {i: np.array(rows) for i, rows in self.errors.items()}
         self.finish(self._report(paths, errors))

@@ -163,9 +163,10 @@ class PioneerSim(Component):
         if dt <= 0:
             return
         before, tripped = self.robot.wheel_travel.copy(), self.drive.tripped
-        if self.torques is not None:
+        on_torques = self.torques is not None
+        if on_torques:
             self._apply_torques(dt)
-        for seq, into in self.drive.advance(dt) if self.torques is None else ():
+        for seq, into in () if on_torques else self.drive.advance(dt):
             self.ended.add(seq)
             done = MotionDone(seq=seq, stamp=started + into, sender=self.senders.pop(seq, ""))
             if isinstance(self.robot, TorqueDrivenRobot):

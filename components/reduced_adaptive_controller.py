@@ -37,7 +37,6 @@ class ReducedAdaptiveController(RunControl):
 
     pose = EventSink(Pose2D)
     torque = EventSource(TorqueCommand)
-    ENDED = (True, "ended by the caller")
 
     def configure(self) -> None:
         super().configure()

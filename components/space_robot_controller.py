@@ -35,7 +35,6 @@ class SpaceRobotController(Component):
     finite = True
 
     def configure(self) -> None:
-        self.lock = threading.Lock()
         self.leg: ArmLeg | None = None
         self.leg_started: float | None = None
         self.latest: np.ndarray | None = None
@@ -46,31 +45,31 @@ class SpaceRobotController(Component):
 
     def on_state(self, state: ArmState) -> None:
         measured = np.array([state.platform, state.shoulder, state.elbow])
-        with self.lock:
-            if self.stamp is not None and state.stamp > self.stamp:
-                self.period = state.stamp - self.stamp
-            self.latest, self.stamp, leg = measured, state.stamp, self.leg
-            if leg is None:
-                return
-            if self.leg_started is None:
-                self.leg_started = state.stamp
-            t = state.stamp - self.leg_started
-            torques = np.zeros(2)
-            if t > leg.end:
-                self.leg = None
+        if self.stamp is not None and state.stamp > self.stamp:
+            self.period = state.stamp - self.stamp
+        self.latest, self.stamp, leg = measured, state.stamp, self.leg
+        if leg is None:
+            return
+        if self.leg_started is None:
+            self.leg_started = state.stamp
+        t = state.stamp - self.leg_started
+        torques = np.zeros(2)
+        if t > leg.end:
+            self.leg = None
+            self.done.set()
+        else:
+            try:
+                torques = leg.torques(t, measured)
+            except ValueError as exc:
+                self.failure, self.leg = str(exc), None
                 self.done.set()
-            else:
-                try:
-                    torques = leg.torques(t, measured)
-                except ValueError as exc:
-                    self.failure, self.leg = str(exc), None
-                    self.done.set()
         self.torques.push(JointTorques(stamp=self.now(), shoulder=float(torques[0]),
                                        elbow=float(torques[1])))
 
     def run(self) -> None:
         a = self.attributes
-        self.wait_for(lambda: self.period > 0, timeout=30)
+        if not self.wait_for(lambda: self.period > 0, timeout=30):
+            raise DeviceError("no state from the robot within 30 s of simulated time")
         estimate = ParameterEstimate(np.array(a.parameters), a.rate)
         ends: list[dict[str, object]] = []
         for _ in range(a.trajectories):
@@ -78,14 +77,14 @@ class SpaceRobotController(Component):
             if abs(a.goal - platform) <= a.tolerance:
                 break
             leg = ArmLeg(estimate, a.goal, platform, a.loop_time, a.settle, self.period)
-            with self.lock:
+            with self.exclusive():
                 self.done.clear()
                 self.leg_started, self.leg = None, leg
             self.wait_for(self.done.is_set)
             if self.failure:
                 raise DeviceError(self.failure)
             estimate.update()
-            with self.lock:
+            with self.exclusive():
                 end = self.latest
             assert end is not None
             ends.append({"loops": leg.plan.loops,
@@ -99,6 +98,6 @@ class SpaceRobotController(Component):
             "parameters": np.round(estimate.value, 4).tolist()})
 
     def _platform(self) -> float:
-        with self.lock:
+        with self.exclusive():
             assert self.latest is not None
             return float(self.latest[0])

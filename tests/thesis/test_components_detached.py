@@ -221,3 +221,14 @@ def test_a_torque_driven_pioneer_says_a_timed_move_is_done_once_it_has_stopped()
     pioneer.step()
     [done] = pioneer.context.outputs["motion_done"]
     assert isinstance(done, MotionDone) and done.seq == 4 and abs(pioneer.robot.speed) < 1e-3
+
+
+def test_torques_that_run_out_within_a_step_leave_the_servo_only_the_rest_of_it() -> None:
+    pioneer = PioneerSim({"dynamics": "torque", "mass": 10.0, "inertia": 10.0,
+                          "watchdog": 0.5, "servo_time": 0.05})
+    pioneer.configure()
+    pioneer.torques, pioneer.last = (1.0, 1.0), pioneer.now() - 1.0  # a step of 1 s
+    pioneer.torques_at = pioneer.last + 0.49  # they run out 0.99 s into it
+    pioneer.step()
+    # 0.99 s at 2 N, then 0.01 s of the servo: v = 0.198 exp(-0.2), not a second more
+    assert pioneer.robot.speed == pytest.approx(0.198 * np.exp(-0.2), rel=0.01)

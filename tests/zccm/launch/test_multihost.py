@@ -531,10 +531,21 @@ def test_a_fleet_with_a_host_per_robot_keeps_its_formation_and_goes_on_without_o
     assert error["max_after_push"] > 0.08 and error["final"] < 0.7 * error["max_after_push"]
     for node in ("robot0", "robot1", "robot2", "station"):  # each ran its own part
         assert read_launch_nodes(out)[node], node
-    stood = [when - cut for when, line in probe.lines if line.startswith("clock 6.")]
     print(f"formation error after the push {error['max_after_push']:.3f} m, at 11 s"
           f" {error['final']:.3f} m; robot2 named {named - cut:.1f} s after the cut,"
-          f" simulated time stood {max(stood):.1f} s of wall time")
+          f" simulated time stood {longest_stand(probe, cut):.1f} s of wall time")
+
+
+def longest_stand(probe: Lines, since: float) -> float:
+    """The longest wall time the probe's clock read the same after ``since``."""
+    readings = [(when, line) for when, line in probe.lines
+                if when >= since and line.startswith("clock")]
+    longest, began, value = 0.0, since, None
+    for when, line in readings:
+        if line != value:
+            began, value = when, line
+        longest = max(longest, when - began)
+    return longest
 
 
 def read_launch_nodes(out: Path) -> dict[str, list[str]]:
