@@ -115,6 +115,13 @@ def open_link(address: Address, timeout: float = 3.0) -> Link:
         except OSError as exc:
             raise LinkError(f"cannot connect to {address}: {exc.strerror or exc} (is the robot "
                             "or simulator listening there?)") from None
+        if sock.getsockname() == sock.getpeername():
+            # With nothing listening on a port of the ephemeral range, the kernel can pick that
+            # very port as the source: the socket is then connected to itself, and would read
+            # back its own SYNC packets.
+            sock.close()
+            raise LinkError(f"cannot connect to {address}: nothing listens there (is the robot "
+                            "or simulator listening there?)")
         sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         sock.setblocking(True)
         return Link(sock.fileno(), sock, str(address))

@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import random
 import signal
 import socket
 import subprocess
@@ -29,10 +30,31 @@ ZCCM = [sys.executable, "-m", "zccm"]
 sys.path.insert(0, str(PLANS))
 
 
+# Ports for tests come from below the kernel's ephemeral range (32768 and up), a block of its own
+# for each xdist worker. A port the kernel hands out for bind(0) can be taken again, between the
+# test's probe and its listen, as the source port of any process's outgoing connection: a launch
+# in CI once failed on "Address already in use" that way.
+PORT_BLOCK = 1000
+PORT_BASE = 20000
+PORT_BLOCKS = 12
+_next_port: list[int] = []
+
+
 def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+    worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0").removeprefix("gw")
+    block = PORT_BASE + (int(worker) if worker.isdigit() else 0) % PORT_BLOCKS * PORT_BLOCK
+    if not _next_port:  # a random start keeps two suites on one machine apart
+        _next_port.append(random.randrange(PORT_BLOCK))
+    for _ in range(PORT_BLOCK):
+        port = block + _next_port[0] % PORT_BLOCK
+        _next_port[0] += 1
+        with socket.socket() as probe:
+            try:
+                probe.bind(("127.0.0.1", port))
+            except OSError:
+                continue
+        return port
+    raise RuntimeError(f"no free port in {block}..{block + PORT_BLOCK - 1}")
 
 
 class Processes:

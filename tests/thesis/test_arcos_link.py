@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from components import links
 from tests.conftest import PLANS, ROOT, Processes, free_port, read_launch
 from zccm.sim.kinematics import PIONEER_AXLE, arc
 
@@ -290,6 +291,20 @@ def test_a_robot_that_is_not_there_is_a_clear_error(procs: Processes, tmp_path: 
                        f"pioneer.address={address.format(port=port)}", timeout=60)
     assert result.returncode == 1 and "Traceback" not in result.stderr
     assert says.format(port=port) in read_launch(tmp_path)["reason"] + result.stderr
+
+
+def test_a_link_connected_to_itself_is_not_taken_for_the_robot(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """With nothing listening on a port of the ephemeral range, the kernel can make the
+    driver's socket its own peer (a TCP simultaneous open): that is no robot, and is said so."""
+    port = free_port()
+    itself = socket.socket()
+    itself.bind(("127.0.0.1", port))
+    itself.connect(("127.0.0.1", port))
+    monkeypatch.setattr(links.socket, "create_connection", lambda *_: itself)
+    with pytest.raises(links.LinkError, match=f"tcp/127.0.0.1:{port}: nothing listens there"):
+        links.open_link(links.parse_address(f"tcp/127.0.0.1:{port}"))
+    assert itself.fileno() == -1
 
 
 def test_a_simulator_whose_port_is_taken_is_a_clear_error(procs: Processes,

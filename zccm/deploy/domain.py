@@ -386,8 +386,8 @@ def open_session(domain: Domain, *, node: str | None = None,
 def _accepts(port: int) -> bool:
     """Whether a process of this machine listens on the loopback ``port``."""
     try:
-        socket.create_connection(("127.0.0.1", port), timeout=1.0).close()
-        return True
+        with socket.create_connection(("127.0.0.1", port), timeout=1.0) as probe:
+            return probe.getsockname() != probe.getpeername()  # not connected to itself
     except OSError:
         return False
 
