@@ -144,6 +144,8 @@ def info(args: argparse.Namespace) -> int:
                     print(f"\n[{name}.{key}]\n{value.rstrip()}")
         elif found.metadata:
             print(f"metadata: {', '.join(sorted(found.metadata))} (--plan shows it)")
+    for key, missing in sorted(found.metadata.get("zccm.missing", {}).items()):
+        print(f"warning: {key}: {missing} never reached the recorder", file=sys.stderr)
     if not found.complete:
         print(f"\nthe file is unfinished: `zccm mcap recover {args.file} FIXED.mcap` writes a"
               " finished copy", file=sys.stderr)

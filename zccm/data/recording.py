@@ -6,8 +6,9 @@ shaped by ``foxglove.shaped`` and the message by ``foxglove.to_file``; types wit
 shape (``to_foxglove``: images, poses) in that shape, so Foxglove's panels show them; raw
 blobs as a JSON header and base64 bytes; JSON of a type not registered here as its text.
 logTime is the receive time, publishTime the sender's (from the envelope), sequence the
-sender's sequence number. The file is NAME.partial until the recording ends. The writer closes
-a chunk at least every half second, so a recorder killed outright loses at most that;
+sender's sequence number, by which the recorder also counts what it never heard (``Gaps``).
+The file is NAME.partial until the recording ends. The writer closes a chunk at least every
+half second, so a recorder killed outright loses at most that;
 ``recover`` finishes such a file (zccm/data/mcapfile.py). Liveliness and admin requests are
 not samples and are never recorded.
 
@@ -96,6 +97,36 @@ class ChannelInfo:
 
 
 @dataclass
+class Gaps:
+    """One sender's sequence numbers as heard, and the ones missing between them: a sample
+    lost on the way, or put before this recorder's subscription reached its sender. In a
+    recording begun before its run (``from_start``), each sender is expected from 1."""
+
+    last: int = 0
+    missing: int = 0
+    ranges: list[tuple[int, int]] = field(default_factory=list)  # the first few, to name
+
+    NAMED = 3
+
+    def heard(self, seq: int, from_start: bool) -> None:
+        if seq == self.last:  # the same sample twice (two routes to one sender)
+            return
+        if seq < self.last:  # a sender begun again: an instance restarted, a replay looped
+            self.last = 0
+        expected = self.last + 1 if self.last or from_start else seq
+        if seq > expected:
+            self.missing += seq - expected
+            if len(self.ranges) < self.NAMED:
+                self.ranges.append((expected, seq - 1))
+        self.last = seq
+
+    def __str__(self) -> str:
+        named = ", ".join(f"{a}" if a == b else f"{a}-{b}" for a, b in self.ranges)
+        more = ", ..." if sum(b - a + 1 for a, b in self.ranges) < self.missing else ""
+        return f"{self.missing} (sequence numbers {named}{more})"
+
+
+@dataclass
 class RecordStats:
     samples: int = 0  # taken off the subscriptions, selected: each written or dropped
     written: int = 0  # the samples' messages (a batch is several)
@@ -103,6 +134,11 @@ class RecordStats:
     files: list[Path] = field(default_factory=list)
     dropped: dict[str, dict[str, int]] = field(default_factory=dict)  # key -> reason -> count
     failure: str = ""  # why the recording ended before it was stopped; empty if it did not
+    gaps: dict[str, Gaps] = field(default_factory=dict)  # key -> its sender's numbering
+
+    @property
+    def missing(self) -> dict[str, Gaps]:
+        return {key: gaps for key, gaps in self.gaps.items() if gaps.missing}
 
     @property
     def undecodable(self) -> int:
@@ -119,6 +155,11 @@ class RecordStats:
             for key, reasons in sorted(self.dropped.items()):
                 lines += [f"  {clipped(key, 120)}: {n} x {reason}"
                           for reason, n in sorted(reasons.items())]
+        if missing := self.missing:
+            lines.append(f"warning: {sum(g.missing for g in missing.values())} messages never "
+                         "reached the recorder, by their senders' sequence numbers (lost on "
+                         "the way, or sent before the recorder was heard):")
+            lines += [f"  {clipped(key, 120)}: {gaps}" for key, gaps in sorted(missing.items())]
         if self.failure:
             lines.append(f"the recording stopped early: {self.failure}")
         return lines
@@ -152,6 +193,7 @@ class Recorder:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._subscribers: list[zenoh.Subscriber[Any]] = []
+        self._from_start = False
 
     # -- files -----------------------------------------------------------------------------
     def _file_path(self) -> Path:
@@ -181,7 +223,10 @@ class Recorder:
         finish_partial(self._stream, self._writing)
 
     # -- the loop --------------------------------------------------------------------------
-    def start(self) -> None:
+    def start(self, *, from_start: bool = False) -> None:
+        """``from_start``: the run begins after this, so every sender's first message is its
+        number 1, and one not heard is missing."""
+        self._from_start = from_start
         self._open()
         # Zenoh's wildcards never match a chunk that starts with @: the clock and the admin
         # events need patterns of their own.
@@ -205,6 +250,9 @@ class Recorder:
             self.stats.files[-1] = partial_of(self._writing)  # left for `mcap recover`
             return self.stats
         try:
+            if missing := self.stats.missing:  # said in the file too, for whoever opens it
+                self._writer.add_metadata("zccm.missing", {
+                    key: str(gaps) for key, gaps in missing.items()})
             self._close()
         except (OSError, ValueError) as exc:
             self.stats.failure = f"cannot finish the file: {exc}"
@@ -299,6 +347,8 @@ class Recorder:
             if not 0 <= published < 2**63:
                 raise Unrecordable(f"its envelope's wall time {published} ns is not a time")
             sequence = envelope.seq % 2**32 if envelope is not None else 0
+            if envelope is not None and envelope.seq > 0:
+                self.stats.gaps.setdefault(key, Gaps()).heard(envelope.seq, self._from_start)
             info = self._channels.get(key) or self._channel(key, encoding, payload, envelope)
             data = foxglove_data(info, payload, envelope)
             if data is None:

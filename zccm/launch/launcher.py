@@ -140,7 +140,9 @@ class Launcher:
                 self.display.line(f"live view: ws://127.0.0.1:{self.viewer.port} (Foxglove)")
             if self.record is not None:
                 self.recorder = self.record(self.session)
-                self.recorder.start()
+                # from the start of every sender, unless some of the run is already going
+                self.recorder.start(from_start=not (self.adopt or self.replaced or set(
+                    self.plan.nodes) - set(self.nodes)))
         except ZccmError:
             if self.viewer is not None:
                 self.viewer.close()

@@ -420,7 +420,8 @@ class ClockDriver:
         strangers: set[str] = set()
 
         def container_gone(sample: zenoh.Sample) -> None:
-            if sample.kind == zenoh.SampleKind.DELETE:
+            # once the clock is stopped, containers going is the run's shutdown, not a loss
+            if sample.kind == zenoh.SampleKind.DELETE and not self.stop.is_set():
                 node, handle = keys.parse_container_alive(str(sample.key_expr))
                 followers.lost(f"{node}/{handle}")
 

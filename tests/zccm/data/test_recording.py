@@ -67,7 +67,8 @@ def test_every_recorded_message_matches_its_channels_schema(here: InProcess, pro
             seen[schema.name] = seen.get(schema.name, 0) + 1
             assert message.log_time >= message.publish_time > 0
         metadata = {m.name: m.metadata for m in reader.iter_metadata()}
-    assert seen["foxglove.CompressedImage"] == 30
+    assert seen["foxglove.CompressedImage"] == 30, result.stderr[-3000:]  # what went missing
+    assert "never reached the recorder" not in result.stderr, result.stderr[-3000:]
     assert seen["thesis.SensorObservation"] == 30
     assert seen["foxglove.ImageAnnotations"] == 30  # the detector's discs over each frame
     assert seen["zccm.AdminEvent"] > 0
@@ -362,6 +363,55 @@ def test_no_sample_stops_a_recording_or_makes_it_import_code(tmp_path: Path, dom
     summary = "\n".join(stats.summary())
     assert f"recorded {found.messages} messages" in summary
     assert "dropped 4 samples" in summary and "zccm/x/a/deep: 1 x" in summary
+
+
+def test_a_recording_names_what_its_senders_sent_and_it_never_heard(
+        tmp_path: Path, here: InProcess) -> None:
+    """By each sender's sequence numbers: in a recording begun before its run, a sender's
+    first messages not heard are missing too; a sender begun again counts from 1 again; the
+    same sample heard twice is no gap. Said when the recording ends, and kept in the file."""
+    from zccm.data.recording import Recorder
+    from zccm.model.message import ENVELOPE
+
+    session = open_session(load_domain(None))
+    recorder = Recorder(session, tmp_path / "gaps.mcap", deployment="g")
+    sent = {"zccm/g/a/late": [2, 3, 5], "zccm/g/a/restarted": [1, 2, 3, 1, 3],
+            "zccm/g/a/twice": [1, 2, 2, 3], "zccm/g/a/whole": [1, 2, 3]}
+    recorder.start(from_start=True)
+    try:
+        time.sleep(0.5)
+        for key, numbers in sent.items():
+            for seq in numbers:
+                session.put(key, b'{"n": 1}', encoding="application/json;a.B",
+                            attachment=ENVELOPE.pack(1, 1, seq))
+        wait_for(lambda: recorder.stats.written >= sum(map(len, sent.values())), timeout=10)
+    finally:
+        stats = recorder.stop()
+        session.close()
+    assert {key: str(gaps) for key, gaps in stats.missing.items()} == {
+        "zccm/g/a/late": "2 (sequence numbers 1, 4)",
+        "zccm/g/a/restarted": "1 (sequence numbers 2)"}
+    summary = stats.summary()
+    assert "warning: 3 messages never reached the recorder" in summary[1], summary
+    assert summary[2:] == ["  zccm/g/a/late: 2 (sequence numbers 1, 4)",
+                           "  zccm/g/a/restarted: 1 (sequence numbers 2)"]
+    assert contents(tmp_path / "gaps.mcap").metadata["zccm.missing"] == {
+        "zccm/g/a/late": "2 (sequence numbers 1, 4)",
+        "zccm/g/a/restarted": "1 (sequence numbers 2)"}
+    info = here.run("info", str(tmp_path / "gaps.mcap"))
+    assert ("warning: zccm/g/a/late: 2 (sequence numbers 1, 4) never reached the recorder"
+            in info.stderr), info.stderr
+
+
+def test_a_recording_joined_late_counts_from_each_senders_first_message() -> None:
+    from zccm.data.recording import Gaps
+
+    gaps = Gaps()
+    for seq in (40, 41, 45, *range(47, 60), 70):
+        gaps.heard(seq, from_start=False)
+    assert str(gaps) == "14 (sequence numbers 42-44, 46, 60-69)"
+    gaps.heard(80, from_start=False)
+    assert str(gaps) == "23 (sequence numbers 42-44, 46, 60-69, ...)"
 
 
 def test_a_recording_whose_disk_fills_says_so_and_stops_taking(tmp_path: Path, domain_port: int,

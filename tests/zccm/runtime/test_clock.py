@@ -17,6 +17,7 @@ from zccm.model.clock import SimClock
 from zccm.runtime.lockstep import (
     HOLD,
     Activity,
+    ClockDriver,
     ClockFollower,
     Followers,
     LauncherWatch,
@@ -289,6 +290,28 @@ def test_sleepers_last_leaves_a_sleeper_asleep_until_its_instant_is_done() -> No
     clock.wake_due()
     assert passed.wait(5) and not clock.sleepers_due()
     thread.join(5)
+
+
+def test_containers_that_go_after_the_clock_stopped_are_not_taken_for_lost(
+        sessions: tuple[zenoh.Session, zenoh.Session], caplog: pytest.LogCaptureFixture) -> None:
+    """A run's containers end one by one after its clock is stopped: not a loss to warn of."""
+    clock_side, containers_side = sessions
+    gone_early, gone_at_the_end = (
+        containers_side.liveliness().declare_token(keys.container_alive("demo", node, "7"))
+        for node in ("robot", "station"))
+    driver = ClockDriver(clock_side, "demo", ClockEntry(source="t", rate=None, lead=0))
+    driver.start(["robot/7", "station/7"])
+    try:
+        with caplog.at_level("WARNING", logger="zccm.lockstep"):
+            time.sleep(0.5)  # its liveliness subscriber declared
+            gone_early.undeclare()
+            wait_for(lambda: "going on without robot/7" in caplog.text, timeout=10)
+            driver.stop.set()
+            gone_at_the_end.undeclare()
+            time.sleep(0.5)
+    finally:
+        driver.close()
+    assert "station/7" not in caplog.text, caplog.text
 
 
 def test_a_slow_consumer_slows_the_clock_instead_of_falling_behind(procs: Processes,
