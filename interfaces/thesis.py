@@ -44,9 +44,11 @@ class Pose2D(Message):
                    robot=shape.get("zccm_robot", ""))
 
     def foxglove_extras(self) -> list[tuple[str, str, dict[str, Any]]]:
-        """The robot's frame for Foxglove's 3D panel: world -> base_link."""
+        """The robot's frame for Foxglove's 3D panel: world -> ROBOT/base_link, named by the
+        simulator instance as a ROS namespace would, so a fleet's frames stay apart."""
+        child = f"{self.robot}/base_link" if self.robot else "base_link"
         return [("tf", "foxglove.FrameTransform", foxglove.frame_transform(
-            self.stamp, "world", "base_link", self.x, self.y, self.theta))]
+            self.stamp, "world", child, self.x, self.y, self.theta))]
 
 
 class VelocityCommand(Message):

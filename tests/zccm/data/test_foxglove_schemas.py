@@ -170,3 +170,14 @@ def test_odometry_is_a_pose_in_frame_that_replays_exactly() -> None:
     assert name == "foxglove.PoseInFrame"
     jsonschema.Draft202012Validator(foxglove.SCHEMAS[name]).validate(shape)
     assert OdometryEstimate.from_foxglove(json.loads(json.dumps(shape))) == estimate
+
+
+def test_each_robots_pose_has_a_frame_of_its_own() -> None:
+    from zccm.interfaces.thesis import Pose2D
+
+    frames = [Pose2D(stamp=1.0, x=0.5, y=0.0, theta=0.0, robot=robot).foxglove_extras()[0]
+              for robot in ("robot0", "robot1", "")]
+    assert [tf["child_frame_id"] for _, _, tf in frames] == [
+        "robot0/base_link", "robot1/base_link", "base_link"]
+    assert all(tf["parent_frame_id"] == "world" for _, _, tf in frames)
+    jsonschema.Draft202012Validator(foxglove.SCHEMAS[frames[0][1]]).validate(frames[0][2])

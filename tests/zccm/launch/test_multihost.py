@@ -10,7 +10,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import IO
 
@@ -44,15 +44,18 @@ class Lines:
 
     def wait(self, text: str, timeout: float) -> float:
         """When the first line with ``text`` arrived, waiting for it up to ``timeout``."""
+        return self.wait_until(lambda line: text in line, f"with {text!r}", timeout)
+
+    def wait_until(self, matches: Callable[[str], bool], what: str, timeout: float) -> float:
         deadline = time.monotonic() + timeout
         with self._changed:
             while True:
                 for when, line in self.lines:
-                    if text in line:
+                    if matches(line):
                         return when
                 left = deadline - time.monotonic()
                 if left <= 0:
-                    raise AssertionError(f"no line with {text!r} in {timeout} s:\n{self.text}")
+                    raise AssertionError(f"no line {what} in {timeout} s:\n{self.text}")
                 self._changed.wait(left)
 
     @property
@@ -518,7 +521,9 @@ def test_a_fleet_with_a_host_per_robot_keeps_its_formation_and_goes_on_without_o
                                         "fleet-virtual"], cwd=ROOT))
     launcher, out = hosts.launch(DEPLOYMENTS / "fleet_virtual.yaml", "--set",
                                  "monitor.duration=11")
-    probe.wait("clock 6.5", timeout=180)
+    # the probe reads the clock every 0.1 s of wall time, which may step over 6.5
+    probe.wait_until(lambda line: line.startswith("clock ") and float(line[6:]) >= 6.5,
+                     "with the clock at 6.5 s or later", timeout=180)
     cut = time.monotonic()
     lab.cut("robot2")
     assert finished(launcher, timeout=240) == 0, launcher.text[-3000:]
