@@ -35,13 +35,15 @@ run: $(STAMP)
 	$(BIN)/zccm launch $(PLAN) --out $(OUT)
 
 # the suite in parallel (pytest-xdist): most tests wait on processes and the network, so
-# six workers keep two cores busy; every test has its own domain port and folders. The
+# five workers keep two cores busy; six made the lockstep launches wait longer for their
+# processes than they gained (a clean clone: 4 min 18 s on five, 4 min 53 s to 5 min 30 s on
+# six, docs/results.md); every test has its own domain port and folders. The
 # whole experiments run one after another on one worker, and the tests on a wall-clock
 # robot link on another (xdist groups, tests/conftest.py); every other test is handed out
 # alone, so the long ones never queue behind each other. One BLAS thread per process:
 # OpenBLAS's threads spin while they wait, which doubles the CPU time of a fit when the
 # workers and their launches share two cores.
-JOBS ?= 6
+JOBS ?= 5
 PYTEST := OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 $(BIN)/python -m pytest \
 	-n $(JOBS) --dist loadgroup
 

@@ -485,6 +485,11 @@ class Launcher:
             self._clock("start", BRING_UP_LIMIT, followers=followers)
         except AdminError as exc:  # started by someone else first, or its source is gone
             raise LaunchError(f"cannot start the clock of {self.plan.name}: {exc}") from None
+        pace = "as fast as it goes" if clock.rate is None else f"{clock.rate:g}x wall time"
+        lockstep = ("free-running" if clock.lead is None else "exact lockstep"
+                    if clock.lead == 0 else f"lockstep within {clock.lead:g} s")
+        self.display.line(f"{self.plan.name}: simulated time runs, {pace}, in steps of "
+                          f"{clock.step:g} s, {lockstep}")
 
     def _all_live(self, names: list[str]) -> bool:
         """Whether instances on other launchers' nodes are live (asked again and again)."""

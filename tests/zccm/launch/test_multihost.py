@@ -258,7 +258,7 @@ def test_the_operators_host_cut_off_is_named_and_its_run_taken_back(lab: Lab,
     lease = 3.0
     hosts = Hosts(lab, tmp_path, lease=lease, grace=30.0)
     launcher, out = hosts.launch(PLANS / "lockstep.yaml", "--duration", "30")
-    launcher.wait("instances active", timeout=60)
+    launcher.wait("simulated time runs", timeout=60)
     time.sleep(1.0)
     cut = time.monotonic()
     lab.cut("operator")
@@ -292,7 +292,7 @@ def test_a_run_adopted_from_another_host_is_left_to_it_by_the_launcher_that_come
     lab.host("laptop")
     lab.wait_reachable("laptop", "robot")
     first, _ = hosts.launch(PLANS / "lockstep.yaml")
-    first.wait("instances active", timeout=60)
+    first.wait("simulated time runs", timeout=60)  # cut before, it could not start the clock
     cut = time.monotonic()
     lab.cut("operator")
     adopt = [*ZCCM, "launch", str(PLANS / "lockstep.yaml"), "--adopt", "--domain",
