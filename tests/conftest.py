@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import itertools
 import json
 import os
 import random
@@ -37,17 +38,14 @@ sys.path.insert(0, str(PLANS))
 PORT_BLOCK = 1000
 PORT_BASE = 20000
 PORT_BLOCKS = 12
-_next_port: list[int] = []
+_offsets = itertools.count(random.randrange(PORT_BLOCK))  # a random start: two suites apart
 
 
 def free_port() -> int:
     worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0").removeprefix("gw")
     block = PORT_BASE + (int(worker) if worker.isdigit() else 0) % PORT_BLOCKS * PORT_BLOCK
-    if not _next_port:  # a random start keeps two suites on one machine apart
-        _next_port.append(random.randrange(PORT_BLOCK))
     for _ in range(PORT_BLOCK):
-        port = block + _next_port[0] % PORT_BLOCK
-        _next_port[0] += 1
+        port = block + next(_offsets) % PORT_BLOCK
         with socket.socket() as probe:
             try:
                 probe.bind(("127.0.0.1", port))
